@@ -1,0 +1,99 @@
+"""Leader rules as commands that take effect at a named step.
+
+A :class:`LeaderCommand` says *what* (rule, angle), *who* (particle indices) and *when* (the step
+``t`` at which it takes effect, i.e. before ``t -> t+1`` is computed):
+
+* ``turn``  — v_L(t+1) = T_φ v_L(t) for every later step (Eq. 3: noiseless, no interaction).
+* ``kick``  — h_L(t) is rotated by φ once (the state at step t itself), then free dynamics (Sec. IV).
+  With delay τ the neighbours see it in their step t+τ -> t+τ+1.
+* ``hold``  — h_L(t) is rotated by φ once and kept fixed afterwards (Sec. V).
+* ``bias``  — v_L(t+1) = v0 T_φ R_η[...] (Eq. 15) for every later step.
+* ``release`` — the particles go back to the free dynamics (Eq. 1).
+
+The same commands come from the scenario parameters (batch runs) and from the leader-controller
+node (live runs), so both paths drive the engine identically.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..params import SimParams
+
+__all__ = ["RULES", "LeaderCommand", "LeaderControls", "scenario_commands", "CommandError"]
+
+RULES = ("turn", "kick", "hold", "bias", "release")
+
+
+class CommandError(ValueError):
+    """A leader command is malformed (unknown rule, bad indices, non-finite angle...)."""
+
+
+@dataclass(frozen=True)
+class LeaderCommand:
+    rule: str
+    angle: float
+    step: int
+    leaders: tuple[int, ...]
+
+    def validate(self, n_particles: int) -> "LeaderCommand":
+        if self.rule not in RULES:
+            raise CommandError(f"leader command rule {self.rule!r} is not one of {RULES}")
+        if not math.isfinite(self.angle) or abs(self.angle) > math.pi:
+            raise CommandError(f"leader command angle {self.angle!r} must be finite, in "
+                               "[-pi, pi] rad")
+        if int(self.step) != self.step or self.step < 0:
+            raise CommandError(f"leader command step {self.step!r} must be an integer >= 0")
+        if not self.leaders:
+            raise CommandError("leader command names no leader")
+        bad = [i for i in self.leaders if not 0 <= int(i) < n_particles]
+        if bad:
+            raise CommandError(f"leader indices {bad} out of range [0, {n_particles - 1}]")
+        return self
+
+
+def scenario_commands(params: SimParams, leaders: np.ndarray) -> list[LeaderCommand]:
+    """The command list a scenario's parameters describe (empty for leader_rule = none)."""
+    if params.leader_rule == "none" or len(leaders) == 0:
+        return []
+    return [LeaderCommand(params.leader_rule, float(params.turn_angle), int(params.leader_start),
+                          tuple(int(i) for i in leaders))]
+
+
+class LeaderControls:
+    """Per-particle control arrays consumed by the step kernel, updated by commands.
+
+    ``driven`` (N,) bool: the particle ignores interaction and noise, h(t+1) = T_b h(t).
+    ``rotation`` (N,) float: the extra rotation b_i in rad applied after the noise (or to the
+    driven heading).
+    """
+
+    def __init__(self, n_particles: int):
+        self.driven = np.zeros(n_particles, dtype=np.bool_)
+        self.rotation = np.zeros(n_particles, dtype=np.float64)
+
+    def copy(self) -> "LeaderControls":
+        c = LeaderControls(len(self.driven))
+        c.driven[:] = self.driven
+        c.rotation[:] = self.rotation
+        return c
+
+    def apply(self, cmd: LeaderCommand, headings: np.ndarray) -> None:
+        """Apply ``cmd``; ``headings`` (N,2) is h(t) at the command's step, rotated in place by
+        kick and hold."""
+        idx = np.asarray(cmd.leaders, dtype=np.int64)
+        if cmd.rule in ("kick", "hold"):
+            c, s = math.cos(cmd.angle), math.sin(cmd.angle)
+            hx, hy = headings[idx, 0].copy(), headings[idx, 1].copy()
+            headings[idx, 0] = c * hx - s * hy
+            headings[idx, 1] = s * hx + c * hy
+        if cmd.rule == "turn":
+            self.driven[idx], self.rotation[idx] = True, cmd.angle
+        elif cmd.rule == "hold":
+            self.driven[idx], self.rotation[idx] = True, 0.0
+        elif cmd.rule == "bias":
+            self.driven[idx], self.rotation[idx] = False, cmd.angle
+        else:  # kick, release
+            self.driven[idx], self.rotation[idx] = False, 0.0

@@ -1,0 +1,267 @@
+"""State, delay ring buffer and the step loop of the delay Vicsek model.
+
+Typical use (a notebook, the CLI, the simulator node and the experiments all do this)::
+
+    from delay_vicsek_ros import make_params, Simulation
+    sim = Simulation(make_params(n_particles=30, delay=5, leader_rule="kick", turn_angle=1.0))
+    traj = sim.run(1000)                 # Trajectory(steps (T,), positions (T,N,2), headings (T,N,2))
+    from delay_vicsek_ros.observables import polarization
+    phi = polarization(traj.headings)    # (T,)
+
+Randomness: one ``numpy.random.SeedSequence(seed)`` spawns three independent Generators — initial
+condition, leader choice, noise — so that e.g. choosing bias leaders later does not shift the noise
+stream. The noise stream draws N angles every step, whatever η is (η scales them), so changing η
+mid-run keeps the stream aligned.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Iterator, NamedTuple
+
+import numpy as np
+
+from ..params import SimParams
+from .brute import step_brute
+from .initial import choose_leaders, initial_configuration, straight_history
+from .kernel import step_cells
+from .leaders import LeaderCommand, LeaderControls, scenario_commands
+
+__all__ = ["State", "Trajectory", "Simulation", "AppliedCommand", "initial_state", "run"]
+
+
+@dataclass(frozen=True)
+class State:
+    """Positions and headings of the last τ+1 steps (the delay ring buffer) at step ``step``.
+
+    ``positions_history[k % (τ+1)]`` holds r(k) for k in [step-τ, step] (same for headings).
+    The arrays are advanced in place by :meth:`Simulation.step` (copying τ+1 snapshots every
+    step would dominate the cost); use :meth:`copy` to keep a state.
+    """
+
+    step: int
+    positions_history: np.ndarray   # (τ+1, N, 2)
+    headings_history: np.ndarray    # (τ+1, N, 2)
+
+    @property
+    def depth(self) -> int:
+        return self.positions_history.shape[0]
+
+    def slot(self, lag: int = 0) -> int:
+        if not 0 <= lag < self.depth:
+            raise ValueError(f"lag {lag} outside the delay buffer [0, {self.depth - 1}]")
+        return (self.step - lag) % self.depth
+
+    @property
+    def positions(self) -> np.ndarray:
+        """r(t), (N,2) — a view into the ring buffer."""
+        return self.positions_history[self.slot(0)]
+
+    @property
+    def headings(self) -> np.ndarray:
+        """h(t) = v(t)/v0, (N,2) unit vectors — a view into the ring buffer."""
+        return self.headings_history[self.slot(0)]
+
+    def delayed(self, lag: int) -> tuple[np.ndarray, np.ndarray]:
+        """(r(t-lag), h(t-lag)) views."""
+        k = self.slot(lag)
+        return self.positions_history[k], self.headings_history[k]
+
+    def copy(self) -> "State":
+        return State(self.step, self.positions_history.copy(), self.headings_history.copy())
+
+
+class Trajectory(NamedTuple):
+    steps: np.ndarray       # (T,) int64
+    positions: np.ndarray   # (T, N, 2)
+    headings: np.ndarray    # (T, N, 2)
+
+
+class AppliedCommand(NamedTuple):
+    command: LeaderCommand
+    applied_step: int       # the step at which it took effect
+    late: bool              # True if it named a step already past (applied at the next step)
+
+
+def initial_state(params: SimParams, init_rng: np.random.Generator | None = None,
+                  leader_rng: np.random.Generator | None = None,
+                  initial: tuple[np.ndarray, np.ndarray] | None = None
+                  ) -> tuple[State, np.ndarray]:
+    """Initial state (with its straight-motion history, Sec. III) and the leader indices.
+
+    Without generators, the seed's own initial-condition and leader streams are used.
+    ``initial = (positions (N,2), headings (N,2))`` replaces the drawn configuration (headings are
+    normalised; single leaders are then not moved).
+    """
+    if init_rng is None or leader_rng is None:
+        init_rng, leader_rng, _ = _streams(params.seed)
+    if initial is None:
+        pos, head = initial_configuration(params, init_rng)
+        leaders, pos = choose_leaders(params, pos, leader_rng)
+    else:
+        pos, head = _check_initial(params, *initial)
+        leaders, _ = choose_leaders(params, pos, leader_rng)
+    depth = params.delay + 1
+    hp, hh = straight_history(pos, head, params.speed, params.delay,
+                              params.box_length if params.periodic else None)
+    ring_p = np.empty_like(hp)
+    ring_h = np.empty_like(hh)
+    for lag in range(depth):
+        ring_p[(-lag) % depth] = hp[lag]
+        ring_h[(-lag) % depth] = hh[lag]
+    return State(0, ring_p, ring_h), leaders
+
+
+def _check_initial(params: SimParams, positions, headings) -> tuple[np.ndarray, np.ndarray]:
+    n = params.n_particles
+    pos = np.array(positions, dtype=np.float64)
+    head = np.array(headings, dtype=np.float64)
+    for name, a in (("positions", pos), ("headings", head)):
+        if a.shape != (n, 2):
+            raise ValueError(f"initial {name} must have shape ({n}, 2), got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"initial {name} contain NaN or inf")
+    norm = np.hypot(head[:, 0], head[:, 1])
+    if np.any(norm == 0):
+        raise ValueError("initial headings must be non-zero vectors")
+    head /= norm[:, None]
+    if params.periodic:
+        L = params.box_length
+        if np.any(pos < 0) or np.any(pos >= L):
+            raise ValueError(f"initial positions must lie in the periodic box [0, {L:g})")
+    return pos, head
+
+
+def _streams(seed: int) -> tuple[np.random.Generator, ...]:
+    return tuple(np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3))
+
+
+class Simulation:
+    """A seeded delay-Vicsek run: state + leader controls + scheduled commands + noise stream.
+
+    ``backend = "cells"`` (compiled O(N) cell list, default) or ``"brute"`` (numpy O(N²) reference).
+    ``commands``: leader commands to schedule; default: those of the scenario parameters
+    (``scenario_commands``). Pass ``[]`` to let a live controller send them instead.
+    ``initial``: optional (positions, headings) at t = 0 instead of the drawn configuration.
+    """
+
+    def __init__(self, params: SimParams, *, backend: str = "cells",
+                 commands: list[LeaderCommand] | None = None,
+                 initial: tuple[np.ndarray, np.ndarray] | None = None):
+        if backend not in ("cells", "brute"):
+            raise ValueError(f"backend {backend!r} must be 'cells' or 'brute'")
+        self.backend = backend
+        self._initial = initial
+        self.reset(params, commands=commands)
+
+    # ------------------------------------------------------------------ set-up
+    def reset(self, params: SimParams | None = None, *,
+              commands: list[LeaderCommand] | None = None) -> None:
+        """Back to step 0 with the same (or new) parameters: identical to a fresh Simulation."""
+        if params is not None:
+            self.params = params
+        p = self.params
+        init_rng, leader_rng, self._noise_rng = _streams(p.seed)
+        self.state, self.leaders = initial_state(p, init_rng, leader_rng, self._initial)
+        self.controls = LeaderControls(p.n_particles)
+        self._pending: list[LeaderCommand] = []
+        self.applied: list[AppliedCommand] = []
+        self._noise_amplitude = p.noise
+        self._cap = max(4 * p.n_particles, 1024)
+        for cmd in (scenario_commands(p, self.leaders) if commands is None else commands):
+            self.schedule(cmd)
+
+    @property
+    def step_index(self) -> int:
+        return self.state.step
+
+    @property
+    def noise_amplitude(self) -> float:
+        return self._noise_amplitude
+
+    def set_noise(self, eta: float) -> None:
+        """Change η from the next step on (the only parameter that may change mid-run)."""
+        self.params = self.params.replace(noise=eta)  # validates
+        self._noise_amplitude = self.params.noise
+
+    def schedule(self, cmd: LeaderCommand) -> None:
+        """Queue a command for its step; one for a step already past runs at the next step."""
+        cmd.validate(self.params.n_particles)
+        self._pending.append(cmd)
+        self._pending.sort(key=lambda c: c.step)
+
+    @property
+    def pending(self) -> tuple[LeaderCommand, ...]:
+        return tuple(self._pending)
+
+    # ------------------------------------------------------------------ stepping
+    def _apply_due(self) -> list[AppliedCommand]:
+        t = self.state.step
+        done = []
+        while self._pending and self._pending[0].step <= t:
+            cmd = self._pending.pop(0)
+            self.controls.apply(cmd, self.state.headings)
+            done.append(AppliedCommand(cmd, t, cmd.step < t))
+        self.applied.extend(done)
+        return done
+
+    def step(self) -> list[AppliedCommand]:
+        """Advance t -> t+1. Returns the commands that took effect at step t."""
+        done = self._apply_due()
+        p, st = self.params, self.state
+        depth = st.depth
+        t = st.step
+        cur = t % depth
+        old = (t + 1) % depth            # slot of r(t-τ); overwritten by r(t+1)
+        noise = self._noise_rng.uniform(-1.0, 1.0, p.n_particles)
+        noise *= self._noise_amplitude
+        box = p.box_length if p.periodic else 1.0
+        rp, rh = st.positions_history, st.headings_history
+        if self.backend == "cells":
+            if depth == 1:   # τ = 0: the output may not alias the current arrays
+                out_p, out_h = np.empty_like(rp[cur]), np.empty_like(rh[cur])
+            else:
+                out_p, out_h = rp[old], rh[old]
+            step_cells(rp[cur], rh[cur], rp[old], rh[old], noise, self.controls.driven,
+                       self.controls.rotation, p.speed, p.radius, box, p.periodic, self._cap,
+                       out_p, out_h)
+            if depth == 1:
+                rp[old], rh[old] = out_p, out_h
+        else:
+            new_p, new_h = step_brute(rp[cur], rh[cur], rp[old], rh[old], noise,
+                                      self.controls.driven, self.controls.rotation, p.speed,
+                                      p.radius, box, p.periodic)
+            rp[old], rh[old] = new_p, new_h
+        self.state = State(t + 1, rp, rh)
+        return done
+
+    def iterate(self, steps: int, every: int = 1, *, include_initial: bool = True
+                ) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
+        """Yield (step, positions, headings) at step 0 (optionally) and every ``every`` steps.
+
+        The arrays are views into the ring buffer: copy them to keep them.
+        """
+        if include_initial and self.state.step % every == 0:
+            self._apply_due()   # a kick or hold at this step belongs to the recorded state
+            yield self.state.step, self.state.positions, self.state.headings
+        for _ in range(steps):
+            self.step()
+            if self.state.step % every == 0:
+                self._apply_due()
+                yield self.state.step, self.state.positions, self.state.headings
+
+    def run(self, steps: int, every: int = 1, *, progress: Callable[[int], None] | None = None
+            ) -> Trajectory:
+        """Run ``steps`` steps and return the recorded trajectory (step 0 included)."""
+        rec_s, rec_p, rec_h = [], [], []
+        for k, (s, pos, head) in enumerate(self.iterate(steps, every)):
+            rec_s.append(s)
+            rec_p.append(pos.copy())
+            rec_h.append(head.copy())
+            if progress is not None:
+                progress(s)
+        return Trajectory(np.asarray(rec_s, dtype=np.int64), np.stack(rec_p), np.stack(rec_h))
+
+
+def run(params: SimParams, *, backend: str = "cells") -> Trajectory:
+    """Run a scenario as its parameters describe: ``params.steps`` steps every ``record_every``."""
+    return Simulation(params, backend=backend).run(params.steps, params.record_every)

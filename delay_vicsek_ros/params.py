@@ -1,0 +1,322 @@
+"""The one parameter schema of the project.
+
+Every parameter of a run is a field of the frozen dataclass :class:`SimParams`. Its metadata
+(paper symbol, meaning, unit, valid range, whether it may change while a simulation runs) lives in
+:data:`SCHEMA`, and the YAML loader, the CLI (``--set key=value``) and the ROS nodes (which declare
+their parameters by looping over :data:`SCHEMA`) all build a :class:`SimParams` through
+:func:`make_params`, so there is exactly one place where a value is checked.
+
+Errors are :class:`ParameterError` (a ``ValueError``) naming the key, the value and the valid range.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from dataclasses import dataclass, field, fields
+from typing import Any, Mapping
+
+__all__ = [
+    "ParameterError", "Spec", "SimParams", "SCHEMA", "make_params", "load_yaml", "load_config",
+    "parse_override", "config_path", "list_configs",
+]
+
+BOUNDARIES = ("open", "periodic")
+INITS = ("disc", "uniform")
+HEADING_INITS = ("aligned", "random")
+LEADER_POSITIONS = ("front", "center", "random")
+LEADER_RULES = ("none", "turn", "kick", "hold", "bias")
+
+
+class ParameterError(ValueError):
+    """A parameter value is missing, of the wrong type or out of range."""
+
+
+@dataclass(frozen=True)
+class Spec:
+    """Metadata of one parameter: what the README table, the CLI and the ROS descriptors show."""
+
+    symbol: str
+    description: str
+    unit: str = ""
+    low: float | None = None          # inclusive lower bound (numbers)
+    high: float | None = None         # inclusive upper bound (numbers)
+    choices: tuple[str, ...] = ()     # valid values (strings)
+    live: bool = False                # may change while a simulation runs (ROS on-set callback)
+    low_open: bool = False            # lower bound exclusive
+
+    def range_text(self) -> str:
+        if self.choices:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        lo = "-inf" if self.low is None else _fmt(self.low)
+        hi = "inf" if self.high is None else _fmt(self.high)
+        return f"{'(' if self.low_open else '['}{lo}, {hi}]"
+
+
+def _fmt(x: float) -> str:
+    if x == math.pi:
+        return "pi"
+    return f"{x:g}"
+
+
+def _p(default, symbol, description, unit="", **kw):
+    return field(default=default, metadata={"spec": Spec(symbol, description, unit, **kw)})
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """All parameters of one delay-Vicsek run (Geiss, Kroy & Holubec, Eqs. 1-3 and 15).
+
+    Lengths are in units of the interaction radius R, times in units of the step Δt = 1.
+    """
+
+    # --- model, Eq. (1)-(2)
+    n_particles: int = _p(30, "N", "number of particles", low=1, high=10_000_000)
+    speed: float = _p(0.5, "v0", "constant speed (v0 = 0: static network, Sec. V.A)", "R/step",
+                      low=0.0, high=1e3)
+    noise: float = _p(0.0, "η", "noise amplitude: rotation uniform on [-η, η]", "rad",
+                      low=0.0, high=math.pi, live=True)
+    delay: int = _p(0, "τ", "delay of the neighbours' positions and velocities", "steps",
+                    low=0, high=100_000)
+    radius: float = _p(1.0, "R", "interaction radius (the length unit; the paper sets R = 1)", "R",
+                       low=0.0, high=1e6, low_open=True)
+    # --- space
+    boundary: str = _p("open", "", "open space or a periodic L x L box (minimum image)",
+                       choices=BOUNDARIES)
+    box_size: float = _p(0.0, "L", "periodic box side; 0 = from density, L = sqrt(N/ρ0)", "R",
+                         low=0.0, high=1e7)
+    density: float = _p(4.0, "ρ0", "number density N/L² used when box_size = 0", "1/R²",
+                        low=0.0, high=1e6, low_open=True)
+    # --- initial condition
+    init: str = _p("disc", "", "initial positions: uniform in a disc of diameter L_F at the origin "
+                   "(Sec. III) or uniform in the periodic box (Sec. VI)", choices=INITS)
+    flock_diameter: float = _p(3.0, "L_F", "diameter of the initial disc", "R", low=0.0,
+                               high=1e6, low_open=True)
+    initial_headings: str = _p("aligned", "θ_i(0)", "all along +x, or uniform random",
+                               choices=HEADING_INITS)
+    # --- leader
+    leader_position: str = _p("front", "r_L(0)", "front: (leader_front_factor·L_F/2, 0); "
+                              "center: the origin; random: a random particle",
+                              choices=LEADER_POSITIONS)
+    leader_front_factor: float = _p(1.0, "", "leader x-offset in flock radii L_F/2 for "
+                                    "leader_position = front (the paper's literal (L_F, 0) is 2)",
+                                    low=0.0, high=100.0)
+    leader_rule: str = _p("none", "", "turn: Eq. (3); kick: turned once then free (Sec. IV); "
+                          "hold: turned once and kept (Sec. V); bias: Eq. (15) on N_L leaders",
+                          choices=LEADER_RULES)
+    turn_angle: float = _p(0.0, "φ", "turn angle (per step for turn and bias, once for kick and "
+                           "hold)", "rad", low=-math.pi, high=math.pi)
+    leader_start: int = _p(0, "t_I", "step at which the leader rule switches on", "steps",
+                           low=0, high=10**12)
+    n_leaders: int = _p(1, "N_L", "number of leaders (bias draws them at random)", low=0,
+                        high=10_000_000)
+    # --- run
+    steps: int = _p(1000, "", "number of steps to simulate", "steps", low=0, high=10**12)
+    record_every: int = _p(1, "", "record (and publish) every k-th step", "steps", low=1,
+                           high=10**12)
+    seed: int = _p(0, "", "seed of the numpy Generator (initial condition, leaders, noise)",
+                   low=0, high=2**63 - 1)
+    time_step: float = _p(1.0, "Δt", "simulation time of one step, for bag and /clock stamps", "s",
+                          low=0.0, high=1e6, low_open=True)
+    frame_id: str = _p("world", "", "frame_id of the published poses")
+
+    # ------------------------------------------------------------------ derived
+    @property
+    def periodic(self) -> bool:
+        return self.boundary == "periodic"
+
+    @property
+    def box_length(self) -> float:
+        """Side L of the periodic box (from density when box_size = 0); inf for open space."""
+        if not self.periodic:
+            return math.inf
+        if self.box_size > 0:
+            return self.box_size
+        return math.sqrt(self.n_particles / self.density)
+
+    @property
+    def time_step_ns(self) -> int:
+        return int(round(self.time_step * 1e9))
+
+    def stamp_ns(self, step: int) -> int:
+        """Simulation time of step ``step``: ``step * time_step`` in integer nanoseconds."""
+        return int(step) * self.time_step_ns
+
+    @property
+    def bias_strength(self) -> float:
+        """σ = φ N_L / N (Sec. VI); 0 unless the leader rule is bias."""
+        if self.leader_rule != "bias":
+            return 0.0
+        return self.turn_angle * self.n_leaders / self.n_particles
+
+    def replace(self, **changes: Any) -> "SimParams":
+        return make_params(self.to_dict() | changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+
+SCHEMA: dict[str, Spec] = {f.name: f.metadata["spec"] for f in fields(SimParams)}
+_TYPES: dict[str, type] = {f.name: type(f.default) for f in fields(SimParams)}
+DEFAULTS: dict[str, Any] = {f.name: f.default for f in fields(SimParams)}
+
+
+def _check_value(key: str, value: Any) -> Any:
+    """Coerce ``value`` to the type of ``key`` and check its range; return the coerced value."""
+    spec, typ = SCHEMA[key], _TYPES[key]
+    rng = spec.range_text()
+    if typ is str:
+        if not isinstance(value, str):
+            raise ParameterError(f"parameter '{key}' must be a string ({rng}), got {value!r}")
+        if spec.choices and value not in spec.choices:
+            raise ParameterError(f"parameter '{key}' = {value!r} is not valid: expected {rng}")
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        kind = "an integer" if typ is int else "a number"
+        raise ParameterError(f"parameter '{key}' must be {kind} in {rng}, got {value!r}")
+    if typ is int:
+        if isinstance(value, float):
+            if not math.isfinite(value) or value != int(value):
+                raise ParameterError(
+                    f"parameter '{key}' must be an integer in {rng}, got {value!r}")
+        value = int(value)
+    else:
+        value = float(value)
+        if not math.isfinite(value):
+            raise ParameterError(f"parameter '{key}' must be finite, in {rng}; got {value!r}")
+    too_low = spec.low is not None and (value <= spec.low if spec.low_open else value < spec.low)
+    too_high = spec.high is not None and value > spec.high
+    if too_low or too_high:
+        raise ParameterError(f"parameter '{key}' = {value!r} is out of range: valid range {rng}")
+    return value
+
+
+def _validate(p: SimParams) -> None:
+    for key in SCHEMA:
+        coerced = _check_value(key, getattr(p, key))
+        object.__setattr__(p, key, coerced)
+    if p.n_leaders > p.n_particles:
+        raise ParameterError(
+            f"parameter 'n_leaders' = {p.n_leaders} exceeds n_particles = {p.n_particles}: "
+            f"valid range [0, {p.n_particles}]")
+    if p.leader_rule != "none" and p.n_leaders < 1:
+        raise ParameterError(
+            f"parameter 'n_leaders' = 0 with leader_rule = {p.leader_rule!r}: valid range "
+            f"[1, {p.n_particles}]")
+    if p.leader_rule in ("turn", "kick", "hold") and p.n_leaders != 1:
+        raise ParameterError(
+            f"parameter 'n_leaders' = {p.n_leaders} with leader_rule = {p.leader_rule!r}: this "
+            "rule drives a single leader, valid range [1, 1]")
+    if p.periodic:
+        L = p.box_length
+        if L < 3 * p.radius:
+            raise ParameterError(
+                f"periodic box too small for the cell list: L = {L:g} (box_size = {p.box_size:g},"
+                f" density = {p.density:g}) must be >= 3 R = {3 * p.radius:g}")
+        if p.init == "disc" and p.flock_diameter > L:
+            raise ParameterError(
+                f"parameter 'flock_diameter' = {p.flock_diameter:g} does not fit in the periodic "
+                f"box of side {L:g}: valid range (0, {L:g}]")
+
+
+def make_params(values: Mapping[str, Any] | None = None, /, **kw: Any) -> SimParams:
+    """Build validated :class:`SimParams` from a mapping (unknown keys are an error)."""
+    merged = dict(values or {}) | kw
+    unknown = sorted(set(merged) - set(SCHEMA))
+    if unknown:
+        raise ParameterError(
+            f"unknown parameter{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))}; "
+            f"valid keys: {', '.join(SCHEMA)}")
+    return SimParams(**merged)
+
+
+# ---------------------------------------------------------------------- YAML and overrides
+def _unwrap_ros(data: Mapping[str, Any], path: str) -> dict[str, Any]:
+    """Accept a plain mapping or a ROS params file (``node: {ros__parameters: {...}}``)."""
+    if any(isinstance(v, Mapping) and "ros__parameters" in v for v in data.values()):
+        merged: dict[str, Any] = {}
+        for node, body in data.items():
+            if not (isinstance(body, Mapping) and isinstance(body.get("ros__parameters"),
+                                                             Mapping)):
+                raise ParameterError(f"{path}: entry {node!r} has no 'ros__parameters' mapping")
+            merged.update(body["ros__parameters"])
+        return merged
+    return dict(data)
+
+
+def load_yaml(path: str | os.PathLike) -> dict[str, Any]:
+    """Read a YAML config (plain mapping or ROS params-file layout) into a dict of raw values."""
+    import yaml
+
+    path = os.fspath(path)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            text = fh.read()
+    except OSError as exc:
+        raise ParameterError(f"cannot read config file {path!r}: {exc.strerror}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ParameterError(f"config file {path!r} is not valid YAML: {exc}") from None
+    if data is None:
+        raise ParameterError(f"config file {path!r} is empty")
+    if not isinstance(data, Mapping):
+        raise ParameterError(f"config file {path!r} must hold a mapping of parameters, "
+                             f"got {type(data).__name__}")
+    return _unwrap_ros(data, path)
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Parse one ``key=value`` override; the value is read as YAML (``5``, ``0.1``, ``periodic``)."""
+    import yaml
+
+    if "=" not in text:
+        raise ParameterError(f"override {text!r} must have the form key=value")
+    key, raw = text.split("=", 1)
+    key = key.strip()
+    if key not in SCHEMA:
+        raise ParameterError(f"unknown parameter {key!r} in override {text!r}; "
+                             f"valid keys: {', '.join(SCHEMA)}")
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError:
+        value = raw
+    if _TYPES[key] is str and not isinstance(value, str):
+        value = raw.strip()
+    if isinstance(value, str) and _TYPES[key] is not str:
+        low = value.strip().lower()
+        if low in ("nan", ".nan", "inf", "+inf", "-inf", ".inf", "-.inf"):
+            value = float(low.replace(".", ""))
+    return key, value
+
+
+def config_dir() -> str:
+    """The package's config folder (works with ``pip install -e`` and from a colcon install)."""
+    return os.path.join(os.path.dirname(os.path.abspath(__file__)), "config")
+
+
+def list_configs() -> list[str]:
+    return sorted(f[:-5] for f in os.listdir(config_dir()) if f.endswith(".yaml"))
+
+
+def config_path(name_or_path: str | os.PathLike) -> str:
+    """Resolve a config: an existing file path, or the name of a packaged scenario."""
+    p = os.fspath(name_or_path)
+    if os.path.exists(p):
+        return p
+    cand = os.path.join(config_dir(), p if p.endswith(".yaml") else p + ".yaml")
+    if os.path.exists(cand):
+        return cand
+    raise ParameterError(f"config {p!r} is neither a file nor a packaged scenario; packaged "
+                         f"scenarios: {', '.join(list_configs())}")
+
+
+def load_config(name_or_path: str | os.PathLike,
+                overrides: Mapping[str, Any] | None = None) -> SimParams:
+    """YAML file (or packaged scenario name) + overrides -> validated :class:`SimParams`."""
+    values = load_yaml(config_path(name_or_path))
+    values.update(overrides or {})
+    return make_params(values)

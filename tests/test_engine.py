@@ -1,0 +1,273 @@
+"""Engine tests: oracles (cell list == brute force), invariants and hand-computed cases.
+
+No ROS anywhere in here.
+"""
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from delay_vicsek_ros import LeaderCommand, Simulation, make_params, observables, run
+from delay_vicsek_ros.engine import adjacency_brute, neighbour_counts_cells
+
+RULES = ["none", "turn", "kick", "hold", "bias"]
+
+
+def _both(params, **kw):
+    a = Simulation(params, backend="cells", **kw).run(params.steps)
+    b = Simulation(params, backend="brute", **kw).run(params.steps)
+    return a, b
+
+
+# --------------------------------------------------------------------------- oracles
+@pytest.mark.parametrize("boundary", ["open", "periodic"])
+@pytest.mark.parametrize("delay", [0, 1, 5])
+@pytest.mark.parametrize("rule", RULES)
+def test_cells_equal_brute_force(boundary, delay, rule):
+    for seed in range(4):
+        extra = dict(init="uniform", density=3.0, initial_headings="random") \
+            if boundary == "periodic" else dict(flock_diameter=8.0)
+        p = make_params(n_particles=150, boundary=boundary, delay=delay, noise=0.4, speed=0.3,
+                        leader_rule=rule, turn_angle=0.3, n_leaders=7 if rule == "bias" else 1,
+                        leader_start=3, steps=100, seed=seed, **extra)
+        a, b = _both(p)
+        np.testing.assert_allclose(a.headings, b.headings, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(a.positions, b.positions, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(20))
+@pytest.mark.parametrize("boundary", ["open", "periodic"])
+def test_neighbour_counts_equal_brute_force(seed, boundary):
+    rng = np.random.default_rng(seed)
+    L = [3.0, 3.5, 7.2, 12.0][seed % 4]
+    n = int(rng.integers(2, 300))
+    pos = rng.random((n, 2)) * L
+    got = neighbour_counts_cells(pos, 1.0, L, boundary == "periodic", 4 * n)
+    want = adjacency_brute(pos, 1.0, L, boundary == "periodic").sum(axis=1)
+    np.testing.assert_array_equal(got, want)
+
+
+def test_reciprocity_and_points_on_edges():
+    """Points exactly on cell and box edges, pairs at exactly R (not neighbours: n_ij needs < R)."""
+    L = 6.0
+    grid = np.array([(x, y) for x in (0.0, 1.0, 2.0, 3.0, 5.0, 5.999999) for y in
+                     (0.0, 0.5, 2.0, 3.0, 5.999999)])
+    for periodic in (True, False):
+        got = neighbour_counts_cells(grid, 1.0, L, periodic, 1000)
+        adj = adjacency_brute(grid, 1.0, L, periodic)
+        assert (adj == adj.T).all()
+        np.testing.assert_array_equal(got, adj.sum(axis=1))
+    # the pair at distance exactly R = 1 is not connected, at 1 - 1e-12 it is
+    two = np.array([[0.0, 0.0], [1.0, 0.0]])
+    assert neighbour_counts_cells(two, 1.0, L, False, 10).tolist() == [0, 0]
+    two[1, 0] = 1 - 1e-12
+    assert neighbour_counts_cells(two, 1.0, L, False, 10).tolist() == [1, 1]
+    # across the periodic boundary: (0.2, y) and (L - 0.3, y) are 0.5 apart
+    wrap = np.array([[0.2, 3.0], [L - 0.3, 3.0], [3.0, 0.1], [3.0, L - 0.1]])
+    assert neighbour_counts_cells(wrap, 1.0, L, True, 10).tolist() == [1, 1, 1, 1]
+    assert neighbour_counts_cells(wrap, 1.0, L, False, 10).tolist() == [0, 0, 0, 0]
+
+
+def test_cells_equal_brute_force_on_cell_edges_dynamics():
+    """A lattice flock whose particles sit on cell edges at t = 0, periodic and open."""
+    xs = np.arange(0.0, 8.0, 0.5)
+    pos = np.array([(x, y) for x in xs for y in xs])
+    rng = np.random.default_rng(3)
+    ang = rng.uniform(-0.3, 0.3, len(pos))
+    head = np.stack([np.cos(ang), np.sin(ang)], 1)
+    for boundary in ("periodic", "open"):
+        p = make_params(n_particles=len(pos), boundary=boundary, box_size=8.0, delay=2,
+                        noise=0.2, speed=0.25, steps=100, seed=5, init="uniform")
+        a, b = _both(p, initial=(pos, head))
+        np.testing.assert_allclose(a.positions, b.positions, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(a.headings, b.headings, rtol=0, atol=1e-12)
+
+
+# --------------------------------------------------------------------------- the model
+def _plain_vicsek(pos, head, eta, v0, steps, rng_noise, box=None):
+    """Textbook Vicsek (1995) update, written from scratch: average of the headings of all
+    particles within R (itself included) at the *same* time, rotated by uniform noise."""
+    pos, head = pos.copy(), head.copy()
+    out = [head.copy()]
+    for _ in range(steps):
+        d = pos[None] - pos[:, None]
+        if box:
+            d -= box * np.round(d / box)
+        nb = (d ** 2).sum(-1) < 1.0          # includes i itself (distance 0)
+        s = nb.astype(float) @ head
+        theta = np.arctan2(s[:, 1], s[:, 0]) + eta * rng_noise.uniform(-1, 1, len(pos))
+        head = np.stack([np.cos(theta), np.sin(theta)], 1)
+        pos = pos + v0 * head
+        if box:
+            pos %= box
+        out.append(head.copy())
+    return np.array(out)
+
+
+def test_tau_zero_is_standard_vicsek():
+    p = make_params(n_particles=80, boundary="periodic", box_size=5.0, noise=0.5, speed=0.2,
+                    delay=0, steps=50, seed=11, init="uniform", initial_headings="random")
+    sim = Simulation(p)
+    pos0, head0 = sim.state.positions.copy(), sim.state.headings.copy()
+    traj = sim.run(p.steps)
+    noise_rng = np.random.default_rng(np.random.SeedSequence(11).spawn(3)[2])
+    ref = _plain_vicsek(pos0, head0, 0.5, 0.2, 50, noise_rng, box=5.0)
+    np.testing.assert_allclose(traj.headings, ref, atol=1e-9)
+
+
+def test_noiseless_aligned_flock_stays_polarized():
+    for delay in (0, 5):
+        p = make_params(n_particles=200, flock_diameter=6.0, delay=delay, speed=0.5, noise=0.0,
+                        steps=1000, record_every=10)
+        traj = run(p)
+        phi = observables.polarization(traj.headings)
+        assert np.max(np.abs(phi - 1.0)) <= 1e-12
+        # the rigid flock translates along x by v0 per step
+        np.testing.assert_allclose(traj.positions[-1] - traj.positions[0],
+                                   np.tile([500.0, 0.0], (200, 1)), atol=1e-9)
+
+
+@pytest.mark.parametrize("delay", [0, 1, 3, 7])
+def test_kick_reaches_neighbour_at_step_tau_plus_one(delay):
+    """A leader kicked at step 0 changes a neighbour's heading first at step τ+1 (Eq. 1)."""
+    pos = np.array([[0.0, 0.0], [0.5, 0.0], [1.2, 0.0]])   # 0~1, 1~2, 0 !~ 2
+    head = np.tile([1.0, 0.0], (3, 1))
+    p = make_params(n_particles=3, speed=0.0, delay=delay, leader_rule="kick", turn_angle=0.5,
+                    steps=3 * delay + 6)
+    traj = Simulation(p, initial=(pos, head)).run(p.steps)
+    theta = observables.heading_angles(traj.headings)
+    assert theta[0, 0] == pytest.approx(0.5)
+    changed_1 = np.nonzero(np.abs(theta[:, 1]) > 1e-15)[0]
+    assert changed_1[0] == delay + 1
+    changed_2 = np.nonzero(np.abs(theta[:, 2]) > 1e-15)[0]
+    assert changed_2[0] == 2 * (delay + 1)   # a second hop costs another τ+1 steps
+
+
+def test_three_particles_by_hand():
+    """One step of Eq. (1) computed by hand: own undelayed heading + delayed neighbours."""
+    pos = np.array([[0.0, 0.0], [0.6, 0.0], [5.0, 5.0]])
+    head = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0]])
+    p = make_params(n_particles=3, speed=0.1, delay=0, steps=1)
+    traj = Simulation(p, initial=(pos, head)).run(1)
+    s = np.sqrt(0.5)
+    np.testing.assert_allclose(traj.headings[1], [[s, s], [s, s], [-1.0, 0.0]], atol=1e-15)
+    np.testing.assert_allclose(traj.positions[1],
+                               [[0.1 * s, 0.1 * s], [0.6 + 0.1 * s, 0.1 * s], [4.9, 5.0]],
+                               atol=1e-15)
+
+
+def test_own_heading_undelayed_neighbours_delayed():
+    """τ = 2: particle 0 sees its own h(t) but particle 1's h(t-2) and r(t-2)."""
+    pos = np.array([[0.0, 0.0], [0.8, 0.0]])
+    head = np.array([[1.0, 0.0], [1.0, 0.0]])
+    p = make_params(n_particles=2, speed=0.0, delay=2, leader_rule="hold", turn_angle=math.pi / 2,
+                    steps=4)
+    traj = Simulation(p, initial=(pos, head)).run(4)
+    th1 = observables.heading_angles(traj.headings)[:, 1]
+    # steps 1, 2: particle 1 still sees the leader's pre-hold heading (1, 0) from t-2 < 0
+    np.testing.assert_allclose(th1[:3], 0.0, atol=1e-15)
+    # step 3 = τ+1: h1(3) = norm(h1(2) + hL(0)) = norm((1,0) + (0,1)) -> π/4
+    assert th1[3] == pytest.approx(math.pi / 4, abs=1e-15)
+    # step 4: norm(h1(3) + hL(1)) with hL(1) = (0, 1)
+    want = math.atan2(math.sin(math.pi / 4) + 1, math.cos(math.pi / 4))
+    assert th1[4] == pytest.approx(want, abs=1e-15)
+
+
+def test_noise_angles_uniform():
+    """An isolated particle turns each step by exactly its noise angle ξ ~ U[-η, η]."""
+    eta = 0.7
+    p = make_params(n_particles=1, noise=eta, speed=0.3, steps=20000, seed=4)
+    traj = run(p)
+    xi = observables.turning_rates(observables.heading_angles(traj.headings))[:, 0]
+    assert np.max(np.abs(xi)) <= eta + 1e-12
+    assert stats.kstest(xi, stats.uniform(loc=-eta, scale=2 * eta).cdf).pvalue > 1e-3
+    assert np.var(xi) == pytest.approx(eta ** 2 / 3, rel=0.03)   # the paper's η²/3
+
+
+def test_periodic_positions_stay_in_box():
+    p = make_params(n_particles=400, boundary="periodic", box_size=10.0, noise=1.0, speed=0.9,
+                    delay=3, steps=300, init="uniform", initial_headings="random", seed=2)
+    traj = run(p)
+    assert traj.positions.min() >= 0.0 and traj.positions.max() < 10.0
+
+
+def test_turn_hold_bias_rules():
+    p = make_params(n_particles=30, flock_diameter=3.0, speed=0.5, leader_rule="turn",
+                    turn_angle=0.01, steps=50, delay=1)
+    th = observables.heading_angles(run(p).headings)
+    np.testing.assert_allclose(np.diff(th[:, 0]), 0.01, atol=1e-13)
+    p = p.replace(leader_rule="hold", turn_angle=0.3)
+    th = observables.heading_angles(run(p).headings)
+    np.testing.assert_allclose(th[:, 0], 0.3, atol=1e-14)
+    # bias leaders: their update is the free one rotated by φ -> with η = 0 and everything
+    # aligned, a lone biased particle turns by exactly φ per step
+    p = make_params(n_particles=1, leader_rule="bias", n_leaders=1, turn_angle=0.02, steps=20,
+                    leader_start=5)
+    th = observables.heading_angles(run(p).headings)[:, 0]
+    np.testing.assert_allclose(np.diff(th), [0.0] * 5 + [0.02] * 15, atol=1e-14)
+
+
+def test_live_command_at_named_step_and_late_command():
+    p = make_params(n_particles=5, speed=0.0, steps=10)
+    sim = Simulation(p, commands=[])
+    sim.schedule(LeaderCommand("turn", 0.1, 4, (2,)))
+    traj = sim.run(6)
+    th = observables.heading_angles(traj.headings)[:, 2]
+    assert np.abs(th[:5]).max() < 1e-15 and th[5] == pytest.approx(0.1)
+    sim.schedule(LeaderCommand("release", 0.0, 1, (2,)))    # for a step already past
+    applied = sim.step()
+    assert applied[0].late and applied[0].applied_step == 6
+
+
+def test_translation_and_rotation_equivariance():
+    p = make_params(n_particles=60, flock_diameter=5.0, delay=2, speed=0.3, noise=0.0,
+                    initial_headings="random", steps=60, seed=9)
+    sim = Simulation(p)
+    pos0, head0 = sim.state.positions.copy(), sim.state.headings.copy()
+    base = sim.run(p.steps)
+    a = 0.7
+    rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    shift = np.array([12.5, -3.25])
+    moved = Simulation(p, initial=(pos0 @ rot.T + shift, head0 @ rot.T)).run(p.steps)
+    np.testing.assert_allclose(moved.positions, base.positions @ rot.T + shift, atol=1e-9)
+    np.testing.assert_allclose(moved.headings, base.headings @ rot.T, atol=1e-9)
+
+
+def test_seeded_reproducibility_and_reset():
+    p = make_params(n_particles=100, noise=0.3, delay=2, steps=40, seed=7,
+                    leader_rule="bias", n_leaders=5, turn_angle=0.1)
+    sim = Simulation(p)
+    a = sim.run(p.steps)
+    sim.reset()
+    b = sim.run(p.steps)
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.headings, b.headings)
+    c = run(p.replace(seed=8))
+    assert not np.array_equal(a.positions, c.positions)
+
+
+def test_static_network_v0_zero():
+    p = make_params(n_particles=200, speed=0.0, flock_diameter=10.0, leader_rule="hold",
+                    leader_position="center", turn_angle=0.1, steps=30)
+    traj = run(p)
+    assert np.array_equal(traj.positions[0], traj.positions[-1])
+    theta = observables.heading_angles(traj.headings)
+    # information only spreads: no particle overshoots the leader's fixed angle (averaging)
+    assert theta.max() <= 0.1 + 1e-14 and theta.min() >= -1e-14
+
+
+def test_initial_conditions():
+    p = make_params(n_particles=2000, flock_diameter=3.0, leader_rule="kick", turn_angle=1.0)
+    sim = Simulation(p)
+    pos = sim.state.positions
+    r = np.hypot(pos[1:, 0], pos[1:, 1])
+    assert r.max() <= 1.5
+    # uniform in the disc: the fraction inside radius 0.75 is 1/4
+    assert abs(np.mean(r < 0.75) - 0.25) < 0.03
+    np.testing.assert_allclose(pos[0], [1.5, 0.0])         # leader on the front rim
+    # the straight history: r(-k) = r(0) - k v0 x̂
+    p5 = p.replace(delay=5)
+    s5 = Simulation(p5)
+    r_back, h_back = s5.state.delayed(5)
+    np.testing.assert_allclose(r_back, s5.state.positions - [2.5, 0.0], atol=1e-15)
+    assert np.all(h_back[:, 0] == 1.0)
