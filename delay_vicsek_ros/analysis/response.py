@@ -1,0 +1,278 @@
+"""Linear response of the flock to biased leaders (Sec. VI, Fig. 6).
+
+κ(t) = Φ̄(t−1) × Φ̄(t) (Eq. 16, z-component of the cross product of consecutive mean headings;
+dimensionless, ≈ the mean turning angle per step in rad) comes from
+``delay_vicsek_ros.observables.curvature``: for mean headings recorded at steps 0..T−1 it returns
+(T−1,) values, ``kappa[k]`` being κ at step k+1 — the default ``steps`` of
+:func:`curvature_stats` follows that convention.
+
+* :func:`curvature_stats` — ⟨κ⟩ and (Δκ)² = ⟨κ²⟩ − ⟨κ⟩² after the transient t_I.
+* :func:`response_slope` — α in ⟨κ⟩ = α σ (σ = φ N_L / N), weighted least squares through 0.
+* :func:`fit_saturation` — (Δκ)² ≈ a τ / (τ + b) (Fig. 6d; the paper finds a = 5.57, b = 0.5).
+* :func:`gaussian_fit` — P(κ) at σ = 0 with its Gaussian fit and normality tests (Fig. 6a).
+"""
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Any, NamedTuple
+
+import numpy as np
+from scipy import optimize, stats
+
+from ._checks import AnalysisError, as_float_array, check_int, check_real
+from .timeseries import batch_means_error
+
+__all__ = [
+    "CurvatureStats", "ResponseSlope", "SaturationFit", "GaussianFit",
+    "curvature_stats", "response_slope", "saturation_model", "fit_saturation", "gaussian_fit",
+]
+
+
+class CurvatureStats(NamedTuple):
+    """Steady-state statistics of κ (Sec. VI).
+
+    ``mean`` ⟨κ⟩ and ``var`` (Δκ)²: the average over runs of each run's time average (population
+    variance about the run's own mean). ``n``: samples used per run. ``mean_error`` /
+    ``var_error``: standard errors of ``mean`` / ``var`` — from the spread of the R run values,
+    std(ddof=1)/√R, for R ≥ 2 runs; from batch means (``n_batches``) for one run. The paper's error
+    bars ("standard deviations of these averages computed from 10 independent realizations") are
+    ``run_means.std(ddof=1)`` = ``mean_error · √R``. ``run_means``, ``run_vars``: (R,) per run.
+    """
+
+    mean: float
+    var: float
+    n: int
+    mean_error: float
+    var_error: float
+    run_means: np.ndarray
+    run_vars: np.ndarray
+
+
+class ResponseSlope(NamedTuple):
+    """α of ⟨κ⟩ = α σ with its standard error, the reduced χ² and the number of points used."""
+
+    alpha: float
+    alpha_error: float
+    chi2_reduced: float
+    n_points: int
+
+
+class SaturationFit(NamedTuple):
+    """(Δκ)² ≈ a τ/(τ + b): parameters, their covariance (2, 2) and standard errors."""
+
+    a: float
+    b: float
+    cov: np.ndarray
+    a_error: float
+    b_error: float
+
+
+class GaussianFit(NamedTuple):
+    """Histogram of samples with its maximum-likelihood normal fit.
+
+    ``mean``, ``std``: ML estimates (std with ddof = 0). ``bin_edges`` (B+1,), ``bin_centers``
+    (B,), ``density`` (B,) normalised histogram (integrates to 1), ``fitted`` (B,) normal pdf at
+    the bin centres. ``ks_statistic``: sup |F_emp − F_normal(mean, std)| (Kolmogorov-Smirnov
+    distance to the fitted normal; ~0.9/√n for Gaussian data). ``pvalue``: D'Agostino-Pearson
+    K² normality test (skewness + kurtosis; small p rejects a Gaussian). ``n``: sample count.
+    """
+
+    mean: float
+    std: float
+    bin_edges: np.ndarray
+    bin_centers: np.ndarray
+    density: np.ndarray
+    fitted: np.ndarray
+    ks_statistic: float
+    pvalue: float
+    n: int
+
+
+# --------------------------------------------------------------------------- ⟨κ⟩, (Δκ)²
+def curvature_stats(kappa: Any, transient: float = 0, steps: Any = None, *,
+                    n_batches: int = 10) -> CurvatureStats:
+    """⟨κ⟩ and (Δκ)² of the steady state after the transient (Sec. VI, Eq. 16, Fig. 6b,c).
+
+    Parameters
+    ----------
+    kappa : (T,) one run or (R, T) R independent runs of κ(t) (dimensionless).
+    transient : t_I in steps; samples with ``steps >= transient`` are kept (the paper: t_I = 10^4,
+        then t = 2·10^4 steps of averaging).
+    steps : (T,) step of each sample; default ``arange(1, T+1)`` (κ needs Φ̄(t−1), so the first
+        value of :func:`observables.curvature` applied to steps 0..T belongs to step 1).
+    n_batches : batch count for the error bars of a single run (needs >= 2 samples per batch).
+    """
+    k = as_float_array("kappa", kappa, ndim=(1, 2))
+    k2 = k[None, :] if k.ndim == 1 else k
+    n_t = k2.shape[1]
+    if steps is None:
+        t = np.arange(1, n_t + 1, dtype=np.float64)
+    else:
+        t = as_float_array("steps", steps, ndim=1)
+        if t.shape[0] != n_t:
+            raise AnalysisError(f"steps has {t.shape[0]} entries but kappa has {n_t} samples "
+                                "per run")
+    transient = check_real("transient", transient)
+    keep = t >= transient
+    n = int(np.count_nonzero(keep))
+    if n < 2:
+        raise AnalysisError(f"only {n} sample(s) of kappa lie at or after the transient "
+                            f"t_I = {transient:g} (last step {t[-1]:g}); need at least 2")
+    x = k2[:, keep]
+    run_means = x.mean(axis=1)
+    run_vars = x.var(axis=1)
+    r = x.shape[0]
+    if r >= 2:
+        mean_err = float(run_means.std(ddof=1) / math.sqrt(r))
+        var_err = float(run_vars.std(ddof=1) / math.sqrt(r))
+    else:
+        nb = check_int("n_batches", n_batches, 2)
+        if n < 2 * nb:
+            mean_err = var_err = math.nan
+        else:
+            mean_err = batch_means_error(x[0], nb).error
+            dev2 = (x[0] - run_means[0]) ** 2
+            var_err = batch_means_error(dev2, nb).error
+    return CurvatureStats(float(run_means.mean()), float(run_vars.mean()), n, mean_err, var_err,
+                          run_means, run_vars)
+
+
+# --------------------------------------------------------------------------- α
+def response_slope(sigmas: Any, mean_kappas: Any, errors: Any = None,
+                   linear_max_sigma: float | None = None) -> ResponseSlope:
+    """Response slope α of ⟨κ⟩ = α σ (Sec. VI, Fig. 6b; the paper: α ≈ 1/(1+τ) for σ τ ≪ 1).
+
+    Weighted least squares through the origin: α = Σ w σ ⟨κ⟩ / Σ w σ², w = 1/err².
+    With ``errors`` the standard error is 1/√(Σ w σ²) (errors taken as absolute) and
+    ``chi2_reduced`` = Σ w (⟨κ⟩ − ασ)² / (n − 1) tests the linear law; without, w = 1 and the
+    error follows from the residual scatter (``chi2_reduced`` is then ``nan``).
+
+    Parameters
+    ----------
+    sigmas : (K,) bias strengths σ = φ N_L / N (rad). mean_kappas : (K,) ⟨κ⟩ at each σ.
+    errors : (K,) positive standard errors of ⟨κ⟩, or None.
+    linear_max_sigma : use only points with |σ| <= this (the linear-response regime).
+    """
+    s = as_float_array("sigmas", sigmas, ndim=1)
+    y = as_float_array("mean_kappas", mean_kappas, ndim=1)
+    if y.shape != s.shape:
+        raise AnalysisError(f"mean_kappas has shape {y.shape} but sigmas has {s.shape}")
+    if errors is not None:
+        e = as_float_array("errors", errors, ndim=1)
+        if e.shape != s.shape:
+            raise AnalysisError(f"errors has shape {e.shape} but sigmas has {s.shape}")
+        if np.any(e <= 0):
+            raise AnalysisError("errors must all be > 0")
+    else:
+        e = None
+    keep = np.ones(s.shape, dtype=bool)
+    if linear_max_sigma is not None:
+        lim = check_real("linear_max_sigma", linear_max_sigma, 0.0, low_open=True)
+        keep = np.abs(s) <= lim
+    s, y = s[keep], y[keep]
+    w = np.ones_like(s) if e is None else 1.0 / e[keep] ** 2
+    sxx = float(np.sum(w * s * s))
+    if sxx == 0.0:
+        raise AnalysisError("response_slope needs at least one point with sigma != 0"
+                            + ("" if linear_max_sigma is None
+                               else f" and |sigma| <= linear_max_sigma = {linear_max_sigma:g}"))
+    alpha = float(np.sum(w * s * y) / sxx)
+    n = s.shape[0]
+    resid = y - alpha * s
+    if e is not None:
+        err = 1.0 / math.sqrt(sxx)
+        chi2 = float(np.sum(w * resid ** 2) / (n - 1)) if n > 1 else math.nan
+    else:
+        err = math.sqrt(float(np.sum(resid ** 2)) / (n - 1) / sxx) if n > 1 else math.nan
+        chi2 = math.nan
+    return ResponseSlope(alpha, err, chi2, n)
+
+
+# --------------------------------------------------------------------------- (Δκ)²(τ)
+def saturation_model(tau: Any, a: float, b: float) -> np.ndarray:
+    """The empirical fit of Fig. 6d: (Δκ)²(τ) = a τ / (τ + b) (τ in steps)."""
+    tau = np.asarray(tau, dtype=np.float64)
+    return a * tau / (tau + b)
+
+
+def fit_saturation(taus: Any, variances: Any, errors: Any = None,
+                   p0: tuple[float, float] | None = None) -> SaturationFit:
+    """Fit (Δκ)² ≈ a τ/(τ + b) to the curvature variance vs delay (Sec. VI, Fig. 6d).
+
+    Non-linear least squares (``scipy.optimize.curve_fit``, b constrained >= 0); with ``errors``
+    (absolute standard errors) the covariance is not rescaled by the residuals. The start point
+    defaults to the Lineweaver-Burk line 1/V = 1/a + (b/a)/τ through the points with τ, V > 0.
+
+    Parameters
+    ----------
+    taus : (K,) delays τ >= 0 (steps). variances : (K,) (Δκ)² at each τ.
+    errors : (K,) positive errors of the variances, or None (then K >= 3 is required).
+    """
+    t = as_float_array("taus", taus, ndim=1)
+    v = as_float_array("variances", variances, ndim=1)
+    if v.shape != t.shape:
+        raise AnalysisError(f"variances has shape {v.shape} but taus has {t.shape}")
+    if np.any(t < 0):
+        raise AnalysisError("taus must be >= 0")
+    e = None
+    if errors is not None:
+        e = as_float_array("errors", errors, ndim=1)
+        if e.shape != t.shape:
+            raise AnalysisError(f"errors has shape {e.shape} but taus has {t.shape}")
+        if np.any(e <= 0):
+            raise AnalysisError("errors must all be > 0")
+    need = 2 if e is not None else 3
+    if np.count_nonzero(t > 0) < need:
+        raise AnalysisError(f"fit_saturation needs at least {need} points with tau > 0 to fit "
+                            f"a and b{'' if e is not None else ' without errors'}; got "
+                            f"{np.count_nonzero(t > 0)}")
+    if p0 is None:
+        pos = (t > 0) & (v > 0)
+        a0, b0 = float(np.max(v)), float(np.median(t[t > 0]))
+        if np.count_nonzero(pos) >= 2:
+            slope, icpt = np.polyfit(1.0 / t[pos], 1.0 / v[pos], 1)
+            if icpt > 0 and slope >= 0:
+                a0, b0 = 1.0 / icpt, slope / icpt
+        p0 = (a0, max(b0, 1e-6))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optimize.OptimizeWarning)
+        try:
+            popt, pcov = optimize.curve_fit(
+                saturation_model, t, v, p0=p0, sigma=e, absolute_sigma=e is not None,
+                bounds=([-np.inf, 0.0], [np.inf, np.inf]), max_nfev=10_000)
+        except RuntimeError as exc:
+            raise AnalysisError(f"fit_saturation did not converge: {exc}") from None
+    a, b = float(popt[0]), float(popt[1])
+    perr = np.sqrt(np.clip(np.diag(pcov), 0, np.inf))
+    return SaturationFit(a, b, np.asarray(pcov), float(perr[0]), float(perr[1]))
+
+
+# --------------------------------------------------------------------------- P(κ)
+def gaussian_fit(samples: Any, bins: Any = "auto") -> GaussianFit:
+    """P(κ) as a density histogram with its Gaussian fit (Sec. VI, Fig. 6a: Gaussian at σ = 0).
+
+    Parameters
+    ----------
+    samples : κ values, any shape (flattened); at least 20 finite values with a non-zero spread.
+    bins : anything ``numpy.histogram`` accepts (count, edges or a rule name; default "auto").
+
+    A test for "Gaussian": ``pvalue`` (D'Agostino-Pearson) not small and ``ks_statistic`` of the
+    order of 1/√n. Uniform or bimodal samples give a tiny p-value and a KS distance that does
+    not shrink with n. Both tests assume independent samples: a long, time-correlated κ(t)
+    series (and the paper's 10 × 2·10^4 values) makes the K² test reject on tiny deviations, so
+    thin it to roughly one value per correlation time (or judge by ``ks_statistic``) first.
+    """
+    x = as_float_array("samples", samples, min_size=20).ravel()
+    mean, std = float(x.mean()), float(x.std())
+    if not std > 0:
+        raise AnalysisError("samples have zero spread: cannot fit a Gaussian")
+    try:
+        density, edges = np.histogram(x, bins=bins, density=True)
+    except (TypeError, ValueError) as exc:
+        raise AnalysisError(f"bins = {bins!r} is not valid for numpy.histogram: {exc}") from None
+    centers = 0.5 * (edges[1:] + edges[:-1])
+    fitted = stats.norm.pdf(centers, mean, std)
+    ks = float(stats.kstest(x, "norm", args=(mean, std)).statistic)
+    pvalue = float(stats.normaltest(x).pvalue)
+    return GaussianFit(mean, std, edges, centers, density, fitted, ks, pvalue, x.shape[0])
