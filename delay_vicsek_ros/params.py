@@ -48,6 +48,8 @@ class Spec:
     def range_text(self) -> str:
         if self.choices:
             return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.low is None and self.high is None:
+            return "any"
         lo = "-inf" if self.low is None else _fmt(self.low)
         hi = "inf" if self.high is None else _fmt(self.high)
         return f"{'(' if self.low_open else '['}{lo}, {hi}]"
@@ -56,6 +58,8 @@ class Spec:
 def _fmt(x: float) -> str:
     if x == math.pi:
         return "pi"
+    if x == -math.pi:
+        return "-pi"
     return f"{x:g}"
 
 
@@ -118,7 +122,7 @@ class SimParams:
                    low=0, high=2**63 - 1)
     time_step: float = _p(1.0, "Δt", "simulation time of one step, for bag and /clock stamps", "s",
                           low=0.0, high=1e6, low_open=True)
-    frame_id: str = _p("world", "", "frame_id of the published poses")
+    frame_id: str = _p("world", "", "frame_id of the published poses (no NUL)")
 
     # ------------------------------------------------------------------ derived
     @property

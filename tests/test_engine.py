@@ -271,3 +271,23 @@ def test_initial_conditions():
     r_back, h_back = s5.state.delayed(5)
     np.testing.assert_allclose(r_back, s5.state.positions - [2.5, 0.0], atol=1e-15)
     assert np.all(h_back[:, 0] == 1.0)
+
+
+def test_fork_continues_identically_and_independently():
+    p = make_params(n_particles=120, noise=0.2, delay=3, boundary="periodic", init="uniform",
+                    density=3.0, steps=30, seed=1)
+    sim = Simulation(p)
+    for _ in range(20):
+        sim.step()
+    branch = sim.fork()
+    a = sim.run(15)
+    b = branch.run(15)
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.headings, b.headings)
+    # a branch with a bias command diverges, the parent is untouched by it
+    c = sim.fork(commands=[LeaderCommand("bias", 0.1, sim.step_index, (0, 1, 2))])
+    c.run(5)
+    d = sim.fork()
+    d.run(5)
+    assert not np.array_equal(c.state.headings, d.state.headings)
+    with pytest.raises(ValueError, match="delay and n_particles must equal"):
+        sim.fork(params=p.replace(delay=4))

@@ -170,6 +170,33 @@ class Simulation:
         for cmd in (scenario_commands(p, self.leaders) if commands is None else commands):
             self.schedule(cmd)
 
+    def fork(self, *, params: SimParams | None = None,
+             commands: list[LeaderCommand] | None = None) -> "Simulation":
+        """An independent copy at the current step (state, controls, pending commands and the
+        noise stream's position), e.g. to branch several biased runs off one shared transient.
+
+        ``params``: replacement parameters for the branch; only fields that do not change the
+        state's layout may differ (``delay`` and ``n_particles`` must match).
+        ``commands``: replaces the pending commands of the copy (default: keep them).
+        """
+        import copy
+
+        new = copy.copy(self)
+        if params is not None:
+            if (params.delay, params.n_particles) != (self.params.delay, self.params.n_particles):
+                raise ValueError("fork: delay and n_particles must equal those of the parent "
+                                 f"({self.params.delay}, {self.params.n_particles})")
+            new.params = params
+            new._noise_amplitude = params.noise
+        new.state = self.state.copy()
+        new.controls = self.controls.copy()
+        new._noise_rng = copy.deepcopy(self._noise_rng)
+        new.applied = list(self.applied)
+        new._pending = []
+        for cmd in (list(self._pending) if commands is None else commands):
+            new.schedule(cmd)
+        return new
+
     @property
     def step_index(self) -> int:
         return self.state.step

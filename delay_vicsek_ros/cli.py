@@ -1,0 +1,197 @@
+"""``delay-vicsek``: the project's command line (one entry, sub-commands).
+
+Bad input (unknown keys, wrong types, out-of-range values, unreadable or empty YAML, an existing
+output without ``--force``) ends with a one-line error naming the key, the value and the valid
+range, exit status 2, and no Python traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from .params import SCHEMA, DEFAULTS, ParameterError, config_path, list_configs, load_config, \
+    parse_override
+
+EXIT_USAGE = 2
+
+
+class UserError(Exception):
+    """A user error the CLI reports in one line (exit status 2). Sub-command modules raise it
+    (or a ValueError subclass of the package) for bad input."""
+
+
+CliError = UserError
+
+
+def _overrides(args) -> dict:
+    values = dict(parse_override(s) for s in (args.set or []))
+    if getattr(args, "seed", None) is not None:
+        values["seed"] = args.seed
+    if getattr(args, "every", None) is not None:
+        values["record_every"] = args.every
+    if getattr(args, "steps", None) is not None:
+        values["steps"] = args.steps
+    return values
+
+
+def _progress(total: int, desc: str, quiet: bool):
+    """A tqdm bar on stderr (steps as the unit); a no-op when quiet."""
+    if quiet:
+        return None, lambda: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=desc, unit="step", file=sys.stderr, mininterval=0.5,
+               dynamic_ncols=True, leave=False)
+    last = [0]
+
+    def update(step: int) -> None:
+        bar.update(step - last[0])
+        last[0] = step
+
+    return update, bar.close
+
+
+def cmd_run(args) -> int:
+    from .batch import record_run
+
+    params = load_config(args.config, _overrides(args))
+    out = os.path.abspath(args.out)
+    if os.path.exists(out) and not args.force:
+        raise CliError(f"output bag {out} exists; use --force to overwrite it")
+    update, close = _progress(params.steps, "simulating", args.quiet)
+    # keep the tracks of at most 200 particles (leaders first) at most 2000 times, for the plot
+    import numpy as np
+
+    track = np.unique(np.concatenate([
+        np.asarray(_scenario_leaders(params), np.int64),
+        np.arange(min(params.n_particles, 200))]))[:200]
+    frames = params.steps // params.record_every + 1
+    stride = max(1, frames // 2000)
+    tracks: list = []
+    track_steps: list = []
+
+    def on_frame(step, pos, head):
+        if (step // params.record_every) % stride == 0:
+            tracks.append(pos[track].copy())
+            track_steps.append(step)
+        if update is not None:
+            update(step)
+
+    try:
+        res = record_run(params, out, overwrite=args.force, on_frame=on_frame)
+    finally:
+        close()
+    print(f"scenario {args.config}: N={params.n_particles} tau={params.delay} "
+          f"eta={params.noise:g} v0={params.speed:g} rule={params.leader_rule} "
+          f"phi={params.turn_angle:g} seed={params.seed}")
+    _print_polarization(res.steps, res.polarization)
+    print(f"bag: {res.bag_path} ({len(res.steps)} frames on /flock/poses)")
+    if res.interrupted:
+        print(f"interrupted at step {res.steps[-1] if len(res.steps) else 0}: the bag holds "
+              "every frame recorded so far", file=sys.stderr)
+    if not args.no_plot:
+        from .report import plot_run
+
+        png = args.plot or out.rstrip(os.sep) + ".png"
+        plot_run(params, np.asarray(track_steps), np.asarray(tracks), track, res.steps,
+                 res.polarization, res.leaders, png)
+        print(f"plot: {png}")
+    return 130 if res.interrupted else 0
+
+
+def _scenario_leaders(params):
+    """Leader indices of a scenario (cheap: draws only the initial condition)."""
+    from .engine import initial_state
+
+    return initial_state(params)[1]
+
+
+def _print_polarization(steps, phi, rows: int = 11) -> None:
+    import numpy as np
+
+    if len(steps) == 0:
+        return
+    idx = np.unique(np.linspace(0, len(steps) - 1, rows).round().astype(int))
+    print("   step   polarization")
+    for i in idx:
+        print(f"{steps[i]:7d}   {phi[i]:.6f}")
+
+
+def cmd_params(args) -> int:
+    """Print the parameter table (Markdown) that the README quotes."""
+    print("| name | symbol | meaning | unit | default | valid range | live |")
+    print("|---|---|---|---|---|---|---|")
+    for key, spec in SCHEMA.items():
+        d = DEFAULTS[key]
+        print(f"| `{key}` | {spec.symbol} | {spec.description} | {spec.unit} | `{d}` | "
+              f"{spec.range_text()} | {'yes' if spec.live else ''} |")
+    return 0
+
+
+def cmd_scenarios(args) -> int:
+    for name in list_configs():
+        with open(config_path(name), encoding="utf-8") as fh:
+            first = fh.readline().lstrip("# ").rstrip()
+        print(f"{name:22s} {first}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="delay-vicsek", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("run", help="run a scenario without ROS and record it to an MCAP bag")
+    p.add_argument("config", help="YAML file or packaged scenario name (see 'scenarios')")
+    p.add_argument("--out", required=True, help="output bag directory (rosbag2 layout)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a parameter (repeatable), e.g. --set delay=5")
+    p.add_argument("--seed", type=int, help="seed (same as --set seed=S)")
+    p.add_argument("--steps", type=int, help="number of steps (same as --set steps=T)")
+    p.add_argument("--every", type=int, help="record every k-th step (--set record_every=k)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing bag")
+    p.add_argument("--plot", help="PNG path (default: OUT.png)")
+    p.add_argument("--no-plot", action="store_true", help="skip the plot")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_run)
+
+    # sub-commands owned by other modules register themselves here (each module defines
+    # ``register(subparsers)``; a missing module simply contributes nothing)
+    import importlib
+
+    for mod in ("delay_vicsek_ros.nodes.demo", "delay_vicsek_ros.experiments.commands"):
+        try:
+            module = importlib.import_module(mod)
+        except ModuleNotFoundError as exc:
+            if exc.name is not None and mod.startswith(exc.name):
+                continue
+            raise
+        module.register(sub)
+
+    p = sub.add_parser("params", help="print the parameter table")
+    p.set_defaults(func=cmd_params)
+    p = sub.add_parser("scenarios", help="list the packaged scenario configs")
+    p.set_defaults(func=cmd_scenarios)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    import msg_tools
+
+    from .engine import CommandError
+
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    try:
+        return args.func(args)
+    except (ParameterError, CliError, CommandError, msg_tools.BagError, msg_tools.MsgError,
+            UserError) as exc:
+        print(f"delay-vicsek: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("delay-vicsek: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
