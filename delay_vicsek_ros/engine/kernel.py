@@ -26,7 +26,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["step_cells", "neighbour_counts_cells", "cell_grid"]
+__all__ = ["step_cells", "neighbour_counts_cells", "cell_grid", "workspace"]
 
 
 @njit(cache=True, inline="always")
@@ -76,12 +76,16 @@ def cell_grid(pos, radius, box, periodic, cap):
 
 
 @njit(cache=True)
-def _sort_into_cells(pos, x0, y0, side, nx, ny):
-    """Counting sort of particles by cell. Returns (order, cell_start) with cell_start[nx*ny]=N."""
+def _sort_into_cells(pos, x0, y0, side, nx, ny, cell, order, start):
+    """Counting sort of particles by cell (x-major, y-minor) into the workspace arrays.
+
+    On return ``order[k]`` is the k-th particle in cell order and the particles of cell c are
+    ``order[start[c]:start[c+1]]``.
+    """
     n = pos.shape[0]
     ncell = nx * ny
-    cell = np.empty(n, np.int64)
-    start = np.zeros(ncell + 1, np.int64)
+    for c in range(ncell + 1):
+        start[c] = 0
     for i in range(n):
         cx = int((pos[i, 0] - x0) / side)
         cy = int((pos[i, 1] - y0) / side)
@@ -98,13 +102,14 @@ def _sort_into_cells(pos, x0, y0, side, nx, ny):
         start[c + 1] += 1
     for c in range(ncell):
         start[c + 1] += start[c]
-    fill = start[:ncell].copy()
-    order = np.empty(n, np.int64)
+    # fill positions: reuse start shifted by one slot, then restore
     for i in range(n):
         c = cell[i]
-        order[fill[c]] = i
-        fill[c] += 1
-    return order, start
+        order[start[c]] = i
+        start[c] += 1
+    for c in range(ncell, 0, -1):
+        start[c] = start[c - 1]
+    start[0] = 0
 
 
 @njit(cache=True, inline="always")
@@ -126,8 +131,15 @@ def _pair_range(X, Y, HX, HY, AX, AY, b0, b1, xa, ya, hxa, hya, r2):
     return sax, say
 
 
+def workspace(n: int, cap: int) -> tuple:
+    """Scratch arrays of the kernel for n particles and at most ``cap`` cells (allocated once)."""
+    return (np.empty(n, np.int64), np.empty(n, np.int64), np.empty(cap + 1, np.int64),
+            np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n))
+
+
 @njit(cache=True)
-def _neighbour_sums(dpos, dhead, radius, box, periodic, cap, sums):
+def _neighbour_sums(dpos, dhead, radius, box, periodic, cap, sums,
+                    cell, order, start, X, Y, HX, HY, AX, AY):
     """sums[i] += Σ_{j≠i, |dpos_i − dpos_j| < radius} dhead[j]   (in place; O(N)).
 
     Particles are counting-sorted into cells (x-major, y-minor), so that the cells (cx, cy..cy+k)
@@ -138,20 +150,16 @@ def _neighbour_sums(dpos, dhead, radius, box, periodic, cap, sums):
     particle's coordinates by ±L, so no per-pair minimum-image arithmetic is needed.
     """
     x0, y0, side, nx, ny = cell_grid(dpos, radius, box, periodic, cap)
-    order, start = _sort_into_cells(dpos, x0, y0, side, nx, ny)
+    _sort_into_cells(dpos, x0, y0, side, nx, ny, cell, order, start)
     n = dpos.shape[0]
-    X = np.empty(n)
-    Y = np.empty(n)
-    HX = np.empty(n)
-    HY = np.empty(n)
     for k in range(n):
         i = order[k]
         X[k] = dpos[i, 0]
         Y[k] = dpos[i, 1]
         HX[k] = dhead[i, 0]
         HY[k] = dhead[i, 1]
-    AX = np.zeros(n)
-    AY = np.zeros(n)
+        AX[k] = 0.0
+        AY[k] = 0.0
     r2 = radius * radius
     for cx in range(nx):
         # the next column, and the x-shift that brings its particles next to this column
@@ -229,7 +237,11 @@ def neighbour_counts_cells(pos, radius, box, periodic, cap):
     ones = np.zeros((n, 2))
     ones[:, 0] = 1.0
     sums = np.zeros((n, 2))
-    _neighbour_sums(pos, ones, radius, box, periodic, cap, sums)
+    cell = np.empty(n, np.int64)
+    order = np.empty(n, np.int64)
+    start = np.empty(cap + 1, np.int64)
+    _neighbour_sums(pos, ones, radius, box, periodic, cap, sums, cell, order, start,
+                    np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n))
     out = np.empty(n, np.int64)
     for i in range(n):
         out[i] = int(sums[i, 0] + 0.5)
@@ -238,16 +250,21 @@ def neighbour_counts_cells(pos, radius, box, periodic, cap):
 
 @njit(cache=True)
 def step_cells(cur_pos, cur_head, del_pos, del_head, noise, driven, rotation,
-               speed, radius, box, periodic, cap, out_pos, out_head):
+               speed, radius, box, periodic, cap, out_pos, out_head, sums,
+               cell, order, start, X, Y, HX, HY, AX, AY):
     """Advance one step; writes ``out_pos`` (N,2) and ``out_head`` (N,2).
 
     cur_pos, cur_head : (N,2) r(t), h(t).    del_pos, del_head : (N,2) r(t-τ), h(t-τ).
     noise : (N,) ξ_i in [-η, η].   driven : (N,) bool.   rotation : (N,) b_i in rad.
     ``out_*`` may alias the delayed arrays (they are read before being written) but not cur_*.
+    ``sums`` (N,2) and the rest are scratch arrays from :func:`workspace` (no allocation here).
     """
     n = cur_pos.shape[0]
-    sums = cur_head.copy()
-    _neighbour_sums(del_pos, del_head, radius, box, periodic, cap, sums)
+    for i in range(n):
+        sums[i, 0] = cur_head[i, 0]
+        sums[i, 1] = cur_head[i, 1]
+    _neighbour_sums(del_pos, del_head, radius, box, periodic, cap, sums,
+                    cell, order, start, X, Y, HX, HY, AX, AY)
     for i in range(n):
         if driven[i]:
             hx = cur_head[i, 0]

@@ -23,7 +23,7 @@ import numpy as np
 from ..params import SimParams
 from .brute import step_brute
 from .initial import choose_leaders, initial_configuration, straight_history
-from .kernel import step_cells
+from .kernel import step_cells, workspace
 from .leaders import LeaderCommand, LeaderControls, scenario_commands
 
 __all__ = ["State", "Trajectory", "Simulation", "AppliedCommand", "initial_state", "run"]
@@ -167,6 +167,8 @@ class Simulation:
         self.applied: list[AppliedCommand] = []
         self._noise_amplitude = p.noise
         self._cap = max(4 * p.n_particles, 1024)
+        self._sums = np.empty((p.n_particles, 2))
+        self._work = workspace(p.n_particles, self._cap)
         for cmd in (scenario_commands(p, self.leaders) if commands is None else commands):
             self.schedule(cmd)
 
@@ -190,6 +192,8 @@ class Simulation:
             new._noise_amplitude = params.noise
         new.state = self.state.copy()
         new.controls = self.controls.copy()
+        new._sums = np.empty_like(self._sums)
+        new._work = workspace(self.params.n_particles, self._cap)
         new._noise_rng = copy.deepcopy(self._noise_rng)
         new.applied = list(self.applied)
         new._pending = []
@@ -250,7 +254,7 @@ class Simulation:
                 out_p, out_h = rp[old], rh[old]
             step_cells(rp[cur], rh[cur], rp[old], rh[old], noise, self.controls.driven,
                        self.controls.rotation, p.speed, p.radius, box, p.periodic, self._cap,
-                       out_p, out_h)
+                       out_p, out_h, self._sums, *self._work)
             if depth == 1:
                 rp[old], rh[old] = out_p, out_h
         else:
