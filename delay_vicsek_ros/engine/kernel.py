@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, uint64
 
 __all__ = ["step_cells", "neighbour_counts_cells", "cell_grid", "workspace"]
 
@@ -113,33 +113,36 @@ def _sort_into_cells(pos, x0, y0, side, nx, ny, cell, order, start):
 
 
 @njit(cache=True, inline="always")
-def _pair_range(X, Y, HX, HY, AX, AY, b0, b1, xa, ya, hxa, hya, r2):
+def _pair_range(P, A, b0, b1, xa, ya, hxa, hya, r2):
     """Pairs (a, b) for b in [b0, b1): add h_b to a (returned) and h_a to every b (in place).
 
-    ``xa, ya`` are a's coordinates already shifted by the periodic image of b's cells.
+    ``P[b] = (x, y, hx, hy)`` in cell order, ``A[b]`` the accumulated neighbour headings. ``xa,
+    ya`` are a's coordinates already shifted by the periodic image of b's cells. Indices are
+    unsigned so that numba emits no negative-index wrap-around code in this innermost loop, and
+    the neighbour test is a mask (no branch to mispredict).
     """
     sax = 0.0
     say = 0.0
     for b in range(b0, b1):
-        dx = X[b] - xa
-        dy = Y[b] - ya
+        dx = P[b, 0] - xa
+        dy = P[b, 1] - ya
         w = 1.0 if dx * dx + dy * dy < r2 else 0.0
-        sax += w * HX[b]
-        say += w * HY[b]
-        AX[b] += w * hxa
-        AY[b] += w * hya
+        sax += w * P[b, 2]
+        say += w * P[b, 3]
+        A[b, 0] += w * hxa
+        A[b, 1] += w * hya
     return sax, say
 
 
 def workspace(n: int, cap: int) -> tuple:
-    """Scratch arrays of the kernel for n particles and at most ``cap`` cells (allocated once)."""
+    """Scratch arrays of the kernel for n particles and at most ``cap`` cells (allocated once):
+    cell (n,), order (n,), start (cap+1,), P (n,4) and A (n,2)."""
     return (np.empty(n, np.int64), np.empty(n, np.int64), np.empty(cap + 1, np.int64),
-            np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n))
+            np.empty((n, 4)), np.empty((n, 2)))
 
 
 @njit(cache=True)
-def _neighbour_sums(dpos, dhead, radius, box, periodic, cap, sums,
-                    cell, order, start, X, Y, HX, HY, AX, AY):
+def _neighbour_sums(dpos, dhead, radius, box, periodic, cap, sums, cell, order, start, P, A):
     """sums[i] += Σ_{j≠i, |dpos_i − dpos_j| < radius} dhead[j]   (in place; O(N)).
 
     Particles are counting-sorted into cells (x-major, y-minor), so that the cells (cx, cy..cy+k)
@@ -154,13 +157,14 @@ def _neighbour_sums(dpos, dhead, radius, box, periodic, cap, sums,
     n = dpos.shape[0]
     for k in range(n):
         i = order[k]
-        X[k] = dpos[i, 0]
-        Y[k] = dpos[i, 1]
-        HX[k] = dhead[i, 0]
-        HY[k] = dhead[i, 1]
-        AX[k] = 0.0
-        AY[k] = 0.0
+        P[k, 0] = dpos[i, 0]
+        P[k, 1] = dpos[i, 1]
+        P[k, 2] = dhead[i, 0]
+        P[k, 3] = dhead[i, 1]
+        A[k, 0] = 0.0
+        A[k, 1] = 0.0
     r2 = radius * radius
+    one = uint64(1)
     for cx in range(nx):
         # the next column, and the x-shift that brings its particles next to this column
         cxn = cx + 1
@@ -172,30 +176,24 @@ def _neighbour_sums(dpos, dhead, radius, box, periodic, cap, sums,
                 sxn = box
             else:
                 has_next = False
-        base = cxn * ny
+        base = uint64(cxn * ny)
+        own = uint64(cx * ny)
         for cy in range(ny):
-            c = cx * ny + cy
-            a1 = start[c + 1]
-            for a in range(start[c], a1):
-                xa = X[a]
-                ya = Y[a]
-                hxa = HX[a]
-                hya = HY[a]
-                tx = 0.0
-                ty = 0.0
-                # own column: rest of own cell, then cell cy+1
+            c = own + uint64(cy)
+            a1 = uint64(start[c + one])
+            for a in range(uint64(start[c]), a1):
+                xa = P[a, 0]
+                ya = P[a, 1]
+                hxa = P[a, 2]
+                hya = P[a, 3]
+                # own column: rest of own cell, then cell cy+1 (wrapping to row 0)
                 if cy + 1 < ny:
-                    s1, s2 = _pair_range(X, Y, HX, HY, AX, AY, a + 1, start[c + 2],
+                    tx, ty = _pair_range(P, A, a + one, uint64(start[c + uint64(2)]),
                                          xa, ya, hxa, hya, r2)
-                    tx += s1
-                    ty += s2
                 else:
-                    s1, s2 = _pair_range(X, Y, HX, HY, AX, AY, a + 1, a1, xa, ya, hxa, hya, r2)
-                    tx += s1
-                    ty += s2
+                    tx, ty = _pair_range(P, A, a + one, a1, xa, ya, hxa, hya, r2)
                     if periodic:
-                        o = cx * ny
-                        s1, s2 = _pair_range(X, Y, HX, HY, AX, AY, start[o], start[o + 1],
+                        s1, s2 = _pair_range(P, A, uint64(start[own]), uint64(start[own + one]),
                                              xa, ya - box, hxa, hya, r2)
                         tx += s1
                         ty += s2
@@ -206,28 +204,31 @@ def _neighbour_sums(dpos, dhead, radius, box, periodic, cap, sums,
                     hi = cy + 1
                     if lo < 0:
                         if periodic:
-                            s1, s2 = _pair_range(X, Y, HX, HY, AX, AY, start[base + ny - 1],
-                                                 start[base + ny], xs, ya + box, hxa, hya, r2)
+                            s1, s2 = _pair_range(P, A, uint64(start[base + uint64(ny - 1)]),
+                                                 uint64(start[base + uint64(ny)]),
+                                                 xs, ya + box, hxa, hya, r2)
                             tx += s1
                             ty += s2
                         lo = 0
                     if hi >= ny:
                         if periodic:
-                            s1, s2 = _pair_range(X, Y, HX, HY, AX, AY, start[base],
-                                                 start[base + 1], xs, ya - box, hxa, hya, r2)
+                            s1, s2 = _pair_range(P, A, uint64(start[base]),
+                                                 uint64(start[base + one]),
+                                                 xs, ya - box, hxa, hya, r2)
                             tx += s1
                             ty += s2
                         hi = ny - 1
-                    s1, s2 = _pair_range(X, Y, HX, HY, AX, AY, start[base + lo],
-                                         start[base + hi + 1], xs, ya, hxa, hya, r2)
+                    s1, s2 = _pair_range(P, A, uint64(start[base + uint64(lo)]),
+                                         uint64(start[base + uint64(hi + 1)]),
+                                         xs, ya, hxa, hya, r2)
                     tx += s1
                     ty += s2
-                AX[a] += tx
-                AY[a] += ty
+                A[a, 0] += tx
+                A[a, 1] += ty
     for k in range(n):
         i = order[k]
-        sums[i, 0] += AX[k]
-        sums[i, 1] += AY[k]
+        sums[i, 0] += A[k, 0]
+        sums[i, 1] += A[k, 1]
 
 
 @njit(cache=True)
@@ -237,11 +238,9 @@ def neighbour_counts_cells(pos, radius, box, periodic, cap):
     ones = np.zeros((n, 2))
     ones[:, 0] = 1.0
     sums = np.zeros((n, 2))
-    cell = np.empty(n, np.int64)
-    order = np.empty(n, np.int64)
-    start = np.empty(cap + 1, np.int64)
-    _neighbour_sums(pos, ones, radius, box, periodic, cap, sums, cell, order, start,
-                    np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n))
+    _neighbour_sums(pos, ones, radius, box, periodic, cap, sums, np.empty(n, np.int64),
+                    np.empty(n, np.int64), np.empty(cap + 1, np.int64), np.empty((n, 4)),
+                    np.empty((n, 2)))
     out = np.empty(n, np.int64)
     for i in range(n):
         out[i] = int(sums[i, 0] + 0.5)
@@ -251,7 +250,7 @@ def neighbour_counts_cells(pos, radius, box, periodic, cap):
 @njit(cache=True)
 def step_cells(cur_pos, cur_head, del_pos, del_head, noise, driven, rotation,
                speed, radius, box, periodic, cap, out_pos, out_head, sums,
-               cell, order, start, X, Y, HX, HY, AX, AY):
+               cell, order, start, P, A):
     """Advance one step; writes ``out_pos`` (N,2) and ``out_head`` (N,2).
 
     cur_pos, cur_head : (N,2) r(t), h(t).    del_pos, del_head : (N,2) r(t-τ), h(t-τ).
@@ -264,7 +263,7 @@ def step_cells(cur_pos, cur_head, del_pos, del_head, noise, driven, rotation,
         sums[i, 0] = cur_head[i, 0]
         sums[i, 1] = cur_head[i, 1]
     _neighbour_sums(del_pos, del_head, radius, box, periodic, cap, sums,
-                    cell, order, start, X, Y, HX, HY, AX, AY)
+                    cell, order, start, P, A)
     for i in range(n):
         if driven[i]:
             hx = cur_head[i, 0]
