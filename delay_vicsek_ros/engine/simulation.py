@@ -168,6 +168,7 @@ class Simulation:
         self._noise_amplitude = p.noise
         self._cap = max(4 * p.n_particles, 1024)
         self._sums = np.empty((p.n_particles, 2))
+        self._spare = (np.empty((p.n_particles, 2)), np.empty((p.n_particles, 2)))
         self._work = workspace(p.n_particles, self._cap)
         for cmd in (scenario_commands(p, self.leaders) if commands is None else commands):
             self.schedule(cmd)
@@ -193,6 +194,7 @@ class Simulation:
         new.state = self.state.copy()
         new.controls = self.controls.copy()
         new._sums = np.empty_like(self._sums)
+        new._spare = (np.empty_like(self._sums), np.empty_like(self._sums))
         new._work = workspace(self.params.n_particles, self._cap)
         new._noise_rng = copy.deepcopy(self._noise_rng)
         new.applied = list(self.applied)
@@ -249,7 +251,7 @@ class Simulation:
         rp, rh = st.positions_history, st.headings_history
         if self.backend == "cells":
             if depth == 1:   # τ = 0: the output may not alias the current arrays
-                out_p, out_h = np.empty_like(rp[cur]), np.empty_like(rh[cur])
+                out_p, out_h = self._spare
             else:
                 out_p, out_h = rp[old], rh[old]
             step_cells(rp[cur], rh[cur], rp[old], rh[old], noise, self.controls.driven,
