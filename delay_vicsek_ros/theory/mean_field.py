@@ -42,6 +42,8 @@ from typing import Callable
 import numba
 import numpy as np
 import scipy.linalg
+
+from ..analysis.response import saturation_model  # the one definition, shared with the fits
 from scipy.optimize import curve_fit
 
 from ._checks import (ParameterError, check_generator, check_int, check_real,
@@ -639,33 +641,23 @@ def curvature_statistics(n_particles: int, delay: int, turn_angle: float, noise:
 
 
 # ------------------------------------------------------------------------ saturation fit
-def saturation_model(tau, a: float, b: float):
-    """The paper's empirical form a τ / (τ + b)."""
-    tau = np.asarray(tau, dtype=np.float64)
-    return a * tau / (tau + b)
-
-
 def fit_saturation(taus, values, *, sigma=None) -> tuple[float, float, np.ndarray]:
-    """Least-squares fit of a τ/(τ+b) (scipy ``curve_fit``); returns (a, b, 2×2 covariance).
+    """Least-squares fit of a τ/(τ+b); returns (a, b, 2×2 covariance).
 
-    ``sigma``: optional standard errors of ``values`` (then the covariance is absolute).
+    A thin wrapper over :func:`delay_vicsek_ros.analysis.fit_saturation` (the one fit the
+    simulations and the theory share), translating its errors into this module's
+    :class:`ParameterError`. ``sigma``: optional standard errors of ``values``.
     """
+    from ..analysis import AnalysisError
+    from ..analysis import fit_saturation as _fit
+
     t = check_real_array("taus", taus, min_size=3).ravel()
     v = check_real_array("values", values, min_size=3).ravel()
     if t.shape != v.shape:
         raise ParameterError(
             f"parameters 'taus' and 'values' must have the same length, got {t.size} and {v.size}")
-    if np.any(t < 0):
-        raise ParameterError("parameter 'taus' must be >= 0: valid range [0, inf)")
-    if sigma is not None:
-        sigma = check_real_array("sigma", sigma).ravel()
-        if sigma.shape != v.shape or np.any(sigma <= 0):
-            raise ParameterError(
-                "parameter 'sigma' must be positive and have the length of 'values'")
-    scale = float(np.max(np.abs(v))) or 1.0
-    popt, pcov = curve_fit(saturation_model, t, v / scale, p0=(1.0, 1.0),
-                           sigma=None if sigma is None else sigma / scale,
-                           absolute_sigma=sigma is not None, maxfev=20000)
-    a, b = float(popt[0] * scale), float(popt[1])
-    cov = np.array(pcov, dtype=np.float64) * np.array([[scale * scale, scale], [scale, 1.0]])
-    return a, b, cov
+    try:
+        fit = _fit(t, v, None if sigma is None else check_real_array("sigma", sigma).ravel())
+    except AnalysisError as exc:
+        raise ParameterError(str(exc)) from None
+    return float(fit.a), float(fit.b), np.asarray(fit.cov, dtype=np.float64)
