@@ -656,6 +656,8 @@ def fit_saturation(taus, values, *, sigma=None) -> tuple[float, float, np.ndarra
     if t.shape != v.shape:
         raise ParameterError(
             f"parameters 'taus' and 'values' must have the same length, got {t.size} and {v.size}")
+    if np.any(t < 0):
+        raise ParameterError("parameter 'taus' must be >= 0: valid range [0, inf)")
     try:
         fit = _fit(t, v, None if sigma is None else check_real_array("sigma", sigma).ravel())
     except AnalysisError as exc:
