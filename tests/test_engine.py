@@ -291,3 +291,18 @@ def test_fork_continues_identically_and_independently():
     assert not np.array_equal(c.state.headings, d.state.headings)
     with pytest.raises(ValueError, match="delay and n_particles must equal"):
         sim.fork(params=p.replace(delay=4))
+
+
+def test_dilute_periodic_box_uses_coarser_cells():
+    """A big box with few particles: the cell grid is capped (no out-of-range cell index)."""
+    from delay_vicsek_ros.engine.kernel import cell_grid
+    pos = np.random.default_rng(0).random((10, 2)) * 200.0
+    _, _, side, nx, ny = cell_grid(pos, 1.0, 200.0, True, 1024)
+    assert nx * ny <= 1024 and side >= 1.0
+    p = make_params(n_particles=10, boundary="periodic", box_size=200.0, init="uniform",
+                    noise=0.3, steps=20, initial_headings="random")
+    a, b = _both(p)
+    np.testing.assert_allclose(a.positions, b.positions, atol=1e-12)
+    for n in (2, 3, 5):
+        got = neighbour_counts_cells(pos[:n], 1.0, 200.0, True, 4 * n)
+        assert got.tolist() == adjacency_brute(pos[:n], 1.0, 200.0, True).sum(1).tolist()

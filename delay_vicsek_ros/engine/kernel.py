@@ -44,12 +44,17 @@ def _wrap(x, L):
 def cell_grid(pos, radius, box, periodic, cap):
     """Return (x0, y0, cell_side, nx, ny) of a grid with cells of side >= radius.
 
-    Periodic: nx = ny = floor(L / R) cells of side L / nx. Open: a grid over the bounding box of
-    ``pos``; the cell side doubles until the grid has at most ``cap`` cells (still correct, since a
-    larger cell never hides a neighbour).
+    Periodic: nx = ny = floor(L / R) cells of side L / nx (halved while there would be more than
+    ``cap`` cells). Open: a grid over the bounding box of ``pos``; the cell side doubles until the
+    grid has at most ``cap`` cells (still correct, since a larger cell never hides a neighbour).
+    ``cap`` must be >= 9 (the smallest periodic grid); the caller's ``start`` array holds cap + 1.
     """
     if periodic:
+        # floor(L / R) cells per side (>= 3: the box is at least 3R); fewer, larger cells if
+        # that grid would exceed ``cap`` cells (a dilute box) -- never fewer than 3 per side
         n = int(math.floor(box / radius))
+        while n * n > cap and n > 3:
+            n = max(3, n // 2)
         return 0.0, 0.0, box / n, n, n
     x0 = pos[0, 0]
     x1 = pos[0, 0]
@@ -238,6 +243,7 @@ def neighbour_counts_cells(pos, radius, box, periodic, cap):
     ones = np.zeros((n, 2))
     ones[:, 0] = 1.0
     sums = np.zeros((n, 2))
+    cap = max(cap, 9)
     _neighbour_sums(pos, ones, radius, box, periodic, cap, sums, np.empty(n, np.int64),
                     np.empty(n, np.int64), np.empty(cap + 1, np.int64), np.empty((n, 4)),
                     np.empty((n, 2)))
