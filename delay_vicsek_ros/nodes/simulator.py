@@ -1,0 +1,407 @@
+"""simulator: the delay-Vicsek engine as a ROS 2 node.
+
+Publishes every ``record_every``-th step as /flock/poses (PoseArray CDR bytes from msg_tools,
+identical to the frames of the batch bag of the same config and seed), /clock (sim time of that
+frame), /flock/provenance (latched, at the start of each run) and /flock/status (JSON events).
+Leader commands arrive on /flock/commands and are scheduled in the engine for the step they name.
+
+Flow control: with ``consumers: "analyzer,recorder"`` no frame is published before those nodes
+are subscribed and have said hello on /flock/ack, and never more than ``max_in_flight`` frames
+beyond what each of them has acknowledged, so a reliable subscriber with a queue of
+``queue_depth`` >= ``max_in_flight`` frames cannot lose a frame however fast the engine runs.
+
+    python -m delay_vicsek_ros.nodes.simulator --ros-args --params-file config/sudden_turn.yaml \\
+        -p rate_hz:=50.0
+
+Services (std_srvs/Trigger): ~/start, ~/pause, ~/step (one frame), ~/reset (back to step 0 with
+the scenario's scripted commands; stays paused).
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+from rclpy.node import Node
+from rcl_interfaces.msg import SetParametersResult
+
+import msg_tools
+
+from ..batch import provenance
+from ..engine import CommandError, LeaderCommand, Simulation
+from . import common as C
+
+
+class SimulatorNode(C.QosMixin, Node):
+    """States: waiting (for consumers / the script) -> running <-> paused -> finished."""
+
+    def __init__(self, *, node_name: str = "simulator", qos_profiles=None, **kwargs):
+        """``qos_profiles``: optional {kind: QoSProfile} replacing common.qos(kind)."""
+        super().__init__(node_name, **kwargs)
+        self._qos_profiles = dict(qos_profiles or {})
+        from rosgraph_msgs.msg import Clock
+        from geometry_msgs.msg import PoseArray
+        from std_msgs.msg import String
+        from std_srvs.srv import Trigger
+
+        self.params = C.declare_sim_params(self)
+        p = self.params
+        P = C.declare_node_param
+        self.rate_hz = P(self, "rate_hz", 0.0, "frames per second of wall time; 0 = as fast as "
+                         "possible (flow control permitting)", low=0.0, high=1e6)
+        self.autostart = P(self, "autostart", True, "start as soon as the consumers and the "
+                           "script are there; false: wait for the ~/start service")
+        self.consumers = C.split_names(P(
+            self, "consumers", "", "comma-separated node names (e.g. 'analyzer,recorder') that "
+            "must be subscribed to /flock/poses before the first frame and whose acks on "
+            "/flock/ack gate publishing (flow control); empty: none"))
+        self.min_subscribers = P(self, "min_subscribers", 0, "do not start before /flock/poses "
+                                 "has at least this many matched subscriptions", low=0, high=1000)
+        self.max_in_flight = P(self, "max_in_flight", 8, "frames a consumer may be behind its "
+                               "last ack before publishing pauses", low=1, high=100000)
+        self.ack_timeout = P(self, "ack_timeout", 10.0, "seconds without an ack from a lagging "
+                             "consumer before it is dropped from flow control (status "
+                             "'consumer_lost')", low=0.1, high=1e6)
+        self.queue_depth = P(self, "queue_depth", C.FRAME_DEPTH, "KEEP_LAST depth of "
+                             "/flock/poses and /clock", low=1, high=100000)
+        self.wait_for_script = P(self, "wait_for_script", False, "do not start before a "
+                                 "'script' message has arrived on /flock/commands (from the "
+                                 "leader_controller), so scripted commands at step 0 are on time")
+        self.schedule_scenario = P(self, "schedule_scenario", False, "schedule the scenario's own "
+                                   "leader commands (leader_rule, turn_angle, leader_start) "
+                                   "without a leader_controller; do not combine with a scripted "
+                                   "leader_controller (the command would be applied twice)")
+        self.exit_on_finish = P(self, "exit_on_finish", False, "after the last step, wait until "
+                                "every consumer acknowledged every frame, then exit (status 0)")
+        self.progress_period = P(self, "progress_period", 0.0, "log a progress line every so "
+                                 "many wall seconds while running; 0 = never", low=0.0, high=1e6)
+        if self.max_in_flight > self.queue_depth:
+            raise C.NodeError(f"parameter 'max_in_flight' = {self.max_in_flight} exceeds "
+                              f"queue_depth = {self.queue_depth}: frames could be dropped from "
+                              f"the publisher's queue; valid range [1, {self.queue_depth}]")
+
+        self.add_pre_set_parameters_callback(C.coerce_live_parameters)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._after_set_parameters)
+
+        frames = self._qos("frames", self.queue_depth)
+        self._pub_poses = self.create_publisher(PoseArray, C.POSES, frames)
+        self._pub_clock = self.create_publisher(Clock, C.CLOCK, frames)
+        self._pub_prov = self.create_publisher(String, C.PROVENANCE, self._qos("latched"))
+        self.status = C.Status(self)
+        self.create_subscription(String, C.COMMANDS, self._on_commands, self._qos("events"),
+                                 raw=True)
+        self.create_subscription(String, C.ACK, self._on_ack, self._qos("ack", 50), raw=True)
+        for name, cb in (("start", self._srv_start), ("pause", self._srv_pause),
+                         ("step", self._srv_step), ("reset", self._srv_reset)):
+            self.create_service(Trigger, f"~/{name}", cb)
+
+        self.sim = Simulation(p, commands=[])
+        self.leaders = tuple(int(i) for i in self.sim.leaders)
+        self._script: list[LeaderCommand] = []      # scripted commands (replayed on reset)
+        self._script_seen = False
+        if self.schedule_scenario:
+            from ..engine import scenario_commands
+            self._script = scenario_commands(p, self.sim.leaders)
+            self._script_seen = True
+        for cmd in self._script:
+            self.sim.schedule(cmd)
+        self._acks: dict[str, tuple[int, float]] = {}   # node -> (frames acked, wall time)
+        self._lost: set[str] = set()
+        self._published = 0            # frames published since the node started
+        self._run_frames = 0           # frames of the current run
+        self._frames = None            # the engine's iterate() generator of the current run
+        self._published_through = -1   # step of the last frame published in this run
+        self._state = "waiting"
+        self._start_requested = self.autostart
+        self._timer = None
+        self._blocked_since = None
+        self.done = False
+        self.exit_status = 0
+        self._t_start = None
+        self._last_progress = 0.0
+        self._waiting_for = None
+        self._check_timer = self.create_timer(0.05, self._check)
+        self.status.event("ready", n_particles=p.n_particles, steps=p.steps,
+                          record_every=p.record_every, n_leaders=len(self.leaders),
+                          consumers=self.consumers, rate_hz=self.rate_hz)
+
+    # ------------------------------------------------------------------ parameters
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        new, reason = C.validate_live_change(self.params, parameters)
+        if new is None:
+            return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    def _after_set_parameters(self, parameters) -> None:
+        for prm in parameters:
+            if prm.name == "noise" and prm.value != self.sim.noise_amplitude:
+                self.sim.set_noise(prm.value)
+                self.params = self.sim.params
+                # the next update t -> t+1 uses it: h(t+1) is the first state it shapes
+                self.status.event("noise_changed", noise=self.sim.noise_amplitude,
+                                  from_step=self.sim.step_index + 1)
+
+    # ------------------------------------------------------------------ commands
+    def _on_commands(self, data: bytes) -> None:
+        try:
+            source, cmds = C.parse_commands(msg_tools.decode_string(data))
+            for cmd in cmds:
+                cmd.validate(self.params.n_particles)
+        except (CommandError, msg_tools.MsgError) as exc:
+            self.status.event("command_rejected", reason=str(exc), step=self.sim.step_index)
+            return
+        if source == "script":
+            self._script_seen = True
+        for cmd in cmds:
+            if source == "script":
+                self._script.append(cmd)
+            self._schedule(cmd, source)
+
+    def _schedule(self, cmd: LeaderCommand, source: str) -> None:
+        """Schedule ``cmd``; one for a step whose frame is already out takes effect at the next
+        step (reported as late)."""
+        if cmd.step <= self._published_through:
+            late = LeaderCommand(cmd.rule, cmd.angle, self._published_through + 1, cmd.leaders)
+            self.status.event("command_late", command=C.command_dict(cmd),
+                              requested_step=cmd.step, applied_step=late.step,
+                              reason=f"step {cmd.step} was already published")
+            cmd = late
+        self.sim.schedule(cmd)
+        self.status.event("command_scheduled", source=source, command=C.command_dict(cmd))
+
+    # ------------------------------------------------------------------ flow control
+    def _on_ack(self, data: bytes) -> None:
+        try:
+            name, frames, _stamp = C.parse_ack(data)
+        except CommandError as exc:
+            self.status.event("error", reason=str(exc))
+            return
+        if name not in self.consumers:
+            return
+        self._acks[name] = (frames, time.monotonic())
+        if name in self._lost:
+            self._lost.discard(name)
+            self.status.event("consumer_back", consumer=name)
+        if self._state == "running" and self._timer is not None and self._timer.is_canceled() \
+                and self._may_publish():
+            self._timer.reset()
+
+    def _may_publish(self) -> bool:
+        now = time.monotonic()
+        for name in self.consumers:
+            if name in self._lost:
+                continue
+            frames, t = self._acks.get(name, (0, now))
+            if self._published - frames >= self.max_in_flight:
+                if now - t > self.ack_timeout and (self._blocked_since is not None and
+                                                   now - self._blocked_since > self.ack_timeout):
+                    self._lost.add(name)
+                    self.status.event("consumer_lost", consumer=name, acked=frames,
+                                      published=self._published,
+                                      reason=f"no ack for {self.ack_timeout:g} s; dropped from "
+                                             "flow control")
+                    continue
+                if self._blocked_since is None:
+                    self._blocked_since = now
+                return False
+        self._blocked_since = None
+        return True
+
+    def _missing(self) -> list[str]:
+        """What the run still waits for before its first frame."""
+        missing = []
+        if self.consumers:
+            subs = {i.node_name for i in self.get_subscriptions_info_by_topic(C.POSES)}
+            for name in self.consumers:
+                if name not in self._acks:
+                    missing.append(f"{name} (no hello on {C.ACK})")
+                elif name not in subs:
+                    missing.append(f"{name} (not subscribed to {C.POSES})")
+        need = max(len(self.consumers), self.min_subscribers)
+        if self._pub_poses.get_subscription_count() < need:
+            missing.append(f"{need} matched subscriptions of {C.POSES} "
+                           f"(have {self._pub_poses.get_subscription_count()})")
+        if self.wait_for_script and not self._script_seen:
+            missing.append(f"the leader script on {C.COMMANDS}")
+        return missing
+
+    # ------------------------------------------------------------------ run control
+    def _check(self) -> None:
+        """Slow housekeeping timer (20 Hz): start when ready, progress, finish/exit."""
+        if self._state == "waiting" and self._start_requested:
+            missing = self._missing()
+            if missing:
+                if missing != self._waiting_for:
+                    self._waiting_for = missing
+                    self.status.event("waiting", waiting_for=missing)
+                return
+            self._begin_run()
+            self._go()
+        elif self._state == "running":
+            if self.progress_period > 0:
+                now = time.monotonic()
+                if now - self._last_progress >= self.progress_period:
+                    self._last_progress = now
+                    self.get_logger().info(
+                        f"progress step={self._published_through}/{self.params.steps} "
+                        f"fps={self._fps():.1f}")
+            if self._timer is not None and self._timer.is_canceled() and self._may_publish():
+                self._timer.reset()   # an ack timeout dropped a consumer
+        elif self._state == "finished" and self.exit_on_finish:
+            pending = [n for n in self.consumers if n not in self._lost
+                       and self._acks.get(n, (0, 0.0))[0] < self._published]
+            waited = time.monotonic() - self._t_finished
+            if not pending or waited > self.ack_timeout:
+                if pending:
+                    self.status.event("consumer_lost", consumer=",".join(pending),
+                                      reason="final frames not acknowledged")
+                C.request_exit(self, "finished")
+
+    def _begin_run(self) -> None:
+        p = self.params
+        self._frames = self.sim.iterate(p.steps, p.record_every)
+        self._published_through = -1
+        self._run_frames = 0
+        cmds = sorted(self.sim.pending, key=lambda c: c.step)
+        prov = provenance(p, self.sim.leaders, cmds, source="live")
+        self._pub_prov.publish(msg_tools.encode_string(json.dumps(prov, sort_keys=True)))
+        self._t_start = time.monotonic()
+        self._state = "paused"
+
+    def _go(self) -> None:
+        if self._state != "paused":
+            return
+        self._state = "running"
+        period = 1.0 / self.rate_hz if self.rate_hz > 0 else 0.0
+        if self._timer is None or self._timer.timer_period_ns != int(period * 1e9):
+            if self._timer is not None:
+                self.destroy_timer(self._timer)
+            self._timer = self.create_timer(period, self._tick)
+        else:
+            self._timer.reset()
+        self.status.event("started", step=max(self._published_through, 0),
+                          rate_hz=self.rate_hz)
+
+    def _halt(self) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+
+    def _tick(self) -> None:
+        if self._state != "running":
+            self._halt()
+            return
+        if not self._may_publish():
+            if self.rate_hz == 0:
+                self._halt()      # resumed by the next ack (no busy loop)
+            return
+        self._publish_frame()
+
+    def _publish_frame(self) -> bool:
+        """Advance to the next frame and publish it; False when the run is over."""
+        sim, p = self.sim, self.params
+        n_applied = len(sim.applied)
+        try:
+            step, pos, head = next(self._frames)
+        except StopIteration:
+            self._finish()
+            return False
+        stamp = p.stamp_ns(step)
+        self._pub_poses.publish(msg_tools.encode_pose_array(pos, head, stamp, p.frame_id))
+        self._pub_clock.publish(msg_tools.encode_clock(stamp))
+        self._published += 1
+        self._run_frames += 1
+        self._published_through = step
+        for a in sim.applied[n_applied:]:
+            self.status.event("command_applied", command=C.command_dict(a.command),
+                              applied_step=a.applied_step)
+        if step >= p.steps - p.steps % p.record_every:
+            # the generator has nothing left: finish now rather than at the next tick
+            self._finish()
+        return True
+
+    def _fps(self) -> float:
+        dt = time.monotonic() - self._t_start if self._t_start else 0.0
+        return self._run_frames / dt if dt > 0 else 0.0
+
+    def _finish(self) -> None:
+        if self._state == "finished":
+            return
+        self._halt()
+        wall = time.monotonic() - self._t_start
+        self._state = "finished"
+        self._t_finished = time.monotonic()
+        self.status.event("finished", step=self._published_through, frames=self._run_frames,
+                          wall_s=round(wall, 4), fps=round(self._fps(), 2))
+
+    # ------------------------------------------------------------------ services
+    def _srv_start(self, request, response):
+        if self._state == "finished":
+            response.success, response.message = False, "run finished; call ~/reset first"
+        elif self._state == "running":
+            response.success, response.message = True, "already running"
+        elif self._state == "waiting":
+            self._start_requested = True
+            response.success = True
+            response.message = "starting as soon as ready: " + (", ".join(self._missing())
+                                                                 or "now")
+        else:
+            self._go()
+            response.success, response.message = True, f"running from step " \
+                f"{max(self._published_through, 0)}"
+        return response
+
+    def _srv_pause(self, request, response):
+        if self._state == "running":
+            self._halt()
+            self._state = "paused"
+            self.status.event("paused", step=self._published_through)
+            response.success, response.message = True, f"paused at step {self._published_through}"
+        else:
+            if self._state == "waiting":
+                self._start_requested = False
+            response.success, response.message = True, f"not running ({self._state})"
+        return response
+
+    def _srv_step(self, request, response):
+        if self._state == "waiting":
+            missing = self._missing()
+            if missing:
+                response.success = False
+                response.message = "not ready: waiting for " + ", ".join(missing)
+                return response
+            self._begin_run()
+        if self._state == "running":
+            self._halt()
+            self._state = "paused"
+            self.status.event("paused", step=self._published_through)
+        if self._state == "finished":
+            response.success, response.message = False, "run finished; call ~/reset first"
+        elif not self._may_publish():
+            response.success, response.message = False, "flow control: consumers are behind"
+        elif self._publish_frame():
+            response.success = True
+            response.message = f"published step {self._published_through}"
+        else:
+            response.success, response.message = False, "run finished"
+        return response
+
+    def _srv_reset(self, request, response):
+        self._halt()
+        self.sim.reset(self.sim.params, commands=list(self._script))
+        self._state = "waiting"
+        self._start_requested = False
+        self._waiting_for = None
+        self._published_through = -1
+        self.status.event("reset", scripted_commands=len(self._script))
+        response.success = True
+        response.message = "reset to step 0 (paused; call ~/start)"
+        return response
+
+
+def main(args: list[str] | None = None) -> int:
+    return C.run_node(SimulatorNode, sys.argv if args is None else args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
