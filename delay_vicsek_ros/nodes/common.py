@@ -5,7 +5,7 @@ spin loop. One place for each, so the nodes stay thin.
 rclpy is imported here (this module is only for the nodes); the pure helpers (command JSON,
 ``ros_env``, ``scenario_leaders``) need no running ROS graph.
 
-Topics (see ``README_nodes.md`` for the full table):
+Topics (see the README, section "ROS 2 nodes", for the full table):
 
 * ``/flock/poses``       geometry_msgs/PoseArray — one message per published frame (CDR from
   ``msg_tools.encode_pose_array``; header.stamp = step * time_step, sim time).
