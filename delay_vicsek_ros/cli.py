@@ -54,6 +54,7 @@ def _progress(total: int, desc: str, quiet: bool):
 
 def cmd_run(args) -> int:
     from .batch import record_run
+    from .engine import leader_indices
 
     params = load_config(args.config, _overrides(args))
     out = os.path.abspath(args.out)
@@ -64,7 +65,7 @@ def cmd_run(args) -> int:
     import numpy as np
 
     track = np.unique(np.concatenate([
-        np.asarray(_scenario_leaders(params), np.int64),
+        np.asarray(leader_indices(params), np.int64),
         np.arange(min(params.n_particles, 200))]))[:200]
     frames = params.steps // params.record_every + 1
     stride = max(1, frames // 2000)
@@ -98,13 +99,6 @@ def cmd_run(args) -> int:
                  res.polarization, res.leaders, png)
         print(f"plot: {png}")
     return 130 if res.interrupted else 0
-
-
-def _scenario_leaders(params):
-    """Leader indices of a scenario (cheap: draws only the initial condition)."""
-    from .engine import initial_state
-
-    return initial_state(params)[1]
 
 
 def _print_polarization(steps, phi, rows: int = 11) -> None:

@@ -26,7 +26,8 @@ from .initial import choose_leaders, initial_configuration, straight_history
 from .kernel import step_cells, workspace
 from .leaders import LeaderCommand, LeaderControls, scenario_commands
 
-__all__ = ["State", "Trajectory", "Simulation", "AppliedCommand", "initial_state", "run"]
+__all__ = ["State", "Trajectory", "Simulation", "AppliedCommand", "initial_state", "leader_indices",
+           "run"]
 
 
 @dataclass(frozen=True)
@@ -109,6 +110,11 @@ def initial_state(params: SimParams, init_rng: np.random.Generator | None = None
         ring_p[(-lag) % depth] = hp[lag]
         ring_h[(-lag) % depth] = hh[lag]
     return State(0, ring_p, ring_h), leaders
+
+
+def leader_indices(params: SimParams) -> np.ndarray:
+    """The leader indices a scenario's seed gives (the same the batch run and the nodes use)."""
+    return initial_state(params)[1]
 
 
 def _check_initial(params: SimParams, positions, headings) -> tuple[np.ndarray, np.ndarray]:

@@ -25,7 +25,7 @@ import os
 import signal
 from typing import Any, Iterable, Mapping
 
-from ..engine import CommandError, LeaderCommand, initial_state
+from ..engine import CommandError, LeaderCommand, leader_indices
 from ..params import DEFAULTS, SCHEMA, ParameterError, SimParams, make_params
 
 __all__ = [
@@ -173,7 +173,7 @@ def scenario_leaders(params: SimParams) -> tuple[int, ...]:
     """Leader indices of a scenario, drawn exactly as the batch run draws them (the seed's
     initial-condition and leader streams): the simulator, the leader controller and the batch
     path agree on who leads."""
-    return tuple(int(i) for i in initial_state(params)[1])
+    return tuple(int(i) for i in leader_indices(params))
 
 
 # ----------------------------------------------------------------------- command JSON format
