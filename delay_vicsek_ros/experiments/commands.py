@@ -1,0 +1,124 @@
+"""The ``analyze`` and ``reproduce`` sub-commands of ``delay-vicsek`` (registered by cli.py).
+
+    delay-vicsek analyze BAG [BAG ...] [--out DIR] [--window W] [--no-plots]
+    delay-vicsek reproduce FIGURE [--quick | --full] [--jobs N] [--out DIR] [--cache DIR |
+                                  --no-cache] [--report PATH] [--quiet]
+
+Bad input raises ``UserError`` (one line, exit status 2).
+"""
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+__all__ = ["register", "cmd_analyze", "cmd_reproduce"]
+
+
+def _user_error(msg: str):
+    from ..cli import UserError
+
+    return UserError(msg)
+
+
+def _positive_int(text: str, name: str, high: int = 1024) -> int:
+    try:
+        value = int(text)
+    except (TypeError, ValueError):
+        raise _user_error(f"{name} = {text!r} is not an integer: valid range [1, {high}]") \
+            from None
+    if not 1 <= value <= high:
+        raise _user_error(f"{name} = {value} is out of range: valid range [1, {high}]")
+    return value
+
+
+def cmd_analyze(args) -> int:
+    from .ensemble import EnsembleError
+    from .offline import AnalyzeError, analyze
+    from .summaries import SummaryError
+
+    window = None if args.window is None else _positive_int(args.window, "--window", 10 ** 9)
+    missing = [b for b in args.bags if not os.path.exists(b)]
+    if missing:
+        raise _user_error(f"no bag at '{missing[0]}'")
+    try:
+        analyze(args.bags, args.out, window=window, plots=not args.no_plots)
+    except (AnalyzeError, SummaryError, EnsembleError) as exc:
+        raise _user_error(str(exc)) from None
+    return 0
+
+
+def cmd_reproduce(args) -> int:
+    from .cache import DEFAULT_CACHE_DIR, ResultCache
+    from .figures import LABELS
+    from .reproduce import ReproduceError, reproduce
+    from .runner import default_jobs
+
+    label = args.figure
+    if label != "all" and label not in LABELS:
+        raise _user_error(f"unknown figure {label!r}: expected one of {', '.join(LABELS)} or "
+                          "'all'")
+    size = "full" if args.full else (args.size or "quick")
+    jobs = default_jobs() if args.jobs is None else _positive_int(args.jobs, "--jobs")
+    cache = None if args.no_cache else ResultCache(args.cache or DEFAULT_CACHE_DIR)
+    t0 = time.perf_counter()
+    try:
+        outs = reproduce(label, size, jobs=jobs, out=args.out, cache=cache, quiet=args.quiet,
+                         report=args.report)
+    except ReproduceError as exc:
+        raise _user_error(str(exc)) from None
+    for o in outs:
+        v = [c.verdict for c in o["claims"]]
+        print(f"{o['label']:24s} {o['seconds']:7.1f} s  {o['stats']['realizations']:5d} runs "
+              f"({o['stats']['cached']} cached)  agrees {v.count('agrees')}, partly "
+              f"{v.count('partly')}, disagrees {v.count('disagrees')}, reading-dependent "
+              f"{v.count('reading')}  -> {o['paths'].get('md', '')}")
+    report = args.report or os.path.join(os.path.dirname(os.path.abspath(args.out)),
+                                         "REPRODUCTION.md")
+    print(f"total {time.perf_counter() - t0:.1f} s ({size}, {jobs} job(s)); report: {report}")
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "analyze", help="analyse recorded bags offline (one bag = one realization)",
+        description="Read bags through msg_tools (message counts checked against "
+                    "metadata.yaml), take the parameters from their provenance, and write "
+                    "CSV/JSON tables and PNG plots: Φ(t), κ statistics and P(κ), response, "
+                    "relaxation and decay times, signal propagation and dispersion relations.")
+    p.add_argument("bags", nargs="+", metavar="BAG", help="bag directories (rosbag2, MCAP)")
+    p.add_argument("--out", default="analysis", help="output directory (default: ./analysis)")
+    p.add_argument("--window", help="⟨·⟩_nn window (default: the number of runs, as the paper)")
+    p.add_argument("--no-plots", action="store_true", help="tables only")
+    p.set_defaults(func=cmd_analyze)
+
+    p = subparsers.add_parser(
+        "reproduce", help="reproduce a figure of the paper (or 'all') with its results table",
+        description="Run the realizations a figure needs (in parallel, cached on disk so an "
+                    "interrupted run resumes), analyse them, write FIGURE.png, FIGURE.md and "
+                    "FIGURE.json into --out and rebuild REPRODUCTION.md. Figures: "
+                    "trajectories, trajectoriesPol, polarizationvarytau, "
+                    "SpatialSignalSpreading2, SpatialSignalSpreading1, ThetaSingle, "
+                    "Dispersion, LinearResp, AnalyticalModel, all.")
+    p.add_argument("figure", metavar="FIGURE", help="figure label of the paper, or 'all'")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--quick", action="store_true", help="few realizations (default)")
+    g.add_argument("--full", action="store_true", help="the paper's statistics")
+    g.add_argument("--size", choices=("smoke", "quick", "full"), help=argparse_suppress())
+    p.add_argument("--jobs", help=f"worker processes (default: {os.cpu_count()})")
+    p.add_argument("--out", default="figures", help="output directory (default: ./figures)")
+    p.add_argument("--cache", help="cache directory (default: ./.cache/delay_vicsek_ros)")
+    p.add_argument("--no-cache", action="store_true", help="keep realizations in memory only")
+    p.add_argument("--report", help="report path (default: REPRODUCTION.md next to --out)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_reproduce)
+
+
+def argparse_suppress():
+    import argparse
+
+    return argparse.SUPPRESS
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit("use: delay-vicsek analyze|reproduce ...")

@@ -1,0 +1,210 @@
+"""``reproduce``: run, analyse, plot and tabulate figures of the paper; write REPRODUCTION.md.
+
+For every figure: ``<out>/<label>.png`` (the figure), ``<label>.md`` (the table of claims),
+``<label>.json`` (the same, machine-readable, with the configuration, run counts and timings).
+``REPRODUCTION.md`` is rebuilt from every ``<label>.json`` found in ``<out>`` after each call, so
+it always shows what is on disk (and says which size each figure was run at).
+"""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from typing import Iterable, Mapping
+
+from .cache import DEFAULT_CACHE_DIR, MemoryCache, ResultCache, code_version
+from .claims import Claim, dumps, render_markdown, to_jsonable
+from .figures import LABELS, SIZES, get
+from .runner import RunStats, run_tasks
+
+__all__ = ["reproduce", "reproduce_figure", "write_report", "ReproduceError", "FigureOutput"]
+
+
+class ReproduceError(ValueError):
+    """Bad figure label, size or job count."""
+
+
+class FigureOutput(dict):
+    """What :func:`reproduce_figure` returns: label, result, claims, paths, timings."""
+
+
+def _check(labels: Iterable[str], size: str, jobs: int) -> list[str]:
+    labels = list(labels)
+    if size not in SIZES:
+        raise ReproduceError(f"size {size!r} is not valid: expected one of {', '.join(SIZES)}")
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= 1024:
+        raise ReproduceError(f"jobs = {jobs!r} is out of range: valid range [1, 1024]")
+    bad = [x for x in labels if x not in LABELS]
+    if bad:
+        raise ReproduceError(f"unknown figure {bad[0]!r}: expected one of {', '.join(LABELS)} "
+                             "or 'all'")
+    return labels
+
+
+def _cache(cache) -> ResultCache | MemoryCache:
+    if cache is None or cache is False:
+        return MemoryCache()
+    if isinstance(cache, (ResultCache, MemoryCache)):
+        return cache
+    return ResultCache(cache if cache is not True else DEFAULT_CACHE_DIR)
+
+
+def reproduce_figure(label: str, size: str = "quick", *, jobs: int = 1, out: str | None = None,
+                     cache=None, quiet: bool = True, plot: bool = True,
+                     overrides: Mapping | None = None) -> FigureOutput:
+    """Run one figure: tasks -> (cached) realizations -> result -> claims (+ PNG/MD/JSON).
+
+    ``out`` None: nothing is written. ``cache``: a directory, ``ResultCache``/``MemoryCache``
+    object, or None (in memory). ``overrides``: replace entries of the size configuration.
+    """
+    _check([label], size, jobs)
+    fig = get(label)
+    cfg = dict(fig.sizes[size]) | dict(overrides or {}) | {"_jobs": jobs}
+    store = _cache(cache)
+    stats = RunStats()
+    t0 = time.perf_counter()
+    named = fig.tasks(cfg)
+    results = run_tasks(named.values(), jobs=jobs, cache=store, quiet=quiet, desc=label,
+                        stats=stats)
+    runs = {name: results[task.key] for name, task in named.items()}
+    t1 = time.perf_counter()
+    result = fig.compute(cfg, runs)
+    claims: list[Claim] = fig.claims(cfg, result)
+    t2 = time.perf_counter()
+    paths = {}
+    if out is not None:
+        os.makedirs(out, exist_ok=True)
+        if plot:
+            paths["png"] = fig.plot(cfg, result, os.path.join(out, f"{label}.png"))
+        t3 = time.perf_counter()
+        doc = {
+            "label": label, "paper": fig.paper, "title": fig.title, "size": size,
+            "config": {k: v for k, v in cfg.items() if not k.startswith("_")}, "readings": list(fig.readings), "claims": claims,
+            "runs": stats.as_dict(),
+            "seconds": {"simulate": round(t1 - t0, 2), "analyse": round(t2 - t1, 2),
+                        "plot": round(t3 - t2, 2), "total": round(t3 - t0, 2)},
+            "jobs": jobs, "code_version": code_version(),
+            "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
+        }
+        doc = to_jsonable(doc)
+        with open(os.path.join(out, f"{label}.json"), "w", encoding="utf-8") as fh:
+            fh.write(dumps(doc))
+        with open(os.path.join(out, f"{label}.md"), "w", encoding="utf-8") as fh:
+            fh.write(_figure_markdown(doc, image=f"{label}.png" if plot else None))
+        paths["json"] = os.path.join(out, f"{label}.json")
+        paths["md"] = os.path.join(out, f"{label}.md")
+    return FigureOutput(label=label, config=cfg, result=result, claims=claims, paths=paths,
+                        stats=stats.as_dict(), seconds=time.perf_counter() - t0)
+
+
+def reproduce(labels: Iterable[str] | str, size: str = "quick", *, jobs: int = 1,
+              out: str | None = "figures", cache=None, quiet: bool = True,
+              report: str | None = None) -> list[FigureOutput]:
+    """Reproduce several figures (``"all"``: every label) one after the other, then rebuild the
+    report (default ``<parent of out>/REPRODUCTION.md``). Realizations shared between figures
+    are computed once (same cache)."""
+    if isinstance(labels, str):
+        labels = list(LABELS) if labels == "all" else [labels]
+    labels = _check(labels, size, jobs)
+    store = _cache(cache)
+    outs = [reproduce_figure(x, size, jobs=jobs, out=out, cache=store, quiet=quiet)
+            for x in labels]
+    if out is not None:
+        write_report(out, report)
+    return outs
+
+
+# ------------------------------------------------------------------------- Markdown
+_VERDICT_ORDER = ("disagrees", "partly", "reading", "agrees", "info")
+
+
+def _figure_markdown(doc: Mapping, image: str | None, level: str = "##",
+                     image_prefix: str = "") -> str:
+    lines = [f"{level} {doc['label']} — {doc['paper']}: {doc['title']}", ""]
+    if image:
+        lines += [f"![{doc['label']}]({image_prefix}{image})", ""]
+    runs, secs = doc["runs"], doc["seconds"]
+    lines.append(f"Size **{doc['size']}**; {runs['realizations']} realizations "
+                 f"({runs['computed']} computed, {runs['cached']} from the cache), "
+                 f"{secs['total']} s with {doc['jobs']} job(s); code {doc['code_version']}.")
+    if doc.get("readings"):
+        lines += ["", "Readings used: " + " ".join(doc["readings"])]
+    lines += ["", render_markdown(Claim(**c) for c in doc["claims"]), ""]
+    return "\n".join(lines)
+
+
+def write_report(out: str, report: str | None = None) -> str:
+    """Rebuild REPRODUCTION.md from the ``<label>.json`` files in ``out``."""
+    report = report or os.path.join(os.path.dirname(os.path.abspath(out)), "REPRODUCTION.md")
+    prefix = os.path.relpath(os.path.abspath(out), os.path.dirname(os.path.abspath(report)))
+    prefix = "" if prefix == "." else prefix.replace(os.sep, "/") + "/"
+    docs = []
+    for label in LABELS:
+        path = os.path.join(out, f"{label}.json")
+        if os.path.isfile(path):
+            with open(path, encoding="utf-8") as fh:
+                docs.append(json.load(fh))
+    lines = ["# Reproduction of Geiß, Kroy & Holubec, *Signal propagation and linear response in "
+             "the delay Vicsek model*", "",
+             "This file is written by `delay-vicsek reproduce` from the tables in "
+             f"`{prefix or './'}` (every call rebuilds it from whatever figures are there). Each "
+             "table puts every quantitative statement of the paper about a figure beside the "
+             "value measured with this package. Error bars are standard errors over independent "
+             "realizations (a bootstrap over runs for quantities defined on run averages: t_R, "
+             "decay time, dispersion slopes).", "",
+             "```bash",
+             "delay-vicsek reproduce all --quick            # every figure, minutes",
+             "delay-vicsek reproduce LinearResp --full      # the paper's statistics",
+             "delay-vicsek reproduce Dispersion --full --jobs 2 --out figures --cache .cache/dv",
+             "```", "",
+             "Sizes: `--quick` (few realizations, for a look) and `--full` (the paper's "
+             "statistics: 10 realizations for LinearResp, 10² / 10³ runs elsewhere). Runs go to "
+             "worker processes (`--jobs`, default all CPUs); every finished realization is cached "
+             "(`--cache`, default `.cache/delay_vicsek_ros`, keyed by parameters, seed and code "
+             "version), so an interrupted run resumes and figures that share runs compute them "
+             "once. The *size* column says how each figure below was produced.", ""]
+    lines += ["| figure | paper | size | realizations | time [s] | agrees | partly | "
+              "disagrees | reading-dependent |", "|---|---|---|---|---|---|---|---|---|"]
+    for d in docs:
+        v = [c["verdict"] for c in d["claims"]]
+        lines.append(f"| [{d['label']}](#{d['label'].lower()}) | {d['paper']} | {d['size']} | "
+                     f"{d['runs']['realizations']} | {d['seconds']['total']} | "
+                     f"{v.count('agrees')} | {v.count('partly')} | {v.count('disagrees')} | "
+                     f"{v.count('reading')} |")
+    lines.append("")
+    bad = [(d["label"], c) for d in docs for c in d["claims"]
+           if c["verdict"] in ("disagrees", "partly", "reading")]
+    if bad:
+        lines += ["## Where this project and the paper part ways", ""]
+        for label, c in sorted(bad, key=lambda x: _VERDICT_ORDER.index(x[1]["verdict"])):
+            lines.append(f"- **{label}** ({c['verdict']}): {c['claim']} Paper: {c['paper']}. "
+                         f"Here: {c['measured']}" + (f" — {c['note']}" if c["note"] else ""))
+        lines.append("")
+    lines += _conventions()
+    for d in docs:
+        lines.append(_figure_markdown(d, image=f"{d['label']}.png", image_prefix=prefix))
+    os.makedirs(os.path.dirname(os.path.abspath(report)), exist_ok=True)
+    with open(report, "w", encoding="utf-8") as fh:
+        fh.write("\n".join(lines))
+    return report
+
+
+def _conventions() -> list[str]:
+    return ["## Conventions and readings (everywhere)", "",
+            "- Noise: rotation uniform on [−η, η]; Φ = |Σ v_i|/(N v0); headings are unit "
+            "vectors; the particle's own velocity is undelayed, the neighbours' positions and "
+            "velocities are those of τ steps ago (Eq. 1). History for t < 0: straight motion "
+            "along the initial headings.",
+            "- Kick and hold act on the heading of step 0; the neighbours see them in their "
+            "update τ → τ + 1 (so with τ = 1 information spreads from t = 2, as in Fig. 4).",
+            "- Relaxation time t_R (Sec. IV): shown under three readings — *literal* "
+            "Φ(t_R) = 0.99 Φ(∞), *recovery* (99 % of the dip recovered, first crossing) and "
+            "*recovery_settle* (stays recovered).",
+            "- d_i is the distance to the leader at t = 0 (Sec. V), T_i = argmax_t θ̇_i(t); "
+            "⟨·⟩_nn is the sliding average over N_runs neighbouring points of the pooled, "
+            "distance-sorted data; dispersion slopes and exponents are fitted on "
+            "2 R ≤ ⟨d⟩_nn ≤ 8 R (the rim at L_F/2 = 10 R flattens the curves).",
+            "- κ(t) = Φ̄(t−1) × Φ̄(t) (Eq. 16) averaged over t ∈ [t_I, t_I + 2·10⁴] (full size); "
+            "bias leaders drawn at random from the seed; the biased runs branch off the "
+            "unbiased transient (identical to fresh runs).", ""]

@@ -1,0 +1,344 @@
+"""Per-run reduction: frames (step, positions, headings) in, a small dict of arrays out.
+
+This is the *one* code path between raw runs and every analysis of the paper's figures: the
+experiments feed it from the engine (``Simulation.iterate``) and ``delay-vicsek analyze`` feeds it
+from a bag (:func:`bag_frames`), frame by frame, so that a bag and a batch run of the same seed
+give the same numbers (``tests/test_offline.py``). It streams (O(N) memory per frame except where
+a scenario needs the whole θ_i(t) table) and can be copied mid-run, which is how the biased runs of
+Sec. VI branch off one shared transient (:meth:`RunSummarizer.copy`).
+
+What is kept depends on the leader rule (paper section in brackets); all times are steps:
+
+always            ``steps`` (T,), ``polarization`` Φ(t) (T,), ``mean_heading`` Φ̄(t) (T, 2)
+                  (Φ = |Σ h_i|/N, README conventions). For ``bias`` runs only every
+                  ``decimate``-th Φ is kept and Φ̄ only from t_I − 1 on (κ needs Φ̄(t−1)).
+turn   [III]      ``leader_contacts`` (T,) followers within R of the leader; ``follower_angle``
+                  (T,) heading angle of the followers' mean heading (unwrapped);
+                  ``final_clusters`` (number of connected groups of followers, link < R),
+                  ``final_largest`` (largest group / followers) and ``final_gyration`` (radius
+                  of gyration of the followers, open space) and ``final_spread`` (std of
+                  the followers' heading angles) at the last frame; optional
+                  ``tracks`` (T, N, 2).
+hold   [V]        ``distances`` d_i = |r_i(0) − r_L(0)| (N,) and ``offsets`` r_i(0) − r_L(0)
+                  (N, 2); ``upper``/``lower`` half-plane masks
+                  (N,) (relative to the leader at t_s, normal +y: the side the leader turns to for
+                  φ > 0); θ_i, θ̇_i at ``snapshots`` steps after the turn (K, N); ``mean_rate``
+                  ⟨θ̇⟩_N(t) (T−1,); ``signal_time`` T_i = argmax_t θ̇_i(t) (N,) from the raw rates
+                  and ``signal_time_smooth`` from the Sec. V.B smoothing (sliding mean of 5, then
+                  outliers beyond 5 |⟨θ̇_i⟩_t| over the whole run replaced), also
+                  ``signal_time_mean5`` (the sliding mean alone); ``probe_rates`` (2, T−1) raw θ̇ of the two
+                  particles nearest to r_L(0) + (0, 2) and r_L(0) + (0, 5) (Fig. 6 a-c).
+bias   [VI]       ``kappa`` κ(t) = Φ̄(t−1) × Φ̄(t) for t ≥ t_I (Eq. 16) and its steps.
+
+Rates are θ̇ = Δθ/Δstep, so a bag recorded every k steps gives per-step rates too (and T_i on a
+k-step grid). Times in the hold/kick outputs are measured from the leader's start step t_s.
+"""
+from __future__ import annotations
+
+import copy
+import json
+import math
+import os
+from typing import Any, Iterable, Iterator, NamedTuple
+
+import numpy as np
+
+from ..analysis import signal_times, smooth_rates
+from ..params import SimParams, make_params
+
+_TWO_PI = 2.0 * math.pi
+
+__all__ = ["RunSummarizer", "summarize", "BagRun", "read_bag_run", "bag_frames",
+           "PROBE_OFFSETS", "DEFAULT_SNAPSHOTS", "SummaryError"]
+
+PROBE_OFFSETS = ((0.0, 2.0), (0.0, 5.0))      # Fig. 6 a-c: two particles, d ≈ 2 R and 5 R
+DEFAULT_SNAPSHOTS = (1, 2, 3, 4, 5, 6, 8, 10, 15, 20, 30, 50)
+
+
+class SummaryError(ValueError):
+    """Frames that cannot be summarised (wrong shape, no frame at the leader's start step...)."""
+
+
+def _angles(headings: np.ndarray) -> np.ndarray:
+    return np.arctan2(headings[:, 1], headings[:, 0])
+
+
+def _components(positions: np.ndarray, radius: float, box: float | None) -> np.ndarray:
+    """Connected components of the graph |r_i − r_j| < R; labels (n,)."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    if len(positions) == 0:
+        return np.zeros(0, np.int64)
+    tree = cKDTree(positions, boxsize=box)
+    pairs = tree.query_pairs(radius * (1 - 1e-12), output_type="ndarray")
+    n = len(positions)
+    g = csr_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    return connected_components(g, directed=False)[1]
+
+
+class RunSummarizer:
+    """Streaming reduction of one run; feed frames in step order with :meth:`add`.
+
+    Parameters
+    ----------
+    params : the run's resolved parameters (from the provenance of a bag, or the engine's).
+    leaders : (N_L,) leader indices (``Simulation.leaders`` or the provenance's ``leaders``).
+    snapshots : steps after t_s at which θ_i and θ̇_i are kept (hold runs).
+    keep_tracks : keep all positions (turn runs; for the trajectory plot).
+    decimate : keep every k-th Φ(t) of a bias run (its T = 3·10⁴ frames would dominate the cache).
+    """
+
+    def __init__(self, params: SimParams, leaders: Iterable[int], *,
+                 snapshots: Iterable[int] = DEFAULT_SNAPSHOTS, keep_tracks: bool = False,
+                 decimate: int = 10):
+        self.params = params
+        self.leaders = np.asarray(list(leaders), dtype=np.int64)
+        self.rule = params.leader_rule
+        self.start = int(params.leader_start)
+        self.snapshots = tuple(int(s) for s in snapshots)
+        self.keep_tracks = bool(keep_tracks)
+        self.decimate = max(1, int(decimate))
+        self.box = params.box_length if params.periodic else None
+        n = params.n_particles
+        self.followers = np.setdiff1d(np.arange(n), self.leaders)
+        self._ones = np.ones(n)
+        self._steps: list[int] = []
+        self._phi: list[float] = []
+        self._phi_steps: list[int] = []
+        self._mean: list[np.ndarray] = []
+        self._mean_steps: list[int] = []
+        self._contacts: list[int] = []
+        self._follower_mean: list[np.ndarray] = []
+        self._tracks: list[np.ndarray] = []
+        self._dtheta: list[np.ndarray] = []
+        self._snapset = set(self.snapshots)
+        self._snap_theta: dict[int, np.ndarray] = {}
+        self._raw = self._theta = None
+        self._initial: np.ndarray | None = None
+        self._last_pos: np.ndarray | None = None
+        self._last_head: np.ndarray | None = None
+        self._frames = 0
+
+    def copy(self) -> "RunSummarizer":
+        """An independent copy (lists copied; the stored per-frame arrays are never mutated)."""
+        new = copy.copy(self)
+        for name, value in vars(self).items():
+            if isinstance(value, (list, dict)):
+                setattr(new, name, type(value)(value))
+        return new
+
+    # ------------------------------------------------------------------ feeding
+    def add(self, step: int, positions: np.ndarray, headings: np.ndarray) -> None:
+        """One frame: r(t) (N, 2), h(t) (N, 2) unit vectors at step t (views are fine)."""
+        n = self.params.n_particles
+        if positions.shape != (n, 2) or headings.shape != (n, 2):
+            raise SummaryError(f"frame at step {step} has positions {positions.shape} and headings "
+                               f"{headings.shape}; expected ({n}, 2) for N = {n}")
+        step = int(step)
+        if self._steps and step <= self._steps[-1]:
+            raise SummaryError(f"frames must come in increasing step order: step {step} after "
+                               f"{self._steps[-1]}")
+        self._steps.append(step)
+        total = self._ones @ headings
+        mean = total / n
+        if self.rule != "bias" or self._frames % self.decimate == 0:
+            self._phi.append(float(math.hypot(mean[0], mean[1])))
+            self._phi_steps.append(step)
+        if self.rule != "bias" or step >= self.start - 1:
+            self._mean.append(mean)
+            self._mean_steps.append(step)
+        if self.rule == "turn":
+            lead = int(self.leaders[0])
+            d = positions - positions[lead]
+            if self.box is not None:
+                d -= self.box * np.round(d / self.box)
+            r2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
+            self._contacts.append(int(np.count_nonzero(r2 < self.params.radius ** 2)) - 1)
+            self._follower_mean.append((total - headings[lead]) / max(n - 1, 1))
+            if self.keep_tracks:
+                self._tracks.append(np.array(positions, dtype=np.float64))
+        elif self.rule == "hold":
+            if step >= self.start:
+                if self._initial is None:
+                    if step != self.start:
+                        raise SummaryError(f"hold run: no frame at the leader's start step "
+                                           f"t_s = {self.start} (first frame after it: {step})")
+                    self._initial = np.array(positions, dtype=np.float64)
+                    self._raw = _angles(headings)
+                    self._theta = self._raw.copy()
+                else:
+                    raw = _angles(headings)
+                    d = raw - self._raw
+                    d -= _TWO_PI * np.round(d / _TWO_PI)      # unwrap along time
+                    self._raw = raw
+                    self._theta = self._theta + d           # new array: copies stay intact
+                    self._dtheta.append(d)
+                if step - self.start in self._snapset:
+                    self._snap_theta[step - self.start] = self._theta
+        if self.rule == "turn":
+            self._last_pos = np.array(positions, dtype=np.float64)
+            self._last_head = np.array(headings, dtype=np.float64)
+        self._frames += 1
+
+    def feed(self, frames: Iterable[tuple[int, np.ndarray, np.ndarray]]) -> "RunSummarizer":
+        for step, pos, head in frames:
+            self.add(step, pos, head)
+        return self
+
+    # ------------------------------------------------------------------ result
+    def result(self) -> dict[str, np.ndarray]:
+        """The summary: a flat dict of numpy arrays (0-d for scalars), ready for ``np.savez``."""
+        if not self._steps:
+            raise SummaryError("no frame was added")
+        p = self.params
+        out: dict[str, np.ndarray] = {
+            "steps": np.asarray(self._steps, np.int64),
+            "phi_steps": np.asarray(self._phi_steps, np.int64),
+            "polarization": np.asarray(self._phi, np.float64),
+            "mean_steps": np.asarray(self._mean_steps, np.int64),
+            "mean_heading": np.asarray(self._mean, np.float64).reshape(-1, 2),
+            "leaders": self.leaders.copy(),
+            "seed": np.asarray(p.seed, np.int64),
+            "start": np.asarray(self.start, np.int64),
+        }
+        if self.rule == "turn":
+            out["leader_contacts"] = np.asarray(self._contacts, np.int64)
+            fm = np.asarray(self._follower_mean).reshape(-1, 2)
+            out["follower_angle"] = np.unwrap(np.arctan2(fm[:, 1], fm[:, 0]))
+            labels = _components(self._last_pos[self.followers], p.radius, self.box)
+            counts = np.bincount(labels) if labels.size else np.zeros(1, np.int64)
+            out["final_clusters"] = np.asarray(len(counts), np.int64)
+            out["final_largest"] = np.asarray(counts.max() / max(len(self.followers), 1))
+            fp = self._last_pos[self.followers]
+            out["final_gyration"] = np.asarray(float(np.sqrt(np.mean(np.sum(
+                (fp - fp.mean(axis=0)) ** 2, axis=1)))) if len(fp) else 0.0)
+            fa = _angles(self._last_head[self.followers])
+            out["final_spread"] = np.asarray(float(np.std(np.angle(np.exp(1j * (
+                fa - np.angle(np.mean(np.exp(1j * fa)))))))) if len(fa) else 0.0)
+            if self.keep_tracks:
+                out["tracks"] = np.asarray(self._tracks)
+        elif self.rule == "hold":
+            out.update(self._hold_result())
+        elif self.rule == "bias":
+            ms = out["mean_steps"]
+            mh = out["mean_heading"]
+            consecutive = np.diff(ms) > 0
+            kappa = mh[:-1, 0] * mh[1:, 1] - mh[:-1, 1] * mh[1:, 0]
+            keep = consecutive & (ms[1:] >= self.start)
+            out["kappa"] = kappa[keep]
+            out["kappa_steps"] = ms[1:][keep]
+            out["kappa_spacing"] = np.asarray(int(np.max(np.diff(ms))) if len(ms) > 1 else 1)
+            del out["mean_heading"], out["mean_steps"]   # κ is what is analysed; keep it small
+        return out
+
+    def _hold_result(self) -> dict[str, np.ndarray]:
+        if self._initial is None or not self._dtheta:
+            raise SummaryError("hold run: need frames at the leader's start step and after it")
+        lead = int(self.leaders[0])
+        steps = np.asarray(self._steps, np.int64)
+        steps = steps[steps >= self.start] - self.start             # time since the turn
+        dt = np.diff(steps).astype(np.float64)
+        rates = np.asarray(self._dtheta) / dt[:, None]                # (T-1, N), row k: steps[k+1]
+        off = self._initial - self._initial[lead]
+        if self.box is not None:
+            off -= self.box * np.round(off / self.box)
+        dist = np.hypot(off[:, 0], off[:, 1])
+        t_raw = signal_times(rates, first_step=0).astype(np.int64)
+        t_mean5 = signal_times(smooth_rates(rates, 5, None), first_step=0).astype(np.int64)
+        t_smooth = signal_times(smooth_rates(rates, 5, 5.0), first_step=0).astype(np.int64)
+        snaps = np.asarray(sorted(s for s in self._snap_theta if s >= 1), np.int64)
+        idx = np.searchsorted(steps, snaps)
+        probes = np.array([int(np.argmin(np.hypot(off[:, 0] - px, off[:, 1] - py)))
+                           for px, py in PROBE_OFFSETS], np.int64)
+        return {
+            "distances": dist,
+            "offsets": off,
+            "upper": off[:, 1] > 0,
+            "lower": off[:, 1] < 0,
+            "rate_steps": steps[1:],
+            "mean_rate": rates.mean(axis=1),
+            "signal_time": steps[1:][t_raw],
+            "signal_time_smooth": steps[1:][t_smooth],
+            "signal_time_mean5": steps[1:][t_mean5],
+            "signal_peak": rates.max(axis=0),
+            "snap_steps": snaps,
+            "snap_angles": np.asarray([self._snap_theta[s] for s in snaps]).reshape(
+                -1, len(dist)),
+            "snap_rates": rates[idx - 1],
+            "probe_index": probes,
+            "probe_rates": rates[:, probes].T.copy(),
+            "final_angle": self._theta.copy(),
+        }
+
+
+def summarize(params: SimParams, leaders: Iterable[int],
+              frames: Iterable[tuple[int, np.ndarray, np.ndarray]], **options: Any
+              ) -> dict[str, np.ndarray]:
+    """Reduce a whole run: ``RunSummarizer(params, leaders, **options).feed(frames).result()``."""
+    return RunSummarizer(params, leaders, **options).feed(frames).result()
+
+
+# --------------------------------------------------------------------------- bags
+class BagRun(NamedTuple):
+    """A bag opened for analysis: parameters and leaders from its provenance, counts checked."""
+
+    path: str
+    params: SimParams
+    leaders: np.ndarray
+    provenance: dict
+    counts: dict
+
+
+def read_bag_run(path: str | os.PathLike) -> BagRun:
+    """Open a bag, check its message counts against metadata.yaml (``BagReader.check_counts``),
+    and read the provenance JSON (metadata.yaml custom_data, else the /flock/provenance topic).
+
+    Raises ``msg_tools.BagError`` for an unreadable or inconsistent bag and :class:`SummaryError`
+    for a bag without provenance.
+    """
+    import msg_tools
+
+    from ..batch import POSES_TOPIC, PROVENANCE_KEY, PROVENANCE_TOPIC
+
+    reader = msg_tools.BagReader(path)
+    counts = reader.check_counts()
+    text = reader.custom_data.get(PROVENANCE_KEY)
+    if text is None and PROVENANCE_TOPIC in reader.topics():
+        for msg in reader.messages(PROVENANCE_TOPIC):
+            text = msg_tools.decode_string(msg.data)
+            break
+    if text is None:
+        raise SummaryError(f"bag '{path}' has no provenance (metadata.yaml custom_data "
+                           f"'{PROVENANCE_KEY}' or topic {PROVENANCE_TOPIC}): its parameters "
+                           "are unknown")
+    try:
+        prov = json.loads(text)
+        params = make_params(prov["params"])
+        leaders = np.asarray(prov.get("leaders", []), np.int64)
+    except (ValueError, KeyError, TypeError) as exc:
+        raise SummaryError(f"bag '{path}': provenance is not usable: {exc}") from None
+    if POSES_TOPIC not in counts:
+        raise SummaryError(f"bag '{path}' has no {POSES_TOPIC} messages")
+    return BagRun(os.fspath(path), params, leaders, prov, counts)
+
+
+def bag_frames(run: BagRun) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
+    """Stream (step, positions, headings) of a bag's /flock/poses in log-time order.
+
+    step = header.stamp_ns / time_step_ns (sim time, README "Bags"); it must be an integer.
+    """
+    import msg_tools
+
+    from ..batch import POSES_TOPIC
+
+    dt = run.params.time_step_ns
+    reader = msg_tools.BagReader(run.path)
+    for msg in reader.messages(POSES_TOPIC):
+        frame = msg_tools.decode_pose_array(msg.data)
+        step, rem = divmod(frame.stamp_ns, dt)
+        if rem:
+            raise SummaryError(f"bag '{run.path}': stamp {frame.stamp_ns} ns is not a multiple "
+                               f"of time_step = {dt} ns")
+        yield int(step), frame.positions, frame.headings
