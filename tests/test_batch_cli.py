@@ -165,3 +165,11 @@ def test_colcon_build_installs_executables_and_ament_marker(tmp_path):
     run = subprocess.run([sys.executable, str(lib / "delay-vicsek"), "scenarios"], env=env,
                          cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert run.returncode == 0 and "sudden_turn" in run.stdout, run.stderr
+    # an installed node starts too (rclpy imported, parameters declared from the schema): a bad
+    # parameter ends it at once with one line and status 2
+    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(os.getpid() % 90 + 5))
+    node = subprocess.run([sys.executable, str(lib / "simulator"), "--ros-args", "-p",
+                           "delay:=-1"], env=env, cwd=tmp_path, capture_output=True, text=True,
+                          timeout=120)
+    assert node.returncode == 2, node.stdout + node.stderr
+    assert "parameter 'delay' = -1 is out of range" in node.stdout + node.stderr
