@@ -21,7 +21,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["code_version", "task_key", "ResultCache", "MemoryCache", "DEFAULT_CACHE_DIR"]
+__all__ = ["code_version", "current_code_version", "use_code_version", "task_key", "ResultCache", "MemoryCache", "DEFAULT_CACHE_DIR"]
 
 DEFAULT_CACHE_DIR = os.path.join(".cache", "delay_vicsek_ros")
 
@@ -29,8 +29,27 @@ _SOURCES = ("engine", "params.py", "observables.py", os.path.join("analysis", "s
             os.path.join("experiments", "summaries.py"), os.path.join("experiments", "tasks.py"))
 
 
-@lru_cache(maxsize=1)
+_OVERRIDE: list[str] = []
+
+
+def use_code_version(version: str | None) -> None:
+    """Key tasks by ``version`` instead of the current code version (None: back to current).
+
+    For re-analysing realizations cached by an earlier code version after an edit known not to
+    change them; the figure's JSON then records the version whose realizations it used.
+    """
+    _OVERRIDE.clear()
+    if version:
+        _OVERRIDE.append(str(version))
+
+
 def code_version() -> str:
+    """The version tasks are keyed by: :func:`current_code_version` unless overridden."""
+    return _OVERRIDE[0] if _OVERRIDE else current_code_version()
+
+
+@lru_cache(maxsize=1)
+def current_code_version() -> str:
     """``<package version>+<12 hex digits>`` of the sources that determine a realization."""
     from .. import __version__
 

@@ -61,6 +61,10 @@ def cmd_reproduce(args) -> int:
     size = "full" if args.full else (args.size or "quick")
     jobs = default_jobs() if args.jobs is None else _positive_int(args.jobs, "--jobs")
     cache = None if args.no_cache else ResultCache(args.cache or DEFAULT_CACHE_DIR)
+    if args.cache_version:
+        from .cache import use_code_version
+
+        use_code_version(args.cache_version)
     t0 = time.perf_counter()
     try:
         outs = reproduce(label, size, jobs=jobs, out=args.out, cache=cache, quiet=args.quiet,
@@ -110,6 +114,10 @@ def register(subparsers) -> None:
     p.add_argument("--cache", help="cache directory (default: ./.cache/delay_vicsek_ros)")
     p.add_argument("--no-cache", action="store_true", help="keep realizations in memory only")
     p.add_argument("--report", help="report path (default: REPRODUCTION.md next to --out)")
+    p.add_argument("--cache-version", metavar="VERSION",
+                   help="reuse realizations cached under an earlier code version (see a "
+                        "figure's JSON) instead of recomputing after an edit that does not "
+                        "change them; recorded in the figure's JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_reproduce)
 

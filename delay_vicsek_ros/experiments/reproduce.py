@@ -13,7 +13,8 @@ import platform
 import time
 from typing import Iterable, Mapping
 
-from .cache import DEFAULT_CACHE_DIR, MemoryCache, ResultCache, code_version
+from .cache import (DEFAULT_CACHE_DIR, MemoryCache, ResultCache, code_version,
+                    current_code_version)
 from .claims import Claim, dumps, render_markdown, to_jsonable
 from .figures import LABELS, SIZES, get
 from .runner import RunStats, run_tasks
@@ -85,6 +86,7 @@ def reproduce_figure(label: str, size: str = "quick", *, jobs: int = 1, out: str
             "seconds": {"simulate": round(t1 - t0, 2), "analyse": round(t2 - t1, 2),
                         "plot": round(t3 - t2, 2), "total": round(t3 - t0, 2)},
             "jobs": jobs, "code_version": code_version(),
+            "code_version_now": current_code_version(),
             "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
         }
         doc = to_jsonable(doc)
@@ -127,7 +129,11 @@ def _figure_markdown(doc: Mapping, image: str | None, level: str = "##",
     runs, secs = doc["runs"], doc["seconds"]
     lines.append(f"Size **{doc['size']}**; {runs['realizations']} realizations "
                  f"({runs['computed']} computed, {runs['cached']} from the cache), "
-                 f"{secs['total']} s with {doc['jobs']} job(s); code {doc['code_version']}.")
+                 f"{secs['total']} s with {doc['jobs']} job(s); realizations of code "
+                 f"{doc['code_version']}"
+                 + (f" (re-analysed with code {doc['code_version_now']})"
+                    if doc.get("code_version_now", doc["code_version"]) != doc["code_version"]
+                    else "") + ".")
     if doc.get("readings"):
         lines += ["", "Readings used: " + " ".join(doc["readings"])]
     lines += ["", render_markdown(Claim(**c) for c in doc["claims"]), ""]
@@ -164,7 +170,7 @@ def write_report(out: str, report: str | None = None) -> str:
              "(`--cache`, default `.cache/delay_vicsek_ros`, keyed by parameters, seed and code "
              "version), so an interrupted run resumes and figures that share runs compute them "
              "once. The *size* column says how each figure below was produced.", ""]
-    lines += ["| figure | paper | size | realizations | time [s] | agrees | partly | "
+    lines += ["| figure | paper | size | realizations | last call [s] | agrees | partly | "
               "disagrees | reading-dependent |", "|---|---|---|---|---|---|---|---|---|"]
     for d in docs:
         v = [c["verdict"] for c in d["claims"]]

@@ -150,9 +150,11 @@ def _run_parallel(units, cache, results, bar, jobs) -> None:
                         cache.save(key, result, {})
         _drain(q, bar)
     except BaseException:
+        procs = list((getattr(pool, "_processes", None) or {}).values())
         pool.shutdown(wait=False, cancel_futures=True)
-        for proc in list(getattr(pool, "_processes", {}).values()):
-            proc.terminate()
+        for proc in procs:          # our own workers: stop them now, finished runs are cached
+            if proc.is_alive():
+                proc.terminate()
         raise
     pool.shutdown(wait=True)
 
