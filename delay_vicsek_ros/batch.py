@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 import os
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -23,8 +23,7 @@ from . import __version__
 from .engine import LeaderCommand, Simulation
 from .params import SimParams
 
-__all__ = ["POSES_TOPIC", "PROVENANCE_TOPIC", "provenance", "record_run", "RunResult",
-           "parse_provenance"]
+__all__ = ["POSES_TOPIC", "PROVENANCE_TOPIC", "provenance", "record_run", "RunResult"]
 
 POSES_TOPIC = "/flock/poses"
 PROVENANCE_TOPIC = "/flock/provenance"
@@ -50,17 +49,12 @@ def provenance(params: SimParams, leaders: np.ndarray, commands: list[LeaderComm
     }
 
 
-def parse_provenance(text: str) -> dict:
-    return json.loads(text)
-
-
-class RunResult:
-    def __init__(self, steps, polarization, bag_path, leaders, interrupted):
-        self.steps = steps
-        self.polarization = polarization
-        self.bag_path = bag_path
-        self.leaders = leaders
-        self.interrupted = interrupted
+class RunResult(NamedTuple):
+    steps: np.ndarray          # (T,) recorded steps
+    polarization: np.ndarray   # (T,) Φ at those steps
+    bag_path: str
+    leaders: np.ndarray        # leader indices
+    interrupted: bool          # Ctrl-C: the bag holds every frame recorded so far
 
 
 def record_run(params: SimParams, out: str | os.PathLike, *, overwrite: bool = False,
