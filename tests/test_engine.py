@@ -306,3 +306,80 @@ def test_dilute_periodic_box_uses_coarser_cells():
     for n in (2, 3, 5):
         got = neighbour_counts_cells(pos[:n], 1.0, 200.0, True, 4 * n)
         assert got.tolist() == adjacency_brute(pos[:n], 1.0, 200.0, True).sum(1).tolist()
+
+
+# --------------------------------------------------------------------------- the SIMD kernel
+@pytest.mark.parametrize("boundary", ["open", "periodic"])
+def test_lane_count_does_not_change_a_bit(boundary):
+    """Each SIMD lane adds its neighbours in the same order whatever the lane count W, so the
+    neighbour sums are bit-for-bit identical for W = 2, 4, 8 and 16 (AVX2 and AVX-512 machines
+    give the same trajectories)."""
+    from delay_vicsek_ros.engine.kernel import neighbour_sums
+    rng = np.random.default_rng(5)
+    periodic = boundary == "periodic"
+    for n, L in ((7, 3.0), (300, 7.2), (2000, 20.0), (500, 60.0)):
+        pos = rng.random((n, 2)) * L
+        head = rng.normal(size=(n, 2))
+        sums = [neighbour_sums(pos, head, 1.0, L, periodic, 4 * n, lanes=w) for w in (2, 4, 8, 16)]
+        for s in sums[1:]:
+            assert np.array_equal(s, sums[0])
+        ref = adjacency_brute(pos, 1.0, L, periodic).astype(float) @ head
+        np.testing.assert_allclose(sums[0], ref, rtol=0, atol=1e-12)
+
+
+def test_coincident_particles_are_neighbours():
+    """|r_i − r_j| = 0 < R: distinct particles at the same point count each other (only i = j is
+    excluded), in the cell list as in the brute force."""
+    pos = np.array([[2.0, 2.0], [2.0, 2.0], [2.0, 2.0], [4.5, 4.5]])
+    for periodic in (True, False):
+        got = neighbour_counts_cells(pos, 1.0, 6.0, periodic, 100)
+        assert got.tolist() == [2, 2, 2, 0]
+        assert got.tolist() == adjacency_brute(pos, 1.0, 6.0, periodic).sum(1).tolist()
+
+
+def test_cells_are_wider_than_r_with_margin():
+    """L/R integral (the paper's boxes): the cells are a hair wider than R, so rounding of a
+    coordinate's cell index can never put a pair closer than R two cells apart."""
+    from delay_vicsek_ros.engine.kernel import CELL_MARGIN, cell_grid
+    pos = np.zeros((1, 2))
+    for L in (3.0, 15.811388300841896, 50.0, 158.11388300841898):
+        _, _, side, nx, ny = cell_grid(pos, 1.0, L, True, 10**6)
+        assert side >= 1.0 + CELL_MARGIN and nx == ny >= 3 or L == 3.0
+        assert nx * side == pytest.approx(L)
+    # a pair just inside R straddling a cell boundary on an integral grid
+    two = np.array([[0.9999999999999999, 0.5], [1.9999999999999996, 0.5]])
+    assert neighbour_counts_cells(two, 1.0, 50.0, True, 10**4).tolist() == [1, 1]
+
+
+def test_fast_sincos_within_an_ulp_of_libm():
+    from delay_vicsek_ros.engine.kernel import _rotations, fast_sincos
+    x = np.concatenate([np.linspace(-4 * math.pi, 4 * math.pi, 200_001),
+                        [0.0, -0.0, 1e-300, math.pi / 4, math.pi / 2, math.pi, 2 * math.pi,
+                         99_999.0, -12345.678]])
+    c = np.empty_like(x)
+    s = np.empty_like(x)
+    zeros = np.zeros(len(x))
+    # _rotations(u, η, driven, b): driven particles turn by b exactly -> cos b, sin b
+    _rotations(zeros, 0.0, np.ones(len(x), bool), x, c, s)
+    assert np.max(np.abs(c - np.cos(x))) <= 2.3e-16
+    assert np.max(np.abs(s - np.sin(x))) <= 2.3e-16
+    assert fast_sincos.py_func(0.3) == pytest.approx((math.cos(0.3), math.sin(0.3)), abs=1e-16)
+    # beyond SINCOS_RANGE the loop falls back to libm exactly
+    big = np.array([1e6, -3e7, 0.5])
+    cb, sb = np.empty(3), np.empty(3)
+    _rotations(np.zeros(3), 0.0, np.ones(3, bool), big, cb, sb)
+    assert cb[:2].tolist() == [math.cos(1e6), math.cos(-3e7)]
+    assert sb[:2].tolist() == [math.sin(1e6), math.sin(-3e7)]
+
+
+def test_noise_angles_are_numpy_uniform_bit_for_bit():
+    """The kernel draws u = random() and turns by ξ = η(2u − 1): exactly the numbers
+    ``Generator.uniform(-1, 1, N) * η`` gives (the noise stream of earlier versions)."""
+    from delay_vicsek_ros.engine.kernel import _rotations
+    eta, n = 0.37, 1000
+    u = np.random.default_rng(9).random(n)
+    xi = np.random.default_rng(9).uniform(-1.0, 1.0, n) * eta
+    assert np.array_equal((-1.0 + 2.0 * u) * eta, xi)
+    c, s = np.empty(n), np.empty(n)
+    _rotations(u, eta, np.zeros(n, bool), np.zeros(n), c, s)
+    np.testing.assert_allclose(np.arctan2(s, c), xi, rtol=0, atol=1e-15)

@@ -173,7 +173,7 @@ class Simulation:
         self.applied: list[AppliedCommand] = []
         self._noise_amplitude = p.noise
         self._cap = max(4 * p.n_particles, 1024)
-        self._sums = np.empty((p.n_particles, 2))
+        self._noise_u = np.empty(p.n_particles)
         self._spare = (np.empty((p.n_particles, 2)), np.empty((p.n_particles, 2)))
         self._work = workspace(p.n_particles, self._cap)
         for cmd in (scenario_commands(p, self.leaders) if commands is None else commands):
@@ -199,8 +199,8 @@ class Simulation:
             new._noise_amplitude = params.noise
         new.state = self.state.copy()
         new.controls = self.controls.copy()
-        new._sums = np.empty_like(self._sums)
-        new._spare = (np.empty_like(self._sums), np.empty_like(self._sums))
+        new._noise_u = np.empty_like(self._noise_u)
+        new._spare = (np.empty_like(self._spare[0]), np.empty_like(self._spare[1]))
         new._work = workspace(self.params.n_particles, self._cap)
         new._noise_rng = copy.deepcopy(self._noise_rng)
         new.applied = list(self.applied)
@@ -251,21 +251,21 @@ class Simulation:
         t = st.step
         cur = t % depth
         old = (t + 1) % depth            # slot of r(t-τ); overwritten by r(t+1)
-        noise = self._noise_rng.uniform(-1.0, 1.0, p.n_particles)
-        noise *= self._noise_amplitude
-        box = p.box_length if p.periodic else 1.0
+        u = self._noise_rng.random(out=self._noise_u)   # ξ = η (2u − 1), the same draws as
+        box = p.box_length if p.periodic else 1.0       # uniform(-1, 1) * η
         rp, rh = st.positions_history, st.headings_history
         if self.backend == "cells":
             if depth == 1:   # τ = 0: the output may not alias the current arrays
                 out_p, out_h = self._spare
             else:
                 out_p, out_h = rp[old], rh[old]
-            step_cells(rp[cur], rh[cur], rp[old], rh[old], noise, self.controls.driven,
-                       self.controls.rotation, p.speed, p.radius, box, p.periodic, self._cap,
-                       out_p, out_h, self._sums, *self._work)
+            step_cells(rp[cur], rh[cur], rp[old], rh[old], u, self._noise_amplitude,
+                       self.controls.driven, self.controls.rotation, p.speed, p.radius, box,
+                       p.periodic, self._cap, out_p, out_h, *self._work)
             if depth == 1:
                 rp[old], rh[old] = out_p, out_h
         else:
+            noise = (-1.0 + 2.0 * u) * self._noise_amplitude
             new_p, new_h = step_brute(rp[cur], rh[cur], rp[old], rh[old], noise,
                                       self.controls.driven, self.controls.rotation, p.speed,
                                       p.radius, box, p.periodic)
