@@ -66,8 +66,8 @@ MAX_LANES = 16
 
 # --------------------------------------------------------------------------- SIMD chunk kernel
 @intrinsic
-def _chunk_sums(typingctx, P, SX, SY, a0, lo0, hi0, lo1, hi1, lo2, hi2, r2, lanes):
-    """SX[a0+l], SY[a0+l] = Σ_b w(a0+l, b) (P[b,2], P[b,3]) for the lanes l < W, over
+def _chunk_sums(typingctx, P, Q, a0, lo0, hi0, lo1, hi1, lo2, hi2, r2, lanes):
+    """Q[a0+l, :] = Σ_b w(a0+l, b) (P[b,2], P[b,3]) for the lanes l < W, over
     b in [lo0, hi0) ∪ [lo1, hi1) ∪ [lo2, hi2) in that order, where w = 1 if b != a0+l and
     |P[b,:2] − P[a0+l,:2]|² < r2, else 0. ``P`` (M, 4) holds (x, y, hx, hy) rows.
 
@@ -79,12 +79,12 @@ def _chunk_sums(typingctx, P, SX, SY, a0, lo0, hi0, lo1, hi1, lo2, hi2, r2, lane
         return None
     W = int(lanes.literal_value)
     i8 = types.int64
-    sig = types.void(P, SX, SY, i8, i8, i8, i8, i8, i8, i8, types.float64, lanes)
+    sig = types.void(P, Q, i8, i8, i8, i8, i8, i8, i8, types.float64, lanes)
 
     def codegen(context, builder, signature, args):
-        pP, pSX, pSY = (context.make_array(signature.args[k])(context, builder, args[k]).data
-                        for k in range(3))
-        a0, lo0, hi0, lo1, hi1, lo2, hi2, r2 = args[3:11]
+        pP, pQ = (context.make_array(signature.args[k])(context, builder, args[k]).data
+                  for k in range(2))
+        a0, lo0, hi0, lo1, hi1, lo2, hi2, r2 = args[2:10]
         f64, i64, i32 = ir.DoubleType(), ir.IntType(64), ir.IntType(32)
         vd, vi = ir.VectorType(f64, W), ir.VectorType(i64, W)
         undef_d, undef_i = ir.Constant(vd, ir.Undefined), ir.Constant(vi, ir.Undefined)
@@ -137,8 +137,13 @@ def _chunk_sums(typingctx, P, SX, SY, a0, lo0, hi0, lo1, hi1, lo2, hi2, r2, lane
             builder.branch(head)
             builder.position_at_end(done)
             ax, ay = px, py
-        builder.store(ax, builder.bitcast(builder.gep(pSX, [a0]), vd.as_pointer()), align=8)
-        builder.store(ay, builder.bitcast(builder.gep(pSY, [a0]), vd.as_pointer()), align=8)
+        # interleave (x0, y0, x1, y1, ...) and store rows a0 .. a0+W-1 of Q at once
+        both = builder.shuffle_vector(ax, ay, ir.Constant(ir.VectorType(i32, 2 * W),
+                                                          [v for l in range(W)
+                                                           for v in (l, W + l)]))
+        dst = builder.gep(pQ, [builder.mul(a0, ir.Constant(i64, 2))])
+        builder.store(both, builder.bitcast(dst, ir.VectorType(f64, 2 * W).as_pointer()),
+                      align=8)
         return context.get_dummy_value()
 
     return sig, codegen
@@ -298,29 +303,29 @@ def _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur
 def workspace(n: int, cap: int) -> tuple:
     """Scratch arrays of the kernel for n particles and grids of at most ``cap`` cells, allocated
     once: slot (n,), cur and start (cells of the grid, with its rows split and its ghost layer,
-    + 1), P (rows, 4), SX and SY (rows,), C and S (n,), where rows = 4n (each particle and at
+    + 1), P (rows, 4), Q (rows, 2), C and S (n,), where rows = 4n (each particle and at
     most three periodic copies) + padding for the SIMD lanes. Zero-filled, so padding lanes
     compute on finite data.
     """
     cells = ROW_SPLIT * (3 * cap + 8) + 1   # (nx+2)(ny+2)·g + 1 for nx*ny <= cap
     rows = 4 * n + 2 * MAX_LANES
-    return (np.zeros(n, np.int64), np.zeros(cells, np.int64), np.zeros(cells, np.int64),
-            np.zeros((rows, 4)), np.zeros(rows), np.zeros(rows), np.zeros(n), np.zeros(n))
+    return (np.zeros(n, np.int32), np.zeros(cells, np.int32), np.zeros(cells, np.int32),
+            np.zeros((rows, 4)), np.zeros((rows, 2)), np.zeros(n), np.zeros(n))
 
 
 # --------------------------------------------------------------------------- neighbour sums
 @njit(cache=True)
-def _pair_sums(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, SX, SY, lanes):
-    """(SX, SY)[slot[i]] = Σ_{j≠i, |dpos_i − dpos_j| < radius} dhead[j]; O(N).
+def _pair_sums(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, lanes):
+    """Q[slot[i]] = Σ_{j≠i, |dpos_i − dpos_j| < radius} dhead[j]; O(N).
 
     ``lanes`` (W) must be a compile-time constant (it is made literal here).
     """
-    _pair_sums_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, SX, SY,
+    _pair_sums_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q,
                  literally(lanes))
 
 
 @njit(cache=True)
-def _pair_sums_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, SX, SY, lanes):
+def _pair_sums_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, lanes):
     x0, y0, side, nx, ny = cell_grid(dpos, radius, box, periodic, cap)
     _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur, start, P)
     g = ROW_SPLIT
@@ -339,7 +344,7 @@ def _pair_sums_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, S
             r1 = _coord_cell(P[last, 1], y0, invy, nyr) + 2 * g + 1
             left = col - ey
             right = col + ey
-            _chunk_sums(P, SX, SY, a,
+            _chunk_sums(P, Q, a,
                         start[left + r0], start[left + r1],
                         start[col + r0], start[col + r1],
                         start[right + r0], start[right + r1], r2, lanes)
@@ -347,21 +352,21 @@ def _pair_sums_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, S
 
 
 @njit(cache=True)
-def _neighbour_sums(dpos, dhead, radius, box, periodic, cap, sums, slot, cur, start, P, SX, SY,
-                    C, S, lanes):
+def _neighbour_sums(dpos, dhead, radius, box, periodic, cap, sums, slot, cur, start, P, Q, C, S,
+                    lanes):
     """sums[i] += Σ_{j≠i, |dpos_i − dpos_j| < radius} dhead[j]   (in place; O(N))."""
-    _pair_sums(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, SX, SY, lanes)
+    _pair_sums(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, lanes)
     for i in range(dpos.shape[0]):
         k = slot[i]
-        sums[i, 0] += SX[k]
-        sums[i, 1] += SY[k]
+        sums[i, 0] += Q[k, 0]
+        sums[i, 1] += Q[k, 1]
 
 
 @njit(cache=True)
 def _neighbour_sums_host(dpos, dhead, radius, box, periodic, cap, sums, slot, cur, start, P,
-                         SX, SY, C, S):
-    _neighbour_sums(dpos, dhead, radius, box, periodic, cap, sums, slot, cur, start, P, SX, SY,
-                    C, S, LANES)
+                         Q, C, S):
+    _neighbour_sums(dpos, dhead, radius, box, periodic, cap, sums, slot, cur, start, P, Q, C, S,
+                    LANES)
 
 
 def neighbour_sums(dpos, dhead, radius, box, periodic, cap, lanes=None):
@@ -458,7 +463,7 @@ def _rotations(noise_u, eta, driven, rotation, C, S):
 @njit(cache=True)
 def step_cells(cur_pos, cur_head, del_pos, del_head, noise_u, eta, driven, rotation,
                speed, radius, box, periodic, cap, out_pos, out_head,
-               slot, cur, start, P, SX, SY, C, S):
+               slot, cur, start, P, Q, C, S):
     """Advance one step; writes ``out_pos`` (N,2) and ``out_head`` (N,2).
 
     cur_pos, cur_head : (N,2) r(t), h(t).    del_pos, del_head : (N,2) r(t-τ), h(t-τ).
@@ -468,7 +473,7 @@ def step_cells(cur_pos, cur_head, del_pos, del_head, noise_u, eta, driven, rotat
     The rest are scratch arrays from :func:`workspace` (no allocation here).
     """
     n = cur_pos.shape[0]
-    _pair_sums(del_pos, del_head, radius, box, periodic, cap, slot, cur, start, P, SX, SY, LANES)
+    _pair_sums(del_pos, del_head, radius, box, periodic, cap, slot, cur, start, P, Q, LANES)
     _rotations(noise_u, eta, driven, rotation, C, S)
     for i in range(n):
         if driven[i]:
@@ -476,8 +481,8 @@ def step_cells(cur_pos, cur_head, del_pos, del_head, noise_u, eta, driven, rotat
             hy = cur_head[i, 1]
         else:
             k = slot[i]
-            sx = cur_head[i, 0] + SX[k]        # s_i = h_i(t) + Σ_j h_j(t-τ)
-            sy = cur_head[i, 1] + SY[k]
+            sx = cur_head[i, 0] + Q[k, 0]        # s_i = h_i(t) + Σ_j h_j(t-τ)
+            sy = cur_head[i, 1] + Q[k, 1]
             n2 = sx * sx + sy * sy
             if n2 > 0.0:
                 inv = 1.0 / math.sqrt(n2)
