@@ -263,8 +263,11 @@ def _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur
     invy = g / side
     for c in range(ncell + 1):
         start[c] = 0
+    flat = dpos.reshape(2 * n)
+    for i in range(n):            # vectorized: the cells, kept in slot until pass 2
+        slot[i] = _cell_of(flat[2 * i], flat[2 * i + 1], x0, y0, invx, invy, nx, nyr, ey, g)
     for i in range(n):
-        start[_cell_of(dpos[i, 0], dpos[i, 1], x0, y0, invx, invy, nx, nyr, ey, g) + 1] += 1
+        start[slot[i] + 1] += 1
     if periodic:
         # ghost rows of every real column, then the two ghost columns (with their ghost rows)
         for cx in range(1, nx + 1):
@@ -281,7 +284,7 @@ def _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur
     for i in range(n):
         x = dpos[i, 0]
         y = dpos[i, 1]
-        c = _cell_of(x, y, x0, y0, invx, invy, nx, nyr, ey, g)
+        c = slot[i]
         k = cur[c]
         cur[c] = k + 1
         slot[i] = k
@@ -303,14 +306,15 @@ def _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur
 def workspace(n: int, cap: int) -> tuple:
     """Scratch arrays of the kernel for n particles and grids of at most ``cap`` cells, allocated
     once: slot (n,), cur and start (cells of the grid, with its rows split and its ghost layer,
-    + 1), P (rows, 4), Q (rows, 2), C and S (n,), where rows = 4n (each particle and at
+    + 1), P (rows, 4), Q (rows, 2), G (n, 2), C and S (n,), where rows = 4n (each particle and at
     most three periodic copies) + padding for the SIMD lanes. Zero-filled, so padding lanes
     compute on finite data.
     """
     cells = ROW_SPLIT * (3 * cap + 8) + 1   # (nx+2)(ny+2)·g + 1 for nx*ny <= cap
     rows = 4 * n + 2 * MAX_LANES
     return (np.zeros(n, np.int32), np.zeros(cells, np.int32), np.zeros(cells, np.int32),
-            np.zeros((rows, 4)), np.zeros((rows, 2)), np.zeros(n), np.zeros(n))
+            np.zeros((rows, 4)), np.zeros((rows, 2)), np.zeros((n, 2)), np.zeros(n),
+            np.zeros(n))
 
 
 # --------------------------------------------------------------------------- neighbour sums
@@ -352,8 +356,8 @@ def _pair_sums_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q
 
 
 @njit(cache=True)
-def _neighbour_sums(dpos, dhead, radius, box, periodic, cap, sums, slot, cur, start, P, Q, C, S,
-                    lanes):
+def _neighbour_sums(dpos, dhead, radius, box, periodic, cap, sums, slot, cur, start, P, Q, G, C,
+                    S, lanes):
     """sums[i] += Σ_{j≠i, |dpos_i − dpos_j| < radius} dhead[j]   (in place; O(N))."""
     _pair_sums(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, lanes)
     for i in range(dpos.shape[0]):
@@ -363,10 +367,16 @@ def _neighbour_sums(dpos, dhead, radius, box, periodic, cap, sums, slot, cur, st
 
 
 @njit(cache=True)
+def _pair_sums_host(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q):
+    """:func:`_pair_sums` with this machine's lanes (callable from Python: benchmarks)."""
+    _pair_sums(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, LANES)
+
+
+@njit(cache=True)
 def _neighbour_sums_host(dpos, dhead, radius, box, periodic, cap, sums, slot, cur, start, P,
-                         Q, C, S):
-    _neighbour_sums(dpos, dhead, radius, box, periodic, cap, sums, slot, cur, start, P, Q, C, S,
-                    LANES)
+                         Q, G, C, S):
+    _neighbour_sums(dpos, dhead, radius, box, periodic, cap, sums, slot, cur, start, P, Q, G, C,
+                    S, LANES)
 
 
 def neighbour_sums(dpos, dhead, radius, box, periodic, cap, lanes=None):
@@ -461,57 +471,73 @@ def _rotations(noise_u, eta, driven, rotation, C, S):
 
 # --------------------------------------------------------------------------- one step
 @njit(cache=True)
+def _gather(slot, Q, G):
+    """G[i] = Q[slot[i]]: the neighbour sums back in particle order."""
+    for i in range(slot.shape[0]):
+        k = slot[i]
+        G[i, 0] = Q[k, 0]
+        G[i, 1] = Q[k, 1]
+
+
+@njit(cache=True)
+def _update(cur_pos, cur_head, driven, speed, box, periodic, out_pos, out_head, G, C, S):
+    """h(t+1) = R(C, S)[normalised h(t) + G] (free) or R(C, S) h(t) (driven); r(t+1) = r(t) +
+    v0 h(t+1), wrapped into [0, L) if periodic. Branch-free over flat views, so that LLVM
+    vectorizes it; positions more than one box away (v0 > L) are wrapped in a second pass."""
+    n = cur_pos.shape[0]
+    cp = cur_pos.reshape(2 * n)
+    ch = cur_head.reshape(2 * n)
+    op = out_pos.reshape(2 * n)
+    oh = out_head.reshape(2 * n)
+    g = G.reshape(2 * n)
+    dr = driven.view(np.uint8)
+    wide = 0
+    for i in range(n):
+        h0 = ch[2 * i]
+        h1 = ch[2 * i + 1]
+        sx = h0 + g[2 * i]                 # s_i = h_i(t) + Σ_j h_j(t-τ)
+        sy = h1 + g[2 * i + 1]
+        n2 = sx * sx + sy * sy
+        free = (n2 > 0.0) & (dr[i] == 0)   # s_i = 0 exactly: keep h_i(t)
+        inv = 1.0 / math.sqrt(n2 if free else 1.0)
+        hx = sx * inv if free else h0
+        hy = sy * inv if free else h1
+        c = C[i]
+        s = S[i]
+        nhx = c * hx - s * hy
+        nhy = s * hx + c * hy
+        oh[2 * i] = nhx
+        oh[2 * i + 1] = nhy
+        x = cp[2 * i] + speed * nhx
+        y = cp[2 * i + 1] + speed * nhy
+        if periodic:
+            x = x - box if x >= box else x
+            x = x + box if x < 0.0 else x
+            y = y - box if y >= box else y
+            y = y + box if y < 0.0 else y
+            wide += 0 if (0.0 <= x) & (x < box) & (0.0 <= y) & (y < box) else 1
+        op[2 * i] = x
+        op[2 * i + 1] = y
+    if wide:
+        for k in range(2 * n):
+            if not (0.0 <= op[k] < box):
+                op[k] = _wrap(op[k], box)
+
+
+@njit(cache=True)
 def step_cells(cur_pos, cur_head, del_pos, del_head, noise_u, eta, driven, rotation,
                speed, radius, box, periodic, cap, out_pos, out_head,
-               slot, cur, start, P, Q, C, S):
+               slot, cur, start, P, Q, G, C, S):
     """Advance one step; writes ``out_pos`` (N,2) and ``out_head`` (N,2).
 
     cur_pos, cur_head : (N,2) r(t), h(t).    del_pos, del_head : (N,2) r(t-τ), h(t-τ).
     noise_u : (N,) uniform on [0, 1); the noise angle is ξ_i = η (2 u_i − 1) in [-η, η].
     driven : (N,) bool.   rotation : (N,) b_i in rad.
     ``out_*`` may alias the delayed arrays (they are read before being written) but not cur_*.
-    The rest are scratch arrays from :func:`workspace` (no allocation here).
+    The rest are scratch arrays from :func:`workspace` (no allocation here). All (N,2) arrays
+    must be C-contiguous.
     """
-    n = cur_pos.shape[0]
     _pair_sums(del_pos, del_head, radius, box, periodic, cap, slot, cur, start, P, Q, LANES)
     _rotations(noise_u, eta, driven, rotation, C, S)
-    for i in range(n):
-        if driven[i]:
-            hx = cur_head[i, 0]
-            hy = cur_head[i, 1]
-        else:
-            k = slot[i]
-            sx = cur_head[i, 0] + Q[k, 0]        # s_i = h_i(t) + Σ_j h_j(t-τ)
-            sy = cur_head[i, 1] + Q[k, 1]
-            n2 = sx * sx + sy * sy
-            if n2 > 0.0:
-                inv = 1.0 / math.sqrt(n2)
-                hx = sx * inv
-                hy = sy * inv
-            else:
-                hx = cur_head[i, 0]
-                hy = cur_head[i, 1]
-        c = C[i]
-        s = S[i]
-        nhx = c * hx - s * hy
-        nhy = s * hx + c * hy
-        out_head[i, 0] = nhx
-        out_head[i, 1] = nhy
-        x = cur_pos[i, 0] + speed * nhx
-        y = cur_pos[i, 1] + speed * nhy
-        if periodic:
-            # one step moves by v0 < L almost always: a single ±L; anything else: the full wrap
-            if x >= box:
-                x -= box
-            elif x < 0.0:
-                x += box
-            if not (0.0 <= x < box):
-                x = _wrap(x, box)
-            if y >= box:
-                y -= box
-            elif y < 0.0:
-                y += box
-            if not (0.0 <= y < box):
-                y = _wrap(y, box)
-        out_pos[i, 0] = x
-        out_pos[i, 1] = y
+    _gather(slot, Q, G)
+    _update(cur_pos, cur_head, driven, speed, box, periodic, out_pos, out_head, G, C, S)
