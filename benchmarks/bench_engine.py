@@ -2,12 +2,12 @@
 
 Periodic box, ρ0 = 4, τ = 5, η = 0.1, v0 = 0.5, one thread, the homogeneous polarized start of
 Sec. VI (uniform positions, all headings along +x). At N = 10⁴ the step is also broken down
-into its parts (the counting sort, the SIMD pair sums, the rotations' sin/cos), each timed on the
-run's own delayed state of that step (fresh data every call: a kernel timed on the same input
-over and over lets the branch predictor learn it and reads ~30 % fast). The cost per particle-step is proportional to
-the mean number of neighbours, so it is printed too: from *random* headings the delayed flock
-clusters within a few hundred steps (mean neighbour count 12.6 -> ~250 at N = 10⁴) and every step
-gets ~10x dearer -- that is physics, not the kernel. The brute-force numpy O(N²) reference is timed
+into its parts (the counting sort, the SIMD pair sums, the rotations' sin/cos, the update), each
+timed on the run's own delayed state of that step (fresh data every call: a kernel timed on the
+same input over and over lets the branch predictor learn it and reads ~30 % fast). The cost per
+particle-step is proportional to the mean number of neighbours, so it is printed too: from
+*random* headings the delayed flock clusters within a few hundred steps (mean neighbour count
+12.6 -> ~250 at N = 10⁴) and every step gets ~10x dearer -- that is physics, not the kernel. The brute-force numpy O(N²) reference is timed
 at N = 10³ in the same run and reported as a ratio.
 
 This machine's speed drifts by up to 1.5x between seconds, so each figure is the best of several

@@ -7,9 +7,9 @@ One call advances every particle from step t to t+1 (Geiss, Kroy & Holubec, Eqs.
     h_i(t+1)  = T_{b_i} h_i(t)                        (driven leaders: turn, hold)
     r_i(t+1)  = r_i(t) + v0 h_i(t+1)
 
-with headings h = v / v0 (unit vectors, so v0 = 0 works), ξ_i = η (2 u_i − 1) uniform on [-η, η]
-(u_i drawn by the caller from a numpy Generator), and b_i the per-particle extra rotation (φ for bias and turn
-leaders, 0 otherwise). If s_i = 0 exactly (perfectly cancelling neighbours) the particle keeps its
+with headings h = v / v0 (unit vectors, so v0 = 0 works), ξ_i = η (2 u_i − 1) uniform on
+[-η, η] (u_i drawn by the caller from a numpy Generator), and b_i the per-particle extra rotation
+(φ for bias and turn leaders, 0 otherwise). If s_i = 0 exactly (perfectly cancelling neighbours) the particle keeps its
 own heading before noise. Positions in a periodic box are wrapped into [0, L).
 
 Neighbour search (rebuilt every step, O(N)):
@@ -29,9 +29,10 @@ Neighbour search (rebuilt every step, O(N)):
   so the sums are bit-for-bit the same for W = 4 (AVX2), 8 (AVX-512) or any other lane count:
   trajectories do not depend on the machine's vector width.
 
-The rotation by ξ_i + b_i uses a branch-free, vectorized sin/cos (:func:`fast_sincos`, < 1 ulp).
-Per particle-step at N = 10⁴, ρ0 = 4 (see benchmarks/bench_engine.py): the pair sums ≈ 25 ns,
-the sort ≈ 12 ns, the rest (rotations, update, noise draw, Python) ≈ 20 ns.
+The rotation by ξ_i + b_i uses a branch-free, vectorized sin/cos (:func:`fast_sincos`, < 1 ulp),
+and the update is branch-free over flat views so that it vectorizes too. Per particle-step at
+N = 10⁴, ρ0 = 4 (benchmarks/bench_engine.py): the pair sums ≈ 19 ns, the sort ≈ 8-12 ns, the
+rotations ≈ 4 ns, the update ≈ 6 ns.
 
 Nothing here is parallel: a ``parallel=True`` numba function spins OpenMP threads merely by being
 loaded, which slows concurrent single-thread processes on small machines.
