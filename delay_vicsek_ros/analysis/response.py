@@ -18,7 +18,6 @@ import warnings
 from typing import Any, NamedTuple
 
 import numpy as np
-from scipy import optimize, stats
 
 from ._checks import AnalysisError, as_float_array, check_int, check_real
 from .timeseries import batch_means_error
@@ -235,6 +234,8 @@ def fit_saturation(taus: Any, variances: Any, errors: Any = None,
             if icpt > 0 and slope >= 0:
                 a0, b0 = 1.0 / icpt, slope / icpt
         p0 = (a0, max(b0, 1e-6))
+    from scipy import optimize   # imported here: scipy costs ~1 s of start-up (analyzer node)
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optimize.OptimizeWarning)
         try:
@@ -272,6 +273,8 @@ def gaussian_fit(samples: Any, bins: Any = "auto") -> GaussianFit:
     except (TypeError, ValueError) as exc:
         raise AnalysisError(f"bins = {bins!r} is not valid for numpy.histogram: {exc}") from None
     centers = 0.5 * (edges[1:] + edges[:-1])
+    from scipy import stats
+
     fitted = stats.norm.pdf(centers, mean, std)
     ks = float(stats.kstest(x, "norm", args=(mean, std)).statistic)
     pvalue = float(stats.normaltest(x).pvalue)
