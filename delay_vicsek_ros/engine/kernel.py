@@ -45,6 +45,7 @@ import numpy as np
 from llvmlite import binding as _llvm
 from llvmlite import ir
 from numba import literally, njit, types
+from numba.core.errors import TypingError
 from numba.extending import intrinsic
 
 __all__ = ["step_cells", "neighbour_counts_cells", "neighbour_sums", "cell_grid", "workspace",
@@ -78,7 +79,14 @@ def _chunk_sums(typingctx, P, Q, a0, lo0, hi0, lo1, hi1, lo2, hi2, r2, lanes):
     """
     if not isinstance(lanes, types.IntegerLiteral):
         return None
+    for arr, cols in ((P, 4), (Q, 2)):   # the address arithmetic below assumes these layouts
+        if not (isinstance(arr, types.Array) and arr.ndim == 2 and arr.layout == "C"
+                and arr.dtype == types.float64):
+            raise TypingError(f"_chunk_sums needs C-contiguous float64 (rows, {cols}) arrays, "
+                              f"got {arr}")
     W = int(lanes.literal_value)
+    if not 1 <= W <= MAX_LANES:
+        raise TypingError(f"lanes must be in [1, {MAX_LANES}] (the workspace padding), got {W}")
     i8 = types.int64
     sig = types.void(P, Q, i8, i8, i8, i8, i8, i8, i8, types.float64, lanes)
 
@@ -390,6 +398,8 @@ def neighbour_sums(dpos, dhead, radius, box, periodic, cap, lanes=None):
     dhead = np.ascontiguousarray(dhead, dtype=np.float64)
     n = dpos.shape[0]
     cap = max(int(cap), 9)
+    if lanes is not None and not 1 <= int(lanes) <= MAX_LANES:
+        raise ValueError(f"lanes must be in [1, {MAX_LANES}], got {lanes}")
     sums = np.zeros((n, 2))
     if n:
         args = (dpos, dhead, float(radius), float(box), bool(periodic), cap, sums,
