@@ -383,3 +383,42 @@ def test_noise_angles_are_numpy_uniform_bit_for_bit():
     c, s = np.empty(n), np.empty(n)
     _rotations(u, eta, np.zeros(n, bool), np.zeros(n), c, s)
     np.testing.assert_allclose(np.arctan2(s, c), xi, rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("delay", [0, 1, 5])
+@pytest.mark.parametrize("rule", RULES)
+def test_advance_equals_single_steps(delay, rule):
+    """advance(k) (compiled multi-step calls, split at due commands, noise drawn k steps at once)
+    is bit for bit k calls of step(), with commands due in between and a noise change."""
+    p = make_params(n_particles=60, boundary="periodic", box_size=5.0, init="uniform",
+                    initial_headings="random", delay=delay, noise=0.3, speed=0.3,
+                    leader_rule=rule, turn_angle=0.4, n_leaders=5 if rule == "bias" else 1,
+                    leader_start=7, steps=40, seed=3)
+    a, b = Simulation(p), Simulation(p)
+    for sim in (a, b):
+        sim.schedule(LeaderCommand("kick", 0.2, 23, (0,)))
+    for _ in range(17):
+        a.step()
+    a.set_noise(0.1)
+    for _ in range(40):
+        a.step()
+    b.advance(17)
+    b.set_noise(0.1)
+    b.advance(40)
+    assert a.state.step == b.state.step == 57
+    assert np.array_equal(a.state.positions_history, b.state.positions_history)
+    assert np.array_equal(a.state.headings_history, b.state.headings_history)
+    assert [(x.command, x.applied_step) for x in a.applied] == \
+        [(x.command, x.applied_step) for x in b.applied]
+    # iterate() records the same frames as before (it advances between records)
+    c = Simulation(p)
+    got = [(s, pos.copy()) for s, pos, _ in c.iterate(40, 7)]
+    d = Simulation(p)
+    want = [(0, d.state.positions.copy())]
+    for _ in range(40):
+        d.step()
+        if d.state.step % 7 == 0:
+            want.append((d.state.step, d.state.positions.copy()))
+    assert [s for s, _ in got] == [s for s, _ in want]
+    for (_, x), (_, y) in zip(got, want):
+        assert np.array_equal(x, y)

@@ -48,8 +48,8 @@ from numba import literally, njit, types
 from numba.core.errors import TypingError
 from numba.extending import intrinsic
 
-__all__ = ["step_cells", "neighbour_counts_cells", "neighbour_sums", "cell_grid", "workspace",
-           "LANES", "fast_sincos"]
+__all__ = ["step_cells", "run_cells", "neighbour_counts_cells", "neighbour_sums", "cell_grid",
+           "workspace", "LANES", "fast_sincos"]
 
 
 def _host_lanes() -> int:
@@ -552,3 +552,28 @@ def step_cells(cur_pos, cur_head, del_pos, del_head, noise_u, eta, driven, rotat
     _rotations(noise_u, eta, driven, rotation, C, S)
     _gather(slot, Q, G)
     _update(cur_pos, cur_head, driven, speed, box, periodic, out_pos, out_head, G, C, S)
+
+
+@njit(cache=True)
+def run_cells(pos_ring, head_ring, t0, noise_u, eta, driven, rotation, speed, radius, box,
+              periodic, cap, spare_pos, spare_head, slot, cur, start, P, Q, G, C, S):
+    """``noise_u.shape[0]`` steps from step t0 on the delay ring buffer in one call (the
+    per-call cost of :func:`step_cells` dominates small flocks): step k reads slots
+    (t0+k) % D (current) and (t0+k+1) % D (delayed, then overwritten), D = τ+1, with the noise
+    draws ``noise_u[k]``. Exactly ``noise_u.shape[0]`` calls of :func:`step_cells`.
+    ``spare_*`` (N,2) hold the output for τ = 0 (D = 1), where it may not alias the input."""
+    depth = pos_ring.shape[0]
+    for k in range(noise_u.shape[0]):
+        t = t0 + k
+        c = t % depth
+        o = (t + 1) % depth
+        if depth == 1:
+            step_cells(pos_ring[c], head_ring[c], pos_ring[o], head_ring[o], noise_u[k], eta,
+                       driven, rotation, speed, radius, box, periodic, cap, spare_pos,
+                       spare_head, slot, cur, start, P, Q, G, C, S)
+            pos_ring[o, :, :] = spare_pos
+            head_ring[o, :, :] = spare_head
+        else:
+            step_cells(pos_ring[c], head_ring[c], pos_ring[o], head_ring[o], noise_u[k], eta,
+                       driven, rotation, speed, radius, box, periodic, cap, pos_ring[o],
+                       head_ring[o], slot, cur, start, P, Q, G, C, S)

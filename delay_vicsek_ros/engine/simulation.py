@@ -23,7 +23,7 @@ import numpy as np
 from ..params import SimParams
 from .brute import step_brute
 from .initial import choose_leaders, initial_configuration, straight_history
-from .kernel import step_cells, workspace
+from .kernel import run_cells, step_cells, workspace
 from .leaders import LeaderCommand, LeaderControls, scenario_commands
 
 __all__ = ["State", "Trajectory", "Simulation", "AppliedCommand", "initial_state", "leader_indices",
@@ -251,8 +251,9 @@ class Simulation:
         t = st.step
         cur = t % depth
         old = (t + 1) % depth            # slot of r(t-τ); overwritten by r(t+1)
-        u = self._noise_rng.random(out=self._noise_u)   # ξ = η (2u − 1), the same draws as
-        box = p.box_length if p.periodic else 1.0       # uniform(-1, 1) * η
+        # ξ = η (2u − 1): the same draws as uniform(-1, 1) * η
+        u = self._noise_rng.random(out=self._noise_u)
+        box = p.box_length if p.periodic else 1.0
         rp, rh = st.positions_history, st.headings_history
         if self.backend == "cells":
             if depth == 1:   # τ = 0: the output may not alias the current arrays
@@ -273,6 +274,37 @@ class Simulation:
         self.state = State(t + 1, rp, rh)
         return done
 
+    #: most particle-steps of noise drawn at once by :meth:`advance` (8 MB)
+    _BATCH = 1 << 20
+
+    def advance(self, steps: int) -> None:
+        """``steps`` calls of :meth:`step`, bit for bit, with the steps between two due commands
+        run in one compiled call (the cells backend): much faster for small flocks, whose steps
+        are dominated by the per-call cost. The noise of k steps is drawn at once, which gives the
+        numbers k draws of N give."""
+        if steps < 0:
+            raise ValueError(f"steps must be >= 0, got {steps}")
+        if self.backend != "cells":
+            for _ in range(steps):
+                self.step()
+            return
+        p = self.params
+        n = p.n_particles
+        box = p.box_length if p.periodic else 1.0
+        while steps > 0:
+            self._apply_due()
+            t = self.state.step
+            k = min(steps, max(1, self._BATCH // n))
+            if self._pending:                       # stop where the next command is due
+                k = min(k, self._pending[0].step - t)
+            u = self._noise_rng.random((k, n))
+            st = self.state
+            run_cells(st.positions_history, st.headings_history, t, u, self._noise_amplitude,
+                      self.controls.driven, self.controls.rotation, p.speed, p.radius, box,
+                      p.periodic, self._cap, self._spare[0], self._spare[1], *self._work)
+            self.state = State(t + k, st.positions_history, st.headings_history)
+            steps -= k
+
     def iterate(self, steps: int, every: int = 1, *, include_initial: bool = True
                 ) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
         """Yield (step, positions, headings) at step 0 (optionally) and every ``every`` steps.
@@ -282,8 +314,10 @@ class Simulation:
         if include_initial and self.state.step % every == 0:
             self._apply_due()   # a kick or hold at this step belongs to the recorded state
             yield self.state.step, self.state.positions, self.state.headings
-        for _ in range(steps):
-            self.step()
+        target = self.state.step + steps
+        while self.state.step < target:
+            t = self.state.step
+            self.advance(min((t // every + 1) * every, target) - t)   # to the next record
             if self.state.step % every == 0:
                 self._apply_due()
                 yield self.state.step, self.state.positions, self.state.headings

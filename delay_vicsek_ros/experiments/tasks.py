@@ -117,8 +117,7 @@ def execute_unit(unit: Unit, done: Callable[[Task, dict], None]) -> None:
     n_shared = t_i if t_i % every == 0 else (t_i // every) * every
     for step, pos, head in sim.iterate(n_shared, every):
         summ.add(step, pos, head)
-    while sim.step_index < t_i:        # t_I not on the recording grid: step up to it
-        sim.step()
+    sim.advance(t_i - sim.step_index)  # t_I not on the recording grid: step up to it
     leaders = tuple(int(i) for i in sim.leaders)
     for task in unit.tasks:
         p = task.params
