@@ -172,7 +172,8 @@ class Simulation:
         self._pending: list[LeaderCommand] = []
         self.applied: list[AppliedCommand] = []
         self._noise_amplitude = p.noise
-        self._cap = max(4 * p.n_particles, 1024)
+        # at most 4N grid cells (>= 64): the grid's per-step work stays O(N) for small flocks too
+        self._cap = max(4 * p.n_particles, 64)
         self._noise_u = np.empty(p.n_particles)
         self._spare = (np.empty((p.n_particles, 2)), np.empty((p.n_particles, 2)))
         self._work = workspace(p.n_particles, self._cap)
