@@ -22,10 +22,25 @@ ROOT = Path(__file__).resolve().parent.parent
 _counter = itertools.count()
 
 
+def _domain_range() -> tuple[int, int]:
+    """The domain ids this test run may use: ``DELAY_VICSEK_TEST_DOMAINS=LO-HI`` (inclusive, within
+    0..232) for runs that must not meet each other on one machine; default 1..100."""
+    spec = os.environ.get("DELAY_VICSEK_TEST_DOMAINS", "").strip()
+    if not spec:
+        return 1, 100
+    lo, _, hi = spec.partition("-")
+    lo, hi = int(lo), int(hi or lo)
+    if not 0 <= lo <= hi <= 232:
+        raise ValueError(f"DELAY_VICSEK_TEST_DOMAINS={spec!r} must be LO-HI with 0 <= LO <= HI <= 232")
+    return lo, hi
+
+
 def new_domain_id() -> int:
-    """A ROS domain id in 1..100 for one test: the process id spreads concurrent pytest runs,
-    the counter separates the tests of one run."""
-    return 1 + (os.getpid() * 17 + next(_counter) * 37) % 100
+    """A ROS domain id for one test (in 1..100 unless ``DELAY_VICSEK_TEST_DOMAINS`` says
+    otherwise): the process id spreads concurrent pytest runs, the counter separates the tests of
+    one run."""
+    lo, hi = _domain_range()
+    return lo + (os.getpid() * 17 + next(_counter) * 37) % (hi - lo + 1)
 
 
 def ros_env_for(domain_id: int) -> dict:

@@ -12,6 +12,7 @@ import msg_tools
 from delay_vicsek_ros import Simulation, load_config
 from delay_vicsek_ros.batch import POSES_TOPIC, PROVENANCE_KEY, PROVENANCE_TOPIC, record_run
 from delay_vicsek_ros.cli import main
+from conftest import new_domain_id
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -167,7 +168,7 @@ def test_colcon_build_installs_executables_and_ament_marker(tmp_path):
     assert run.returncode == 0 and "sudden_turn" in run.stdout, run.stderr
     # an installed node starts too (rclpy imported, parameters declared from the schema): a bad
     # parameter ends it at once with one line and status 2
-    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(os.getpid() % 90 + 5))
+    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(new_domain_id()))
     node = subprocess.run([sys.executable, str(lib / "simulator"), "--ros-args", "-p",
                            "delay:=-1"], env=env, cwd=tmp_path, capture_output=True, text=True,
                           timeout=120)
