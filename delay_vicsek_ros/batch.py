@@ -13,7 +13,10 @@ from __future__ import annotations
 
 import json
 import os
-from typing import Callable, NamedTuple
+import queue
+import signal
+import threading
+from typing import Callable, Iterator, NamedTuple
 
 import numpy as np
 
@@ -23,7 +26,8 @@ from . import __version__
 from .engine import LeaderCommand, Simulation
 from .params import SimParams
 
-__all__ = ["POSES_TOPIC", "PROVENANCE_TOPIC", "provenance", "record_run", "RunResult"]
+__all__ = ["POSES_TOPIC", "PROVENANCE_TOPIC", "provenance", "record_run", "RunResult",
+           "RunInterrupted"]
 
 POSES_TOPIC = "/flock/poses"
 PROVENANCE_TOPIC = "/flock/provenance"
@@ -54,7 +58,84 @@ class RunResult(NamedTuple):
     polarization: np.ndarray   # (T,) Φ at those steps
     bag_path: str
     leaders: np.ndarray        # leader indices
-    interrupted: bool          # Ctrl-C: the bag holds every frame recorded so far
+    interrupted: bool          # SIGINT/SIGTERM: the bag holds every frame recorded so far
+    signal: int = 0            # the signal that stopped the run (signal.SIGINT, SIGTERM), or 0
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM before the bag was created (nothing was written); ``signum`` says
+    which."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+class _StopOnSignal:
+    """SIGINT and SIGTERM during a batch run (main thread only).
+
+    While frames are computed (``holding`` False) a signal raises :class:`RunInterrupted` at
+    once, between two compiled chunks of steps; while a frame is recorded or the bag is set up
+    or closed (``holding`` True) it is only remembered and the loop stops after the frame. So no
+    interrupt lands in a write, a frame is recorded whole or not at all, and the bag is closed
+    with correct counts and metadata.yaml whichever signal came.
+    """
+
+    def __init__(self) -> None:
+        self.signum = 0
+        self.holding = False
+        self.active = threading.current_thread() is threading.main_thread()
+        self._saved: dict = {}
+
+    def _handler(self, signum, frame) -> None:
+        self.signum = self.signum or signum
+        if not self.holding:
+            raise RunInterrupted(signum)
+
+    def __enter__(self) -> "_StopOnSignal":
+        if self.active:
+            for signum in (signal.SIGINT, signal.SIGTERM):
+                self._saved[signum] = signal.signal(signum, self._handler)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for signum, previous in self._saved.items():
+            signal.signal(signum, previous if previous is not None else signal.SIG_DFL)
+
+
+def _computed_in_worker(frames: Iterator) -> Iterator:
+    """The items of ``frames``, each computed in a worker thread while the main thread waits.
+
+    The compiled kernel releases the GIL, so the main thread's signal handlers run even while
+    one long kernel call (a dense flock of 10⁶ particles takes minutes per step) is under way:
+    Ctrl-C stops the run at once, and the abandoned step finishes in the (daemon) worker, which
+    then ends. The worker computes an item only when asked, so the views it yields stay valid
+    until the next one is requested.
+    """
+    requests: queue.SimpleQueue = queue.SimpleQueue()
+    results: queue.SimpleQueue = queue.SimpleQueue()
+
+    def work() -> None:
+        while requests.get():
+            try:
+                results.put((True, next(frames)))
+            except BaseException as exc:  # noqa: BLE001 - handed to the main thread
+                results.put((False, exc))
+                return
+
+    thread = threading.Thread(target=work, name="delay-vicsek-batch", daemon=True)
+    thread.start()
+    try:
+        while True:
+            requests.put(True)
+            ok, item = results.get()
+            if not ok:
+                if isinstance(item, StopIteration):
+                    return
+                raise item
+            yield item
+    finally:
+        requests.put(False)   # the worker ends after the item it may be computing
 
 
 def record_run(params: SimParams, out: str | os.PathLike, *, overwrite: bool = False,
@@ -63,39 +144,60 @@ def record_run(params: SimParams, out: str | os.PathLike, *, overwrite: bool = F
     """Run ``params.steps`` steps of the scenario and write the bag ``out``.
 
     ``on_frame(step, positions, headings)`` is called for every recorded frame (views: copy what
-    you keep). Returns the recorded steps and Φ(t). Bad input is rejected before the bag is created; an
-    exception while running removes the partial bag; Ctrl-C closes the bag cleanly with what was
-    recorded (``interrupted`` is then True and the provenance says so).
+    you keep). Returns the recorded steps and Φ(t). Bad input (including a run that needs more
+    memory than the machine has available, :func:`engine.memory.check_run_memory`) is rejected
+    before the bag is created; an exception while running removes the partial bag. SIGINT
+    (Ctrl-C) or SIGTERM closes the bag cleanly with every frame recorded so far (``interrupted``
+    is then True, ``signal`` says which, and the provenance records the step); one that comes
+    before the bag exists raises :class:`RunInterrupted` and leaves nothing behind.
     """
+    from .engine.memory import check_run_memory
     from .observables import polarization
 
-    sim = Simulation(params)
-    commands = list(sim.pending)
-    prov = provenance(params, sim.leaders, commands)
-    steps, phis = [], []
-    interrupted = False
-    writer = msg_tools.BagWriter(os.fspath(out), overwrite=overwrite)
-    try:
-        writer.add_topic(POSES_TOPIC, "geometry_msgs/msg/PoseArray", qos="reliable_volatile")
-        writer.add_topic(PROVENANCE_TOPIC, "std_msgs/msg/String", qos="transient_local")
-        writer.write(PROVENANCE_TOPIC, 0, msg_tools.encode_string(json.dumps(prov,
-                                                                             sort_keys=True)))
+    check_run_memory(params, record=True)
+    stop = _StopOnSignal()
+    with stop:
+        sim = Simulation(params)
+        commands = list(sim.pending)
+        prov = provenance(params, sim.leaders, commands)
+        steps, phis = [], []
+        stop.holding = True
+        writer = msg_tools.BagWriter(os.fspath(out), overwrite=overwrite)
+        frames = sim.iterate(params.steps, params.record_every)
+        if stop.active:
+            frames = _computed_in_worker(frames)
         try:
-            for step, pos, head in sim.iterate(params.steps, params.record_every):
-                writer.write(POSES_TOPIC, params.stamp_ns(step),
-                             msg_tools.encode_pose_array(pos, head, params.stamp_ns(step),
-                                                         params.frame_id))
-                steps.append(step)
-                phis.append(float(polarization(head)))
-                if on_frame is not None:
-                    on_frame(step, pos, head)
-        except KeyboardInterrupt:
-            interrupted = True
-            prov["interrupted_at_step"] = int(sim.step_index)
-        writer.set_custom_data(PROVENANCE_KEY, json.dumps(prov, sort_keys=True))
-    except BaseException:
-        writer.abort()
-        raise
-    writer.close()
+            writer.add_topic(POSES_TOPIC, "geometry_msgs/msg/PoseArray", qos="reliable_volatile")
+            writer.add_topic(PROVENANCE_TOPIC, "std_msgs/msg/String", qos="transient_local")
+            writer.write(PROVENANCE_TOPIC, 0, msg_tools.encode_string(json.dumps(prov,
+                                                                                 sort_keys=True)))
+            try:
+                while not stop.signum:
+                    stop.holding = False
+                    step, pos, head = next(frames)
+                    stop.holding = True
+                    writer.write(POSES_TOPIC, params.stamp_ns(step),
+                                 msg_tools.encode_pose_array(pos, head, params.stamp_ns(step),
+                                                             params.frame_id))
+                    steps.append(step)
+                    phis.append(float(polarization(head)))
+                    if on_frame is not None:
+                        on_frame(step, pos, head)
+            except StopIteration:
+                pass
+            except KeyboardInterrupt:
+                stop.signum = stop.signum or signal.SIGINT
+            stop.holding = True
+            if stop.signum:
+                prov["interrupted_at_step"] = int(sim.step_index)
+                if stop.signum != signal.SIGINT:
+                    prov["interrupted_by"] = signal.Signals(stop.signum).name
+            writer.set_custom_data(PROVENANCE_KEY, json.dumps(prov, sort_keys=True))
+        except BaseException:
+            writer.abort()
+            raise
+        finally:
+            frames.close()
+        writer.close()
     return RunResult(np.asarray(steps, np.int64), np.asarray(phis), os.fspath(out), sim.leaders,
-                     interrupted)
+                     bool(stop.signum), int(stop.signum))

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 
 from .params import SCHEMA, DEFAULTS, ParameterError, config_path, list_configs, load_config, \
@@ -55,11 +56,13 @@ def _progress(total: int, desc: str, quiet: bool):
 def cmd_run(args) -> int:
     from .batch import record_run
     from .engine import leader_indices
+    from .engine.memory import check_run_memory
 
     params = load_config(args.config, _overrides(args))
     out = os.path.abspath(args.out)
     if os.path.exists(out) and not args.force:
         raise CliError(f"output bag {out} exists; use --force to overwrite it")
+    check_run_memory(params, record=True)
     update, close = _progress(params.steps, "simulating", args.quiet)
     # keep the tracks of at most 200 particles (leaders first) at most 2000 times, for the plot
     import numpy as np
@@ -89,8 +92,9 @@ def cmd_run(args) -> int:
     _print_polarization(res.steps, res.polarization)
     print(f"bag: {res.bag_path} ({len(res.steps)} frames on /flock/poses)")
     if res.interrupted:
-        print(f"interrupted at step {res.steps[-1] if len(res.steps) else 0}: the bag holds "
-              "every frame recorded so far", file=sys.stderr)
+        print(f"interrupted ({signal.Signals(res.signal).name}) at step "
+              f"{res.steps[-1] if len(res.steps) else 0}: the bag holds every frame recorded "
+              "so far", file=sys.stderr)
     if not args.no_plot:
         from .report import plot_run
 
@@ -98,7 +102,7 @@ def cmd_run(args) -> int:
         plot_run(params, np.asarray(track_steps), np.asarray(tracks), track, res.steps,
                  res.polarization, res.leaders, png)
         print(f"plot: {png}")
-    return 130 if res.interrupted else 0
+    return 128 + res.signal if res.interrupted else 0
 
 
 def _print_polarization(steps, phi, rows: int = 11) -> None:
@@ -182,9 +186,9 @@ def main(argv: list[str] | None = None) -> int:
             UserError) as exc:
         print(f"delay-vicsek: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         print("delay-vicsek: interrupted", file=sys.stderr)
-        return 130
+        return 128 + getattr(exc, "signum", signal.SIGINT)
 
 
 if __name__ == "__main__":

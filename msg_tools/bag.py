@@ -14,6 +14,11 @@ Layout, as ``ros2 bag record -s mcap`` writes it::
                                (serialized_metadata); summary section with statistics and indexes
         metadata.yaml          rosbag2_bagfile_information, version 9
 
+Interrupt safety: SIGINT/SIGTERM arriving while the writer writes (a message, a chunk, the
+summary, metadata.yaml) are held until that write is complete and then delivered to the handler
+that was installed (:mod:`msg_tools.signals`), so a Ctrl-C never leaves a half-written chunk or
+a summary that counts more than the file holds.
+
 Crash safety: each finished chunk is handed to the OS at once (``flush``), and metadata.yaml is
 written last. A writer that is killed leaves ``NAME_0.mcap`` without summary/footer and no
 metadata.yaml; ``BagReader(path, recover=True)`` reads it up to its last complete chunk. A writer
@@ -46,6 +51,7 @@ from mcap.stream_reader import StreamReader
 from .cdr import decode_pose_array
 from .definitions import POSE_ARRAY, MsgDefinition, get_definition
 from .errors import BagError, MsgError
+from .signals import interrupt_safe
 
 __all__ = [
     "LIBRARY",
@@ -275,6 +281,7 @@ class BagWriter:
     exception removes the bag. Call sequence: add_topic(...), write(...)*, close().
     """
 
+    @interrupt_safe
     def __init__(self, path: str | os.PathLike, *, overwrite: bool = False,
                  chunk_size: int = 1024 * 1024, compression: str = "none",
                  flush_every_s: float | None = None, library: str = LIBRARY):
@@ -351,6 +358,7 @@ class BagWriter:
         if not self._open:
             raise BagError(f"the writer of '{self.path}' is closed")
 
+    @interrupt_safe
     def add_topic(self, name: str, msgtype: str, qos: object = "reliable_volatile", *,
                   definition: str | None = None, type_hash: str | None = None) -> None:
         """Register topic ``name`` of type ``msgtype`` ("pkg/msg/Type").
@@ -410,6 +418,7 @@ class BagWriter:
 
     # -- writing ---------------------------------------------------------------------------
 
+    @interrupt_safe
     def write(self, topic: str, stamp_ns: int, data: bytes | bytearray | memoryview) -> None:
         """Append one CDR message; log_time = publish_time = ``stamp_ns`` (integer sim time)."""
         self._check_open()
@@ -440,6 +449,7 @@ class BagWriter:
                 and stamp - self._chunk_first_ns >= self._flush_every_ns):
             self.flush()
 
+    @interrupt_safe
     def flush(self) -> None:
         """End the current chunk (if it has messages) and hand everything to the OS."""
         self._check_open()
@@ -492,6 +502,7 @@ class BagWriter:
 
     # -- ending ----------------------------------------------------------------------------
 
+    @interrupt_safe
     def close(self) -> None:
         """Finish the MCAP file (rosbag2 metadata record, summary, footer), then write
         metadata.yaml. Closing twice is a no-op."""
@@ -508,6 +519,7 @@ class BagWriter:
         tmp.write_text(text, encoding="utf-8")
         os.replace(tmp, self.path / "metadata.yaml")
 
+    @interrupt_safe
     def abort(self) -> None:
         """Stop without finishing and delete the bag directory this writer created."""
         if self._open:

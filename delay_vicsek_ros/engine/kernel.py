@@ -554,7 +554,7 @@ def step_cells(cur_pos, cur_head, del_pos, del_head, noise_u, eta, driven, rotat
     _update(cur_pos, cur_head, driven, speed, box, periodic, out_pos, out_head, G, C, S)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)   # releases the GIL: batch.record_run stays interruptible
 def run_cells(pos_ring, head_ring, t0, noise_u, eta, driven, rotation, speed, radius, box,
               periodic, cap, spare_pos, spare_head, slot, cur, start, P, Q, G, C, S):
     """``noise_u.shape[0]`` steps from step t0 on the delay ring buffer in one call (the

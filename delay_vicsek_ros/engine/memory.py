@@ -1,0 +1,122 @@
+"""Memory a run needs, estimated before anything is allocated (ROS-free).
+
+A run's memory is dominated by arrays whose sizes follow from N and τ alone:
+
+* the delay ring buffer: positions and headings of the last τ+1 steps, 2 × (τ+1, N, 2) float64
+  = (τ+1)·N·4 doubles; :func:`~.simulation.initial_state` builds the straight-motion history
+  first and copies it into the ring, so twice that is held for a moment;
+* the kernel's workspace (:func:`~.kernel.workspace`) for a grid of at most ``cap`` = max(4N, 64)
+  cells, the noise draws of one compiled call (at most ``Simulation._BATCH`` particle-steps, at
+  least one step) and the per-step arrays (noise, spare output, leader controls);
+* when frames are recorded (a bag, a live publisher): one PoseArray frame is held about four
+  times at once (the CDR bytes, the chunk buffer of the MCAP writer, the finished chunk while it
+  is written, and the encoder's temporaries), 56 bytes per particle each.
+
+:func:`estimate_run_memory` returns the breakdown; :func:`check_run_memory` compares it with the
+machine's available memory (``MemAvailable`` in ``/proc/meminfo``) and raises
+:class:`InsufficientMemory` — a one-line error with both figures — before a single large array
+exists. The CLI (``run``, ``reproduce``), the batch API and the nodes call it.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+from ..params import ParameterError, SimParams
+
+__all__ = ["MemoryEstimate", "InsufficientMemory", "estimate_run_memory", "workspace_bytes",
+           "available_memory", "check_run_memory", "format_bytes"]
+
+#: bytes of one pose in a PoseArray's CDR (Point x, y, z + Quaternion x, y, z, w)
+POSE_BYTES = 56
+#: copies of one frame alive at once while it is encoded and written (see the module docstring)
+FRAME_COPIES = 4
+#: Python, numpy, numba and the compiled kernels themselves (measured: about 150 MB resident)
+BASE_BYTES = 200 * 2**20
+
+
+class InsufficientMemory(ParameterError):
+    """The run would need more memory than the machine has available."""
+
+
+class MemoryEstimate(NamedTuple):
+    """Bytes a run needs, by part; ``total`` is the peak."""
+
+    history: int      # the delay ring buffer, 32 (τ+1) N
+    initial: int      # the straight-motion history while the ring is built (freed after)
+    workspace: int    # kernel scratch arrays, noise draws, per-step arrays
+    frames: int       # a recorded frame in flight (0 if nothing is recorded)
+    base: int         # interpreter and libraries
+
+    @property
+    def total(self) -> int:
+        steady = self.history + self.workspace + self.frames
+        return self.base + max(steady, self.history + self.initial)
+
+    def describe(self) -> str:
+        return (f"{format_bytes(self.total)} (delay ring buffer (τ+1)·N·4 doubles "
+                f"{format_bytes(self.history)}, kernel workspace {format_bytes(self.workspace)}"
+                + (f", frames {format_bytes(self.frames)}" if self.frames else "") + ")")
+
+
+def format_bytes(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if abs(n) < 1024 or unit == "PiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.2f} {unit}"
+        n /= 1024
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def workspace_bytes(n: int, cap: int) -> int:
+    """Bytes of ``kernel.workspace(n, cap)`` without allocating it (the same shapes; a test
+    compares the two)."""
+    from .kernel import MAX_LANES, ROW_SPLIT
+
+    cells = ROW_SPLIT * (3 * cap + 8) + 1
+    rows = 4 * n + 2 * MAX_LANES
+    return 4 * n + 2 * 4 * cells + rows * 4 * 8 + rows * 2 * 8 + n * 2 * 8 + 2 * 8 * n
+
+
+def estimate_run_memory(params: SimParams, *, record: bool = True) -> MemoryEstimate:
+    """Peak memory of a run of ``params`` (``record``: frames are encoded to CDR / a bag)."""
+    from .simulation import Simulation
+
+    n, depth = params.n_particles, params.delay + 1
+    history = 2 * depth * n * 2 * 8
+    cap = max(4 * n, 64)
+    noise_steps = max(1, Simulation._BATCH // n)
+    per_step = 8 * n + 2 * n * 2 * 8 + 9 * n      # noise draws, spare output, leader controls
+    work = workspace_bytes(n, cap) + 8 * noise_steps * n + per_step
+    frames = FRAME_COPIES * POSE_BYTES * n if record else 0
+    return MemoryEstimate(history, history, work, frames, BASE_BYTES)
+
+
+def available_memory() -> int | None:
+    """``MemAvailable`` of ``/proc/meminfo`` in bytes (None where there is no such file)."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
+
+
+def check_run_memory(params: SimParams, *, record: bool = True, copies: int = 1,
+                     available: int | None = None) -> MemoryEstimate:
+    """Raise :class:`InsufficientMemory` if ``copies`` runs of ``params`` at once (worker
+    processes) would need more than the available memory; return the estimate otherwise.
+
+    ``available``: bytes to compare with (default: :func:`available_memory`; if the machine does
+    not say, nothing is refused).
+    """
+    est = estimate_run_memory(params, record=record)
+    avail = available_memory() if available is None else available
+    need = est.total * copies
+    if avail is not None and need > avail:
+        jobs = f"{copies} runs at once x " if copies > 1 else ""
+        raise InsufficientMemory(
+            f"not enough memory for N = {params.n_particles}, delay = {params.delay}: the run "
+            f"needs {jobs}{est.describe()}, the machine has {format_bytes(avail)} available; "
+            f"reduce n_particles or delay")
+    return est
