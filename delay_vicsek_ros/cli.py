@@ -26,13 +26,24 @@ CliError = UserError
 
 
 def _overrides(args) -> dict:
-    values = dict(parse_override(s) for s in (args.set or []))
-    if getattr(args, "seed", None) is not None:
-        values["seed"] = args.seed
-    if getattr(args, "every", None) is not None:
-        values["record_every"] = args.every
-    if getattr(args, "steps", None) is not None:
-        values["steps"] = args.steps
+    """``--set`` values and the shorthand options as one dict. A key given twice (two ``--set``,
+    or ``--seed`` beside ``--set seed=...``) is an error: there is no silent precedence."""
+    values: dict = {}
+    given: dict = {}
+    for text in args.set or []:
+        key, value = parse_override(text)
+        if key in values:
+            raise CliError(f"parameter {key!r} is given twice (--set {given[key]} and --set "
+                           f"{text}); give it once")
+        values[key], given[key] = value, text
+    for option, key in (("seed", "seed"), ("every", "record_every"), ("steps", "steps")):
+        value = getattr(args, option, None)
+        if value is None:
+            continue
+        if key in values:
+            raise CliError(f"parameter {key!r} is given twice (--{option} {value} and --set "
+                           f"{given[key]}); give it once")
+        values[key] = value
     return values
 
 
@@ -54,7 +65,7 @@ def _progress(total: int, desc: str, quiet: bool):
 
 
 def cmd_run(args) -> int:
-    from .batch import record_run
+    from .batch import POSES_TOPIC, record_run
     from .engine import leader_indices
     from .engine.memory import check_run_memory
 
@@ -99,8 +110,13 @@ def cmd_run(args) -> int:
         from .report import plot_run
 
         png = args.plot or out.rstrip(os.sep) + ".png"
-        plot_run(params, np.asarray(track_steps), np.asarray(tracks), track, res.steps,
-                 res.polarization, res.leaders, png)
+        try:
+            plot_run(params, np.asarray(track_steps), np.asarray(tracks), track, res.steps,
+                     res.polarization, res.leaders, png)
+        except (OSError, ValueError) as exc:
+            why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+            raise CliError(f"cannot write the plot {png}: {why}; the bag {out} is complete "
+                           f"and fine ({len(res.steps)} frames on {POSES_TOPIC})") from None
         print(f"plot: {png}")
     return 128 + res.signal if res.interrupted else 0
 

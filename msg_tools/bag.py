@@ -45,8 +45,8 @@ import yaml
 from mcap import writer as _mcap_writer
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from mcap.records import Channel, Footer, Message, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Channel, Footer, Header, Message, Schema
+from mcap.stream_reader import CRCValidationError, StreamReader
 
 from .cdr import decode_pose_array
 from .definitions import POSE_ARRAY, MsgDefinition, get_definition
@@ -247,7 +247,46 @@ _COMPRESSION = {
     "zstd": _mcap_writer.CompressionType.ZSTD,
     "lz4": _mcap_writer.CompressionType.LZ4,
 }
-_BAG_FILE_RE = re.compile(r".*\.(mcap|db3)(\.zstd)?$|^metadata\.yaml(\.tmp)?$")
+
+
+def _mcap_library(file: Path) -> str | None:
+    """The ``library`` string of an MCAP file's header record (None if it has none)."""
+    try:
+        with open(file, "rb") as stream:
+            for record in StreamReader(stream, skip_magic=False).records:
+                return record.library if isinstance(record, Header) else None
+    except Exception:  # noqa: BLE001 - anything unreadable is not recognisably ours
+        return None
+    return None
+
+
+def _not_our_bag(path: Path, library: str) -> str:
+    """Why the directory ``path`` is not recognisably a bag written by this module ("" if it
+    is, or if it is empty): its metadata.yaml must be a rosbag2 one, every other entry a file it
+    lists, and each listed MCAP file's header must name this library (``LIBRARY``)."""
+    entries = list(path.iterdir())
+    if not entries:
+        return ""
+    meta = path / "metadata.yaml"
+    if not meta.is_file():
+        return f"it has no metadata.yaml; it holds {sorted(p.name for p in entries)[:5]}"
+    try:
+        info = _load_metadata(meta)
+    except BagError as exc:
+        return f"its metadata.yaml is not a rosbag2 one: {exc}"
+    listed = info["relative_file_paths"]
+    if not isinstance(listed, list) or not all(isinstance(p, str) for p in listed):
+        return "its metadata.yaml has no list of relative_file_paths"
+    names = {Path(p).name for p in listed}
+    foreign = sorted(p.name for p in entries if not p.is_file() or p.name not in
+                     names | {"metadata.yaml", "metadata.yaml.tmp"})
+    if foreign:
+        return f"it holds entries its metadata.yaml does not list: {foreign[:5]}"
+    for name in sorted(names):
+        file = path / name
+        if file.is_file() and _mcap_library(file) not in (library, LIBRARY):
+            return f"'{name}' was not written by {LIBRARY!r}"
+    return ""
 
 
 def _stamp(value: object, what: str) -> int:
@@ -304,6 +343,7 @@ class BagWriter:
         if not isinstance(library, str):
             raise BagError(f"library must be a str, got {library!r}")
         self._chunk_size = chunk_size
+        self._library = library
         self._flush_every_ns = (None if flush_every_s is None
                                 else max(1, int(round(flush_every_s * 1e9))))
         self._compression = compression
@@ -343,11 +383,10 @@ class BagWriter:
                                f"use --force (overwrite=True) to replace it")
             if path.is_symlink() or not path.is_dir():
                 raise BagError(f"cannot overwrite '{path}': it is not a directory")
-            foreign = sorted(p.name for p in path.iterdir()
-                             if not (p.is_file() and _BAG_FILE_RE.match(p.name)))
-            if foreign:
-                raise BagError(f"refusing to overwrite '{path}': it is not a bag directory (it "
-                               f"holds {foreign[:5]}); remove it by hand")
+            why = _not_our_bag(path, self._library)
+            if why:
+                raise BagError(f"refusing to overwrite '{path}': it is not a bag directory "
+                               f"written by msg_tools ({why}); remove it by hand")
             shutil.rmtree(path)
         try:
             path.mkdir(parents=True)
@@ -567,14 +606,50 @@ def _load_metadata(path: Path) -> dict:
     if info["storage_identifier"] != STORAGE_IDENTIFIER:
         raise BagError(f"'{path}': storage_identifier is {info['storage_identifier']!r}; only "
                        f"'mcap' bags are supported")
+    _check_count(path, "message_count", info["message_count"])
+    files = info["relative_file_paths"]
+    if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
+        raise BagError(f"'{path}': relative_file_paths = {files!r} is not a list of file names")
+    topics = info["topics_with_message_count"]
+    if not isinstance(topics, list):
+        raise BagError(f"'{path}': topics_with_message_count = {topics!r:.60} is not a list")
+    for k, entry in enumerate(topics):
+        name = entry.get("topic_metadata", {}).get("name") if isinstance(entry, dict) else None
+        if not isinstance(name, str) or not isinstance(entry["topic_metadata"], dict):
+            raise BagError(f"'{path}': topics_with_message_count[{k}] has no "
+                           f"topic_metadata.name")
+        _check_count(path, f"topics_with_message_count[{k}] ({name}).message_count",
+                     entry.get("message_count"))
+    for k, entry in enumerate(info.get("files") or []):
+        if not isinstance(entry, dict):
+            raise BagError(f"'{path}': files[{k}] = {entry!r:.60} is not a mapping")
+        _check_count(path, f"files[{k}].message_count", entry.get("message_count", 0))
     return info
+
+
+def _check_count(path: Path, what: str, value: object) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise BagError(f"'{path}': {what} = {value!r:.60} is not a message count (an integer "
+                       f">= 0); the metadata is damaged")
+
+
+def _describe_chunk(reader, chunk) -> str:
+    """'chunk k of M (log times a..b ns)' for a chunk record of ``reader``'s file."""
+    times = (getattr(chunk, "message_start_time", None), getattr(chunk, "message_end_time", None))
+    indexes = reader.get_summary().chunk_indexes
+    for k, index in enumerate(indexes):
+        if (index.message_start_time, index.message_end_time) == times:
+            return (f"chunk {k + 1} of {len(indexes)} (offset {index.chunk_start_offset}, log "
+                    f"times {times[0]}..{times[1]} ns)")
+    return f"a chunk (log times {times[0]}..{times[1]} ns)"
 
 
 class BagReader:
     """Read a rosbag2 MCAP bag (directory, or a single ``.mcap`` file).
 
     recover=False: the bag must be complete (metadata.yaml and an MCAP summary); a bag whose
-        writer was killed raises BagError saying to use recover=True.
+        writer was killed raises BagError saying to use recover=True. Every chunk's CRC is
+        verified as it is read: a damaged chunk is a BagError naming it.
     recover=True: read each MCAP file front to back, ignoring metadata.yaml and the summary, up
         to its last complete chunk (a truncated tail is dropped; see :attr:`recovery`). Messages
         are held in memory to sort them by log time.
@@ -732,10 +807,24 @@ class BagReader:
 
     def _file_messages(self, index: int, wanted: set | None) -> Iterator[BagMessage]:
         types = {cid: self._msgtype((i, cid)) for (i, cid) in self._channels if i == index}
-        with open(self.files[index], "rb") as stream:
-            reader = make_reader(stream)
-            for _schema, channel, message in reader.iter_messages(
-                    topics=None if wanted is None else sorted(wanted), log_time_order=True):
+        file = self.files[index]
+        with open(file, "rb") as stream:
+            reader = make_reader(stream, validate_crcs=True)
+            messages = reader.iter_messages(topics=None if wanted is None else sorted(wanted),
+                                            log_time_order=True)
+            while True:
+                try:
+                    _schema, channel, message = next(messages)
+                except StopIteration:
+                    return
+                except CRCValidationError as exc:
+                    raise BagError(f"'{file}': {_describe_chunk(reader, exc.record)} is "
+                                   f"damaged: CRC mismatch (stored 0x{exc.expected:08x}, "
+                                   f"computed 0x{exc.actual:08x})") from None
+                except (McapError, OSError, ValueError, EOFError, KeyError,
+                        struct.error) as exc:
+                    raise BagError(f"'{file}' is damaged: {type(exc).__name__}: "
+                                   f"{exc}".rstrip(": ")) from None
                 yield BagMessage(channel.topic, types.get(channel.id, ""), message.log_time,
                                  message.data)
 

@@ -72,6 +72,20 @@ def analyze(bags: Sequence[str], out: str | None = None, *, window: int | None =
     """
     if not bags:
         raise AnalyzeError("no bag given")
+    if out is not None and os.path.exists(out) and not os.path.isdir(out):
+        raise AnalyzeError(f"output directory --out {out!r} exists and is not a directory; "
+                           "choose another path")
+    try:
+        return _analyze(bags, out, window, plots, log)
+    except OSError as exc:
+        target = os.path.abspath(os.fspath(exc.filename)) if exc.filename else ""
+        if out is None or not target.startswith(os.path.abspath(out)):
+            raise
+        raise AnalyzeError(f"cannot write the analysis into --out {out!r}: {exc.strerror} "
+                           f"({exc.filename}); the bags are unchanged") from None
+
+
+def _analyze(bags, out, window, plots, log) -> dict:
     groups: dict[tuple, dict] = {}
     for path in bags:
         run = read_bag_run(path)

@@ -291,6 +291,24 @@ class BagRun(NamedTuple):
     counts: dict
 
 
+def _provenance_leaders(raw, params: SimParams) -> np.ndarray:
+    """The provenance's leader indices, checked: distinct integers in [0, N) (no negative index
+    that would silently mean a particle counted from the end), at least one for a leader rule."""
+    n = params.n_particles
+    if not isinstance(raw, list) or not all(isinstance(i, int) and not isinstance(i, bool)
+                                            for i in raw):
+        raise SummaryError(f"'leaders' = {raw!r:.80} must be a list of particle indices")
+    bad = [i for i in raw if not 0 <= i < n]
+    if bad:
+        raise SummaryError(f"leader index {bad[0]} is out of range: valid range [0, {n - 1}] "
+                           f"(n_particles = {n})")
+    if len(set(raw)) != len(raw):
+        raise SummaryError(f"'leaders' = {raw!r:.80} repeats a particle")
+    if params.leader_rule != "none" and not raw:
+        raise SummaryError(f"'leaders' is empty but leader_rule = {params.leader_rule!r}")
+    return np.asarray(raw, np.int64)
+
+
 def read_bag_run(path: str | os.PathLike) -> BagRun:
     """Open a bag, check its message counts against metadata.yaml (``BagReader.check_counts``),
     and read the provenance JSON (metadata.yaml custom_data, else the /flock/provenance topic).
@@ -316,8 +334,8 @@ def read_bag_run(path: str | os.PathLike) -> BagRun:
     try:
         prov = json.loads(text)
         params = make_params(prov["params"])
-        leaders = np.asarray(prov.get("leaders", []), np.int64)
-    except (ValueError, KeyError, TypeError) as exc:
+        leaders = _provenance_leaders(prov.get("leaders", []), params)
+    except (ValueError, KeyError, TypeError, AttributeError) as exc:
         raise SummaryError(f"bag '{path}': provenance is not usable: {exc}") from None
     if POSES_TOPIC not in counts:
         raise SummaryError(f"bag '{path}' has no {POSES_TOPIC} messages")
