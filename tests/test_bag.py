@@ -629,3 +629,149 @@ def test_reader_misuse(tmp_path):
     assert BagReader(path, recover=True).message_count == len(sample_messages(2))
     with pytest.raises(BagError, match=r"no metadata.yaml to check"):
         BagReader(path / "moved.mcap").check_counts()
+
+
+# ------------------------------------------------------------------------------------------
+# interrupts, overwrite guard, bags that lie
+
+
+class _SignalOnWrite:
+    """A file that sends SIGINT to this process during its ``at``-th write (after the bytes
+    went out): the interrupt lands in the middle of the MCAP chunk finalisation."""
+
+    def __init__(self, file, at: int):
+        self._file, self._at, self.writes = file, at, -10**6   # armed by the test
+
+    def write(self, data):
+        n = self._file.write(data)
+        self.writes += 1
+        if self.writes == self._at:
+            signal.raise_signal(signal.SIGINT)
+        return n
+
+    def __getattr__(self, name):
+        return getattr(self._file, name)
+
+
+def _reader_counts(path: Path) -> dict:
+    """Messages of the bag as every reader sees them, beside metadata.yaml's count."""
+    meta = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    mcap_file = path / f"{path.name}_0.mcap"
+    with open(mcap_file, "rb") as stream:
+        reader = make_reader(stream)
+        stats = reader.get_summary().statistics.message_count
+        indexed = sum(1 for _ in reader.iter_messages())
+    with RosbagsReader(path) as rosbags_reader:
+        rosbags_count = sum(1 for _ in rosbags_reader.messages())
+    return {"metadata": meta["message_count"], "mcap statistics": stats, "mcap indexed": indexed,
+            "rosbags": rosbags_count, "BagReader": sum(BagReader(path).check_counts().values())}
+
+
+@pytest.mark.parametrize("at", [1, 2, 3])
+def test_sigint_inside_a_chunk_write_is_held_until_the_write_is_done(tmp_path, monkeypatch, at):
+    """Ctrl-C inside the MCAP chunk finalisation (its first three writes in turn): the
+    KeyboardInterrupt comes after the write, and the closed bag is the same for every reader
+    (before, the summary counted a chunk that the index did not hold)."""
+    real_open = open
+    files = []
+
+    def open_with_signal(path, mode="r", *args, **kwargs):
+        file = real_open(path, mode, *args, **kwargs)
+        if str(path).endswith(".mcap") and "b" in mode and "r" not in mode:
+            file = _SignalOnWrite(file, at)
+            files.append(file)
+        return file
+
+    monkeypatch.setattr(mt.bag, "open", open_with_signal, raising=False)
+    writer = BagWriter(tmp_path / "run", chunk_size=1)     # every message ends a chunk
+    writer.add_topic("/clock", mt.CLOCK)
+    with pytest.raises(KeyboardInterrupt):
+        for stamp in range(1, 100):
+            files[0].writes = 0 if stamp == 5 else -10**6    # count the 5th message's writes
+            writer.write("/clock", stamp, mt.encode_clock(stamp))
+    writer.close()       # the 5th message's write was completed before the interrupt
+    counts = _reader_counts(tmp_path / "run")
+    assert set(counts.values()) == {5}, counts
+
+
+def test_signals_outside_writes_reach_their_handler_at_once():
+    """The deferral restores the handlers and delivers a held signal exactly once."""
+    got = []
+    previous = signal.signal(signal.SIGTERM, lambda s, f: got.append(s))
+    try:
+        with mt.signals.deferred_signals():
+            with mt.signals.deferred_signals():
+                signal.raise_signal(signal.SIGTERM)
+                assert got == []
+            assert got == []          # still inside the outer section
+        assert got == [signal.SIGTERM]
+        signal.raise_signal(signal.SIGTERM)
+        assert got == [signal.SIGTERM] * 2
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_overwrite_deletes_only_bags_written_here(tmp_path):
+    only_mcap = tmp_path / "recordings"
+    only_mcap.mkdir()
+    for name in ("a.mcap", "b.mcap"):
+        (only_mcap / name).write_bytes(b"\x89MCAP0\r\n precious")
+    with pytest.raises(BagError, match=r"refusing to overwrite .*not a bag directory written by "
+                                       r"msg_tools \(it has no metadata.yaml"):
+        BagWriter(only_mcap, overwrite=True)
+    assert sorted(p.name for p in only_mcap.iterdir()) == ["a.mcap", "b.mcap"]
+    # a rosbag2 bag of another writer (its MCAP header names another library)
+    other = write_bag(tmp_path / "other", sample_messages(2), library="ros2 bag record")
+    with pytest.raises(BagError, match=r"'other_0.mcap' was not written by"):
+        BagWriter(other, overwrite=True)
+    # our bag with a stray file beside it
+    ours = write_bag(tmp_path / "ours", sample_messages(2))
+    (ours / "notes.txt").write_text("keep")
+    with pytest.raises(BagError, match=r"entries its metadata.yaml does not list: \['notes.txt'\]"):
+        BagWriter(ours, overwrite=True)
+    (ours / "notes.txt").unlink()
+    with BagWriter(ours, overwrite=True) as writer:     # recognisably ours: replaced
+        writer.add_topic("/clock", mt.CLOCK)
+    assert BagReader(ours).message_count == 0
+
+
+def _chunk_offsets(path: Path) -> list:
+    with open(path / f"{path.name}_0.mcap", "rb") as stream:
+        return [(c.chunk_start_offset, c.chunk_length)
+                for c in make_reader(stream).get_summary().chunk_indexes]
+
+
+def test_a_flipped_bit_inside_a_chunk_is_an_error_naming_the_chunk(tmp_path):
+    path = write_bag(tmp_path / "run", chunk_size=2000)
+    chunks = _chunk_offsets(path)
+    assert len(chunks) >= 3
+    start, length = chunks[1]
+    mcap_file = path / "run_0.mcap"
+    data = bytearray(mcap_file.read_bytes())
+    data[start + length - 100] ^= 0x10      # a bit of a message inside chunk 2
+    mcap_file.write_bytes(bytes(data))
+    reader = BagReader(path)                # the summary is intact: opening works
+    with pytest.raises(BagError, match=rf"chunk 2 of {len(chunks)} .* is damaged: CRC mismatch"):
+        reader.check_counts()
+    with pytest.raises(BagError, match="CRC mismatch"):
+        mt.read_pose_frames(path)
+    # the recovery read stops before the damaged chunk
+    rec = BagReader(path, recover=True)
+    assert not rec.recovery.complete and "CRC" in rec.recovery.error
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda i: i.update(message_count="abc"), r"message_count = 'abc' is not a message count"),
+    (lambda i: i["topics_with_message_count"][0].update(message_count=-1),
+     r"topics_with_message_count\[0\] \(/flock/poses\).message_count = -1 is not a message count"),
+    (lambda i: i["files"][0].update(message_count=1.5), r"files\[0\].message_count = 1.5"),
+    (lambda i: i.update(relative_file_paths="run_0.mcap"), r"is not a list of file names"),
+])
+def test_metadata_that_lies_is_a_one_line_error(tmp_path, edit, message):
+    path = write_bag(tmp_path / "run", sample_messages(3))
+    doc = yaml.safe_load((path / "metadata.yaml").read_text())
+    edit(doc["rosbag2_bagfile_information"])
+    (path / "metadata.yaml").write_text(yaml.safe_dump(doc))
+    with pytest.raises(BagError, match=message):
+        BagReader(path).check_counts()

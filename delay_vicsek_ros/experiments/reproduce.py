@@ -51,6 +51,16 @@ def _cache(cache) -> ResultCache | MemoryCache:
     return ResultCache(cache if cache is not True else DEFAULT_CACHE_DIR)
 
 
+def _check_memory(tasks: list, jobs: int) -> None:
+    """Refuse (one line, before anything runs) when ``jobs`` workers running the largest task
+    at once would need more memory than the machine has available."""
+    from ..engine.memory import check_run_memory, estimate_run_memory
+
+    if tasks:
+        big = max(tasks, key=lambda t: estimate_run_memory(t.params, record=False).total)
+        check_run_memory(big.params, record=False, copies=min(jobs, len(tasks)))
+
+
 def reproduce_figure(label: str, size: str = "quick", *, jobs: int = 1, out: str | None = None,
                      cache=None, quiet: bool = True, plot: bool = True,
                      overrides: Mapping | None = None) -> FigureOutput:
@@ -66,6 +76,7 @@ def reproduce_figure(label: str, size: str = "quick", *, jobs: int = 1, out: str
     stats = RunStats()
     t0 = time.perf_counter()
     named = fig.tasks(cfg)
+    _check_memory(list(named.values()), jobs)
     results = run_tasks(named.values(), jobs=jobs, cache=store, quiet=quiet, desc=label,
                         stats=stats)
     runs = {name: results[task.key] for name, task in named.items()}
