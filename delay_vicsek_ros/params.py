@@ -11,6 +11,7 @@ Errors are :class:`ParameterError` (a ``ValueError``) naming the key, the value 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 import re
@@ -282,7 +283,7 @@ def _yaml11_trap(node) -> str | None:
             decimal = int(text, 10)
             write = f"{decimal} (or {value})" if decimal != value else str(value)
         return (f"{text!r} is read by YAML 1.1 as {kind}, = {value}; write plain decimal "
-                f"digits, e.g. {write}")
+                f"digits, e.g. {write}; quote it for a string")
     if tag == "tag:yaml.org,2002:float" and (":" in text or "_" in text):
         value = yaml.safe_load(text)
         return (f"{text!r} is read by YAML 1.1 as {value!r} (base 60 or digit separators); "
@@ -293,9 +294,16 @@ def _yaml11_trap(node) -> str | None:
     return None
 
 
+#: numbers in scientific notation that YAML 1.1 leaves as strings (``1e-3``, ``5E5``,
+#: ``1.0e3``: PyYAML wants a dot and a signed exponent); read as floats, as YAML 1.2 does
+_SCIENTIFIC = re.compile(r"^[-+]?([0-9]+(\.[0-9]*)?|\.[0-9]+)[eE][-+]?[0-9]+$")
+
+
+@functools.lru_cache(maxsize=None)
 def _strict_loader():
     """A SafeLoader that refuses duplicate keys and the YAML 1.1 number and boolean forms that
-    mean something other than they seem (see :func:`_yaml11_trap`)."""
+    mean something other than they seem (see :func:`_yaml11_trap`), and reads ``1e-3`` as a
+    number."""
     import yaml
 
     class StrictLoader(yaml.SafeLoader):
@@ -319,6 +327,8 @@ def _strict_loader():
                                              f"{trap}")
             return super().construct_mapping(node, deep)
 
+    StrictLoader.add_implicit_resolver("tag:yaml.org,2002:float", _SCIENTIFIC,
+                                       list("-+0123456789."))
     return StrictLoader
 
 
@@ -381,12 +391,12 @@ def parse_override(text: str) -> tuple[str, Any]:
         raise ParameterError(f"unknown parameter {key!r} in override {text!r}; "
                              f"valid keys: {', '.join(SCHEMA)}")
     try:
-        node = yaml.compose(raw, Loader=yaml.SafeLoader)
+        node = yaml.compose(raw, Loader=_strict_loader())
         trap = _yaml11_trap(node) if _TYPES[key] is not str else None
         if trap is not None:
             raise ParameterError(f"override {text!r}: {trap}")
-        value = yaml.safe_load(raw)
-    except yaml.YAMLError:
+        value = yaml.load(raw, Loader=_strict_loader())
+    except (yaml.YAMLError, _YamlRuleError):
         value = raw
     if _TYPES[key] is str and not isinstance(value, str):
         value = raw.strip()

@@ -162,7 +162,7 @@ def _run_main(capsys, *args) -> tuple[int, str]:
 
 @pytest.mark.parametrize("text, message", [
     ("delay: 010\n", "'010' is read by YAML 1.1 as an octal number (leading zero), = 8; write "
-                     "plain decimal digits, e.g. 10 (or 8)"),
+                     "plain decimal digits, e.g. 10 (or 8); quote it"),
     ("steps: 1:30\n", "'1:30' is read by YAML 1.1 as a base-60 (sexagesimal) number, = 90"),
     ("delay: 0x10\n", "= 16; write plain decimal digits, e.g. 16"),
     ("steps: 1_000\n", "digit separators, = 1000"),
@@ -193,10 +193,18 @@ def test_ambiguous_or_conflicting_overrides_are_refused(tmp_path, capsys, args, 
     assert rc == 2 and message in err and err.count("\n") == 1, err
 
 
-def test_unambiguous_overrides_still_work():
+def test_scientific_notation_is_a_number_and_plain_forms_still_work(tmp_path):
+    """YAML 1.1 (PyYAML) leaves 5e-5 and 1.0e3 as strings, so `--set turn_angle=5e-5` was
+    refused as "not a number"; they are read as numbers now, in files and overrides."""
     from delay_vicsek_ros.params import parse_override
 
-    assert parse_override("delay=10") == ("delay", 10)
+    assert parse_override("turn_angle=5e-5") == ("turn_angle", 5e-5)
+    assert parse_override("time_step=1.0e3") == ("time_step", 1000.0)
+    assert parse_override("delay=1E1") == ("delay", 10.0)
+    cfg = tmp_path / "cfg.yaml"
+    cfg.write_text("leader_rule: turn\nturn_angle: -2e-4\ndelay: 10\n")
+    p = load_config(cfg)
+    assert (p.turn_angle, p.delay) == (-2e-4, 10)
     assert parse_override("seed=0") == ("seed", 0)
     assert parse_override("frame_id=010") == ("frame_id", "010")     # a string field
     assert parse_override("noise=-0.5") == ("noise", -0.5)
