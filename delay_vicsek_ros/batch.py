@@ -103,6 +103,12 @@ class _StopOnSignal:
             signal.signal(signum, previous if previous is not None else signal.SIG_DFL)
 
 
+#: a frame is computed in a worker thread when its worst case (every particle sees every other
+#: one) is at least this many pair tests, ~10-30 ms; below, the thread hand-off (~15 µs a frame)
+#: would cost more than it saves, and a signal waits at most that long
+WORKER_PAIRS = 1 << 24
+
+
 def _computed_in_worker(frames: Iterator) -> Iterator:
     """The items of ``frames``, each computed in a worker thread while the main thread waits.
 
@@ -164,7 +170,7 @@ def record_run(params: SimParams, out: str | os.PathLike, *, overwrite: bool = F
         stop.holding = True
         writer = msg_tools.BagWriter(os.fspath(out), overwrite=overwrite)
         frames = sim.iterate(params.steps, params.record_every)
-        if stop.active:
+        if stop.active and params.record_every * params.n_particles ** 2 >= WORKER_PAIRS:
             frames = _computed_in_worker(frames)
         try:
             writer.add_topic(POSES_TOPIC, "geometry_msgs/msg/PoseArray", qos="reliable_volatile")

@@ -51,7 +51,7 @@ from mcap.stream_reader import CRCValidationError, StreamReader
 from .cdr import decode_pose_array
 from .definitions import POSE_ARRAY, MsgDefinition, get_definition
 from .errors import BagError, MsgError
-from .signals import interrupt_safe
+from .signals import hold_while_open, interrupt_safe
 
 __all__ = [
     "LIBRARY",
@@ -350,6 +350,8 @@ class BagWriter:
 
         self._prepare_directory(overwrite)
         self._created = True
+        self._signals = hold_while_open()    # writes then hold SIGINT/SIGTERM cheaply
+        self._signals.acquire()
         self.mcap_path = self.path / f"{self.path.name}_0.mcap"
         try:
             self._file = open(self.mcap_path, "xb")
@@ -361,6 +363,7 @@ class BagWriter:
             self._writer.start(profile=PROFILE, library=library)
             self._file.flush()
         except BaseException:
+            self._signals.release()
             self._remove()
             raise
         self._topics: dict[str, _Topic] = {}
@@ -557,12 +560,14 @@ class BagWriter:
         tmp = self.path / "metadata.yaml.tmp"
         tmp.write_text(text, encoding="utf-8")
         os.replace(tmp, self.path / "metadata.yaml")
+        self._signals.release()
 
     @interrupt_safe
     def abort(self) -> None:
         """Stop without finishing and delete the bag directory this writer created."""
         if self._open:
             self._open = False
+            self._signals.release()
             try:
                 self._file.close()
             finally:

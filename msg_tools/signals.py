@@ -3,14 +3,19 @@
 A Ctrl-C that lands inside the MCAP chunk finalisation leaves a file whose summary counts a chunk
 that the indexed readers never find (or a chunk whose index records are cut short). Inside
 :func:`deferred_signals` a SIGINT or SIGTERM is only remembered; when the outermost section ends,
-the handlers that were installed before are put back and each remembered signal is raised again,
-so it reaches exactly the handler it would have reached (``KeyboardInterrupt`` for the default
-SIGINT handler, the process's own handler, or termination for the default SIGTERM) — just after
-the write instead of in the middle of it.
+it is delivered to the handler that was installed before — ``KeyboardInterrupt`` for Python's
+default SIGINT handler, the process's own handler, termination for the default SIGTERM — just
+after the write instead of in the middle of it.
+
+Holding costs almost nothing while a :class:`~msg_tools.BagWriter` is open: the writer installs
+one forwarding handler for its lifetime (:meth:`_Deferral.acquire`), and a section only counts
+its depth. A section outside any writer's lifetime installs and restores the handler itself
+(slower: two ``signal.signal`` calls per signal). A handler that someone installs while a writer is
+open replaces the forwarder and is left in place when the writer closes.
 
 Only the main thread can install signal handlers, and only the main thread ever runs them (so a
-``KeyboardInterrupt`` can never land inside a write made by another thread): elsewhere the section
-does nothing.
+``KeyboardInterrupt`` can never land inside a write made by another thread): elsewhere the
+sections do nothing.
 """
 from __future__ import annotations
 
@@ -24,53 +29,96 @@ __all__ = ["DEFERRED_SIGNALS", "deferred_signals", "interrupt_safe"]
 DEFERRED_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
+def _main_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
+
+
 class _Deferral:
     """Re-entrant: nested sections (``close`` calls ``flush``) defer until the outermost ends."""
 
     def __init__(self) -> None:
         self.depth = 0
-        self.saved: dict[int, object] = {}
+        self.users = 0                       # open writers holding the forwarder installed
+        self.saved: dict[int, object] = {}   # signal -> the handler the forwarder replaced
         self.pending: list[int] = []
+        self._temporary = False              # installed by a section, not by a writer
 
-    def _remember(self, signum: int, frame) -> None:  # noqa: ARG002 - the handler signature
-        if signum not in self.pending:
-            self.pending.append(signum)
+    # -- the forwarding handler --------------------------------------------------------------
+    def _handler(self, signum: int, frame) -> None:
+        if self.depth > 0:
+            if signum not in self.pending:
+                self.pending.append(signum)
+            return
+        self._deliver(signum, frame)
 
+    def _deliver(self, signum: int, frame) -> None:
+        previous = self.saved.get(signum, signal.SIG_DFL)
+        if callable(previous):
+            previous(signum, frame)          # default_int_handler raises KeyboardInterrupt
+        elif previous != signal.SIG_IGN:     # SIG_DFL: let the system act on it
+            self._uninstall()
+            signal.raise_signal(signum)
+
+    def _install(self) -> None:
+        for signum in DEFERRED_SIGNALS:
+            current = signal.getsignal(signum)
+            if current is None or current == self._handler:
+                continue                     # set outside Python, or already ours
+            self.saved[signum] = current
+            signal.signal(signum, self._handler)
+
+    def _uninstall(self) -> None:
+        for signum, previous in self.saved.items():
+            if signal.getsignal(signum) == self._handler:   # else someone replaced it: keep
+                signal.signal(signum, previous)
+        self.saved = {}
+
+    # -- a writer's lifetime -----------------------------------------------------------------
+    def acquire(self) -> None:
+        """Keep the forwarder installed until the matching :meth:`release` (BagWriter)."""
+        if _main_thread():
+            if not self.saved:
+                self._install()
+            self._temporary = False          # an enclosing section must not remove it now
+            self.users += 1
+
+    def release(self) -> None:
+        if _main_thread() and self.users > 0:
+            self.users -= 1
+            if self.users == 0 and self.depth == 0:
+                self._uninstall()
+
+    # -- a section ---------------------------------------------------------------------------
     def __enter__(self) -> "_Deferral":
-        if threading.current_thread() is not threading.main_thread():
-            return self
-        if self.depth == 0:
-            self.saved = {}
-            for signum in DEFERRED_SIGNALS:
-                previous = signal.getsignal(signum)
-                if previous is None:   # installed outside Python: cannot be put back, leave it
-                    continue
-                signal.signal(signum, self._remember)
-                self.saved[signum] = previous
-        self.depth += 1
+        if _main_thread():
+            if self.depth == 0 and self.users == 0:
+                self._install()
+                self._temporary = True
+            self.depth += 1
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
-        if threading.current_thread() is not threading.main_thread():
+        if not _main_thread():
             return
         self.depth -= 1
         if self.depth:
             return
-        for signum, previous in self.saved.items():
-            signal.signal(signum, previous)
-        self.saved = {}
         pending, self.pending = self.pending, []
-        _raise_all(pending)
-
-
-def _raise_all(pending: list[int]) -> None:
-    """Raise each signal again, now delivered to the handler that was installed; a handler
-    that raises (KeyboardInterrupt) does not swallow the signals after it."""
-    if pending:
         try:
-            signal.raise_signal(pending[0])
+            self._deliver_all(pending)
         finally:
-            _raise_all(pending[1:])
+            if self._temporary or self.users == 0:
+                self._temporary = False
+                self._uninstall()
+
+    def _deliver_all(self, pending: list[int]) -> None:
+        """Deliver each held signal; one whose handler raises (KeyboardInterrupt) does not
+        swallow the others."""
+        if pending:
+            try:
+                self._deliver(pending[0], None)
+            finally:
+                self._deliver_all(pending[1:])
 
 
 _DEFERRAL = _Deferral()
@@ -88,4 +136,10 @@ def interrupt_safe(method):
 def deferred_signals() -> _Deferral:
     """Context manager: hold SIGINT/SIGTERM until the (outermost) section ends, then deliver
     them to the handlers installed before it. Re-entrant; a no-op outside the main thread."""
+    return _DEFERRAL
+
+
+def hold_while_open() -> _Deferral:
+    """The object whose ``acquire``/``release`` keep the forwarding handler installed for a
+    writer's lifetime (so each write costs only a depth count)."""
     return _DEFERRAL

@@ -712,6 +712,33 @@ def test_signals_outside_writes_reach_their_handler_at_once():
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
+def test_while_a_writer_is_open_signals_reach_the_handlers_installed(tmp_path):
+    """The writer's forwarding handler passes signals between writes straight on, holds them
+    during writes, and leaves a handler installed meanwhile in place when it closes."""
+    got = []
+    previous = signal.signal(signal.SIGTERM, lambda s, f: got.append(s))
+    try:
+        writer = BagWriter(tmp_path / "run")
+        writer.add_topic("/clock", mt.CLOCK)
+        signal.raise_signal(signal.SIGTERM)           # between writes: at once
+        assert got == [signal.SIGTERM]
+        with pytest.raises(KeyboardInterrupt):
+            signal.raise_signal(signal.SIGINT)        # Python's default SIGINT handler
+        with mt.signals.deferred_signals():
+            writer.write("/clock", 1, mt.encode_clock(1))
+            signal.raise_signal(signal.SIGTERM)       # inside a write section: held
+            assert got == [signal.SIGTERM]
+        assert got == [signal.SIGTERM] * 2
+        mine = signal.signal(signal.SIGINT, signal.SIG_IGN)   # installed while open: kept
+        writer.close()
+        assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+        signal.signal(signal.SIGINT, mine)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    assert BagReader(tmp_path / "run").message_count == 1
+
+
 def test_overwrite_deletes_only_bags_written_here(tmp_path):
     only_mcap = tmp_path / "recordings"
     only_mcap.mkdir()

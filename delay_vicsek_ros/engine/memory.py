@@ -30,8 +30,8 @@ __all__ = ["MemoryEstimate", "InsufficientMemory", "estimate_run_memory", "works
 POSE_BYTES = 56
 #: copies of one frame alive at once while it is encoded and written (see the module docstring)
 FRAME_COPIES = 4
-#: Python, numpy, numba and the compiled kernels themselves (measured: about 150 MB resident)
-BASE_BYTES = 200 * 2**20
+#: Python, numpy, numba and the compiled kernels themselves (measured: 170 MiB resident, 205 MiB with the plot)
+BASE_BYTES = 256 * 2**20
 
 
 class InsufficientMemory(ParameterError):
@@ -53,9 +53,13 @@ class MemoryEstimate(NamedTuple):
         return self.base + max(steady, self.history + self.initial)
 
     def describe(self) -> str:
+        twice = self.history + self.initial > self.history + self.workspace + self.frames
         return (f"{format_bytes(self.total)} (delay ring buffer (τ+1)·N·4 doubles "
-                f"{format_bytes(self.history)}, kernel workspace {format_bytes(self.workspace)}"
-                + (f", frames {format_bytes(self.frames)}" if self.frames else "") + ")")
+                f"{format_bytes(self.history)}"
+                + (", held twice while the initial state is built" if twice else "")
+                + f", kernel workspace {format_bytes(self.workspace)}"
+                + (f", frames {format_bytes(self.frames)}" if self.frames else "")
+                + f", base {format_bytes(self.base)})")
 
 
 def format_bytes(n: float) -> str:
