@@ -74,6 +74,8 @@ def cmd_run(args) -> int:
     if os.path.exists(out) and not args.force:
         raise CliError(f"output bag {out} exists; use --force to overwrite it")
     check_run_memory(params, record=True)
+    if args.plot and not args.no_plot:
+        _check_image_format(args.plot)
     update, close = _progress(params.steps, "simulating", args.quiet)
     # keep the tracks of at most 200 particles (leaders first) at most 2000 times, for the plot
     import numpy as np
@@ -113,12 +115,23 @@ def cmd_run(args) -> int:
         try:
             plot_run(params, np.asarray(track_steps), np.asarray(tracks), track, res.steps,
                      res.polarization, res.leaders, png)
-        except (OSError, ValueError) as exc:
-            why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
-            raise CliError(f"cannot write the plot {png}: {why}; the bag {out} is complete "
-                           f"and fine ({len(res.steps)} frames on {POSES_TOPIC})") from None
+        except OSError as exc:
+            raise CliError(f"cannot write the plot {png}: {exc.strerror or exc}; the bag {out} "
+                           f"is complete and fine ({len(res.steps)} frames on {POSES_TOPIC})"
+                           ) from None
         print(f"plot: {png}")
     return 128 + res.signal if res.interrupted else 0
+
+
+def _check_image_format(path: str) -> None:
+    """--plot must end in an image format matplotlib writes (checked before the run)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    formats = FigureCanvasBase.get_supported_filetypes()
+    ext = os.path.splitext(path)[1].lstrip(".").lower()
+    if ext not in formats:
+        raise CliError(f"--plot {path!r}: {ext or 'no extension'!r} is not an image format "
+                       f"matplotlib writes; use one of {', '.join(sorted(formats))}")
 
 
 def _print_polarization(steps, phi, rows: int = 11) -> None:

@@ -235,6 +235,12 @@ def test_plot_into_an_unwritable_place_says_the_bag_is_fine(tmp_path, capsys):
     assert f"cannot write the plot {blocker / 'plot.png'}" in err
     assert f"the bag {out} is complete and fine (7 frames on /flock/poses)" in err
     assert msg_tools.BagReader(out).check_counts()["/flock/poses"] == 7
+    # an image format matplotlib cannot write is refused before the run
+    rc = main(["run", "sudden_turn", "--steps", "6", "--out", str(tmp_path / "b2"), "--quiet",
+               "--plot", str(tmp_path / "plot.xyz")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "'xyz' is not an image format matplotlib writes" in err, err
+    assert not (tmp_path / "b2").exists()
 
 
 @pytest.fixture(scope="module")
