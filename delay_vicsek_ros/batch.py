@@ -95,6 +95,8 @@ class _StopOnSignal:
     def __enter__(self) -> "_StopOnSignal":
         if self.active:
             for signum in (signal.SIGINT, signal.SIGTERM):
+                if signal.getsignal(signum) == signal.SIG_IGN:
+                    continue    # ignored (e.g. SIGINT of a background job): stays ignored
                 self._saved[signum] = signal.signal(signum, self._handler)
         return self
 

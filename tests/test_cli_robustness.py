@@ -59,13 +59,17 @@ def _every_reader(bag: Path) -> dict:
 # ------------------------------------------------------------------------------ signals
 def test_sigint_and_sigterm_at_random_moments_leave_bags_every_reader_agrees_on(tmp_path):
     """N = 2·10⁴: every frame (1.1 MB) ends an MCAP chunk, so the signals land in and around
-    chunk writes. Before: 4 of 10 Ctrl-C left a summary counting one chunk more than the index
-    (rosbags read fewer messages or crashed), and SIGTERM left no metadata.yaml."""
+    chunk writes (frames computed in the worker thread); N = 2000: a chunk every 9 frames
+    (frames computed in the main thread). Before: 4 of 10 Ctrl-C left a summary counting one
+    chunk more than the index (rosbags read fewer messages or crashed), and SIGTERM left no
+    metadata.yaml."""
     rng = random.Random(9)
-    for k, sig in enumerate((signal.SIGINT, signal.SIGTERM, signal.SIGINT)):
+    for k, (sig, n, steps) in enumerate(((signal.SIGINT, 20000, 300),
+                                         (signal.SIGTERM, 20000, 300),
+                                         (signal.SIGINT, 2000, 20000))):
         out = tmp_path / f"bag{k}"
-        proc = _start_run(out, "linear_response", "--set", "n_particles=20000", "--steps", "300",
-                          "--set", "leader_start=0")
+        proc = _start_run(out, "linear_response", "--set", f"n_particles={n}", "--steps",
+                          str(steps), "--set", "leader_start=0")
         _wait_for_bytes(proc, out / f"bag{k}_0.mcap", 3_000_000)
         time.sleep(rng.uniform(0.0, 0.4))
         proc.send_signal(sig)

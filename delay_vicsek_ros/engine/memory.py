@@ -4,7 +4,7 @@ A run's memory is dominated by arrays whose sizes follow from N and τ alone:
 
 * the delay ring buffer: positions and headings of the last τ+1 steps, 2 × (τ+1, N, 2) float64
   = (τ+1)·N·4 doubles; :func:`~.simulation.initial_state` builds the straight-motion history
-  first and copies it into the ring, so twice that is held for a moment;
+  first and copies it into the ring, so about 2.1 times that is held for a moment;
 * the kernel's workspace (:func:`~.kernel.workspace`) for a grid of at most ``cap`` = max(4N, 64)
   cells, the noise draws of one compiled call (at most ``Simulation._BATCH`` particle-steps, at
   least one step) and the per-step arrays (noise, spare output, leader controls);
@@ -56,7 +56,7 @@ class MemoryEstimate(NamedTuple):
         twice = self.history + self.initial > self.history + self.workspace + self.frames
         return (f"{format_bytes(self.total)} (delay ring buffer (τ+1)·N·4 doubles "
                 f"{format_bytes(self.history)}"
-                + (", held twice while the initial state is built" if twice else "")
+                + (", about twice while the initial state is built" if twice else "")
                 + f", kernel workspace {format_bytes(self.workspace)}"
                 + (f", frames {format_bytes(self.frames)}" if self.frames else "")
                 + f", base {format_bytes(self.base)})")
@@ -91,7 +91,10 @@ def estimate_run_memory(params: SimParams, *, record: bool = True) -> MemoryEsti
     per_step = 8 * n + 2 * n * 2 * 8 + 9 * n      # noise draws, spare output, leader controls
     work = workspace_bytes(n, cap) + 8 * noise_steps * n + per_step
     frames = FRAME_COPIES * POSE_BYTES * n if record else 0
-    return MemoryEstimate(history, history, work, frames, BASE_BYTES)
+    # the history arrays and the ring they are copied into, plus the temporaries of the
+    # straight-motion history (its wrap-around masks: measured 2.07 x the ring at N = 10^5)
+    initial = history + history // 8
+    return MemoryEstimate(history, initial, work, frames, BASE_BYTES)
 
 
 def available_memory() -> int | None:
