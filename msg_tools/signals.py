@@ -29,8 +29,11 @@ __all__ = ["DEFERRED_SIGNALS", "deferred_signals", "interrupt_safe"]
 DEFERRED_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
+_MAIN_THREAD = threading.main_thread().ident
+
+
 def _main_thread() -> bool:
-    return threading.current_thread() is threading.main_thread()
+    return threading.get_ident() == _MAIN_THREAD
 
 
 class _Deferral:
@@ -125,11 +128,24 @@ _DEFERRAL = _Deferral()
 
 
 def interrupt_safe(method):
-    """Decorator: run ``method`` inside :func:`deferred_signals`."""
+    """Decorator: run ``method`` inside :func:`deferred_signals` (while a writer holds the
+    forwarding handler installed, only a depth count: a write of a small message costs about a
+    microsecond more)."""
+    deferral = _DEFERRAL
+
     @functools.wraps(method)
     def wrapper(*args, **kwargs):
-        with _DEFERRAL:
+        if deferral.users == 0 or threading.get_ident() != _MAIN_THREAD:
+            with deferral:                  # no writer open, or another thread: the full way
+                return method(*args, **kwargs)
+        deferral.depth += 1
+        try:
             return method(*args, **kwargs)
+        finally:
+            deferral.depth -= 1
+            if deferral.depth == 0 and deferral.pending:
+                pending, deferral.pending = deferral.pending, []
+                deferral._deliver_all(pending)
     return wrapper
 
 
