@@ -30,6 +30,9 @@ CASES = [
                              "init": "uniform", "noise": 0.1}),
     ("N=10000, 200 frames", {"n_particles": 10000, "steps": 200, "boundary": "periodic",
                              "init": "uniform", "noise": 0.1}),
+    # frames computed in the worker thread (record_every * N^2 >= batch.WORKER_PAIRS)
+    ("N=40000, 60 frames", {"n_particles": 40000, "steps": 60, "boundary": "periodic",
+                            "init": "uniform", "noise": 0.1}),
 ]
 
 CHILD = r"""

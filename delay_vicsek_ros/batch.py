@@ -106,9 +106,10 @@ class _StopOnSignal:
 
 
 #: a frame is computed in a worker thread when its worst case (every particle sees every other
-#: one) is at least this many pair tests, ~10-30 ms; below, the thread hand-off (~15 µs a frame)
-#: would cost more than it saves, and a signal waits at most that long
-WORKER_PAIRS = 1 << 24
+#: one) is at least this many pair tests, about a second; below, a signal waits at most that
+#: long, and the thread hand-off per frame (tens of µs, much more on a loaded machine: measured
+#: 1.26x the time of a run of 10⁴ particles at load 14) is not paid
+WORKER_PAIRS = 1 << 30
 
 
 def _computed_in_worker(frames: Iterator) -> Iterator:

@@ -3,7 +3,6 @@ files, output paths and bags that lie each end in one line (exit 2) or a clean b
 from __future__ import annotations
 
 import json
-import os
 import random
 import signal
 import subprocess
@@ -11,7 +10,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 import yaml
 from mcap.reader import make_reader
@@ -59,8 +57,7 @@ def _every_reader(bag: Path) -> dict:
 # ------------------------------------------------------------------------------ signals
 def test_sigint_and_sigterm_at_random_moments_leave_bags_every_reader_agrees_on(tmp_path):
     """N = 2·10⁴: every frame (1.1 MB) ends an MCAP chunk, so the signals land in and around
-    chunk writes (frames computed in the worker thread); N = 2000: a chunk every 9 frames
-    (frames computed in the main thread). Before: 4 of 10 Ctrl-C left a summary counting one
+    chunk writes; N = 2000: a chunk every 9 frames. Before: 4 of 10 Ctrl-C left a summary counting one
     chunk more than the index (rosbags read fewer messages or crashed), and SIGTERM left no
     metadata.yaml."""
     rng = random.Random(9)
