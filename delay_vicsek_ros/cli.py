@@ -221,4 +221,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # `python -m delay_vicsek_ros.cli` runs this file as __main__: use the package's own module,
+    # whose UserError is the one the sub-command modules raise (else it escapes as a traceback)
+    from delay_vicsek_ros.cli import main as _package_main
+
+    sys.exit(_package_main())

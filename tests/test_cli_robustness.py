@@ -318,3 +318,14 @@ def test_analyze_a_bag_with_a_flipped_bit_in_a_chunk(tmp_path, capsys):
     rc, err = _analyze(capsys, out, "--out", tmp_path / "a", "--no-plots")
     assert rc == 2 and err.count("\n") == 1, err
     assert "chunk 3 of 4" in err and "is damaged: CRC mismatch" in err
+
+
+def test_python_dash_m_cli_reports_sub_command_errors_in_one_line(small_bag):
+    """`python -m delay_vicsek_ros.cli` runs cli.py as __main__, a second module whose UserError
+    is not the one `analyze`, `reproduce` and `demo` raise: it escaped as a traceback."""
+    proc = subprocess.run([sys.executable, "-m", "delay_vicsek_ros.cli", "analyze",
+                           str(small_bag), "--window", "abc"], cwd=ROOT, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr == ("delay-vicsek: error: --window = 'abc' is not an integer: valid range "
+                           "[1, 1000000000]\n")
