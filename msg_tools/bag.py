@@ -441,11 +441,57 @@ class BagWriter:
             self.flush()
 
     def flush(self) -> None:
-        """End the current chunk (if it has messages) and hand everything to the OS."""
+        """End the current chunk (if it has messages) and hand everything to the OS. A failing
+        write (full disk, file size limit, I/O error) raises BagError; see
+        :meth:`close_incomplete`."""
         self._check_open()
-        self._writer.flush()
+        try:
+            self._writer.flush()
+            self._file.flush()
+        except OSError as exc:
+            raise self._io_failed(exc, "writing a chunk") from None
         self._chunk_bytes = 0
         self._chunk_first_ns = None
+        self._flushed_counts = dict(self._counts)
+
+    # -- write errors ------------------------------------------------------------------------
+
+    def _io_failed(self, exc: OSError, what: str) -> BagError:
+        """The package error for an OSError while writing; the writer is then 'failed'."""
+        self._failed = True
+        return BagError(f"cannot write bag '{self.path}' ({what}): "
+                        f"{exc.strerror or exc}; what was flushed before stays readable with "
+                        "BagReader(path, recover=True)")
+
+    @property
+    def failed(self) -> bool:
+        """True after a write error (only :meth:`close_incomplete` is useful then)."""
+        return getattr(self, "_failed", False)
+
+    def close_incomplete(self) -> dict[str, int]:
+        """End a writer after a write error without finishing the MCAP file (no summary): close
+        the file as it is and write metadata.yaml (if the disk allows) counting the messages of
+        the chunks flushed before the error — what ``BagReader(path, recover=True)`` returns.
+        Returns those counts. Never raises for I/O errors."""
+        counts = dict(getattr(self, "_flushed_counts", {}))
+        if not self._open:
+            return counts
+        self._open = False
+        try:
+            self._file.close()
+        except OSError:
+            pass
+        saved, self._counts = self._counts, {t: counts.get(t, 0) for t in self._counts}
+        try:
+            text = _yaml_dump({"rosbag2_bagfile_information": self._metadata()}) + "\n"
+            tmp = self.path / "metadata.yaml.tmp"
+            tmp.write_text(text, encoding="utf-8")
+            os.replace(tmp, self.path / "metadata.yaml")
+        except OSError:
+            pass
+        finally:
+            self._counts = saved
+        return counts
 
     # -- metadata --------------------------------------------------------------------------
 
@@ -498,15 +544,23 @@ class BagWriter:
         if not self._open:
             return
         metadata = self._metadata()
-        self._writer.flush()
-        self._writer.add_metadata("rosbag2", {"serialized_metadata": _yaml_dump(metadata)})
-        self._writer.finish()
-        self._file.close()
-        self._open = False
-        text = _yaml_dump({"rosbag2_bagfile_information": metadata}) + "\n"
-        tmp = self.path / "metadata.yaml.tmp"
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, self.path / "metadata.yaml")
+        try:
+            self._writer.flush()
+            self._file.flush()
+        except OSError as exc:
+            raise self._io_failed(exc, "writing the last chunk") from None
+        self._flushed_counts = dict(self._counts)
+        try:
+            self._writer.add_metadata("rosbag2", {"serialized_metadata": _yaml_dump(metadata)})
+            self._writer.finish()
+            self._file.close()
+            self._open = False
+            text = _yaml_dump({"rosbag2_bagfile_information": metadata}) + "\n"
+            tmp = self.path / "metadata.yaml.tmp"
+            tmp.write_text(text, encoding="utf-8")
+            os.replace(tmp, self.path / "metadata.yaml")
+        except OSError as exc:
+            raise self._io_failed(exc, "writing the summary and metadata.yaml") from None
 
     def abort(self) -> None:
         """Stop without finishing and delete the bag directory this writer created."""

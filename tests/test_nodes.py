@@ -40,6 +40,11 @@ KICK = dict(n_particles=100, flock_diameter=6.0, speed=0.5, noise=0.05, delay=3,
             leader_rule="kick", turn_angle=1.0, leader_start=0, steps=300, seed=7)
 
 
+def B(topic: str) -> str:
+    """A topic's name in a bag (the recorder stores names relative to its namespace)."""
+    return "/" + topic
+
+
 def write_params(path: Path, scenario: dict, nodes: dict | None = None) -> list[str]:
     """Scenario as a /** params file (+ a node file); returns the --ros-args for the nodes."""
     scen = path / "scenario.yaml"
@@ -55,7 +60,7 @@ def write_params(path: Path, scenario: dict, nodes: dict | None = None) -> list[
 
 def bag_status(bag: Path) -> list[dict]:
     reader = msg_tools.BagReader(bag)
-    return [json.loads(msg_tools.decode_string(m.data)) for m in reader.messages(C.STATUS)]
+    return [json.loads(msg_tools.decode_string(m.data)) for m in reader.messages(B(C.STATUS))]
 
 
 def reference_frames(params, commands=None) -> list[bytes]:
@@ -100,8 +105,8 @@ def run_a(tmp_path_factory):
 
 def test_scripted_kick_through_the_nodes_equals_the_batch_run_bit_for_bit(run_a):
     bag, batch = run_a
-    live = [m for m in msg_tools.BagReader(bag).messages(C.POSES)]
-    ref = [m for m in msg_tools.BagReader(batch).messages(C.POSES)]
+    live = [m for m in msg_tools.BagReader(bag).messages(B(C.POSES))]
+    ref = [m for m in msg_tools.BagReader(batch).messages(B(C.POSES))]
     assert len(live) == len(ref) == KICK["steps"] + 1
     assert [m.log_time_ns for m in live] == [m.log_time_ns for m in ref]
     for k, (a, b) in enumerate(zip(live, ref)):
@@ -132,18 +137,18 @@ def test_analyzer_outputs_equal_the_offline_values_from_the_bag(run_a):
     mean = observables.mean_heading(series.headings)
     phi = observables.polarization(series.headings)
     kappa = observables.curvature(mean)
-    stamps, order = vectors(reader, C.ORDER)
+    stamps, order = vectors(reader, B(C.ORDER))
     assert np.array_equal(stamps, series.stamps_ns)
     assert np.array_equal(order[:, :2], mean)          # exactly the same floats
     assert np.array_equal(order[:, 2], phi)
-    stamps, curv = vectors(reader, C.CURVATURE)
+    stamps, curv = vectors(reader, B(C.CURVATURE))
     assert np.array_equal(stamps, series.stamps_ns[1:])
     assert np.array_equal(curv[:, 0], kappa)
     # running statistics over every frame (transient = leader_start = 0)
     assert curv[-1, 1] == pytest.approx(kappa.mean(), rel=1e-9, abs=1e-15)
     assert curv[-1, 2] == pytest.approx(kappa.var(), rel=1e-9, abs=1e-18)
     # relaxation time after the kick at step 0, window 150 steps
-    stamps, relax = vectors(reader, C.RELAXATION)
+    stamps, relax = vectors(reader, B(C.RELAXATION))
     assert len(relax) == 1 and stamps[0] == 150 * 10**9
     steps = series.stamps_ns // 10**9
     keep = steps <= 150
@@ -157,15 +162,15 @@ def test_bag_reads_back_with_rosbags_and_mcap_ros2_counts_equal_metadata(run_a):
     assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
     expected = {t["topic_metadata"]["name"]: t["message_count"]
                 for t in meta["topics_with_message_count"]}
-    assert expected[C.POSES] == expected[C.CLOCK] == expected[C.ORDER] == KICK["steps"] + 1
-    assert expected[C.CURVATURE] == KICK["steps"]
+    assert expected[B(C.POSES)] == expected[B(C.CLOCK)] == expected[B(C.ORDER)] == KICK["steps"] + 1
+    assert expected[B(C.CURVATURE)] == KICK["steps"]
     assert sum(expected.values()) == meta["message_count"]
     for t in meta["topics_with_message_count"]:
         assert t["topic_metadata"]["type_description_hash"].startswith("RIHS01_")
         assert t["topic_metadata"]["offered_qos_profiles"], t
     latched = {t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"][0]
                ["durability"] for t in meta["topics_with_message_count"]}
-    assert latched[C.PROVENANCE] == "transient_local" and latched[C.POSES] == "volatile"
+    assert latched[B(C.PROVENANCE)] == "transient_local" and latched[B(C.POSES)] == "volatile"
     assert msg_tools.BagReader(bag).check_counts() == expected
 
     from rosbags.rosbag2 import Reader
@@ -177,7 +182,7 @@ def test_bag_reads_back_with_rosbags_and_mcap_ros2_counts_equal_metadata(run_a):
         for conn, t, raw in reader.messages():
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
             msg = store.deserialize_cdr(raw, conn.msgtype)
-            if conn.topic == C.POSES:
+            if conn.topic == B(C.POSES):
                 assert len(msg.poses) == KICK["n_particles"]
                 assert msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == t
     assert counts == expected
@@ -193,7 +198,7 @@ def test_bag_reads_back_with_rosbags_and_mcap_ros2_counts_equal_metadata(run_a):
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
             # sim time, never wall time: every stamp lies within [0, steps] s
             assert 0 <= message.log_time <= KICK["steps"] * 10**9
-            if channel.topic == C.CLOCK:
+            if channel.topic == B(C.CLOCK):
                 clock.append(decoded.clock.sec)
     assert counts == expected
     assert clock == list(range(KICK["steps"] + 1))
@@ -224,7 +229,7 @@ PROBE_B = textwrap.dedent('''
     from rosgraph_msgs.msg import Clock
     node.create_subscription(Clock, C.CLOCK, on_clock, C.qos("frames"), raw=True)
     kick = node.create_publisher(Float64, C.LEADER_KICK, C.qos("input"))
-    cmds = node.create_publisher(String, C.COMMANDS, C.qos("events"))
+    cmds = node.create_publisher(String, C.COMMANDS, C.qos("commands"))
     result = {}
 
     def spin_until(pred, timeout, what):
@@ -241,6 +246,9 @@ PROBE_B = textwrap.dedent('''
 
     spin_until(lambda: state["step"] >= 20 and kick.get_subscription_count() >= 1
                and cmds.get_subscription_count() >= 1, 30, "step 20 and matched publishers")
+    # (the controller stamps live commands from the clock: wait until it has one)
+    spin_until(lambda: [e for e in state["events"] if e.get("node") == "leader_controller"
+                        and e.get("event") == "clock_received"], 30, "the controller's clock")
     for bad in ("this is not json", json.dumps({"rule": "spin", "angle": 1.0, "step": 500,
                                                 "leaders": [0]}),
                 json.dumps({"rule": "kick", "angle": 0.5, "step": 500, "leaders": [9999]}),
@@ -302,7 +310,7 @@ def run_b(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("run_b")
     bag = tmp / "bag"
     ros = write_params(tmp, KICK, {
-        "simulator": {"consumers": "recorder", "rate_hz": 100.0},
+        "simulator": {"consumers": "recorder", "rate_hz": 60.0},
         "leader_controller": {"script": False, "lead_steps": 80},
         "recorder": {"output": str(bag)}})
     probe = tmp / "probe_b.py"
@@ -345,14 +353,18 @@ def test_live_commands_take_effect_at_the_step_they_name(run_b):
     ref = reference_frames(p, commands)
     ref_none = reference_frames(p, [])
     by_stamp: dict[int, list[bytes]] = {}
-    for m in msg_tools.BagReader(bag).messages(C.POSES):
+    for m in msg_tools.BagReader(bag).messages(B(C.POSES)):
         by_stamp.setdefault(m.log_time_ns, []).append(m.data)
     assert sorted(by_stamp) == [p.stamp_ns(s) for s in range(p.steps + 1)]
     s1 = kick["applied_step"]
+    # after ~/reset two ~/step calls published steps 0 and 1 again, identical: one run per bag,
+    # so they are in the second bag
+    second = [m for m in msg_tools.BagReader(str(bag) + "_run2").messages(B(C.POSES))]
+    assert [m.log_time_ns for m in second] == [p.stamp_ns(0), p.stamp_ns(1)]
+    assert [m.data for m in second] == ref[:2]
     for step in range(p.steps + 1):
         frames = by_stamp[p.stamp_ns(step)]
-        # steps 0 and 1 twice: after ~/reset two ~/step calls published them again, identical
-        assert len(frames) == (2 if step <= 1 else 1)
+        assert len(frames) == 1
         assert all(f == ref[step] for f in frames), f"step {step}"
         # nothing changed before the kick's step, everything from it on
         assert (ref[step] == ref_none[step]) == (step < s1), step
@@ -414,7 +426,7 @@ PROBE_C = textwrap.dedent('''
                              C.qos("events"))
     def on_ack(m):
         a = json.loads(m.data)
-        acks[a["node"]] = a["frames"]
+        acks[a["node"].lstrip("/")] = a["frames"]
     node.create_subscription(String, C.ACK, on_ack, C.qos("ack", 10))
     pub = node.create_publisher(PoseArray, C.POSES, C.qos("frames"))
     def spin_until(pred, timeout, what):
@@ -474,7 +486,7 @@ def test_missed_frames_are_detected_and_a_killed_recorder_leaves_a_readable_bag(
         msg_tools.BagReader(bag)
     reader = msg_tools.BagReader(bag, recover=True)
     assert not reader.recovery.complete
-    data = [m.data for m in reader.messages(C.POSES)]
+    data = [m.data for m in reader.messages(B(C.POSES))]
     assert len(data) == res["sent"]                  # everything up to the last flush
     # recorded as received (DDS pads the payload to 4 bytes and notes it in the options)
     assert [d[4:11] for d in data if len(d) < 16] == [b"garbage"]
@@ -488,7 +500,7 @@ def test_missed_frames_are_detected_and_a_killed_recorder_leaves_a_readable_bag(
     ("simulator", "noise:=5.0", "parameter 'noise' = 5.0 is out of range: valid range [0, pi]"),
     ("simulator", "rate_hz:=-1.0", "parameter 'rate_hz' = -1.0 is out of range"),
     ("analyzer", "n_leaders:=100", "parameter 'n_leaders' = 100 exceeds n_particles = 30"),
-    ("recorder", "topics:=flock/poses", "must be absolute topic names"),
+    ("recorder", "topics:=~/poses", "are not topic names"),
 ])
 def test_bad_parameters_end_a_node_with_one_line(ros_env, tmp_path, node, arg, message):
     proc = subprocess.run([sys.executable, "-m", f"delay_vicsek_ros.nodes.{node}", "--ros-args",
@@ -512,7 +524,7 @@ def test_scenario_file_with_keys_a_node_does_not_declare_loads_everywhere(ros_en
     finally:
         procs.stop_all()
     counts = msg_tools.BagReader(bag).check_counts()   # closed cleanly, counts consistent
-    assert set(counts) <= set(C.RECORDED_BY_DEFAULT)
+    assert set(counts) <= {B(t) for t in C.RECORDED_BY_DEFAULT}
 
 
 # ==================================================================================== demo
@@ -536,11 +548,11 @@ def test_demo_end_to_end(tmp_path):
     steps = series.stamps_ns[1:] // p.time_step_ns
     offline = kappa[steps >= p.leader_start].mean() / p.bias_strength
     reader = msg_tools.BagReader(out)
-    _, resp = vectors(reader, C.RESPONSE)
+    _, resp = vectors(reader, B(C.RESPONSE_STAMPED))
     assert resp[-1, 0] == pytest.approx(offline, rel=1e-9)
     assert resp[-1, 1] == p.bias_strength
     assert resp[-1, 2] == pytest.approx(1 / (1 + p.delay * (p.n_particles - 1) / p.n_particles))
-    assert [m.data for m in reader.messages(C.POSES)] == reference_frames(p)
+    assert [m.data for m in reader.messages(B(C.POSES))] == reference_frames(p)
 
 
 def test_demo_rejects_bad_input_before_starting_anything(ros_env, tmp_path):
@@ -599,7 +611,8 @@ def test_nodes_build_in_one_process_with_injected_qos_and_schema_descriptors(ros
     for node in ("simulator", "leader_controller", "analyzer"):
         params = out[node]["params"]
         for key, spec in SCHEMA.items():
-            assert params[key]["read_only"] == (not spec.live), (node, key)
+            # live model parameters only where they act: in the simulator
+            assert params[key]["read_only"] == (node != "simulator" or not spec.live), (node, key)
             if spec.low is not None:
                 assert params[key]["range"] == [[spec.low, spec.high]], (node, key)
         assert params["noise"]["value"] == 0.25         # the -p override, validated

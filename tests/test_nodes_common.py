@@ -123,10 +123,10 @@ def test_ack_messages_parse_and_reject_garbage():
     import msg_tools
 
     data = msg_tools.encode_string('{"frames": 12, "node": "recorder", "stamp_ns": 11000}')
-    assert C.parse_ack(data) == ("recorder", 12, 11000)
-    with pytest.raises(CommandError, match="malformed /flock/ack"):
+    assert C.parse_ack(data) == C.Ack("recorder", "", 12, 11000)
+    with pytest.raises(CommandError, match="malformed flock/ack"):
         C.parse_ack(msg_tools.encode_string('{"node": "x"}'))
-    with pytest.raises(CommandError, match="malformed /flock/ack"):
+    with pytest.raises(CommandError, match="flock/ack: not a std_msgs/String"):
         C.parse_ack(b"\x00\x01\x00\x00")
 
 

@@ -8,7 +8,9 @@ finished, then read the recorded MCAP bag with msg_tools and print Φ(t), ⟨κ�
 ⟨κ⟩/σ against the mean-field slope, and write a PNG.
 
 The simulator runs with flow control (``consumers: analyzer,recorder``): every frame reaches
-both, and the demo checks that the bag holds every step. Node logs go to ``OUT.logs/``.
+both, and the demo checks that the bag holds every step. Node logs go to ``OUT.logs/``. The ROS
+domain is ``--domain-id``, else an exported ``ROS_DOMAIN_ID``, else one derived from the process
+id. The bag's report comes from ``analysis.stream.StreamAnalysis``, the analyzer's own class.
 
 This module imports no rclpy: the CLI loads it to register the sub-command.
 """
@@ -47,7 +49,8 @@ def register(subparsers) -> None:
     p.add_argument("--rate", type=float, default=0.0,
                    help="frames per second of wall time (default 0: as fast as the nodes go)")
     p.add_argument("--domain-id", type=int,
-                   help="ROS_DOMAIN_ID (default: one of 1..100 derived from the process id)")
+                   help="ROS domain id in [0, 232] (default: $ROS_DOMAIN_ID if exported, else "
+                   "one of 1..100 derived from the process id)")
     p.add_argument("--timeout", type=float, default=300.0,
                    help="give up after this many seconds (default 300)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -74,7 +77,7 @@ def _write_params_files(params, out: str, logdir: str, force: bool, rate: float)
         "/simulator": {"ros__parameters": {
             "consumers": "analyzer,recorder", "wait_for_script": True, "exit_on_finish": True,
             "rate_hz": float(rate), "progress_period": 0.5}},
-        "/analyzer": {"ros__parameters": {"wait_for_subscribers": 1, "wait_for_script": True}},
+        "/analyzer": {"ros__parameters": {"wait_for_subscribers": 1}},
         "/recorder": {"ros__parameters": {"output": out, "overwrite": bool(force)}},
     }
     with open(nodes, "w", encoding="utf-8") as fh:
@@ -82,7 +85,18 @@ def _write_params_files(params, out: str, logdir: str, force: bool, rate: float)
     return scenario, nodes
 
 
-def default_domain_id() -> int:
+def default_domain_id(environ=None) -> int:
+    """An exported ROS_DOMAIN_ID (if it is an integer in [0, 232]), else 1..100 from the pid."""
+    text = (os.environ if environ is None else environ).get("ROS_DOMAIN_ID", "").strip()
+    if text:
+        try:
+            value = int(text)
+        except ValueError:
+            value = -1
+        if not 0 <= value <= 232:
+            from ..cli import UserError
+            raise UserError(f"ROS_DOMAIN_ID={text!r} must be an integer in [0, 232]")
+        return value
     return 1 + os.getpid() % 100
 
 
@@ -136,7 +150,7 @@ def _stop(nodes: dict, names, timeout: float) -> dict:
 # --------------------------------------------------------------------------- the run
 def cmd_demo(args) -> int:
     from ..cli import UserError
-    from .common import ros_env
+    from .runtime import ros_env
 
     params = _params(args)
     if args.rate < 0:
@@ -145,8 +159,8 @@ def cmd_demo(args) -> int:
     if args.timeout <= 0:
         raise UserError(f"--timeout {args.timeout:g} must be > 0 seconds")
     domain = default_domain_id() if args.domain_id is None else args.domain_id
-    if not 1 <= domain <= 100:
-        raise UserError(f"--domain-id {domain} must be in [1, 100]")
+    if not 0 <= domain <= 232:
+        raise UserError(f"--domain-id {domain} must be in [0, 232]")
     out = os.path.abspath(args.out)
     if os.path.exists(out) and not args.force:
         raise UserError(f"output bag {out} exists; use --force to overwrite it")
@@ -253,8 +267,14 @@ class _NodeDied(Exception):
 
 
 # --------------------------------------------------------------------------- analysis
+def _bag_topic(name: str) -> str:
+    return "/" + name      # the recorder stores names relative to its namespace
+
+
 def analyse_bag(path: str, params) -> dict:
-    """Offline analysis of a recorded bag with msg_tools + observables (the analyzer's functions).
+    """Offline analysis of a recorded bag: its frames pushed through
+    ``analysis.stream.StreamAnalysis`` (the analyzer node's class) with the scenario's leader
+    commands (as the simulator applies them), plus batch-means error bars.
 
     Returns a dict: steps (T,), phi (T,), kappa (T-1,) (kappa[k] at steps[k+1]), the κ
     statistics after t_I, σ, ⟨κ⟩/σ, the mean-field slopes, the message counts, the frames
@@ -264,9 +284,11 @@ def analyse_bag(path: str, params) -> dict:
 
     import msg_tools
 
-    from .. import observables
     from ..analysis import curvature_stats
-    from . import common as C
+    from ..analysis.stream import StreamAnalysis, alpha_mean_field
+    from ..engine import leader_indices, scenario_commands
+    from ..theory.mean_field import paper_curvature_mean
+    from . import interface as I
 
     reader = msg_tools.BagReader(path)
     counts = reader.check_counts()
@@ -274,30 +296,41 @@ def analyse_bag(path: str, params) -> dict:
     steps = series.stamps_ns // params.time_step_ns
     expected = np.arange(0, params.steps + 1, params.record_every)
     missing = int(np.setdiff1d(expected, steps).size)
-    phi = observables.polarization(series.headings)
-    mean = observables.mean_heading(series.headings)
-    kappa = observables.curvature(mean)
     t_i = params.leader_start
+    n, tau = params.n_particles, params.delay
+    stream = StreamAnalysis(delay=tau, record_every=params.record_every, transient=t_i)
+    for cmd in scenario_commands(params, leader_indices(params)):
+        stream.apply(cmd)
+    phi = np.empty(len(steps))
+    kappa = np.empty(max(len(steps) - 1, 0))
+    for k, step in enumerate(steps):
+        out = stream.push(int(step), series.headings[k])
+        phi[k] = out.polarization
+        if k:
+            kappa[k - 1] = out.kappa
     stats = None
     if np.count_nonzero(steps[1:] >= t_i) >= 2:
         stats = curvature_stats(kappa, transient=t_i, steps=steps[1:])
-    n, tau = params.n_particles, params.delay
     sigma = params.bias_strength
     live = {}
-    for topic in (C.CURVATURE, C.RESPONSE):
-        if topic in counts and counts[topic]:
+    for topic in (I.CURVATURE, I.RESPONSE_STAMPED):
+        name = _bag_topic(topic)
+        if counts.get(name):
             last = None
-            for m in reader.messages(topic):
+            for m in reader.messages(name):
                 last = m
             v = msg_tools.decode_vector3_stamped(last.data)
             live[topic] = (v.stamp_ns // params.time_step_ns, v.xyz.copy())
+    response = float("nan")
+    if stream.last is not None and sigma:
+        response = stream.last.response
     return {
         "steps": steps, "phi": phi, "kappa": kappa, "stats": stats, "sigma": sigma,
-        "response": (stats.mean / sigma if stats is not None and sigma else float("nan")),
+        "response": response,
         "response_error": (stats.mean_error / sigma if stats is not None and sigma
                            else float("nan")),
-        "alpha_mean_field": 1.0 / (1.0 + tau * (n - 1) / n),
-        "alpha_paper": 1.0 / ((n - 1) / n + tau),
+        "alpha_mean_field": alpha_mean_field(n, tau),
+        "alpha_paper": n * paper_curvature_mean(n, tau, 1.0),
         "counts": counts, "missing_frames": missing, "expected_frames": int(expected.size),
         "live": live,
     }
@@ -306,10 +339,11 @@ def analyse_bag(path: str, params) -> dict:
 def print_analysis(r: dict, params) -> None:
     import numpy as np
 
-    from . import common as C
+    from . import interface as I
 
     steps, phi = r["steps"], r["phi"]
-    print(f"bag: {r['counts'].get(C.POSES, 0)} frames on {C.POSES} (expected "
+    poses = _bag_topic(I.POSES)
+    print(f"bag: {r['counts'].get(poses, 0)} frames on {poses} (expected "
           f"{r['expected_frames']}, missing {r['missing_frames']}); "
           f"{sum(r['counts'].values())} messages on {len(r['counts'])} topics "
           "(counts equal metadata.yaml)")
@@ -333,11 +367,11 @@ def print_analysis(r: dict, params) -> None:
               "(theory.mean_field.curvature_mean / σ)")
         print(f"  paper (printed) 1/((N−1)/N + τ) = {r['alpha_paper']:.4f}")
     live = r["live"]
-    if C.CURVATURE in live:
-        step, v = live[C.CURVATURE]
+    if I.CURVATURE in live:
+        step, v = live[I.CURVATURE]
         print(f"analyzer (live, step {step}): <κ> = {v[1]:.4e}, Var κ = {v[2]:.4e}", end="")
-        if C.RESPONSE in live:
-            print(f", <κ>/σ = {live[C.RESPONSE][1][0]:.4f}")
+        if I.RESPONSE_STAMPED in live:
+            print(f", <κ>/σ = {live[I.RESPONSE_STAMPED][1][0]:.4f}")
         else:
             print()
 

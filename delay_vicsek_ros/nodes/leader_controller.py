@@ -2,7 +2,7 @@
 
 Scripted: at start it publishes the scenario's commands (``leader_rule``, ``turn_angle``,
 ``leader_start``, ``n_leaders`` -> ``engine.scenario_commands`` with the leader indices the
-batch run draws from the seed) as one "script" message on /flock/commands (latched, so a
+batch run draws from the seed) as one "script" message on flock/script (latched, so a
 simulator that starts later still gets it).
 
 Live: a user publishes by hand (units: rad, steps):
@@ -10,45 +10,50 @@ Live: a user publishes by hand (units: rad, steps):
 ============================  ======================  =============================================
 topic                         type                    effect (from step now + ``lead_steps``)
 ============================  ======================  =============================================
-/leader/turn_rate             std_msgs/Float64        turn: the leaders rotate by data rad per step,
+leader/turn_rate              std_msgs/Float64        turn: the leaders rotate by data rad per step,
                                                       ignoring the flock (Eq. 3)
-/leader/kick                  std_msgs/Float64        kick: headings rotated once by data rad, then
+leader/kick                   std_msgs/Float64        kick: headings rotated once by data rad, then
                                                       free (Sec. IV)
-/leader/hold                  std_msgs/Float64        hold: rotated once by data rad, then kept
+leader/hold                   std_msgs/Float64        hold: rotated once by data rad, then kept
                                                       (Sec. V)
-/leader/bias                  std_msgs/Float64        bias: Eq. (15), data rad per step on top of
+leader/bias                   std_msgs/Float64        bias: Eq. (15), data rad per step on top of
                                                       the Vicsek update (Sec. VI)
-/leader/release               std_msgs/Empty          back to the free dynamics (Eq. 1)
-/leader/command               std_msgs/String (JSON)  {"rule", "angle", "step" (absolute) or "in"
+leader/release                std_msgs/Empty          back to the free dynamics (Eq. 1)
+leader/command                std_msgs/String (JSON)  {"rule", "angle", "step" (absolute) or "in"
                                                       (steps from now), "leaders" (optional)}
 ============================  ======================  =============================================
 
-"now" is the step of the latest /clock. Every command sent is published on /flock/commands (so
-the analyzer learns σ = φ N_L / N) and reported on /flock/status; a bad one is rejected there.
+(names relative to the node's namespace). "now" is the step of the latest ``clock`` message.
+Every command sent is published on flock/commands (volatile: the QoS of a default
+``ros2 topic pub``) and reported on flock/status; a bad one is rejected there. Only this node
+subscribes to leader/*, so ``ros2 topic pub --once leader/kick ...`` (which publishes as soon as
+one subscription matches) always reaches it.
 """
 from __future__ import annotations
 
 import sys
 
-from rclpy.node import Node
-
 import msg_tools
 
 from ..engine import CommandError, LeaderCommand, scenario_commands
-from . import common as C
+from . import interface as I
+from .base import FlockNode
+from .events import Status
+from .parameters import declare_node_param, declare_sim_params, scenario_leaders
+from .protocol import command_dict, encode_commands, parse_commands, split_names
+from .runtime import run_node
 
 
-class LeaderControllerNode(C.QosMixin, Node):
+class LeaderControllerNode(FlockNode):
     def __init__(self, *, node_name: str = "leader_controller", qos_profiles=None, **kwargs):
-        """``qos_profiles``: optional {kind: QoSProfile} replacing common.qos(kind)."""
-        super().__init__(node_name, **kwargs)
-        self._qos_profiles = dict(qos_profiles or {})
+        """``qos_profiles``: optional {kind: QoSProfile} replacing interface.qos(kind)."""
+        super().__init__(node_name, qos_profiles=qos_profiles, **kwargs)
         from rosgraph_msgs.msg import Clock
         from std_msgs.msg import Empty, Float64, String
 
-        self.params = C.declare_sim_params(self)
+        self.params = declare_sim_params(self)
         p = self.params
-        P = C.declare_node_param
+        P = declare_node_param
         self.lead_steps = P(self, "lead_steps", 50, "live commands take effect this many steps "
                             "after the latest /clock step (margin for the trip to the "
                             "simulator: 0.1 s at 500 frames/s)", low=0, high=10**9)
@@ -56,26 +61,29 @@ class LeaderControllerNode(C.QosMixin, Node):
                  "topics; empty: the scenario's leaders (particle 0 if it has none)")
         self.script_enabled = P(self, "script", True, "publish the scenario's leader commands "
                                 "at start")
-        self.leaders = C.scenario_leaders(p)
+        self.leaders = scenario_leaders(p)
         try:
-            self.live_leaders = (tuple(int(s) for s in C.split_names(live)) if live
+            self.live_leaders = (tuple(int(s) for s in split_names(live)) if live
                                  else (self.leaders or (0,)))
         except ValueError:
-            raise C.NodeError(f"parameter 'live_leaders' = {live!r} must be comma-separated "
+            raise I.NodeError(f"parameter 'live_leaders' = {live!r} must be comma-separated "
                               f"particle indices in [0, {p.n_particles - 1}]") from None
         bad = [i for i in self.live_leaders if not 0 <= i < p.n_particles]
         if bad:
-            raise C.NodeError(f"parameter 'live_leaders' has indices {bad} out of range "
+            raise I.NodeError(f"parameter 'live_leaders' has indices {bad} out of range "
                               f"[0, {p.n_particles - 1}]")
         self.now_step = 0
-        self.status = C.Status(self)
-        self._pub = self.create_publisher(String, C.COMMANDS, self._qos("events"))
-        self.create_subscription(Clock, C.CLOCK, self._on_clock, self._qos("frames", 1), raw=True)
-        for topic, rule in ((C.LEADER_TURN_RATE, "turn"), (C.LEADER_KICK, "kick"),
-                            (C.LEADER_HOLD, "hold"), (C.LEADER_BIAS, "bias")):
+        self._clock_seen = False
+        self.status = Status(self)
+        self._pub = self.create_publisher(String, I.COMMANDS, self._qos("commands"))
+        self._pub_script = self.create_publisher(String, I.SCRIPT, self._qos("latched"))
+        self.create_subscription(Clock, I.CLOCK, self._on_clock, self._qos("frames", 1), raw=True)
+        for topic, rule in ((I.LEADER_TURN_RATE, "turn"), (I.LEADER_KICK, "kick"),
+                            (I.LEADER_HOLD, "hold"), (I.LEADER_BIAS, "bias")):
             self.create_subscription(Float64, topic, self._angle_cb(rule), self._qos("input"))
-        self.create_subscription(Empty, C.LEADER_RELEASE, self._on_release, self._qos("input"))
-        self.create_subscription(String, C.LEADER_COMMAND, self._on_command, self._qos("input"))
+        self.create_subscription(Empty, I.LEADER_RELEASE, self._on_release, self._qos("input"))
+        self.create_subscription(String, I.LEADER_COMMAND, self._on_command, self._qos("input"),
+                                 raw=True)
 
         script = scenario_commands(p, self.leaders) if self.script_enabled else []
         self.script = script
@@ -85,11 +93,15 @@ class LeaderControllerNode(C.QosMixin, Node):
     def _on_clock(self, data: bytes) -> None:
         try:
             self.now_step = msg_tools.decode_clock(data) // self.params.time_step_ns
+            if not self._clock_seen:       # tells a user (and the tests) "now" is known
+                self._clock_seen = True
+                self.status.event("clock_received", now=self.now_step)
         except msg_tools.MsgError as exc:
-            self.status.event("error", reason=f"bad /clock message: {exc}")
+            self.status.event("message_rejected", topic=I.CLOCK, reason=str(exc))
 
     def _angle_cb(self, rule: str):
         def cb(msg) -> None:
+            # (a Float64 is always a float; validate() rejects NaN, inf and |angle| > pi)
             self._live(LeaderCommand(rule, float(msg.data), self.now_step + self.lead_steps,
                                      self.live_leaders))
         return cb
@@ -98,12 +110,12 @@ class LeaderControllerNode(C.QosMixin, Node):
         self._live(LeaderCommand("release", 0.0, self.now_step + self.lead_steps,
                                  self.live_leaders))
 
-    def _on_command(self, msg) -> None:
+    def _on_command(self, data: bytes) -> None:
         try:
-            _, cmds = C.parse_commands(msg.data, default_leaders=self.live_leaders,
-                                       current_step=self.now_step)
+            _, cmds = parse_commands(data, default_leaders=self.live_leaders,
+                                     current_step=self.now_step)
         except CommandError as exc:
-            self.status.event("command_rejected", reason=str(exc), input=C.LEADER_COMMAND)
+            self.status.event("command_rejected", reason=str(exc), input=I.LEADER_COMMAND)
             return
         for cmd in cmds:
             self._live(cmd)
@@ -117,14 +129,15 @@ class LeaderControllerNode(C.QosMixin, Node):
         self._send([cmd], "live")
 
     def _send(self, cmds: list[LeaderCommand], source: str) -> None:
-        text = C.encode_commands(cmds, source, self.get_name())
-        self._pub.publish(msg_tools.encode_string(text))
+        text = encode_commands(cmds, source, self.get_name())
+        (self._pub_script if source == "script" else self._pub).publish(
+            msg_tools.encode_string(text))
         self.status.event("command_sent", source=source, now=self.now_step,
-                          commands=[C.command_dict(c) for c in cmds])
+                          commands=[command_dict(c) for c in cmds])
 
 
 def main(args: list[str] | None = None) -> int:
-    return C.run_node(LeaderControllerNode, sys.argv if args is None else args)
+    return run_node(LeaderControllerNode, sys.argv if args is None else args)
 
 
 if __name__ == "__main__":

@@ -1,19 +1,34 @@
 """recorder: records topics raw into a rosbag2 MCAP bag (msg_tools.BagWriter), sim-time stamped.
 
-* Subscribes raw (CDR bytes are written as received) to ``topics`` (default: every topic of the
-  project but the flow-control acks), each with a QoS matched to it: the project's own profile
+* Subscribes raw (CDR bytes are written as received) to ``topics`` (default: the topics marked
+  recorded in ``interface.INTERFACE``: frames, clock, provenance, status, commands, script and
+  the stamped analysis outputs — not the acks, the hand-published leader/* inputs or the
+  unstamped Float64 outputs), each with a QoS matched to it: the project's own profile
   for project topics (transient local for the latched ones), for any other topic the offered
   QoS of its publishers (reliable / transient local only if every publisher offers it), as
   ``ros2 bag record`` does. Other topics are found by polling the graph.
+* Topic names: relative names resolve in the recorder's namespace; in the bag a topic is
+  stored under its name *relative to that namespace* (``/flockA/flock/poses`` is stored as
+  ``/flock/poses``), so the bag of a namespaced flock reads like any other (``delay-vicsek
+  analyze``); the namespace is in custom_data ``delay_vicsek_ros.namespace``.
 * Stamps are sim time, never wall time: the header stamp for messages with a std_msgs/Header
-  first (PoseArray, Vector3Stamped, ...), the clock value for /clock, and the latest /clock for
-  the rest (0 before the first /clock) and for a message too short to hold a header (recorded
-  as received). log_time = publish_time = that stamp; a message whose stamp is negative cannot
-  be stored in MCAP and is dropped (status "dropped").
+  first (PoseArray, Vector3Stamped, ...), the clock value for clock, and the latest clock for
+  the rest (0 before the first clock) and for a message too short to hold a header (recorded
+  as received). log_time = publish_time = that stamp, raised to the previous message's log time
+  if it is earlier (messages of different topics arrive slightly out of order), so the file is
+  in log-time order; a message whose stamp is negative cannot be stored in MCAP and is dropped
+  (status "dropped").
+* One run per bag: when the simulator starts a new run (``~/reset``: a provenance with a new
+  run id, or frames whose step goes back) the bag is closed and the next one opened at
+  ``<output>_run2``, ``_run3``, ... (status "bag_rolled"). A provenance whose run id no
+  simulator announced on flock/status (a stray publisher) is not recorded (status "ignored").
+* Write errors (full disk, file size limit): status "recording_failed", the bag is closed as
+  it is (metadata.yaml counts what was flushed; ``BagReader(path, recover=True)`` reads it),
+  and the node exits with status 1.
 * metadata.yaml version 9 with the publishers' offered QoS and RIHS01 type hashes (msg_tools);
   the latest /flock/provenance is also stored in custom_data (as the batch bags have it).
 * Crash safety: a chunk is written and flushed to the OS whenever ``chunk_size`` bytes are
-  buffered and every ``flush_period`` wall seconds, so a killed recorder leaves a bag that
+  buffered and every ``flush_period`` seconds of the steady clock, so a killed recorder leaves a bag that
   ``msg_tools.BagReader(path, recover=True)`` reads up to its last chunk. SIGINT/SIGTERM: the
   queued messages are drained, then the bag is closed with correct message counts.
 * As a flow-control consumer (simulator ``consumers``) it acks each /flock/poses frame after
@@ -26,12 +41,18 @@ import struct
 import sys
 import time
 
-from rclpy.node import Node
-
 import msg_tools
 
 from ..batch import PROVENANCE_KEY
-from . import common as C
+from . import interface as I
+from .base import FlockNode
+from .events import FrameAck, Status
+from .parameters import declare_node_param
+from .protocol import ProtocolError, load_json, parse_status, split_names
+from .runtime import request_exit, run_node
+
+NAMESPACE_KEY = "delay_vicsek_ros.namespace"
+COMPRESSION = ("zstd", "lz4", "none")
 
 _TIME = struct.Struct("<iI")
 _INFINITE = {"sec": 9223372036, "nsec": 854775807}
@@ -64,86 +85,134 @@ def offered_qos(profile) -> dict:
     }
 
 
-class RecorderNode(C.QosMixin, Node):
-    def __init__(self, *, node_name: str = "recorder", qos_profiles=None, **kwargs):
-        """``qos_profiles``: optional {kind: QoSProfile} replacing common.qos(kind)."""
-        super().__init__(node_name, **kwargs)
-        self._qos_profiles = dict(qos_profiles or {})
-        from rosgraph_msgs.msg import Clock
+def _resolve(topic: str, namespace: str) -> tuple[str, str]:
+    """(name to subscribe, name in the bag) of a configured topic: relative names resolve in
+    ``namespace``; the bag stores names relative to it (as absolute names)."""
+    ns = namespace.rstrip("/")
+    full = topic if topic.startswith("/") else f"{ns}/{topic}"
+    stored = full[len(ns):] if ns and full.startswith(ns + "/") else full
+    return full, stored
 
-        P = C.declare_node_param
-        self.output = P(self, "output", "bags/live", "bag directory to write (rosbag2 layout)")
+
+class RecorderNode(FlockNode):
+    def __init__(self, *, node_name: str = "recorder", qos_profiles=None, **kwargs):
+        """``qos_profiles``: optional {kind: QoSProfile} replacing interface.qos(kind)."""
+        super().__init__(node_name, qos_profiles=qos_profiles, **kwargs)
+
+        P = declare_node_param
+        self.output = P(self, "output", "bags/live", "bag directory to write (rosbag2 layout); "
+                        "later runs of the simulator (after ~/reset) go to <output>_run2, ...")
         self.overwrite = P(self, "overwrite", False, "replace an existing bag directory")
-        topics = P(self, "topics", ",".join(C.RECORDED_BY_DEFAULT),
-                   "comma-separated topics to record (default: every project topic but "
-                   f"{C.ACK})")
+        topics = P(self, "topics", ",".join(I.RECORDED_BY_DEFAULT),
+                   "comma-separated topics to record, relative to the node's namespace or "
+                   "absolute (default: the project topics marked recorded in the interface "
+                   "table)")
         self.chunk_size = P(self, "chunk_size", 1 << 20, "bytes of messages per MCAP chunk",
                             low=1, high=1 << 40)
-        self.flush_period = P(self, "flush_period", 1.0, "also end a chunk every so many wall "
-                              "seconds (crash safety); 0 = by size only", low=0.0, high=1e6)
+        self.compression = P(self, "compression", "zstd", "MCAP chunk compression: "
+                             "'zstd', 'lz4' or 'none' (all read by rosbags and mcap)")
+        if self.compression not in COMPRESSION:
+            raise I.NodeError(f"parameter 'compression' = {self.compression!r} must be one of "
+                              f"{', '.join(COMPRESSION)}")
+        self.flush_period = P(self, "flush_period", 1.0, "also end a chunk every so many "
+                              "seconds (steady clock; crash safety); 0 = by size only",
+                              low=0.0, high=1e6)
         self.ack_every = P(self, "ack_every", 1, "flow-control ack every so many frames",
                            low=1, high=100000)
-        self.queue_depth = P(self, "queue_depth", C.FRAME_DEPTH, "KEEP_LAST depth of the "
-                             "/flock/poses and /clock subscriptions", low=1, high=100000)
-        self.topics = C.split_names(topics)
+        self.queue_depth = P(self, "queue_depth", I.FRAME_DEPTH, "KEEP_LAST depth of the "
+                             "flock/poses and clock subscriptions", low=1, high=100000)
+        self.topics = split_names(topics)
         if not self.topics:
-            raise C.NodeError("parameter 'topics' is empty: name at least one topic")
-        bad = [t for t in self.topics if not t.startswith("/")]
+            raise I.NodeError("parameter 'topics' is empty: name at least one topic")
+        bad = [t for t in self.topics if t.startswith("~") or "//" in t or t.endswith("/")]
         if bad:
-            raise C.NodeError(f"parameter 'topics': {bad} must be absolute topic names like "
-                              f"'{C.POSES}'")
-        try:
-            self.writer = msg_tools.BagWriter(self.output, overwrite=self.overwrite,
-                                              chunk_size=self.chunk_size)
-        except msg_tools.BagError as exc:
-            raise C.NodeError(str(exc)) from None
+            raise I.NodeError(f"parameter 'topics': {bad} are not topic names (use names like "
+                              f"'{I.POSES}' or '/{I.POSES}')")
+        self.namespace = self.get_namespace()
+        self._resolved = {t: _resolve(t, self.namespace) for t in self.topics}
+        self._base_output = self.output
+        self.run_index = 1
+        self.writer = self._open_writer(self.output)
         self.output = os.fspath(self.writer.path)
+        self.outputs = [self.output]
         try:
             self._setup()
         except BaseException:
             self.writer.abort()
             raise
 
+    def _open_writer(self, path: str):
+        try:
+            writer = msg_tools.BagWriter(path, overwrite=self.overwrite,
+                                         chunk_size=self.chunk_size,
+                                         compression=self.compression)
+        except msg_tools.BagError as exc:
+            raise I.NodeError(str(exc)) from None
+        if self.namespace not in ("", "/"):
+            writer.set_custom_data(NAMESPACE_KEY, self.namespace)
+        return writer
+
     def _setup(self) -> None:
         from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import String
 
-        self.status = C.Status(self)
+        self.status = Status(self)
         self.clock_ns = 0
         self.counts: dict[str, int] = {}
         self.dropped = 0
+        self.exit_status = 0
         self._types: dict[str, str] = {}
         self._added: set[str] = set()
         self._subscribed: set[str] = set()
         self._dirty = False
         self._closed = False
+        self._last_log = 0              # log time of the latest message written
+        self._last_pose = None          # stamp of the latest frame of this bag
+        self._bag_run = None            # run id of the run in this bag
+        self._announced: set[str] = set()   # run ids announced by a simulator on flock/status
+        self._pending_prov: dict[str, bytes] = {}
+        self._prov_cb = None
+        self._next_run = None           # run id announced by a simulator's "reset"
         self.done = False
-        self.ack = C.FrameAck(self, self.ack_every) if C.POSES in self.topics else None
-        if C.CLOCK not in self.topics:   # the stamp of unstamped messages, not recorded
-            self.create_subscription(Clock, C.CLOCK, self._on_clock_only,
+        full_poses = _resolve(I.POSES, self.namespace)[0]
+        self._poses_topic = next((t for t, (f, _) in self._resolved.items() if f == full_poses),
+                                 None)
+        self._prov_topic = _resolve(I.PROVENANCE, self.namespace)[0]
+        self._clock_topic = _resolve(I.CLOCK, self.namespace)[0]
+        self.ack = FrameAck(self, self.ack_every) if self._poses_topic else None
+        if not any(f == self._clock_topic for f, _ in self._resolved.values()):
+            # the stamp of unstamped messages, not recorded
+            self.create_subscription(Clock, I.CLOCK, self._on_clock_only,
                                      self._qos("frames", 1), raw=True)
+        if not any(f == _resolve(I.STATUS, self.namespace)[0]
+                   for f, _ in self._resolved.values()):
+            self.create_subscription(String, I.STATUS, self._on_status_only, self._qos("events"),
+                                     raw=True)
         for topic in self.topics:
-            if topic in C.PROJECT_TOPICS:
-                msgtype, kind = C.PROJECT_TOPICS[topic]
+            if topic in I.PROJECT_TOPICS:
+                msgtype, kind = I.PROJECT_TOPICS[topic]
                 depth = self.queue_depth if kind == "frames" else None
                 self._subscribe(topic, msgtype, self._qos(kind, depth))
         if any(t not in self._subscribed for t in self.topics):
-            self.create_timer(0.5, self._discover)
+            self.steady_timer(0.5, self._discover)
             self._discover()
         if self.flush_period > 0:
-            self.create_timer(self.flush_period, self._flush)
+            self.steady_timer(self.flush_period, self._flush)
         if self.ack is not None:
-            self.create_timer(0.05, self.ack.flush)
-        self.status.event("recording", output=self.output, topics=self.topics)
+            self.steady_timer(0.05, self.ack.flush)
+        self.status.event("recording", output=self.output, topics=self.topics,
+                          compression=self.compression)
 
     # ------------------------------------------------------------------ subscriptions
     def _subscribe(self, topic: str, msgtype: str, qos) -> None:
-        cls = C.message_class(msgtype)
+        cls = I.message_class(msgtype)
+        full, stored = self._resolved[topic]
         definition = msg_tools.get_definition(msgtype)
         stamped = definition is not None and definition.text.startswith("std_msgs/Header header")
-        mode = "clock" if topic == C.CLOCK else ("header" if stamped else "latest")
-        self._types[topic] = msgtype
-        self.counts[topic] = 0
-        self.create_subscription(cls, topic, self._callback(topic, mode), qos, raw=True)
+        mode = "clock" if full == self._clock_topic else ("header" if stamped else "latest")
+        self._types[stored] = msgtype
+        self.counts[stored] = 0
+        self.create_subscription(cls, full, self._callback(stored, full, mode), qos, raw=True)
         self._subscribed.add(topic)
 
     def _discover(self) -> None:
@@ -152,39 +221,40 @@ class RecorderNode(C.QosMixin, Node):
 
         names = dict(self.get_topic_names_and_types())
         for topic in self.topics:
-            if topic in self._subscribed or topic not in names:
+            full = self._resolved[topic][0]
+            if topic in self._subscribed or full not in names:
                 continue
-            infos = self.get_publishers_info_by_topic(topic)
+            infos = self.get_publishers_info_by_topic(full)
             if not infos:
                 continue
-            msgtype = names[topic][0]
+            msgtype = names[full][0]
             reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE
                            for i in infos)
             latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
                           for i in infos)
-            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=C.METRIC_DEPTH,
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=I.METRIC_DEPTH,
                              reliability=ReliabilityPolicy.RELIABLE if reliable
                              else ReliabilityPolicy.BEST_EFFORT,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
                              else DurabilityPolicy.VOLATILE)
             try:
                 self._subscribe(topic, msgtype, qos)
-            except C.NodeError as exc:
+            except I.NodeError as exc:
                 self.status.event("error", topic=topic, reason=str(exc))
                 self._subscribed.add(topic)   # do not retry
             else:
                 self.status.event("subscribed", topic=topic, type=msgtype)
 
-    def _add_topic(self, topic: str) -> None:
-        infos = self.get_publishers_info_by_topic(topic)
+    def _add_topic(self, stored: str, full: str) -> None:
+        infos = self.get_publishers_info_by_topic(full)
         if infos:
             profiles = [offered_qos(i.qos_profile) for i in infos]
         else:   # the publisher is already gone: the project's own profile
-            kind = C.PROJECT_TOPICS.get(topic, ("", "metrics"))[1]
-            latched = kind in ("latched", "events", "ack")
+            kind = I.PROJECT_TOPICS.get(stored.lstrip("/"), ("", "metrics"))[1]
+            latched = I.QOS_KINDS[kind][1] == "transient_local"
             profiles = "transient_local" if latched else "reliable_volatile"
-        self.writer.add_topic(topic, self._types[topic], profiles)
-        self._added.add(topic)
+        self.writer.add_topic(stored, self._types[stored], profiles)
+        self._added.add(stored)
 
     # ------------------------------------------------------------------ messages
     def _on_clock_only(self, data: bytes) -> None:
@@ -193,10 +263,73 @@ class RecorderNode(C.QosMixin, Node):
         except msg_tools.MsgError:
             pass
 
-    def _callback(self, topic: str, mode: str):
-        writer = self.writer
-        poses = topic == C.POSES
-        provenance = topic == C.PROVENANCE
+    def _on_status_only(self, data: bytes) -> None:
+        try:
+            self._learn_runs(parse_status(data))
+        except ProtocolError:
+            pass
+
+    def _learn_runs(self, ev: dict) -> None:
+        """Run ids a simulator announces ("ready", "started": its run; "reset": the next)."""
+        ids = []
+        if ev["event"] in ("ready", "started"):
+            ids.append(ev.get("run_id"))
+        elif ev["event"] == "reset":
+            ids.append(ev.get("next_run_id"))
+            if isinstance(ev.get("next_run_id"), str):
+                self._next_run = ev["next_run_id"]
+        for rid in ids:
+            if isinstance(rid, str) and rid and rid not in self._announced:
+                self._announced.add(rid)
+                data = self._pending_prov.pop(rid, None)
+                if data is not None and self._prov_cb is not None:
+                    self._prov_cb(data)      # now announced: recorded and used
+
+    def _provenance(self, data: bytes) -> bool:
+        """Accept a provenance of an announced run (roll the bag over for a new run)."""
+        try:
+            obj = load_json(data, I.PROVENANCE)
+            rid = obj.get("run_id", "") if isinstance(obj, dict) else ""
+            if not isinstance(rid, str):
+                raise ProtocolError("flock/provenance: 'run_id' must be a string")
+        except ProtocolError as exc:
+            self.status.event("ignored", topic=I.PROVENANCE, reason=str(exc))
+            return False
+        if rid not in self._announced:
+            if len(self._pending_prov) < 16:
+                self._pending_prov[rid] = data
+            self.status.event("ignored", topic=I.PROVENANCE, run_id_seen=rid,
+                              reason="no simulator announced this run id on flock/status")
+            return False
+        if self._bag_run is not None and rid != self._bag_run:
+            self._roll_over(f"new run {rid}")
+        self._bag_run = rid
+        self.status.run_id = rid
+        if self.ack is not None:
+            self.ack.run_id = rid
+        self.writer.set_custom_data(PROVENANCE_KEY, msg_tools.decode_string(data))
+        return True
+
+    def _roll_over(self, reason: str) -> None:
+        """Close this bag, open the next one (one run per bag)."""
+        old = self.output
+        self._close_writer()
+        self.run_index += 1
+        self.writer = self._open_writer(f"{self._base_output}_run{self.run_index}")
+        self.output = os.fspath(self.writer.path)
+        self.outputs.append(self.output)
+        self._added = set()
+        self.counts = {t: 0 for t in self.counts}
+        self._last_log = 0
+        self._last_pose = None
+        self._bag_run = None
+        self.clock_ns = 0          # the new run's clock starts at step 0
+        self.status.event("bag_rolled", closed=old, output=self.output, reason=reason)
+
+    def _callback(self, stored: str, full: str, mode: str):
+        poses = full == _resolve(I.POSES, self.namespace)[0]
+        provenance = full == self._prov_topic
+        status = full == _resolve(I.STATUS, self.namespace)[0]
 
         def cb(data: bytes) -> None:
             if self._closed:
@@ -206,33 +339,76 @@ class RecorderNode(C.QosMixin, Node):
                     if len(data) >= 12 and data[1] == 1:
                         sec, nsec = _TIME.unpack_from(data, 4)
                         stamp = sec * 1_000_000_000 + nsec
-                    else:   # malformed: recorded as received, at the latest /clock
+                    else:   # malformed: recorded as received, at the latest clock
                         stamp = self.clock_ns
                 elif mode == "clock":
                     stamp = self.clock_ns = msg_tools.decode_clock(data)
                 else:
                     stamp = self.clock_ns
-                if topic not in self._added:
-                    self._add_topic(topic)
-                writer.write(topic, stamp, data)
-            except (msg_tools.MsgError, msg_tools.BagError) as exc:
-                self.dropped += 1
-                self.status.event("dropped", topic=topic, reason=str(exc), total=self.dropped)
+                if poses:
+                    # frames going back after a simulator announced a reset: the new run
+                    if (self._last_pose is not None and stamp <= self._last_pose
+                            and self._next_run not in (None, self._bag_run)):
+                        self._roll_over(f"frame stamp {stamp} ns after the reset to run "
+                                        f"{self._next_run}")
+                        self._bag_run = self._next_run
+                    self._last_pose = stamp
+                elif provenance:
+                    if not self._provenance(data):
+                        return
+                    stamp = self.clock_ns     # (a roll-over to a new run restarts the clock)
+                elif status:
+                    try:
+                        self._learn_runs(parse_status(data))
+                    except ProtocolError:
+                        pass
+                if stored not in self._added:
+                    self._add_topic(stored, full)
+                stamp = max(stamp, self._last_log) if stamp >= 0 else stamp
+                self.writer.write(stored, stamp, data)
+                self._last_log = stamp
+            except msg_tools.MsgError as exc:
+                self._drop(stored, exc)
                 return
-            self.counts[topic] += 1
+            except msg_tools.BagError as exc:
+                if self.writer.failed:
+                    self._failed(exc)
+                else:
+                    self._drop(stored, exc)
+                return
+            except I.NodeError as exc:      # the next bag of a roll-over cannot be created
+                self._failed(exc)
+                return
+            self.counts[stored] += 1
             self._dirty = True
             if poses and self.ack is not None:
                 self.ack.frame(stamp)
-            elif provenance:
-                try:
-                    writer.set_custom_data(PROVENANCE_KEY, msg_tools.decode_string(data))
-                except (msg_tools.MsgError, msg_tools.BagError):
-                    pass
+        if provenance:
+            self._prov_cb = cb
         return cb
+
+    def _drop(self, topic: str, exc: Exception) -> None:
+        self.dropped += 1
+        self.status.event("dropped", topic=topic, reason=str(exc), total=self.dropped)
+
+    def _failed(self, exc: Exception) -> None:
+        """A write error: keep what was flushed readable, report, exit 1."""
+        if self._closed:
+            return
+        self._closed = True
+        counts = self.writer.close_incomplete() if self.writer.failed else {}
+        self.exit_status = 1
+        self.status.event("recording_failed", output=self.output, reason=str(exc),
+                          readable_messages=sum(counts.values()))
+        request_exit(self, "recording_failed")
 
     def _flush(self) -> None:
         if self._dirty and not self._closed:
-            self.writer.flush()
+            try:
+                self.writer.flush()
+            except msg_tools.BagError as exc:
+                self._failed(exc)
+                return
             self._dirty = False
 
     # ------------------------------------------------------------------ end
@@ -251,14 +427,21 @@ class RecorderNode(C.QosMixin, Node):
             self.ack.flush()
         self.close()
 
-    def close(self) -> None:
-        if self._closed:
+    def _close_writer(self) -> None:
+        try:
+            self.writer.close()
+        except msg_tools.BagError as exc:
+            self._failed(exc)
             return
-        self._closed = True
-        self.writer.close()
         counts = {t: n for t, n in self.counts.items() if n}
         self.get_logger().info(f"closed bag {self.output}: {sum(counts.values())} messages "
                                f"{counts}, dropped {self.dropped}")
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._close_writer()
+        self._closed = True
 
     def destroy_node(self):
         self.close()
@@ -266,7 +449,7 @@ class RecorderNode(C.QosMixin, Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    return C.run_node(RecorderNode, sys.argv if args is None else args)
+    return run_node(RecorderNode, sys.argv if args is None else args)
 
 
 if __name__ == "__main__":

@@ -1,14 +1,21 @@
 """simulator: the delay-Vicsek engine as a ROS 2 node.
 
-Publishes every ``record_every``-th step as /flock/poses (PoseArray CDR bytes from msg_tools,
-identical to the frames of the batch bag of the same config and seed), /clock (sim time of that
-frame), /flock/provenance (latched, at the start of each run) and /flock/status (JSON events).
-Leader commands arrive on /flock/commands and are scheduled in the engine for the step they name.
+Publishes every ``record_every``-th step as flock/poses (PoseArray CDR bytes from msg_tools,
+identical to the frames of the batch bag of the same config and seed), clock (sim time of that
+frame), flock/provenance (latched, at the start of each run, with the run's ``run_id``) and
+flock/status (JSON events). Leader commands arrive on flock/commands (live) and flock/script
+(the scenario's, latched) and are scheduled in the engine for the step they name. Topic names
+are relative: ``-r __ns:=/flockA`` moves them all.
 
-Flow control: with ``consumers: "analyzer,recorder"`` no frame is published before those nodes
-are subscribed and have said hello on /flock/ack, and never more than ``max_in_flight`` frames
-beyond what each of them has acknowledged, so a reliable subscriber with a queue of
-``queue_depth`` >= ``max_in_flight`` frames cannot lose a frame however fast the engine runs.
+Flow control: with ``consumers: "analyzer,recorder"`` (node names, relative to the simulator's
+namespace, or fully qualified) no frame is published before those nodes are subscribed and have
+said hello on flock/ack, and never more than ``max_in_flight`` frames beyond what each of them
+has acknowledged, so a reliable subscriber with a queue of ``queue_depth`` >= ``max_in_flight``
+frames cannot lose a frame however fast the engine runs. Acks of another run (another
+simulator, an earlier process) are ignored.
+
+Pacing (``rate_hz``), timeouts and housekeeping run on the steady clock: with ``use_sim_time``
+true the node's ROS time follows the clock it publishes itself, and nothing waits on it.
 
     python -m delay_vicsek_ros.nodes.simulator --ros-args --params-file config/sudden_turn.yaml \\
         -p rate_hz:=50.0
@@ -21,40 +28,51 @@ from __future__ import annotations
 import json
 import sys
 import time
+import uuid
 
-from rclpy.node import Node
 from rcl_interfaces.msg import SetParametersResult
 
 import msg_tools
 
 from ..batch import provenance
 from ..engine import CommandError, LeaderCommand, Simulation
-from . import common as C
+from . import interface as I
+from . import parameters as PR
+from .base import FlockNode
+from .events import Status
+from .protocol import command_dict, parse_ack, parse_commands, split_names
+from .runtime import request_exit, run_node
 
 
-class SimulatorNode(C.QosMixin, Node):
+def new_run_id() -> str:
+    return uuid.uuid4().hex[:12]
+
+
+class SimulatorNode(FlockNode):
     """States: waiting (for consumers / the script) -> running <-> paused -> finished."""
 
     def __init__(self, *, node_name: str = "simulator", qos_profiles=None, **kwargs):
-        """``qos_profiles``: optional {kind: QoSProfile} replacing common.qos(kind)."""
-        super().__init__(node_name, **kwargs)
-        self._qos_profiles = dict(qos_profiles or {})
+        """``qos_profiles``: optional {kind: QoSProfile} replacing interface.qos(kind)."""
+        super().__init__(node_name, qos_profiles=qos_profiles, **kwargs)
         from rosgraph_msgs.msg import Clock
         from geometry_msgs.msg import PoseArray
         from std_msgs.msg import String
         from std_srvs.srv import Trigger
 
-        self.params = C.declare_sim_params(self)
+        self.params = PR.declare_sim_params(self, live=True)
         p = self.params
-        P = C.declare_node_param
+        P = PR.declare_node_param
         self.rate_hz = P(self, "rate_hz", 0.0, "frames per second of wall time; 0 = as fast as "
                          "possible (flow control permitting)", low=0.0, high=1e6)
         self.autostart = P(self, "autostart", True, "start as soon as the consumers and the "
                            "script are there; false: wait for the ~/start service")
-        self.consumers = C.split_names(P(
-            self, "consumers", "", "comma-separated node names (e.g. 'analyzer,recorder') that "
-            "must be subscribed to /flock/poses before the first frame and whose acks on "
-            "/flock/ack gate publishing (flow control); empty: none"))
+        consumers = split_names(P(
+            self, "consumers", "", "comma-separated node names (e.g. 'analyzer,recorder'; "
+            "relative to this node's namespace, or fully qualified) that must be subscribed to "
+            "flock/poses before the first frame and whose acks on flock/ack gate publishing "
+            "(flow control); empty: none"))
+        ns = self.get_namespace().rstrip("/")
+        self.consumers = [c if c.startswith("/") else f"{ns}/{c}" for c in consumers]
         self.min_subscribers = P(self, "min_subscribers", 0, "do not start before /flock/poses "
                                  "has at least this many matched subscriptions", low=0, high=1000)
         self.max_in_flight = P(self, "max_in_flight", 8, "frames a consumer may be behind its "
@@ -62,10 +80,10 @@ class SimulatorNode(C.QosMixin, Node):
         self.ack_timeout = P(self, "ack_timeout", 10.0, "seconds without an ack from a lagging "
                              "consumer before it is dropped from flow control (status "
                              "'consumer_lost')", low=0.1, high=1e6)
-        self.queue_depth = P(self, "queue_depth", C.FRAME_DEPTH, "KEEP_LAST depth of "
+        self.queue_depth = P(self, "queue_depth", I.FRAME_DEPTH, "KEEP_LAST depth of "
                              "/flock/poses and /clock", low=1, high=100000)
         self.wait_for_script = P(self, "wait_for_script", False, "do not start before a "
-                                 "'script' message has arrived on /flock/commands (from the "
+                                 "'script' message has arrived on flock/script (from the "
                                  "leader_controller), so scripted commands at step 0 are on time")
         self.schedule_scenario = P(self, "schedule_scenario", False, "schedule the scenario's own "
                                    "leader commands (leader_rule, turn_angle, leader_start) "
@@ -76,22 +94,27 @@ class SimulatorNode(C.QosMixin, Node):
         self.progress_period = P(self, "progress_period", 0.0, "log a progress line every so "
                                  "many wall seconds while running; 0 = never", low=0.0, high=1e6)
         if self.max_in_flight > self.queue_depth:
-            raise C.NodeError(f"parameter 'max_in_flight' = {self.max_in_flight} exceeds "
+            raise I.NodeError(f"parameter 'max_in_flight' = {self.max_in_flight} exceeds "
                               f"queue_depth = {self.queue_depth}: frames could be dropped from "
                               f"the publisher's queue; valid range [1, {self.queue_depth}]")
 
-        self.add_pre_set_parameters_callback(C.coerce_live_parameters)
+        self.add_pre_set_parameters_callback(PR.coerce_live_parameters)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._after_set_parameters)
 
         frames = self._qos("frames", self.queue_depth)
-        self._pub_poses = self.create_publisher(PoseArray, C.POSES, frames)
-        self._pub_clock = self.create_publisher(Clock, C.CLOCK, frames)
-        self._pub_prov = self.create_publisher(String, C.PROVENANCE, self._qos("latched"))
-        self.status = C.Status(self)
-        self.create_subscription(String, C.COMMANDS, self._on_commands, self._qos("events"),
+        self._pub_poses = self.create_publisher(PoseArray, I.POSES, frames)
+        self._pub_clock = self.create_publisher(Clock, I.CLOCK, frames)
+        self._pub_prov = self.create_publisher(String, I.PROVENANCE, self._qos("latched"))
+        self.run_id = new_run_id()
+        self._run_ids = {self.run_id}     # every run of this node (acks of these count)
+        self.status = Status(self)
+        self.status.run_id = self.run_id
+        self.create_subscription(String, I.COMMANDS, self._on_commands, self._qos("commands"),
                                  raw=True)
-        self.create_subscription(String, C.ACK, self._on_ack, self._qos("ack", 50), raw=True)
+        self.create_subscription(String, I.SCRIPT, self._on_commands, self._qos("latched"),
+                                 raw=True)
+        self.create_subscription(String, I.ACK, self._on_ack, self._qos("ack", 50), raw=True)
         for name, cb in (("start", self._srv_start), ("pause", self._srv_pause),
                          ("step", self._srv_step), ("reset", self._srv_reset)):
             self.create_service(Trigger, f"~/{name}", cb)
@@ -106,7 +129,7 @@ class SimulatorNode(C.QosMixin, Node):
             self._script_seen = True
         for cmd in self._script:
             self.sim.schedule(cmd)
-        self._acks: dict[str, tuple[int, float]] = {}   # node -> (frames acked, wall time)
+        self._acks: dict[str, tuple[int, float]] = {}   # fq node -> (frames acked, wall time)
         self._lost: set[str] = set()
         self._published = 0            # frames published since the node started
         self._run_frames = 0           # frames of the current run
@@ -121,14 +144,14 @@ class SimulatorNode(C.QosMixin, Node):
         self._t_start = None
         self._last_progress = 0.0
         self._waiting_for = None
-        self._check_timer = self.create_timer(0.05, self._check)
+        self._check_timer = self.steady_timer(0.05, self._check)
         self.status.event("ready", n_particles=p.n_particles, steps=p.steps,
                           record_every=p.record_every, n_leaders=len(self.leaders),
                           consumers=self.consumers, rate_hz=self.rate_hz)
 
     # ------------------------------------------------------------------ parameters
     def _on_set_parameters(self, parameters) -> SetParametersResult:
-        new, reason = C.validate_live_change(self.params, parameters)
+        new, reason = PR.validate_live_change(self.params, parameters)
         if new is None:
             return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
@@ -145,10 +168,10 @@ class SimulatorNode(C.QosMixin, Node):
     # ------------------------------------------------------------------ commands
     def _on_commands(self, data: bytes) -> None:
         try:
-            source, cmds = C.parse_commands(msg_tools.decode_string(data))
+            source, cmds = parse_commands(data)
             for cmd in cmds:
                 cmd.validate(self.params.n_particles)
-        except (CommandError, msg_tools.MsgError) as exc:
+        except CommandError as exc:
             self.status.event("command_rejected", reason=str(exc), step=self.sim.step_index)
             return
         if source == "script":
@@ -163,22 +186,23 @@ class SimulatorNode(C.QosMixin, Node):
         step (reported as late)."""
         if cmd.step <= self._published_through:
             late = LeaderCommand(cmd.rule, cmd.angle, self._published_through + 1, cmd.leaders)
-            self.status.event("command_late", command=C.command_dict(cmd),
+            self.status.event("command_late", command=command_dict(cmd),
                               requested_step=cmd.step, applied_step=late.step,
                               reason=f"step {cmd.step} was already published")
             cmd = late
         self.sim.schedule(cmd)
-        self.status.event("command_scheduled", source=source, command=C.command_dict(cmd))
+        self.status.event("command_scheduled", source=source, command=command_dict(cmd))
 
     # ------------------------------------------------------------------ flow control
     def _on_ack(self, data: bytes) -> None:
         try:
-            name, frames, _stamp = C.parse_ack(data)
+            ack = parse_ack(data)
         except CommandError as exc:
-            self.status.event("error", reason=str(exc))
+            self.status.event("message_rejected", topic=I.ACK, reason=str(exc))
             return
-        if name not in self.consumers:
-            return
+        name, frames = ack.node, ack.frames
+        if name not in self.consumers or (ack.run_id and ack.run_id not in self._run_ids):
+            return      # not a consumer of ours, or one of another simulator's runs
         self._acks[name] = (frames, time.monotonic())
         if name in self._lost:
             self._lost.discard(name)
@@ -212,18 +236,20 @@ class SimulatorNode(C.QosMixin, Node):
         """What the run still waits for before its first frame."""
         missing = []
         if self.consumers:
-            subs = {i.node_name for i in self.get_subscriptions_info_by_topic(C.POSES)}
+            topic = self._pub_poses.topic_name
+            subs = {f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                    for i in self.get_subscriptions_info_by_topic(topic)}
             for name in self.consumers:
                 if name not in self._acks:
-                    missing.append(f"{name} (no hello on {C.ACK})")
+                    missing.append(f"{name} (no hello on {I.ACK})")
                 elif name not in subs:
-                    missing.append(f"{name} (not subscribed to {C.POSES})")
+                    missing.append(f"{name} (not subscribed to {topic})")
         need = max(len(self.consumers), self.min_subscribers)
         if self._pub_poses.get_subscription_count() < need:
-            missing.append(f"{need} matched subscriptions of {C.POSES} "
+            missing.append(f"{need} matched subscriptions of {I.POSES} "
                            f"(have {self._pub_poses.get_subscription_count()})")
         if self.wait_for_script and not self._script_seen:
-            missing.append(f"the leader script on {C.COMMANDS}")
+            missing.append(f"the leader script on {I.SCRIPT}")
         return missing
 
     # ------------------------------------------------------------------ run control
@@ -239,7 +265,7 @@ class SimulatorNode(C.QosMixin, Node):
             self._begin_run()
             self._go()
         elif self._state == "running":
-            if self.progress_period > 0:
+            if self.progress_period > 0 and self._published_through >= 0:
                 now = time.monotonic()
                 if now - self._last_progress >= self.progress_period:
                     self._last_progress = now
@@ -256,7 +282,7 @@ class SimulatorNode(C.QosMixin, Node):
                 if pending:
                     self.status.event("consumer_lost", consumer=",".join(pending),
                                       reason="final frames not acknowledged")
-                C.request_exit(self, "finished")
+                request_exit(self, "finished")
 
     def _begin_run(self) -> None:
         p = self.params
@@ -264,7 +290,7 @@ class SimulatorNode(C.QosMixin, Node):
         self._published_through = -1
         self._run_frames = 0
         cmds = sorted(self.sim.pending, key=lambda c: c.step)
-        prov = provenance(p, self.sim.leaders, cmds, source="live")
+        prov = dict(provenance(p, self.sim.leaders, cmds, source="live"), run_id=self.run_id)
         self._pub_prov.publish(msg_tools.encode_string(json.dumps(prov, sort_keys=True)))
         self._t_start = time.monotonic()
         self._state = "paused"
@@ -277,7 +303,7 @@ class SimulatorNode(C.QosMixin, Node):
         if self._timer is None or self._timer.timer_period_ns != int(period * 1e9):
             if self._timer is not None:
                 self.destroy_timer(self._timer)
-            self._timer = self.create_timer(period, self._tick)
+            self._timer = self.steady_timer(period, self._tick)
         else:
             self._timer.reset()
         self.status.event("started", step=max(self._published_through, 0),
@@ -307,14 +333,15 @@ class SimulatorNode(C.QosMixin, Node):
             self._finish()
             return False
         stamp = p.stamp_ns(step)
+        # the events first: the analyzer learns σ and the kicks from them before the frame
+        for a in sim.applied[n_applied:]:
+            self.status.event("command_applied", command=command_dict(a.command),
+                              applied_step=a.applied_step)
         self._pub_poses.publish(msg_tools.encode_pose_array(pos, head, stamp, p.frame_id))
         self._pub_clock.publish(msg_tools.encode_clock(stamp))
         self._published += 1
         self._run_frames += 1
         self._published_through = step
-        for a in sim.applied[n_applied:]:
-            self.status.event("command_applied", command=C.command_dict(a.command),
-                              applied_step=a.applied_step)
         if step >= p.steps - p.steps % p.record_every:
             # the generator has nothing left: finish now rather than at the next tick
             self._finish()
@@ -393,14 +420,17 @@ class SimulatorNode(C.QosMixin, Node):
         self._start_requested = False
         self._waiting_for = None
         self._published_through = -1
-        self.status.event("reset", scripted_commands=len(self._script))
+        self.run_id = new_run_id()
+        self._run_ids.add(self.run_id)
+        self.status.event("reset", scripted_commands=len(self._script), next_run_id=self.run_id)
+        self.status.run_id = self.run_id
         response.success = True
         response.message = "reset to step 0 (paused; call ~/start)"
         return response
 
 
 def main(args: list[str] | None = None) -> int:
-    return C.run_node(SimulatorNode, sys.argv if args is None else args)
+    return run_node(SimulatorNode, sys.argv if args is None else args)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,126 @@
+"""What the nodes say about themselves: status events on ``flock/status`` and the flow-control
+acks of the frame consumers on ``flock/ack`` (formats in :mod:`.protocol`)."""
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from .interface import ACK, STATUS, qos
+from .protocol import Ack, encode_ack, summarize_indices
+
+__all__ = ["Status", "FrameAck"]
+
+
+def _node_qos(node, kind: str):
+    pick = getattr(node, "_qos", None)
+    return pick(kind) if pick is not None else qos(kind)
+
+
+def _json_default(obj: Any) -> Any:
+    import numpy as np
+
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
+
+
+def _short(obj: Any) -> Any:
+    """The logged form of an event: lists of more than 8 numbers (leader indices) shortened."""
+    if isinstance(obj, dict):
+        return {k: _short(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        if len(obj) > 8 and all(isinstance(v, int) for v in obj):
+            return summarize_indices(obj)
+        return [_short(v) for v in obj]
+    return obj
+
+
+class Status:
+    """Publishes JSON events on flock/status: {"node": ..., "event": ..., "run_id": ...,
+    ...fields}; also logged (warnings for rejections). ``run_id`` is the run the node follows
+    ("" before it knows one); set :attr:`run_id` to change it."""
+
+    WARN = {"command_rejected", "command_late", "missed_frames", "consumer_lost", "error",
+            "frame_rejected", "dropped", "message_rejected", "ignored", "recording_failed"}
+
+    def __init__(self, node):
+        from std_msgs.msg import String
+
+        self._node = node
+        self.run_id = ""
+        self._pub = node.create_publisher(String, STATUS, _node_qos(node, "events"))
+
+    @property
+    def publisher(self):
+        return self._pub
+
+    def event(self, event: str, **fields: Any) -> dict:
+        import msg_tools
+
+        body = {"node": self._node.get_name(), "event": event, "run_id": self.run_id, **fields}
+        text = json.dumps(body, sort_keys=True, default=_json_default)
+        try:
+            self._pub.publish(msg_tools.encode_string(text))
+        except Exception:   # noqa: BLE001 - the context is shutting down: still log it
+            pass
+        log = self._node.get_logger()
+        if any(isinstance(v, (list, dict)) for v in fields.values()):
+            text = json.dumps(_short(body), sort_keys=True, default=_json_default)
+        if event in self.WARN:
+            log.warning(text)
+        else:
+            log.info(text)
+        return body
+
+
+class FrameAck:
+    """Flow-control acks of a frame consumer (analyzer, recorder) on flock/ack.
+
+    The ack names the consumer by its fully qualified node name (so renamed and namespaced
+    consumers work) and the run it follows (:attr:`run_id`, from flock/provenance): "frames" =
+    count of flock/poses frames fully handled since start, "stamp_ns" = header stamp of the last
+    one (-1 before the first). A "hello" (frames = 0) is sent at start (or when the node calls
+    :meth:`hello`); then one ack every ``every`` frames, and :meth:`flush` sends a pending one
+    (called from an idle timer so the last frames of a run are acked too). Transient-local
+    depth 1: a simulator that starts later still gets each consumer's latest ack.
+    """
+
+    def __init__(self, node, every: int = 1, *, hello: bool = True):
+        from std_msgs.msg import String
+
+        self._node = node
+        self.name = node.get_fully_qualified_name()
+        self._pub = node.create_publisher(String, ACK, _node_qos(node, "ack"))
+        self.every = max(1, int(every))
+        self.frames = 0
+        self.stamp_ns = -1
+        self.run_id = ""
+        self._sent = (-1, "")
+        self.said_hello = False
+        if hello:
+            self.hello()
+
+    def hello(self) -> None:
+        """Tell the simulator this consumer is ready (frames = 0 until the first frame)."""
+        if not self.said_hello:
+            self.said_hello = True
+            self._send()
+
+    def _send(self) -> None:
+        import msg_tools
+
+        self._pub.publish(msg_tools.encode_string(encode_ack(
+            Ack(self.name, self.run_id, self.frames, self.stamp_ns))))
+        self._sent = (self.frames, self.run_id)
+
+    def frame(self, stamp_ns: int) -> None:
+        self.frames += 1
+        self.stamp_ns = int(stamp_ns)
+        if self.frames - self._sent[0] >= self.every:
+            self._send()
+
+    def flush(self) -> None:
+        if self.said_hello and self._sent != (self.frames, self.run_id):
+            self._send()

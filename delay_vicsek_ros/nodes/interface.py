@@ -1,0 +1,170 @@
+"""The ROS interface of the nodes in ONE table: every topic with its (relative) name, message
+type, QoS class, the nodes that publish and subscribe it, and whether the recorder records it by
+default. The nodes, the recorder's default list and the documentation (docs/ros-interface.md,
+checked by ``tests/test_nodes_interface.py``) all read this table.
+
+Names are *relative* (ROS 2 naming conventions): they resolve in the node's namespace, so
+``-r __ns:=/flockA`` moves every topic of a flock to ``/flockA/...`` (services are private,
+``~/start`` ...). ``clock`` is relative too: in the root namespace it is the standard ``/clock``;
+in a namespace it is ``/<ns>/clock`` and two flocks in one domain do not fight over one clock
+(a node of a namespaced flock on ``use_sim_time`` needs ``-r /clock:=/<ns>/clock``).
+
+rclpy is imported lazily (in :func:`qos` and :func:`message_class`): the table itself is plain
+Python, read by ROS-free code (the docs test, ``delay-vicsek demo``).
+"""
+from __future__ import annotations
+
+from typing import Any, Mapping, NamedTuple
+
+__all__ = ["Topic", "INTERFACE", "TOPICS", "POSES", "CLOCK", "PROVENANCE", "STATUS", "COMMANDS",
+           "SCRIPT", "ACK", "ORDER", "CURVATURE", "RESPONSE_STAMPED", "RELAXATION",
+           "POLARIZATION", "KAPPA", "KAPPA_MEAN", "KAPPA_VAR", "RESPONSE", "RELAXATION_TIME",
+           "SIGMA", "ALPHA_MEAN_FIELD", "LIVE_ANALYSIS", "LEADER_TURN_RATE", "LEADER_KICK",
+           "LEADER_HOLD", "LEADER_BIAS", "LEADER_RELEASE", "LEADER_COMMAND", "PROJECT_TOPICS",
+           "RECORDED_BY_DEFAULT", "QOS_KINDS", "qos", "qos_for_topic", "QosMixin",
+           "message_class", "FRAME_DEPTH", "METRIC_DEPTH", "EVENT_DEPTH", "NodeError"]
+
+
+class NodeError(ValueError):
+    """A node cannot start with its parameters (named in the message with the valid range)."""
+
+
+class Topic(NamedTuple):
+    name: str                      # relative to the node's namespace
+    type: str                      # pkg/msg/Type
+    qos: str                       # a kind of :func:`qos`
+    publishers: tuple[str, ...]
+    subscribers: tuple[str, ...]
+    recorded: bool                 # in the recorder's default ``topics``
+    doc: str
+
+
+SIM, LC, AN, REC, USER = "simulator", "leader_controller", "analyzer", "recorder", "user"
+
+INTERFACE: tuple[Topic, ...] = (
+    Topic("flock/poses", "geometry_msgs/msg/PoseArray", "frames", (SIM,), (AN, REC), True,
+          "one message per published frame; header.stamp = step x time_step (sim time)"),
+    Topic("clock", "rosgraph_msgs/msg/Clock", "frames", (SIM,), (LC, REC), True,
+          "sim time of the latest frame (the source of ROS time for nodes on use_sim_time)"),
+    Topic("flock/provenance", "std_msgs/msg/String", "latched", (SIM,), (AN, REC), True,
+          "JSON of batch.provenance(..., 'live') plus run_id, at the start of each run"),
+    Topic("flock/status", "std_msgs/msg/String", "events", (SIM, LC, AN, REC), (AN, REC), True,
+          "JSON events {node, event, run_id, ...} of every node"),
+    Topic("flock/commands", "std_msgs/msg/String", "commands", (LC, USER), (SIM,), True,
+          "live leader commands (JSON); the default QoS of `ros2 topic pub` matches"),
+    Topic("flock/script", "std_msgs/msg/String", "latched", (LC,), (SIM,), True,
+          "the scenario's scripted commands (JSON), latched for a simulator that starts later"),
+    Topic("flock/ack", "std_msgs/msg/String", "ack", (AN, REC), (SIM,), False,
+          "flow-control acks {node (fully qualified), run_id, frames, stamp_ns}"),
+    Topic("analysis/stamped/order", "geometry_msgs/msg/Vector3Stamped", "metrics", (AN,), (REC,),
+          True, "(mean heading x, y, polarization); stamp = the frame's sim time"),
+    Topic("analysis/stamped/curvature", "geometry_msgs/msg/Vector3Stamped", "metrics", (AN,),
+          (REC,), True, "(kappa, running mean, running variance); stamp = the frame's sim time"),
+    Topic("analysis/stamped/response", "geometry_msgs/msg/Vector3Stamped", "metrics", (AN,),
+          (REC,), True, "(mean kappa / sigma, sigma, alpha_MF) while a bias is on"),
+    Topic("analysis/stamped/relaxation", "geometry_msgs/msg/Vector3Stamped", "metrics", (AN,),
+          (REC,), True, "(t_R - t_kick, t_kick, Phi(inf)) once per kick"),
+    Topic("analysis/polarization", "std_msgs/msg/Float64", "metrics", (AN,), (USER,), False,
+          "polarization Phi of the latest frame"),
+    Topic("analysis/kappa", "std_msgs/msg/Float64", "metrics", (AN,), (USER,), False,
+          "curvature kappa(t) = mean(t-1) x mean(t) [rad per frame]"),
+    Topic("analysis/kappa_mean", "std_msgs/msg/Float64", "metrics", (AN,), (USER,), False,
+          "running mean of kappa over frames at steps >= transient"),
+    Topic("analysis/kappa_var", "std_msgs/msg/Float64", "metrics", (AN,), (USER,), False,
+          "running (population) variance of kappa"),
+    Topic("analysis/response", "std_msgs/msg/Float64", "metrics", (AN,), (USER,), False,
+          "linear response <kappa>/sigma since sigma last changed (bias on)"),
+    Topic("analysis/sigma", "std_msgs/msg/Float64", "metrics", (AN,), (USER,), False,
+          "bias strength sigma = phi N_L / N learnt from the simulator's command_applied events"),
+    Topic("analysis/alpha_mean_field", "std_msgs/msg/Float64", "metrics", (AN,), (USER,), False,
+          "mean-field slope 1/(1 + tau (N-1)/N) (theory.mean_field)"),
+    Topic("analysis/relaxation_time", "std_msgs/msg/Float64", "metrics", (AN,), (USER,), False,
+          "t_R - t_kick [steps], once per kick"),
+    Topic("leader/turn_rate", "std_msgs/msg/Float64", "input", (USER,), (LC,), False,
+          "turn: leaders rotate by data rad per step (Eq. 3)"),
+    Topic("leader/kick", "std_msgs/msg/Float64", "input", (USER,), (LC,), False,
+          "kick: headings rotated once by data rad, then free (Sec. IV)"),
+    Topic("leader/hold", "std_msgs/msg/Float64", "input", (USER,), (LC,), False,
+          "hold: rotated once by data rad, then kept (Sec. V)"),
+    Topic("leader/bias", "std_msgs/msg/Float64", "input", (USER,), (LC,), False,
+          "bias: Eq. (15), data rad per step on top of the Vicsek update (Sec. VI)"),
+    Topic("leader/release", "std_msgs/msg/Empty", "input", (USER,), (LC,), False,
+          "back to the free dynamics (Eq. 1)"),
+    Topic("leader/command", "std_msgs/msg/String", "input", (USER,), (LC,), False,
+          "JSON {rule, angle, step (absolute) or in (steps from now), leaders (optional)}"),
+)
+
+TOPICS: dict[str, Topic] = {t.name: t for t in INTERFACE}
+
+(POSES, CLOCK, PROVENANCE, STATUS, COMMANDS, SCRIPT, ACK, ORDER, CURVATURE, RESPONSE_STAMPED,
+ RELAXATION, POLARIZATION, KAPPA, KAPPA_MEAN, KAPPA_VAR, RESPONSE, SIGMA, ALPHA_MEAN_FIELD,
+ RELAXATION_TIME, LEADER_TURN_RATE, LEADER_KICK, LEADER_HOLD, LEADER_BIAS, LEADER_RELEASE,
+ LEADER_COMMAND) = (t.name for t in INTERFACE)
+
+#: the analyzer's unstamped std_msgs/Float64 outputs (live, published while subscribed).
+LIVE_ANALYSIS = (POLARIZATION, KAPPA, KAPPA_MEAN, KAPPA_VAR, RESPONSE, SIGMA, ALPHA_MEAN_FIELD,
+                 RELAXATION_TIME)
+
+#: topic -> (message type, QoS kind), the form the recorder uses.
+PROJECT_TOPICS: dict[str, tuple[str, str]] = {t.name: (t.type, t.qos) for t in INTERFACE}
+
+#: The recorder's default topic list.
+RECORDED_BY_DEFAULT: tuple[str, ...] = tuple(t.name for t in INTERFACE if t.recorded)
+
+#: default KEEP_LAST depth of the frame topics (flock/poses, clock); a node parameter.
+FRAME_DEPTH = 100
+METRIC_DEPTH = 1000
+EVENT_DEPTH = 100
+
+#: kind -> (depth, durability, description): every QoS class of the project, reliable.
+QOS_KINDS: dict[str, tuple[int, str, str]] = {
+    "frames": (FRAME_DEPTH, "volatile", "flock/poses, clock; zero loss needs the flow control"),
+    "metrics": (METRIC_DEPTH, "volatile", "the analyzer's outputs"),
+    "latched": (1, "transient_local", "flock/provenance, flock/script"),
+    "events": (EVENT_DEPTH, "transient_local", "flock/status: a late node still gets the events"),
+    "commands": (EVENT_DEPTH, "volatile", "flock/commands: matches a default `ros2 topic pub`"),
+    "ack": (1, "transient_local", "flock/ack: the latest ack of each consumer"),
+    "input": (10, "volatile", "the hand-published leader/* topics (`ros2 topic pub` default)"),
+}
+
+
+def qos(kind: str, depth: int | None = None):
+    """The rclpy QoSProfile of one QoS class of :data:`QOS_KINDS` (all reliable, keep last)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    if kind not in QOS_KINDS:
+        raise ValueError(f"unknown QoS kind {kind!r}; valid: {', '.join(QOS_KINDS)}")
+    d, durability, _ = QOS_KINDS[kind]
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(depth or d),
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=(DurabilityPolicy.TRANSIENT_LOCAL
+                                  if durability == "transient_local"
+                                  else DurabilityPolicy.VOLATILE))
+
+
+def qos_for_topic(topic: str, depth: int | None = None):
+    return qos(TOPICS[topic].qos, depth)
+
+
+class QosMixin:
+    """``self._qos(kind, depth)``: the profile of :func:`qos`, unless the node was built with
+    ``qos_profiles={kind: QoSProfile}`` (tests and embedding applications pass their own)."""
+
+    _qos_profiles: Mapping[str, Any] = {}
+
+    def _qos(self, kind: str, depth: int | None = None):
+        return self._qos_profiles.get(kind) or qos(kind, depth)
+
+
+def message_class(msgtype: str):
+    """The rclpy message class of ``pkg/msg/Type``."""
+    import importlib
+
+    parts = msgtype.split("/")
+    if len(parts) != 3 or parts[1] != "msg":
+        raise NodeError(f"message type {msgtype!r} must look like 'pkg/msg/Type'")
+    try:
+        return getattr(importlib.import_module(f"{parts[0]}.msg"), parts[2])
+    except (ImportError, AttributeError):
+        raise NodeError(f"message type {msgtype!r} is not installed (no Python module "
+                        f"{parts[0]}.msg with class {parts[2]})") from None
