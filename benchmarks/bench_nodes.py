@@ -16,6 +16,13 @@ and the engine step at N = 10⁴ slows from ~2 ms to ~15 ms within a few hundred
 case measures the engine, not the nodes.
 
     python benchmarks/bench_nodes.py [--quick] [--window W]
+    python benchmarks/bench_nodes.py --compare main --repeats 3
+
+``--compare REV`` runs the nodes of git revision REV (extracted with ``git archive`` into a
+temporary directory and put first on PYTHONPATH) and of this tree in alternating rounds on the
+same machine, so the ratio of their frame rates is measured under the same load (the machine is
+shared); both, their ratio and the load averages are recorded. ``--compression`` sets the
+recorder's chunk compression of this tree (default: its own default, zstd).
 
 Every process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a ROS_DOMAIN_ID of its own.
 Prints a table and writes benchmarks/results/nodes.json.
@@ -65,8 +72,10 @@ def probe_main(out_path: str, seconds: float) -> None:
 
     q = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                    reliability=ReliabilityPolicy.RELIABLE)
-    node.create_subscription(Clock, C.CLOCK, on_clock, q, raw=True)
-    node.create_subscription(Vector3Stamped, C.ORDER, on_order, q, raw=True)
+    node.create_subscription(Clock, "/clock", on_clock, q, raw=True)
+    # this tree's name, and the name before the interface table (for --compare)
+    for topic in {"/" + C.ORDER.lstrip("/"), "/analysis/order"}:
+        node.create_subscription(Vector3Stamped, topic, on_order, q, raw=True)
     ex = EventsExecutor()   # the C++ executor: the probe should cost the nodes little CPU
     ex.add_node(node)
     t_end = time.monotonic() + seconds
@@ -84,10 +93,14 @@ def probe_main(out_path: str, seconds: float) -> None:
 
 
 # ------------------------------------------------------------------------------ one run
-def _env(domain: int) -> dict:
+def _env(domain: int, root: str = ROOT) -> dict:
     sys.path.insert(0, ROOT)
-    from delay_vicsek_ros.nodes.common import ros_env
-    return ros_env(domain)
+    from delay_vicsek_ros.nodes.runtime import ros_env
+    env = ros_env(domain)
+    if root != ROOT:     # the other tree's packages first (they shadow the editable install)
+        env["PYTHONPATH"] = os.pathsep.join([root] + [p for p in env.get("PYTHONPATH", "")
+                                                      .split(os.pathsep) if p])
+    return env
 
 
 def _exited(proc: subprocess.Popen) -> bool:
@@ -139,7 +152,8 @@ def engine_only(params) -> float:
 
 
 def run_case(n: int, frames: int, window: int, ack_every: int, domain: int,
-             workdir: str, tag: str = "", headings: str = "aligned") -> dict:
+             workdir: str, tag: str = "", headings: str = "aligned", root: str = ROOT,
+             compression: str | None = None) -> dict:
     import yaml
 
     import msg_tools
@@ -160,17 +174,18 @@ def run_case(n: int, frames: int, window: int, ack_every: int, domain: int,
                                                "max_in_flight": window}},
             "/analyzer": {"ros__parameters": {"wait_for_subscribers": 1,
                                               "ack_every": ack_every}},
-            "/recorder": {"ros__parameters": {"output": bag, "chunk_size": 4 << 20,
-                                              "ack_every": ack_every}},
+            "/recorder": {"ros__parameters": dict(
+                {"output": bag, "chunk_size": 4 << 20, "ack_every": ack_every},
+                **({"compression": compression} if compression else {}))},
         }, fh)
-    env = _env(domain)
+    env = _env(domain, root)
     logs = {}
     procs = {}
 
     def start(name, argv):
         logs[name] = open(os.path.join(case, f"{name}.log"), "wb")
         procs[name] = subprocess.Popen(argv, env=env, stdout=logs[name],
-                                       stderr=subprocess.STDOUT, cwd=ROOT)
+                                       stderr=subprocess.STDOUT, cwd=root)
 
     ros = ["--ros-args", "--params-file", scen, "--params-file", nodes_file]
     probe_out = os.path.join(case, "probe.json")
@@ -233,7 +248,81 @@ def run_case(n: int, frames: int, window: int, ack_every: int, domain: int,
         "ack_every": ack_every,
         "cpu_s_per_process_whole_run_incl_startup": {k: round(v, 2) for k, v in cpu.items()},
         "frame_bytes": 32 + 56 * n,
+        "bag_bytes": sum(os.path.getsize(os.path.join(bag, f)) for f in os.listdir(bag)),
     }
+
+
+def _domain(offset: int) -> int:
+    """A ROS domain id: in DELAY_VICSEK_TEST_DOMAINS=LO-HI if set (shared machines), else
+    1..100 from the process id."""
+    lo, hi = 1, 100
+    spec = os.environ.get("DELAY_VICSEK_TEST_DOMAINS", "").strip()
+    if spec:
+        a, _, b = spec.partition("-")
+        lo, hi = int(a), int(b or a)
+    return lo + (os.getpid() + offset) % (hi - lo + 1)
+
+
+def _checkout(rev: str) -> str:
+    """The tree of git revision ``rev`` in a temporary directory (git archive)."""
+    dest = tempfile.mkdtemp(prefix=f"bench_nodes_{rev.replace('/', '_')}_")
+    archive = subprocess.run(["git", "-C", ROOT, "archive", rev], check=True,
+                             capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", dest], input=archive, check=True)
+    return dest
+
+
+def compare(args, plan, work) -> dict:
+    """Alternating rounds: REV's nodes, then this tree's, ``--repeats`` times per N."""
+    import statistics
+
+    other = _checkout(args.compare)
+    rev = subprocess.run(["git", "-C", ROOT, "rev-parse", "--short", args.compare],
+                         capture_output=True, text=True).stdout.strip()
+    here = subprocess.run(["git", "-C", ROOT, "rev-parse", "--short", "HEAD"],
+                          capture_output=True, text=True).stdout.strip()
+    comps = args.compression.split(",") if args.compression else [None]
+    variants = [(f"{args.compare} ({rev})", other, None)] + [
+        (f"this tree (HEAD {here}{', ' + c if c else ''})", ROOT, c) for c in comps]
+    rows = []
+    try:
+        for k, (n, frames) in enumerate(plan):
+            runs = {name: [] for name, _, _ in variants}
+            for r in range(args.repeats):
+                for v, (name, root, comp) in enumerate(variants):
+                    domain = _domain(37 * k + 11 * r + 5 * v)
+                    row = run_case(n, frames, args.window, args.ack_every, domain, work,
+                                   f"_{r}_{v}", args.headings, root, comp)
+                    row["load_average_1min_after"] = round(os.getloadavg()[0], 2)
+                    runs[name].append(row)
+                    print(f"N={n:>6} round {r} {name}: {row['fps']:7.1f} frames/s, recorder "
+                          f"{row['recorder_frames']} (missing {row['recorder_missing_steps']}),"
+                          f" analyzer {row['analyzer_frames']}, bag "
+                          f"{row['bag_bytes'] / 2**20:.1f} MiB, load "
+                          f"{row['load_average_1min_after']}", flush=True)
+            (a, ra), *others = runs.items()
+            ratios = {b: [y["fps"] / x["fps"] for x, y in zip(ra, rb)] for b, rb in others}
+            entry = {"n_particles": n, "frames": frames,
+                     "runs": {name: [{key: x[key] for key in (
+                         "fps", "recorder_frames", "recorder_missing_steps", "analyzer_frames",
+                         "analyzer_missed", "bag_bytes", "load_average_1min_after",
+                         "cpu_s_per_process_whole_run_incl_startup")} for x in rs]
+                         for name, rs in runs.items()},
+                     "best_fps": {name: max(x["fps"] for x in rs) for name, rs in runs.items()},
+                     "median_fps": {name: statistics.median(x["fps"] for x in rs)
+                                    for name, rs in runs.items()},
+                     "ratio_over_rev_per_round": {b: [round(x, 3) for x in r]
+                                                  for b, r in ratios.items()},
+                     "ratio_over_rev_median": {b: round(statistics.median(r), 3)
+                                               for b, r in ratios.items()}}
+            print(f"N={n:>6}: median {entry['median_fps']}, ratio over {a} per round "
+                  f"{entry['ratio_over_rev_per_round']} (median "
+                  f"{entry['ratio_over_rev_median']})", flush=True)
+            rows.append(entry)
+    finally:
+        shutil.rmtree(other, ignore_errors=True)
+    return {"compare": args.compare, "compare_commit": rev, "this_commit": here,
+            "results": rows}
 
 
 def main() -> None:
@@ -248,6 +337,11 @@ def main() -> None:
                     help="initial headings (random: the engine-bound coarsening case)")
     ap.add_argument("--only", type=int, help="run only this N")
     ap.add_argument("--no-write", action="store_true", help="do not write the JSON")
+    ap.add_argument("--compare", metavar="REV",
+                    help="alternate rounds with the nodes of git revision REV (e.g. main)")
+    ap.add_argument("--compression", metavar="LIST",
+                    help="this tree's recorder chunk compression: zstd, lz4 or none, or a "
+                    "comma-separated list (one variant each; default: the recorder's default)")
     ap.add_argument("--probe", help=argparse.SUPPRESS)
     ap.add_argument("--seconds", type=float, default=600, help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -262,11 +356,36 @@ def main() -> None:
     ok = False
     rows = []
     load_start = os.getloadavg()[0]
+    if args.compare:
+        try:
+            res = compare(args, plan, work)
+        except BaseException:
+            print(f"logs kept in {work}", file=sys.stderr)
+            raise
+        shutil.rmtree(work, ignore_errors=True)
+        res.update({
+            "benchmark": "node throughput, alternating rounds: --compare REV vs this tree "
+                         f"(periodic rho0=4, eta=0.1, tau=5, uniform, {args.headings} headings, "
+                         f"max_in_flight {args.window})",
+            "machine": f"{platform.machine()} {os.cpu_count()} cores, "
+                       f"{platform.python_version()}",
+            "load_average_1min_at_start": round(load_start, 2),
+            "load_average_1min_at_end": round(os.getloadavg()[0], 2),
+            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "quick": args.quick,
+            "repeats": args.repeats})
+        if not args.no_write:
+            suffix = f"_{args.compression.replace(',', '_')}" if args.compression else ""
+            path = os.path.join(HERE, "results", f"nodes_vs_{args.compare}{suffix}.json")
+            with open(path, "w") as fh:
+                json.dump(res, fh, indent=2)
+                fh.write("\n")
+            print(f"wrote {path}")
+        return
     try:
         for k, (n, frames) in enumerate(plan):
             runs = []
             for r in range(args.repeats):
-                domain = 1 + (os.getpid() + 37 * k + 11 * r) % 100
+                domain = _domain(37 * k + 11 * r)
                 row = run_case(n, frames, args.window, args.ack_every, domain, work, f"_{r}",
                                args.headings)
                 row["load_average_1min_after"] = round(os.getloadavg()[0], 2)

@@ -93,6 +93,7 @@ class StreamAnalysis:
         self.relaxation_measure = relaxation_measure
         self.frames = 0
         self.missed_total = 0
+        self._alpha = (-1, math.nan)      # (N, α_MF(N, τ)) of the latest frame
         self._pending: list[LeaderCommand] = []
         self.reset()
 
@@ -180,9 +181,11 @@ class StreamAnalysis:
         response = (self.response_stats.mean / self.sigma
                     if self.sigma != 0.0 and self.response_stats.count else math.nan)
         self.frames += 1
+        if self._alpha[0] != n:
+            self._alpha = (n, alpha_mean_field(n, self.delay))
         self.last = StreamOutput(step, mean, phi, kappa, self.kappa_stats.mean,
                                  self.kappa_stats.variance, self.sigma, response,
-                                 alpha_mean_field(n, self.delay), restart, missed, relax)
+                                 self._alpha[1], restart, missed, relax)
         return self.last
 
     def _relaxation(self, step: int, phi: float) -> Relaxation | None:

@@ -98,6 +98,7 @@ class FrameAck:
         self.stamp_ns = -1
         self.run_id = ""
         self._sent = (-1, "")
+        self._middle = (None, "")
         self.said_hello = False
         if hello:
             self.hello()
@@ -111,8 +112,11 @@ class FrameAck:
     def _send(self) -> None:
         import msg_tools
 
-        self._pub.publish(msg_tools.encode_string(encode_ack(
-            Ack(self.name, self.run_id, self.frames, self.stamp_ns))))
+        if self._middle[0] != self.run_id:     # (one ack per frame: format only the numbers)
+            text = encode_ack(Ack(self.name, self.run_id, 0, 0))     # {"frames": 0, ... 0}
+            self._middle = (self.run_id, text[len('{"frames": 0'):-2])
+        self._pub.publish(msg_tools.encode_string(
+            f'{{"frames": {self.frames}{self._middle[1]}{self.stamp_ns}}}'))
         self._sent = (self.frames, self.run_id)
 
     def frame(self, stamp_ns: int) -> None:
