@@ -92,7 +92,12 @@ class LeaderControllerNode(FlockNode):
     # ------------------------------------------------------------------ inputs
     def _on_clock(self, data: bytes) -> None:
         try:
-            self.now_step = msg_tools.decode_clock(data) // self.params.time_step_ns
+            ns = msg_tools.decode_clock(data)
+            step, rem = divmod(ns, self.params.time_step_ns)
+            if rem or ns < 0:     # not a frame time of this run: another publisher's
+                raise msg_tools.MsgError(f"clock {ns} ns is not a non-negative multiple of "
+                                         f"time_step_ns = {self.params.time_step_ns}")
+            self.now_step = step
             if not self._clock_seen:       # tells a user (and the tests) "now" is known
                 self._clock_seen = True
                 self.status.event("clock_received", now=self.now_step)

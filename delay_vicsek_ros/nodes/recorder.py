@@ -274,7 +274,8 @@ class RecorderNode(FlockNode):
         ids = []
         if ev["event"] in ("ready", "started"):
             ids.append(ev.get("run_id"))
-        elif ev["event"] == "reset":
+        elif ev["event"] == "reset" and ev.get("run_id") in (self._bag_run, None):
+            # (only the simulator of the run being recorded can announce its successor)
             ids.append(ev.get("next_run_id"))
             if isinstance(ev.get("next_run_id"), str):
                 self._next_run = ev["next_run_id"]

@@ -1,0 +1,181 @@
+"""nodes.protocol, nodes.interface and nodes.runtime without a ROS graph: the one defensive
+parser (every case of issue 9 that killed a node), the typed readers, the environment, and the
+interface table against docs/ros-interface.md."""
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+
+import msg_tools
+from delay_vicsek_ros.engine import CommandError, LeaderCommand
+from delay_vicsek_ros.nodes import interface as I
+from delay_vicsek_ros.nodes import protocol as P
+from delay_vicsek_ros.nodes import runtime as RT
+
+from conftest import ROOT
+
+NINES = "9" * 400
+
+
+@pytest.mark.parametrize("text, match", [
+    ('{"rule": "kick", "angle": %s, "step": 1, "leaders": [0]}' % NINES, "has 400 digits"),
+    ('{"rule": "kick", "angle": 1e400, "step": 1, "leaders": [0]}', "not a finite float"),
+    ('{"rule": "kick", "angle": NaN, "step": 1, "leaders": [0]}', "NaN is not allowed"),
+    ('{"rule": "kick", "angle": -Infinity, "step": 1, "leaders": [0]}', "-Infinity is not"),
+    ('{"rule": "kick", "angle": 1, "step": %s, "leaders": [0]}' % ("1" * 5000),
+     "has 5000 digits"),
+    ('{"rule": "kick", "angle": 1, "step": 9223372036854775808, "leaders": [0]}',
+     "out of range"),
+    ("[" * 100_000 + "]" * 100_000, "nested deeper than 16"),
+    ('{"a": ' * 17 + "1" + "}" * 17, "nested deeper than 16"),
+    ('"1"', "must be a JSON object"),
+])
+def test_hostile_commands_raise_one_command_error(text, match):
+    """Each of these killed the simulator, the analyzer or the leader_controller (issue 9)."""
+    with pytest.raises(CommandError, match=match):
+        P.parse_commands(text)
+    with pytest.raises(CommandError, match=match):     # the CDR bytes a raw subscription gets
+        P.parse_commands(msg_tools.encode_string(text))
+
+
+def test_bytes_that_are_not_a_string_message_or_too_large_are_refused():
+    for data, match in ((b"\x00\x01\x00\x00\xff\xff\xff\x7f", "not a std_msgs/String"),
+                        (b"\x00\x01\x00\x00\x03\x00\x00\x00\xff\xfe\x00", "not a std_msgs"),
+                        (b"garbage", "not a std_msgs/String"),
+                        (b"x" * (P.MAX_MESSAGE_BYTES + 1), "exceeds the limit")):
+        with pytest.raises(P.ProtocolError, match=match):
+            P.load_json(data, "flock/commands")
+    with pytest.raises(P.ProtocolError, match="exceeds the limit"):
+        P.load_json(" " * (P.MAX_MESSAGE_BYTES + 1), "x")
+    assert P.load_json('{"a": [1, 2.5, "x", null, true]}', "x") == \
+        {"a": [1, 2.5, "x", None, True]}
+    assert P.load_json(msg_tools.encode_string('[' * 16 + ']' * 16), "x") is not None
+
+
+def test_acks_carry_node_run_and_counts_and_reject_garbage():
+    ack = P.Ack("/flockA/analyzer", "0a1b2c", 12, 11000)
+    assert P.parse_ack(msg_tools.encode_string(P.encode_ack(ack))) == ack
+    # the old form (no run id) still parses, with run ""
+    assert P.parse_ack('{"frames": 3, "node": "/recorder", "stamp_ns": -1}') == \
+        P.Ack("/recorder", "", 3, -1)
+    for text, match in (('{"node": "/analyzer", "frames": 1e400, "stamp_ns": 0}',
+                         "not a finite float"),
+                        ('{"node": "/analyzer", "frames": 1.5, "stamp_ns": 0}',
+                         "'frames' must be an integer"),
+                        ('{"node": "/analyzer", "frames": -1, "stamp_ns": 0}',
+                         "'frames' must be an integer in"),
+                        ('{"node": 3, "frames": 1, "stamp_ns": 0}', "'node' must be a string"),
+                        ('{"node": "/a", "frames": 1, "stamp_ns": 0, "run_id": [1]}',
+                         "'run_id' must be a string"),
+                        ('[1]', "a JSON object is required"),
+                        ('{"x": ' * 20 + "1" + "}" * 20, "nested deeper")):
+        with pytest.raises(P.ProtocolError, match=match):
+            P.parse_ack(text)
+
+
+def test_provenance_and_status_readers_check_what_the_nodes_use():
+    good = {"run_id": "abc", "time_step_ns": 10**9,
+            "params": {"record_every": 1, "delay": 2, "leader_start": 0, "n_particles": 10,
+                       "frame_id": "world"}}
+    assert P.parse_provenance(json.dumps(good))["run_id"] == "abc"
+    for change, match in ((("time_step_ns", 0), r"'time_step_ns' must be an integer in \[1, "),
+                          (("params", {}), "'record_every' must be an integer"),
+                          (("params", "x"), "'params' object is required"),
+                          (("run_id", 5), "'run_id' must be a string")):
+        bad = dict(good, **{change[0]: change[1]})
+        with pytest.raises(P.ProtocolError, match=match):
+            P.parse_provenance(json.dumps(bad))
+    bad = dict(good, params=dict(good["params"], delay=-1))
+    with pytest.raises(P.ProtocolError, match="'delay' must be an integer in"):
+        P.parse_provenance(json.dumps(bad))
+    with pytest.raises(P.ProtocolError, match="a JSON object is required"):
+        P.parse_status('"1"')
+    with pytest.raises(P.ProtocolError, match="'event' must be a string"):
+        P.parse_status('{"node": "simulator"}')
+    assert P.parse_status('{"node": "s", "event": "ready"}')["event"] == "ready"
+
+
+def test_long_index_lists_are_shortened_for_status_lines():
+    assert P.summarize_indices([3, 1, 2]) == "3, 1, 2"
+    text = P.summarize_indices(range(50))
+    assert text == "50 indices: 0, 1, 2, 3, 4, 5, 6, ... 49"
+    from delay_vicsek_ros.nodes.events import _short
+    body = {"command": {"leaders": list(range(50)), "angle": 0.1}, "event": "x"}
+    assert _short(body)["command"]["leaders"] == text
+    assert _short(body)["command"]["angle"] == 0.1
+
+
+def test_empty_discovery_range_counts_as_unset():
+    for given, want in (({}, "LOCALHOST"), ({RT.DISCOVERY: ""}, "LOCALHOST"),
+                        ({RT.DISCOVERY: "  "}, "LOCALHOST"), ({RT.DISCOVERY: "SUBNET"}, "SUBNET")):
+        env = dict(given)
+        RT.ensure_localhost_default(env)
+        assert env[RT.DISCOVERY] == want, given
+
+
+def test_a_missing_params_file_is_one_error(tmp_path):
+    existing = tmp_path / "p.yaml"
+    existing.write_text("{}")
+    RT.check_ros_args(["x", "--ros-args", "--params-file", str(existing)])
+    with pytest.raises(I.NodeError, match=r"--params-file .*nope.yaml: no such readable file"):
+        RT.check_ros_args(["x", "--ros-args", "--params-file", str(tmp_path / "nope.yaml")])
+    with pytest.raises(I.NodeError, match="needs a file name"):
+        RT.check_ros_args(["x", "--ros-args", "--params-file"])
+
+
+def test_demo_takes_an_exported_ros_domain_id():
+    from delay_vicsek_ros.cli import UserError
+    from delay_vicsek_ros.nodes.demo import default_domain_id
+
+    assert default_domain_id({"ROS_DOMAIN_ID": "123"}) == 123
+    assert 1 <= default_domain_id({}) <= 100
+    assert 1 <= default_domain_id({"ROS_DOMAIN_ID": ""}) <= 100
+    for bad in ("x", "233", "-1"):
+        with pytest.raises(UserError, match=r"ROS_DOMAIN_ID=.* must be an integer in \[0, 232\]"):
+            default_domain_id({"ROS_DOMAIN_ID": bad})
+
+
+# ---------------------------------------------------------------------- the interface table
+def _doc_rows(text: str, header: str) -> list[list[str]]:
+    """The rows of the markdown table whose header line starts with ``header``."""
+    lines = text.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(header))
+    rows = []
+    for line in lines[start + 2:]:
+        if not line.startswith("|"):
+            break
+        cells = re.split(r"(?<!\\)\|", line.strip())[1:-1]
+        rows.append([c.strip() for c in cells])
+    return rows
+
+
+def test_the_documented_topic_table_is_the_code_table():
+    text = (ROOT / "docs" / "ros-interface.md").read_text(encoding="utf-8")
+    rows = _doc_rows(text, "| topic | type | QoS | from → to | rec. |")
+    documented = []
+    for name, msgtype, qos, direction, rec, _content in rows:
+        pubs, _, subs = direction.partition(" → ")
+        documented.append(I.Topic(name.strip("`"), msgtype.strip("`"), qos,
+                                  tuple(p.strip() for p in pubs.split(",")),
+                                  tuple(s.strip() for s in subs.split(",")), rec == "yes", ""))
+    assert [t._replace(doc="") for t in I.INTERFACE] == documented
+    kinds = _doc_rows(text, "| QoS | durability | depth |")
+    assert {k: (int(d), dur) for k, dur, d, _ in kinds} == \
+        {k: (d, dur) for k, (d, dur, _) in I.QOS_KINDS.items()}
+
+
+def test_every_topic_is_relative_typed_and_has_a_qos():
+    for t in I.INTERFACE:
+        assert not t.name.startswith("/") and t.name == t.name.strip(), t
+        assert msg_tools.get_definition(t.type) is not None, t.type
+        assert t.qos in I.QOS_KINDS
+    assert I.RECORDED_BY_DEFAULT == tuple(t.name for t in I.INTERFACE if t.recorded)
+    # only the leader_controller subscribes to leader/* (ros2 topic pub --once meets it)
+    assert all(t.subscribers == ("leader_controller",) for t in I.INTERFACE
+               if t.name.startswith("leader/"))
+    assert not set(I.LIVE_ANALYSIS) & set(I.RECORDED_BY_DEFAULT)
+    # user-facing inputs are volatile: the default `ros2 topic pub` QoS matches
+    for name in (I.COMMANDS, I.LEADER_KICK, I.LEADER_COMMAND):
+        assert I.QOS_KINDS[I.TOPICS[name].qos][1] == "volatile"
