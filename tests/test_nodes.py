@@ -540,6 +540,10 @@ def test_demo_end_to_end(tmp_path):
     text = proc.stdout
     assert "missing 0" in text and "<κ>/σ" in text and "mean field" in text
     assert (tmp_path / "demo.png").stat().st_size > 10_000
+    sim_log = (tmp_path / "demo.logs" / "simulator.log").read_text()
+    assert "step=-1/" not in sim_log             # progress lines only once a frame is out
+    # status lines do not list all leader indices (10 here; more than 8 are summarised)
+    assert '"leaders": "10 indices: ' in sim_log and '"leaders": [' not in sim_log
     p = make_params(yaml.safe_load((tmp_path / "demo.logs" / "scenario.yaml").read_text())
                     ["/**"]["ros__parameters"])
     assert (p.n_particles, p.steps, p.leader_start, p.n_leaders) == (200, 400, 100, 10)

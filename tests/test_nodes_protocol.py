@@ -179,3 +179,22 @@ def test_every_topic_is_relative_typed_and_has_a_qos():
     # user-facing inputs are volatile: the default `ros2 topic pub` QoS matches
     for name in (I.COMMANDS, I.LEADER_KICK, I.LEADER_COMMAND):
         assert I.QOS_KINDS[I.TOPICS[name].qos][1] == "volatile"
+
+
+def test_package_xml_declares_what_the_nodes_and_the_launch_file_import():
+    import xml.etree.ElementTree as ET
+
+    deps = {e.text for e in ET.parse(ROOT / "package.xml").getroot().iter("exec_depend")}
+    for key in ("rclpy", "std_msgs", "geometry_msgs", "rosgraph_msgs", "std_srvs",
+                "rcl_interfaces", "launch", "launch_ros", "ament_index_python", "python3-numpy",
+                "python3-yaml", "python3-numba", "python3-scipy", "python3-matplotlib",
+                "python3-tqdm", "python3-zstandard", "python3-lz4", "python3-mcap-pip",
+                "python3-rosbags-pip"):
+        assert key in deps, key
+    # every pinned PyPI requirement (but the ROS wheels) has its exec_depend
+    reqs = [line.split("==")[0].strip().lower() for line in
+            (ROOT / "requirements.txt").read_text().splitlines()
+            if line.strip() and not line.startswith("#") and not line.startswith("ros-")]
+    names = {d.removeprefix("python3-").removesuffix("-pip") for d in deps}
+    for req in reqs:
+        assert req.removeprefix("py") in names or req in names, req

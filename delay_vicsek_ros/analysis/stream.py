@@ -112,6 +112,11 @@ class StreamAnalysis:
         self.last: StreamOutput | None = None
 
     # ------------------------------------------------------------------ commands
+    @property
+    def pending(self) -> tuple[LeaderCommand, ...]:
+        """Applied commands whose step no frame has reached yet."""
+        return tuple(self._pending)
+
     def apply(self, command: LeaderCommand, step: int | None = None) -> None:
         """A leader command the simulator applied at ``step`` (default: ``command.step``); it
         takes effect with the frame at that step (or at once, if that frame is already in)."""

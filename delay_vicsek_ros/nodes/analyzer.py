@@ -114,6 +114,7 @@ class AnalyzerNode(FlockNode):
 
     def _on_provenance(self, data: bytes) -> None:
         """A new run: its parameters, its run id (acks and events of other runs are ignored)."""
+        old = self.stream
         try:
             prov = parse_provenance(data)
             p = prov["params"]
@@ -122,6 +123,10 @@ class AnalyzerNode(FlockNode):
         except (ProtocolError, StreamError) as exc:
             self._reject(I.PROVENANCE, exc)
             return
+        if old.last_step is None:
+            # command_applied events of this run that came in before its provenance
+            for cmd in old.pending:
+                self.stream.apply(cmd)
         self.frame_id = p.get("frame_id", self.frame_id)
         self.run_id = prov.get("run_id", "")
         self.status.run_id = self.ack.run_id = self.run_id

@@ -188,9 +188,11 @@ class RecorderNode(FlockNode):
                    for f, _ in self._resolved.values()):
             self.create_subscription(String, I.STATUS, self._on_status_only, self._qos("events"),
                                      raw=True)
+        project = {_resolve(t, self.namespace)[0]: t for t in I.PROJECT_TOPICS}
         for topic in self.topics:
-            if topic in I.PROJECT_TOPICS:
-                msgtype, kind = I.PROJECT_TOPICS[topic]
+            name = project.get(self._resolved[topic][0])   # (given relative or absolute)
+            if name is not None:
+                msgtype, kind = I.PROJECT_TOPICS[name]
                 depth = self.queue_depth if kind == "frames" else None
                 self._subscribe(topic, msgtype, self._qos(kind, depth))
         if any(t not in self._subscribed for t in self.topics):
