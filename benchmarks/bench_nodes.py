@@ -22,7 +22,8 @@ case measures the engine, not the nodes.
 temporary directory and put first on PYTHONPATH) and of this tree in alternating rounds on the
 same machine, so the ratio of their frame rates is measured under the same load (the machine is
 shared); both, their ratio and the load averages are recorded. ``--compression`` sets the
-recorder's chunk compression of this tree (default: its own default, zstd).
+recorder's chunk compression of this tree (default: its own default, none). Before measuring,
+each tree's compiled kernel is built once, and the order of the variants rotates per round.
 
 Every process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a ROS_DOMAIN_ID of its own.
 Prints a table and writes benchmarks/results/nodes.json.
@@ -285,11 +286,18 @@ def compare(args, plan, work) -> dict:
     variants = [(f"{args.compare} ({rev})", other, None)] + [
         (f"this tree (HEAD {here}{', ' + c if c else ''})", ROOT, c) for c in comps]
     rows = []
+    for _, root, _ in variants:   # compile (and cache) each tree's kernel before measuring
+        subprocess.run([sys.executable, "-c", "from delay_vicsek_ros import Simulation, "
+                        "make_params; Simulation(make_params(n_particles=200, steps=3)).step()"],
+                       env=_env(_domain(0), root), cwd=root, check=True)
     try:
         for k, (n, frames) in enumerate(plan):
             runs = {name: [] for name, _, _ in variants}
             for r in range(args.repeats):
-                for v, (name, root, comp) in enumerate(variants):
+                # rotate the order: no variant is always the first of a round
+                order = variants[r % len(variants):] + variants[:r % len(variants)]
+                for name, root, comp in order:
+                    v = variants.index((name, root, comp))
                     domain = _domain(37 * k + 11 * r + 5 * v)
                     row = run_case(n, frames, args.window, args.ack_every, domain, work,
                                    f"_{r}_{v}", args.headings, root, comp)

@@ -85,7 +85,7 @@ def run_a(tmp_path_factory):
                       "exit_on_finish": True},
         "analyzer": {"wait_for_subscribers": 1, "wait_for_script": True,
                      "relaxation_window": 150},
-        "recorder": {"output": str(bag), "flush_period": 0.2}})
+        "recorder": {"output": str(bag), "flush_period": 0.2, "compression": "zstd"}})
     procs = RosProcesses(ros_env_for(new_domain_id()), tmp / "logs")
     try:
         for name in ("recorder", "analyzer", "leader_controller", "simulator"):

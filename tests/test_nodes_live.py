@@ -285,6 +285,10 @@ def test_user_commands_always_arrive_and_a_reset_leaves_bags_analyze_reads(tmp_p
     assert prov[0]["run_id"] != prov[1]["run_id"]
     assert all(e["run_id"] == prov[1]["run_id"] for e in statuses(second)
                if e["node"] == "simulator")
+    # lz4 chunks read by rosbags too
+    from rosbags.rosbag2 import Reader
+    with Reader(first) as rb:
+        assert sum(1 for c, _, _ in rb.messages() if c.topic == B(I.POSES)) == p.steps + 1
     # every message of each file in log-time order (mcap doctor --strict-message-order)
     for path in (first, second):
         times = [m.log_time_ns for m in msg_tools.BagReader(path).messages()]
@@ -386,9 +390,22 @@ FUZZ = textwrap.dedent(r'''
         if r < 0.15:
             return '"1"'
         return value(0)
+    applied = []
+    def on_status(m):
+        try:
+            e = json.loads(m.data)
+        except (ValueError, RecursionError):
+            return
+        if isinstance(e, dict) and e.get("node") == "simulator" and \
+                e.get("event") == "command_applied":
+            applied.append(e)
+    node.create_subscription(String, "/flock/status", on_status,
+                             QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL))
     def wait_run():
+        # the run has started and its bias is on: then the flood (a keep-last queue under a
+        # flood drops the oldest events, and the analyzer learns sigma from one of them)
         end = time.monotonic() + 60
-        while run["id"] is None and time.monotonic() < end:
+        while (run["id"] is None or not applied) and time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.05)
     wait_run()
     sent = 0

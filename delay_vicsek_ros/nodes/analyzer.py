@@ -82,7 +82,10 @@ class AnalyzerNode(FlockNode):
         self._live_on: set[str] = set()
         self.create_subscription(String, I.PROVENANCE, self._on_provenance, self._qos("latched"),
                                  raw=True)
-        self.create_subscription(String, I.STATUS, self._on_status, self._qos("events"), raw=True)
+        # (deeper than the default: σ and the kicks arrive among every node's events, and a
+        # keep-last queue drops the oldest when a burst of other events outruns this node)
+        self.create_subscription(String, I.STATUS, self._on_status,
+                                 self._qos("events", 10 * I.EVENT_DEPTH), raw=True)
         self.create_subscription(PoseArray, I.POSES, self._on_frame,
                                  self._qos("frames", self.queue_depth), raw=True)
         self._configure(self.params.time_step_ns, self.params.record_every, self.params.delay,

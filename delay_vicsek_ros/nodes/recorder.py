@@ -52,7 +52,7 @@ from .protocol import ProtocolError, load_json, parse_status, split_names
 from .runtime import request_exit, run_node
 
 NAMESPACE_KEY = "delay_vicsek_ros.namespace"
-COMPRESSION = ("zstd", "lz4", "none")
+COMPRESSION = ("none", "lz4", "zstd")
 
 _TIME = struct.Struct("<iI")
 _INFINITE = {"sec": 9223372036, "nsec": 854775807}
@@ -109,8 +109,10 @@ class RecorderNode(FlockNode):
                    "table)")
         self.chunk_size = P(self, "chunk_size", 1 << 20, "bytes of messages per MCAP chunk",
                             low=1, high=1 << 40)
-        self.compression = P(self, "compression", "zstd", "MCAP chunk compression: "
-                             "'zstd', 'lz4' or 'none' (all read by rosbags and mcap)")
+        self.compression = P(self, "compression", "none", "MCAP chunk compression: "
+                             "'none' (rosbag2's default; the fastest pipeline), 'lz4' or 'zstd' "
+                             "(smaller bags, more CPU in the recorder; all read by rosbags and "
+                             "mcap)")
         if self.compression not in COMPRESSION:
             raise I.NodeError(f"parameter 'compression' = {self.compression!r} must be one of "
                               f"{', '.join(COMPRESSION)}")
