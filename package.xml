@@ -16,6 +16,8 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- dask[distributed] (the Dask executor of reproduce/sweep) and pyarrow (sweep's Parquet
+       tables) have no rosdep key: pip install -r requirements.txt -->
 
   <test_depend>python3-pytest</test_depend>
 

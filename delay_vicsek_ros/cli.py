@@ -162,6 +162,11 @@ def build_parser() -> argparse.ArgumentParser:
             raise
         module.register(sub)
 
+    # delay-vicsek sweep: parameter grids x realizations on an executor (experiments/sweep.py)
+    from .experiments import sweep as sweep_command
+
+    sweep_command.register(sub)
+
     p = sub.add_parser("params", help="print the parameter table")
     p.set_defaults(func=cmd_params)
     p = sub.add_parser("scenarios", help="list the packaged scenario configs")

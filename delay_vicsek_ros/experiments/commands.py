@@ -1,7 +1,8 @@
 """The ``analyze`` and ``reproduce`` sub-commands of ``delay-vicsek`` (registered by cli.py).
 
     delay-vicsek analyze BAG [BAG ...] [--out DIR] [--window W] [--no-plots]
-    delay-vicsek reproduce FIGURE [--quick | --full] [--jobs N] [--out DIR] [--cache DIR |
+    delay-vicsek reproduce FIGURE [--quick | --full] [--jobs N] [--executor local|dask]
+                                  [--scheduler ADDRESS] [--out DIR] [--cache DIR |
                                   --no-cache] [--report PATH] [--quiet]
 
 Bad input raises ``UserError`` (one line, exit status 2).
@@ -51,6 +52,7 @@ def cmd_analyze(args) -> int:
 def cmd_reproduce(args) -> int:
     from .cache import DEFAULT_CACHE_DIR, ResultCache
     from .figures import LABELS
+    from .executors import ExecutorError, from_args
     from .reproduce import ReproduceError, reproduce
     from .runner import default_jobs
 
@@ -60,6 +62,10 @@ def cmd_reproduce(args) -> int:
                           "'all'")
     size = "full" if args.full else (args.size or "quick")
     jobs = default_jobs() if args.jobs is None else _positive_int(args.jobs, "--jobs")
+    try:
+        executor = from_args(args, jobs)
+    except ExecutorError as exc:
+        raise _user_error(str(exc)) from None
     cache = None if args.no_cache else ResultCache(args.cache or DEFAULT_CACHE_DIR)
     if args.cache_version:
         from .cache import use_code_version
@@ -67,9 +73,10 @@ def cmd_reproduce(args) -> int:
         use_code_version(args.cache_version)
     t0 = time.perf_counter()
     try:
-        outs = reproduce(label, size, jobs=jobs, out=args.out, cache=cache, quiet=args.quiet,
-                         report=args.report)
-    except ReproduceError as exc:
+        with executor:
+            outs = reproduce(label, size, jobs=jobs, out=args.out, cache=cache,
+                             quiet=args.quiet, report=args.report, executor=executor)
+    except (ReproduceError, ExecutorError) as exc:
         raise _user_error(str(exc)) from None
     for o in outs:
         v = [c.verdict for c in o["claims"]]
@@ -110,6 +117,9 @@ def register(subparsers) -> None:
     g.add_argument("--full", action="store_true", help="the paper's statistics")
     g.add_argument("--size", choices=("smoke", "quick", "full"), help=argparse_suppress())
     p.add_argument("--jobs", help=f"worker processes (default: {os.cpu_count()})")
+    from .executors import add_arguments as add_executor_arguments
+
+    add_executor_arguments(p)
     p.add_argument("--out", default="figures", help="output directory (default: ./figures)")
     p.add_argument("--cache", help="cache directory (default: ./.cache/delay_vicsek_ros)")
     p.add_argument("--no-cache", action="store_true", help="keep realizations in memory only")

@@ -17,6 +17,7 @@ from .cache import (DEFAULT_CACHE_DIR, MemoryCache, ResultCache, code_version,
                     current_code_version)
 from .claims import Claim, dumps, render_markdown, to_jsonable
 from .figures import LABELS, SIZES, get
+from .executors import Executor
 from .runner import RunStats, run_tasks
 
 __all__ = ["reproduce", "reproduce_figure", "write_report", "ReproduceError", "FigureOutput"]
@@ -53,11 +54,14 @@ def _cache(cache) -> ResultCache | MemoryCache:
 
 def reproduce_figure(label: str, size: str = "quick", *, jobs: int = 1, out: str | None = None,
                      cache=None, quiet: bool = True, plot: bool = True,
-                     overrides: Mapping | None = None) -> FigureOutput:
+                     overrides: Mapping | None = None,
+                     executor: Executor | None = None) -> FigureOutput:
     """Run one figure: tasks -> (cached) realizations -> result -> claims (+ PNG/MD/JSON).
 
     ``out`` None: nothing is written. ``cache``: a directory, ``ResultCache``/``MemoryCache``
     object, or None (in memory). ``overrides``: replace entries of the size configuration.
+    ``executor``: where the realizations run (:mod:`.executors`; default ``jobs`` local
+    processes).
     """
     _check([label], size, jobs)
     fig = get(label)
@@ -67,7 +71,7 @@ def reproduce_figure(label: str, size: str = "quick", *, jobs: int = 1, out: str
     t0 = time.perf_counter()
     named = fig.tasks(cfg)
     results = run_tasks(named.values(), jobs=jobs, cache=store, quiet=quiet, desc=label,
-                        stats=stats)
+                        stats=stats, executor=executor)
     runs = {name: results[task.key] for name, task in named.items()}
     t1 = time.perf_counter()
     result = fig.compute(cfg, runs)
@@ -86,6 +90,8 @@ def reproduce_figure(label: str, size: str = "quick", *, jobs: int = 1, out: str
             "seconds": {"simulate": round(t1 - t0, 2), "analyse": round(t2 - t1, 2),
                         "plot": round(t3 - t2, 2), "total": round(t3 - t0, 2)},
             "jobs": jobs, "code_version": code_version(),
+            "executor": (executor.describe() if executor is not None
+                         else {"executor": "local", "jobs": jobs}),
             "code_version_now": current_code_version(),
             "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
         }
@@ -102,7 +108,8 @@ def reproduce_figure(label: str, size: str = "quick", *, jobs: int = 1, out: str
 
 def reproduce(labels: Iterable[str] | str, size: str = "quick", *, jobs: int = 1,
               out: str | None = "figures", cache=None, quiet: bool = True,
-              report: str | None = None) -> list[FigureOutput]:
+              report: str | None = None, executor: Executor | None = None
+              ) -> list[FigureOutput]:
     """Reproduce several figures (``"all"``: every label) one after the other, then rebuild the
     report (default ``<parent of out>/REPRODUCTION.md``). Realizations shared between figures
     are computed once (same cache)."""
@@ -110,8 +117,8 @@ def reproduce(labels: Iterable[str] | str, size: str = "quick", *, jobs: int = 1
         labels = list(LABELS) if labels == "all" else [labels]
     labels = _check(labels, size, jobs)
     store = _cache(cache)
-    outs = [reproduce_figure(x, size, jobs=jobs, out=out, cache=store, quiet=quiet)
-            for x in labels]
+    outs = [reproduce_figure(x, size, jobs=jobs, out=out, cache=store, quiet=quiet,
+                             executor=executor) for x in labels]
     if out is not None:
         write_report(out, report)
     return outs

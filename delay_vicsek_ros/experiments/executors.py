@@ -1,0 +1,314 @@
+"""Where realizations are computed: this machine's process pool, or a Dask cluster.
+
+:func:`~.runner.run_tasks` decides *what* to compute (deduplicated tasks minus those already in the
+cache, grouped into units by :func:`~.tasks.make_units`); an executor decides *where*:
+
+``local`` (:class:`LocalExecutor`, the default)
+    ``jobs`` worker processes of this machine (``ProcessPoolExecutor``, ``fork`` start method where
+    available so the workers inherit the loaded numba kernels), or this process for ``jobs = 1``.
+    Each worker writes every finished realization to the on-disk cache itself.
+``dask`` (:class:`DaskExecutor`)
+    a ``dask.distributed`` cluster: every unit is one Dask task — a unit is one realization,
+    except the biased runs of Sec. VI that differ only in φ, which share one transient and stay
+    one task (bit for bit the runs fresh simulations give, :mod:`.tasks`). The workers need only
+    this package (same code version: checked on every result), not the cache: this process
+    writes each result to the same content-addressed cache (:mod:`.cache`, atomic writes) the
+    moment it arrives, so a sweep started on one executor resumes on the other and finished
+    realizations are never recomputed. A worker that dies mid-task (``kill -9``, a lost node)
+    costs only its running tasks: the scheduler reruns them elsewhere (up to
+    ``distributed.scheduler.allowed-failures`` times per task).
+
+Both count realizations on the progress bar as they finish. An interrupt (Ctrl-C) stops the
+workers (local) or cancels every submitted task (Dask) and re-raises; the cache holds exactly the
+realizations finished so far, each written atomically.
+
+The command-line options are defined here once (:func:`add_arguments`, :func:`from_args`) for
+every sub-command that runs realizations (``reproduce``, ``sweep``, ...).
+"""
+from __future__ import annotations
+
+import hashlib
+import multiprocessing as mp
+import os
+import queue as queue_mod
+import uuid
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from typing import Any, Callable, Sequence
+
+from .cache import MemoryCache, ResultCache, current_code_version
+from .tasks import Task, Unit, execute_unit
+
+__all__ = ["Executor", "LocalExecutor", "DaskExecutor", "ExecutorError", "EXECUTORS",
+           "make_executor", "add_arguments", "from_args", "SCHEDULER_ENV"]
+
+EXECUTORS = ("local", "dask")
+SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
+
+Done = Callable[[str, dict], None]          # (task key, summary) -> None, in this process
+Progress = Callable[[int], None]            # realizations finished (for the bar)
+
+
+class ExecutorError(ValueError):
+    """Bad executor settings, an unreachable scheduler, or workers running other code."""
+
+
+class Executor:
+    """Computes units of tasks; results go to ``cache`` and to ``done`` in this process."""
+
+    name = "?"
+
+    def run(self, units: Sequence[Unit], cache: ResultCache | MemoryCache, done: Done,
+            progress: Progress) -> None:
+        raise NotImplementedError
+
+    def describe(self) -> dict[str, Any]:
+        """What ran where (for a sweep's or figure's JSON)."""
+        return {"executor": self.name}
+
+    def close(self) -> None:
+        """Release what the executor holds (a Dask client, a cluster it started)."""
+
+    def __enter__(self) -> "Executor":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+# ================================================================================ local
+_WORKER: dict = {}
+
+
+def _init_worker(cache_dir: str | None, progress_queue) -> None:
+    _WORKER["cache"] = ResultCache(cache_dir) if cache_dir else None
+    _WORKER["queue"] = progress_queue
+
+
+def _work(unit: Unit) -> list[tuple[str, dict]]:
+    out = []
+    cache, q = _WORKER.get("cache"), _WORKER.get("queue")
+
+    def finished(task: Task, result: dict) -> None:
+        if cache is not None:
+            cache.save(task.key, result, task.meta())
+        out.append((task.key, result))
+        if q is not None:
+            q.put(1)
+
+    execute_unit(unit, finished)
+    return out
+
+
+def _context():
+    methods = mp.get_all_start_methods()
+    return mp.get_context("fork" if "fork" in methods else "spawn")
+
+
+def _drain(q, progress: Progress) -> None:
+    while True:
+        try:
+            n = q.get_nowait()
+        except queue_mod.Empty:
+            return
+        progress(n)
+
+
+class LocalExecutor(Executor):
+    """``jobs`` worker processes on this machine (1: in this process)."""
+
+    name = "local"
+
+    def __init__(self, jobs: int = 1):
+        if isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= 1024:
+            raise ExecutorError(f"jobs = {jobs!r} is out of range: valid range [1, 1024]")
+        self.jobs = jobs
+
+    def describe(self) -> dict[str, Any]:
+        return {"executor": self.name, "jobs": self.jobs}
+
+    def run(self, units, cache, done, progress) -> None:
+        if self.jobs <= 1 or len(units) == 1:
+            def finished(task: Task, result: dict) -> None:
+                cache.save(task.key, result, task.meta())
+                done(task.key, result)
+                progress(1)
+
+            for unit in units:
+                execute_unit(unit, finished)
+            return
+        ctx = _context()
+        q = ctx.Queue()
+        disk = cache.directory if isinstance(cache, ResultCache) else None
+        pool = ProcessPoolExecutor(max_workers=min(self.jobs, len(units)), mp_context=ctx,
+                                   initializer=_init_worker, initargs=(disk, q))
+        try:
+            pending = {pool.submit(_work, u) for u in units}
+            while pending:
+                finished, pending = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
+                _drain(q, progress)
+                for fut in finished:
+                    for key, result in fut.result():
+                        if disk is None:
+                            cache.save(key, result, {})
+                        done(key, result)
+            _drain(q, progress)
+        except BaseException:
+            procs = list((getattr(pool, "_processes", None) or {}).values())
+            pool.shutdown(wait=False, cancel_futures=True)
+            for proc in procs:      # our own workers: stop them now, finished runs are cached
+                if proc.is_alive():
+                    proc.terminate()
+            raise
+        pool.shutdown(wait=True)
+
+
+# ================================================================================ dask
+def _dask_unit(unit: Unit) -> tuple[str, list[tuple[str, dict]]]:
+    """Runs on a Dask worker: (the worker's code version, [(task key, summary)])."""
+    out: list[tuple[str, dict]] = []
+    execute_unit(unit, lambda task, result: out.append((task.key, result)))
+    return current_code_version(), out
+
+
+def _unit_key(unit: Unit) -> str:
+    h = hashlib.sha256("".join(t.key for t in unit.tasks).encode()).hexdigest()[:16]
+    # unique per submission: a key cancelled by an interrupted sweep is never reused
+    return f"delay-vicsek-{h}-{uuid.uuid4().hex[:8]}"
+
+
+class DaskExecutor(Executor):
+    """Every unit one task on the ``dask.distributed`` cluster at ``scheduler``.
+
+    ``scheduler``: a scheduler address (``tcp://host:8786``), or ``"local"`` for a
+    ``LocalCluster`` of ``jobs`` single-threaded worker processes on this machine started for
+    the run (and stopped with the executor). ``client``: an existing ``distributed.Client``
+    instead (not closed by :meth:`close`). ``timeout``: seconds to reach the scheduler
+    (default: dask's ``distributed.comm.timeouts.connect``). The client connects at the first
+    unit to compute: a run whose realizations are all cached needs no cluster.
+    """
+
+    name = "dask"
+
+    def __init__(self, scheduler: str | None = None, *, client=None, jobs: int = 2,
+                 timeout: float | None = None):
+        if client is None and not scheduler:
+            raise ExecutorError(f"the dask executor needs a scheduler address: pass --scheduler "
+                                f"ADDRESS (e.g. tcp://host:8786, or 'local' for a cluster on "
+                                f"this machine) or set {SCHEDULER_ENV}")
+        if isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= 1024:
+            raise ExecutorError(f"jobs = {jobs!r} is out of range: valid range [1, 1024]")
+        if timeout is not None and not (isinstance(timeout, (int, float)) and timeout > 0):
+            raise ExecutorError(f"timeout = {timeout!r} is out of range: valid range (0, inf) s")
+        self.scheduler = scheduler
+        self.jobs = jobs
+        self.timeout = timeout
+        self._client = client
+        self._own_client = client is None
+        self._cluster = None
+
+    # ----------------------------------------------------------------- connection
+    @property
+    def client(self):
+        if self._client is None:
+            self._client = self._connect()
+        return self._client
+
+    def _connect(self):
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError as exc:      # pragma: no cover - a dependency of the package
+            raise ExecutorError(f"the dask executor needs dask[distributed] ({exc})") from None
+        kw = {} if self.timeout is None else {"timeout": self.timeout}
+        if self.scheduler == "local":
+            self._cluster = LocalCluster(n_workers=self.jobs, threads_per_worker=1,
+                                         processes=True, host="127.0.0.1",
+                                         dashboard_address=None)
+            return Client(self._cluster, set_as_default=False, **kw)
+        try:
+            return Client(self.scheduler, set_as_default=False, **kw)
+        except (OSError, TimeoutError, ValueError) as exc:
+            msg = " ".join(str(exc).split()) or type(exc).__name__
+            raise ExecutorError(f"cannot reach the Dask scheduler at --scheduler "
+                                f"{self.scheduler!r}: {msg[:200]}") from None
+
+    def describe(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"executor": self.name, "scheduler": self.scheduler}
+        if self._client is not None:
+            try:
+                out["workers"] = len(self._client.scheduler_info().get("workers", {}))
+            except Exception:       # a describe must not fail a finished run
+                pass
+        return out
+
+    def close(self) -> None:
+        if self._client is not None and self._own_client:
+            self._client.close()
+            self._client = None
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
+
+    # ----------------------------------------------------------------- running
+    def run(self, units, cache, done, progress) -> None:
+        from distributed import as_completed
+
+        client = self.client
+        here = current_code_version()
+        futures = {}
+        try:
+            for unit in units:
+                fut = client.submit(_dask_unit, unit, key=_unit_key(unit), pure=False)
+                futures[fut] = unit
+            for fut in as_completed(list(futures), loop=client.loop):
+                unit = futures.pop(fut)
+                version, out = fut.result()
+                if version != here:
+                    raise ExecutorError(f"a Dask worker runs code version {version}, this "
+                                        f"process {here}: install the same delay_vicsek_ros "
+                                        "on every worker")
+                tasks = {t.key: t for t in unit.tasks}
+                for key, result in out:
+                    cache.save(key, result, tasks[key].meta())
+                    done(key, result)
+                progress(len(out))
+                fut.release()
+        except BaseException:
+            if futures:
+                try:
+                    client.cancel(list(futures), force=True)
+                except Exception:   # the interrupt matters more than a failed cancel
+                    pass
+            raise
+
+
+# ================================================================================ selection
+def make_executor(kind: str = "local", *, jobs: int | None = None, scheduler: str | None = None,
+                  timeout: float | None = None) -> Executor:
+    """``local`` (``jobs`` processes, default all CPUs) or ``dask`` (``scheduler``, default
+    ``$DASK_SCHEDULER_ADDRESS``; ``jobs`` = workers of ``scheduler="local"``)."""
+    if kind not in EXECUTORS:
+        raise ExecutorError(f"executor {kind!r} is not valid: expected one of "
+                            f"{', '.join(EXECUTORS)}")
+    n = (os.cpu_count() or 1) if jobs is None else jobs
+    if kind == "local":
+        if scheduler:
+            raise ExecutorError(f"--scheduler {scheduler!r} needs --executor dask")
+        return LocalExecutor(n)
+    scheduler = scheduler or os.environ.get(SCHEDULER_ENV) or None
+    return DaskExecutor(scheduler, jobs=n, timeout=timeout)
+
+
+def add_arguments(parser) -> None:
+    """``--executor local|dask`` and ``--scheduler ADDRESS`` (``--jobs`` is the caller's)."""
+    parser.add_argument("--executor", default="local", metavar="local|dask",
+                        help="where realizations run: local = worker processes of this machine "
+                             "(default), dask = tasks on a dask.distributed cluster")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help=f"Dask scheduler address for --executor dask, e.g. "
+                             f"tcp://host:8786 (default: ${SCHEDULER_ENV}); 'local' starts "
+                             "a cluster of --jobs worker processes on this machine")
+
+
+def from_args(args, jobs: int | None) -> Executor:
+    """The executor the parsed options name (raises :class:`ExecutorError` for bad ones)."""
+    return make_executor(args.executor, jobs=jobs, scheduler=args.scheduler)
