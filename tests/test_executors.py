@@ -188,21 +188,20 @@ def _sweep_args(out):
             "--no-plot"]
 
 
-def test_sweep_table_on_dask_is_identical_to_local(cluster, tmp_path, capsys):
-    """The CLI on the cluster (address from DASK_SCHEDULER_ADDRESS) vs the local executor."""
+def test_sweep_table_on_dask_is_identical_to_local(cluster, tmp_path, capsys, monkeypatch):
+    """The sweep command on the cluster (address from DASK_SCHEDULER_ADDRESS) vs the local
+    executor: byte-identical tidy and summary tables."""
     cl, client = cluster
     assert main(_sweep_args(tmp_path / "local.csv") + ["--jobs", "1"]) == 0
-    capsys.readouterr()
-    env = dict(os.environ, DASK_SCHEDULER_ADDRESS=cl.scheduler_address)
-    p = subprocess.run([sys.executable, "-m", "delay_vicsek_ros.cli",
-                        *_sweep_args(tmp_path / "dask.csv"), "--executor", "dask"],
-                       cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
-    assert p.returncode == 0, p.stderr
-    assert "on dask" in p.stdout
+    assert "on local" in capsys.readouterr().out
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", cl.scheduler_address)
+    assert main(_sweep_args(tmp_path / "dask.csv") + ["--executor", "dask"]) == 0
+    assert "on dask" in capsys.readouterr().out
     for suffix in (".csv", ".summary.csv"):
         local = (tmp_path / f"local{suffix}").read_bytes()
         assert local == (tmp_path / f"dask{suffix}").read_bytes()
     assert len(local.splitlines()) == 1 + 6
+    _wait_idle(cl, client)
 
 
 def test_sigint_of_a_dask_sweep_exits_130_and_cancels(cluster, tmp_path):
@@ -263,3 +262,26 @@ def test_bad_executor_options_are_one_line_errors(tmp_path, capsys, monkeypatch)
     assert os.listdir(tmp_path) == []
     with pytest.raises(ExecutorError, match="valid range"):
         make_executor("local", jobs=0)
+
+
+def _pretend_other_code(restore: bool = False) -> None:
+    """Runs on the workers: make them report another code version (or the real one again)."""
+    from delay_vicsek_ros.experiments import cache, executors
+
+    executors.current_code_version = (cache.current_code_version if restore
+                                      else (lambda: "0.0.0+000000000000"))
+
+
+def test_workers_running_other_code_are_refused(cluster):
+    """A result computed by other code would be cached under this code's key: refuse it."""
+    cl, client = cluster
+    tasks = _mixed_tasks()[:2]
+    cache = MemoryCache()
+    client.run(_pretend_other_code)
+    try:
+        with pytest.raises(ExecutorError, match="code version 0.0.0"):
+            run_tasks(tasks, executor=DaskExecutor(client=client), cache=cache)
+    finally:
+        client.run(_pretend_other_code, True)
+    assert not any(t.key in cache for t in tasks)
+    _wait_idle(cl, client)

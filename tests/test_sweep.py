@@ -35,6 +35,7 @@ def _errors(capsys, tmp_path, *args):
     (["noise_decay"], "the grid is empty"),
     (["noise_decay", "--grid", "delay=1,2", "--grid", "delay=3"], "given twice"),
     (["noise_decay", "--grid", "delay=1,1"], "repeated"),
+    (["noise_decay", "--grid", "noise=0,0.0"], "repeated"),
     (["noise_decay", "--grid", "seed=1,2"], "cannot be a grid axis"),
     (["noise_decay", "--grid", "delay=0,-1"], "grid point delay=-1: parameter 'delay' = -1 is out of range"),
     (["noise_decay", "--grid", "noise=0.1,4"], "valid range [0, pi]"),

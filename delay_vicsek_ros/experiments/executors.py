@@ -251,6 +251,7 @@ class DaskExecutor(Executor):
     # ----------------------------------------------------------------- running
     def run(self, units, cache, done, progress) -> None:
         from distributed import as_completed
+        from distributed.scheduler import KilledWorker
 
         client = self.client
         here = current_code_version()
@@ -261,7 +262,15 @@ class DaskExecutor(Executor):
                 futures[fut] = unit
             for fut in as_completed(list(futures), loop=client.loop):
                 unit = futures.pop(fut)
-                version, out = fut.result()
+                try:
+                    version, out = fut.result()
+                except KilledWorker as exc:
+                    raise ExecutorError(
+                        f"Dask workers died running the realization(s) "
+                        f"{', '.join(t.key[:12] for t in unit.tasks)} (seed "
+                        f"{unit.tasks[0].params.seed}, N = {unit.tasks[0].params.n_particles}):"
+                        f" {' '.join(str(exc).split())[:160]}; out of memory? the "
+                        "finished realizations are cached") from None
                 if version != here:
                     raise ExecutorError(f"a Dask worker runs code version {version}, this "
                                         f"process {here}: install the same delay_vicsek_ros "

@@ -172,6 +172,10 @@ def plan(spec: SweepSpec) -> list[Point]:
             if why:
                 raise SweepError(f"grid point {where}: {why}")
         points.append(Point(i, tuple(getattr(p, a.key) for a in spec.axes), p))
+    for j, a in enumerate(spec.axes):           # "0" and "0.0" are one value of a float key
+        if len({repr(pt.values[j]) for pt in points}) != len(a.values):
+            raise SweepError(f"--grid {a.key}={','.join(map(str, a.values))}: a value is "
+                             "repeated")
     return points
 
 
