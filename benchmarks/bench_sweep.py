@@ -117,6 +117,12 @@ def main(argv=None) -> int:
                 "2-worker dask LocalCluster, alternating rounds, no cache",
         "command": " ".join(["delay-vicsek", *SWEEP, "--out", "OUT.csv",
                              "--executor", "local|dask", "..."]),
+        "note": "the local executor forks its 2 worker processes afresh for each command and "
+                "each loads the compiled kernels from numba's cache on its first run; the dask "
+                "workers are long-lived and were warmed up (one tiny sweep) before the rounds, "
+                "as the workers of a running cluster are. run_s: the sweep's own time to "
+                "compute all realizations (from its JSON); wall_s: the whole command, "
+                "interpreter start and imports included",
         "tables_identical": identical,
         "table_sha256": rounds[0]["local"]["sha256"],
         "cluster_startup_s": round(startup, 2),

@@ -255,36 +255,43 @@ class DaskExecutor(Executor):
 
         client = self.client
         here = current_code_version()
-        futures = {}
+        # one message for all submissions, results gathered in batches: ~3x less overhead per
+        # task than submit + result() one by one (tiny realizations of ~10 ms)
+        futures = client.map(_dask_unit, list(units), key=[_unit_key(u) for u in units],
+                             pure=False)
+        pending = {f.key: (f, u) for f, u in zip(futures, units)}
         try:
-            for unit in units:
-                fut = client.submit(_dask_unit, unit, key=_unit_key(unit), pure=False)
-                futures[fut] = unit
-            for fut in as_completed(list(futures), loop=client.loop):
-                unit = futures.pop(fut)
-                try:
-                    version, out = fut.result()
-                except KilledWorker as exc:
-                    raise ExecutorError(
-                        f"Dask workers died running the realization(s) "
-                        f"{', '.join(t.key[:12] for t in unit.tasks)} (seed "
-                        f"{unit.tasks[0].params.seed}, N = {unit.tasks[0].params.n_particles}):"
-                        f" {' '.join(str(exc).split())[:160]}; out of memory? the "
-                        "finished realizations are cached") from None
-                if version != here:
-                    raise ExecutorError(f"a Dask worker runs code version {version}, this "
-                                        f"process {here}: install the same delay_vicsek_ros "
-                                        "on every worker")
-                tasks = {t.key: t for t in unit.tasks}
-                for key, result in out:
-                    cache.save(key, result, tasks[key].meta())
-                    done(key, result)
-                progress(len(out))
-                fut.release()
+            done_iter = as_completed(futures, loop=client.loop, with_results=True,
+                                     raise_errors=False)
+            for batch in done_iter.batches():
+                for fut, value in batch:
+                    _, unit = pending.pop(fut.key)
+                    if fut.status == "error":
+                        _, exc, tb = value
+                        if isinstance(exc, KilledWorker):
+                            p = unit.tasks[0].params
+                            raise ExecutorError(
+                                f"Dask workers died running the realization(s) "
+                                f"{', '.join(t.key[:12] for t in unit.tasks)} (seed {p.seed}, "
+                                f"N = {p.n_particles}): {' '.join(str(exc).split())[:160]}; "
+                                "out of memory? the finished realizations are cached") \
+                                from None
+                        raise exc.with_traceback(tb)
+                    version, out = value
+                    if version != here:
+                        raise ExecutorError(f"a Dask worker runs code version {version}, this "
+                                            f"process {here}: install the same "
+                                            "delay_vicsek_ros on every worker")
+                    tasks = {t.key: t for t in unit.tasks}
+                    for key, result in out:
+                        cache.save(key, result, tasks[key].meta())
+                        done(key, result)
+                    progress(len(out))
+                    fut.release()
         except BaseException:
-            if futures:
+            if pending:
                 try:
-                    client.cancel(list(futures), force=True)
+                    client.cancel([f for f, _ in pending.values()], force=True)
                 except Exception:   # the interrupt matters more than a failed cancel
                     pass
             raise
