@@ -96,6 +96,11 @@ def test_dask_results_equal_local_bit_for_bit(cluster):
     got = run_tasks(tasks, executor=DaskExecutor(client=client), cache=MemoryCache(), stats=st)
     assert st.computed == len(tasks) and st.cached == 0
     assert all(_same(ref[t.key], got[t.key]) for t in tasks)
+    # the progress bar's feed: every realization counted once, as it finishes, on both
+    for ex in (LocalExecutor(1), DaskExecutor(client=client)):
+        counts, keys = [], []
+        ex.run(make_units(tasks), MemoryCache(), lambda k, r: keys.append(k), counts.append)
+        assert sum(counts) == len(tasks) and sorted(keys) == sorted(t.key for t in tasks)
     _wait_idle(cl, client)
 
 
