@@ -290,3 +290,16 @@ def test_workers_running_other_code_are_refused(cluster):
         client.run(_pretend_other_code, True)
     assert not any(t.key in cache for t in tasks)
     _wait_idle(cl, client)
+
+
+def test_scheduler_local_starts_and_stops_a_cluster_of_its_own():
+    tasks = _mixed_tasks()[:2]
+    ref = run_tasks(tasks, jobs=1, cache=MemoryCache())
+    ex = make_executor("dask", scheduler="local", jobs=1)
+    with ex:
+        got = run_tasks(tasks, executor=ex, cache=MemoryCache())
+        info = ex.describe()
+        cluster = ex._cluster
+    assert info == {"executor": "dask", "scheduler": "local", "workers": 1}
+    assert all(_same(ref[t.key], got[t.key]) for t in tasks)
+    assert ex._cluster is None and cluster.status.name == "closed"

@@ -220,9 +220,11 @@ class DaskExecutor(Executor):
             raise ExecutorError(f"the dask executor needs dask[distributed] ({exc})") from None
         kw = {} if self.timeout is None else {"timeout": self.timeout}
         if self.scheduler == "local":
+            import logging
+
             self._cluster = LocalCluster(n_workers=self.jobs, threads_per_worker=1,
                                          processes=True, host="127.0.0.1",
-                                         dashboard_address=None)
+                                         dashboard_address=None, silence_logs=logging.ERROR)
             return Client(self._cluster, set_as_default=False, **kw)
         try:
             return Client(self.scheduler, set_as_default=False, **kw)
