@@ -31,6 +31,8 @@
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- dask[distributed] (the Dask executor of reproduce/sweep) and pyarrow (sweep's Parquet
+       tables) have no rosdep key: pip install -r requirements.txt -->
 
   <test_depend>python3-pytest</test_depend>
 
