@@ -329,3 +329,12 @@ def test_python_dash_m_cli_reports_sub_command_errors_in_one_line(small_bag):
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr == ("delay-vicsek: error: --window = 'abc' is not an integer: valid range "
                            "[1, 1000000000]\n")
+
+
+def test_reproduce_refuses_before_running_when_the_workers_would_not_fit(monkeypatch):
+    from delay_vicsek_ros.experiments.reproduce import reproduce_figure
+
+    monkeypatch.setattr(memory, "available_memory", lambda: 2**20)
+    with pytest.raises(memory.InsufficientMemory, match=r"2 runs at once x .* the machine has "
+                                                        r"1.00 MiB available"):
+        reproduce_figure("trajectories", "smoke", jobs=2, cache=None)
