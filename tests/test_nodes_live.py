@@ -221,22 +221,27 @@ PROBE_K = textwrap.dedent('''
         return [e for e in st["events"] if e.get("event") == name]
     spin_until(lambda: ev("clock_received") and cmds.get_subscription_count() >= 1, 60,
                "the controller's clock and the simulator")
-    for k, angle in enumerate((0.5, -0.4, 0.3)):
-        subprocess.run([sys.executable, once, "/leader/kick", str(angle)], check=True,
-                       timeout=60)
-        spin_until(lambda: len([e for e in ev("command_sent") if e["source"] == "live"]) > k,
-                   20, f"kick {k} at the controller")
-    step = st["step"] + 25
-    cmds.publish(String(data=json.dumps({"rule": "hold", "angle": 0.2, "step": step,
-                                         "leaders": [1]})))
-    spin_until(lambda: len(ev("command_applied")) >= 4, 30, "4 commands applied")
-    spin_until(lambda: ev("finished"), 60, "the end of run 1")
     def call(name):
         cli = node.create_client(Trigger, name)
         cli.wait_for_service(timeout_sec=10)
         fut = cli.call_async(Trigger.Request())
         spin_until(fut.done, 10, name)
         return fut.result().success
+    # paused while the --once publishers start (each is a new process: seconds on a loaded
+    # machine), so the run cannot end before they are heard; "now" stays put meanwhile
+    assert call("/simulator/pause")
+    for k, angle in enumerate((0.5, -0.4, 0.3)):
+        subprocess.run([sys.executable, once, "/leader/kick", str(angle)], check=True,
+                       timeout=60)
+        spin_until(lambda: len([e for e in ev("command_sent") if e["source"] == "live"]) > k,
+                   20, f"kick {k} at the controller")
+    step = st["step"] + 60          # after the kicks (now + lead_steps 30)
+    cmds.publish(String(data=json.dumps({"rule": "hold", "angle": 0.2, "step": step,
+                                         "leaders": [1]})))
+    spin_until(lambda: len(ev("command_scheduled")) >= 4, 30, "4 commands scheduled")
+    assert call("/simulator/start")
+    spin_until(lambda: len(ev("command_applied")) >= 4, 30, "4 commands applied")
+    spin_until(lambda: ev("finished"), 60, "the end of run 1")
     res = {"reset": call("/simulator/reset"), "start": call("/simulator/start")}
     spin_until(lambda: len(ev("finished")) >= 2, 60, "the end of run 2")
     json.dump(res, open(out_path, "w"))

@@ -152,7 +152,9 @@ class StreamAnalysis:
         heads = np.asarray(headings, dtype=np.float64)
         if heads.ndim != 2 or heads.shape[1] != 2 or heads.shape[0] == 0:
             raise StreamError(f"headings must have shape (N >= 1, 2), got {heads.shape}")
-        if not np.isfinite(heads).all():
+        mean = observables.mean_heading(heads)
+        if not (math.isfinite(mean[0]) and math.isfinite(mean[1])):
+            # (a NaN or an infinity anywhere makes the mean non-finite)
             raise StreamError("headings hold non-finite values")
         step = int(step)
         n = heads.shape[0]
@@ -169,8 +171,7 @@ class StreamAnalysis:
                 self.missed_total += count
                 missed = (count, expected, step - self.record_every)
         self._apply_due(step, n)
-        mean = observables.mean_heading(heads)
-        phi = float(observables.polarization(heads))
+        phi = float(np.hypot(mean[0], mean[1]))       # observables.polarization(heads)
         consecutive = (self.last_step is not None and self.prev_mean is not None
                        and step - self.last_step == self.record_every)
         kappa = math.nan

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from typing import Any, Iterable, Mapping, NamedTuple
 
 from ..engine import CommandError, LeaderCommand
@@ -227,8 +228,19 @@ def encode_ack(ack: Ack) -> str:
                        "stamp_ns": ack.stamp_ns}, sort_keys=True)
 
 
+_ACK_FAST = re.compile(rb'\{"frames": (\d{1,18}), "node": "([A-Za-z0-9_/]{1,200})", '
+                       rb'"run_id": "([0-9a-f]{0,32})", "stamp_ns": (-1|\d{1,18})\}')
+
+
 def parse_ack(data: bytes | str) -> Ack:
-    """An Ack of a flock/ack message; ProtocolError if malformed."""
+    """An Ack of a flock/ack message; ProtocolError if malformed. (The exact form the nodes
+    send, one per frame, is matched directly; anything else goes through :func:`load_json`.)"""
+    if isinstance(data, bytes) and data[:4] == b"\x00\x01\x00\x00" and len(data) < 512:
+        size = int.from_bytes(data[4:8], "little")          # CDR string length incl. NUL
+        m = _ACK_FAST.fullmatch(data, 8, 7 + size) if 0 < size <= len(data) - 8 else None
+        if m is not None and data[7 + size:].strip(b"\x00") == b"":
+            return Ack(m.group(2).decode(), m.group(3).decode(), int(m.group(1)),
+                       int(m.group(4)))
     obj = load_json(data, "flock/ack")
     if not isinstance(obj, Mapping):
         raise ProtocolError(f"malformed flock/ack message: a JSON object is required, got "
