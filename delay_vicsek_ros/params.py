@@ -16,8 +16,11 @@ import os
 from dataclasses import dataclass, field, fields
 from typing import Any, Mapping
 
+from .engine import parts as _parts
+from .spec import Field, ParameterError, Spec, format_list, parse_list
+
 __all__ = [
-    "ParameterError", "Spec", "SimParams", "SCHEMA", "make_params", "load_yaml", "load_config",
+    "ParameterError", "Spec", "Field", "SimParams", "SCHEMA", "make_params", "load_yaml", "load_config",
     "parse_override", "config_path", "list_configs",
 ]
 
@@ -25,49 +28,31 @@ BOUNDARIES = ("open", "periodic")
 INITS = ("disc", "uniform")
 HEADING_INITS = ("aligned", "random")
 LEADER_POSITIONS = ("front", "center", "random")
-LEADER_RULES = ("none", "turn", "kick", "hold", "bias")
-
-
-class ParameterError(ValueError):
-    """A parameter value is missing, of the wrong type or out of range."""
-
-
-@dataclass(frozen=True)
-class Spec:
-    """Metadata of one parameter: what the README table, the CLI and the ROS descriptors show."""
-
-    symbol: str
-    description: str
-    unit: str = ""
-    low: float | None = None          # inclusive lower bound (numbers)
-    high: float | None = None         # inclusive upper bound (numbers)
-    choices: tuple[str, ...] = ()     # valid values (strings)
-    live: bool = False                # may change while a simulation runs (ROS on-set callback)
-    low_open: bool = False            # lower bound exclusive
-
-    def range_text(self) -> str:
-        if self.choices:
-            return "one of " + ", ".join(repr(c) for c in self.choices)
-        if self.low is None and self.high is None:
-            return "any"
-        lo = "-inf" if self.low is None else _fmt(self.low)
-        hi = "inf" if self.high is None else _fmt(self.high)
-        return f"{'(' if self.low_open else '['}{lo}, {hi}]"
-
-
-def _fmt(x: float) -> str:
-    if x == math.pi:
-        return "pi"
-    if x == -math.pi:
-        return "-pi"
-    return f"{x:g}"
+#: ``leader_rule`` choices: none and the registered rules a scenario may select
+LEADER_RULES = ("none",) + tuple(r.name for r in _parts.RULES if r.scenario)
 
 
 def _p(default, symbol, description, unit="", **kw):
     return field(default=default, metadata={"spec": Spec(symbol, description, unit, **kw)})
 
 
+def _with_part_fields(cls):
+    """Append the model parts' schema fields (``engine.parts.schema_fields``) to the class
+    before it becomes a dataclass: each part declares its fields in its own module."""
+    for f in _parts.schema_fields():
+        if f.name in cls.__annotations__:
+            raise TypeError(f"schema field {f.name!r} is declared twice")
+        cls.__annotations__[f.name] = type(f.default).__name__
+        setattr(cls, f.name, field(default=f.default, metadata={"spec": f.spec}))
+    return cls
+
+
+def _rule_text() -> str:
+    return "; ".join(f"{r.name}: {r.description}" for r in _parts.RULES if r.scenario)
+
+
 @dataclass(frozen=True)
+@_with_part_fields
 class SimParams:
     """All parameters of one delay-Vicsek run (Geiss, Kroy & Holubec, Eqs. 1-3 and 15).
 
@@ -105,9 +90,7 @@ class SimParams:
     leader_front_factor: float = _p(1.0, "", "leader x-offset in flock radii L_F/2 for "
                                     "leader_position = front (the paper's literal (L_F, 0) is 2)",
                                     low=0.0, high=100.0)
-    leader_rule: str = _p("none", "", "turn: Eq. (3); kick: turned once then free (Sec. IV); "
-                          "hold: turned once and kept (Sec. V); bias: Eq. (15) on N_L leaders",
-                          choices=LEADER_RULES)
+    leader_rule: str = _p("none", "", _rule_text(), choices=LEADER_RULES)
     turn_angle: float = _p(0.0, "φ", "turn angle (per step for turn and bias, once for kick and "
                            "hold)", "rad", low=-math.pi, high=math.pi)
     leader_start: int = _p(0, "t_I", "step at which the leader rule switches on", "steps",
@@ -172,6 +155,8 @@ def _check_value(key: str, value: Any) -> Any:
     """Coerce ``value`` to the type of ``key`` and check its range; return the coerced value."""
     spec, typ = SCHEMA[key], _TYPES[key]
     rng = spec.range_text()
+    if spec.items:
+        return _check_list(key, spec, value)
     if typ is str:
         if not isinstance(value, str):
             raise ParameterError(f"parameter '{key}' must be a string ({rng}), got {value!r}")
@@ -198,6 +183,32 @@ def _check_value(key: str, value: Any) -> Any:
     return value
 
 
+def _check_list(key: str, spec: Spec, value: Any) -> str:
+    """A list parameter: a list/tuple of numbers or their comma-separated string -> the
+    canonical string; every item in the spec's range."""
+    if isinstance(value, (list, tuple)):
+        bad = [v for v in value if isinstance(v, bool) or not isinstance(v, (int, float))]
+        if bad:
+            raise ParameterError(f"parameter '{key}' must hold numbers ({spec.range_text()}), "
+                                 f"got {bad[0]!r}")
+        items = parse_list(key, ",".join(repr(v) for v in value), spec.items)
+    elif isinstance(value, str):
+        items = parse_list(key, value, spec.items)
+    else:
+        raise ParameterError(f"parameter '{key}' must be {spec.range_text()}, got {value!r}")
+    item_spec = dataclasses.replace(spec, items="")
+    for v in items:
+        if not math.isfinite(v):
+            raise ParameterError(f"parameter '{key}' item {v!r} must be finite, in "
+                                 f"{item_spec.range_text()}")
+        too_low = item_spec.low is not None and (v <= item_spec.low if item_spec.low_open
+                                                 else v < item_spec.low)
+        if too_low or (item_spec.high is not None and v > item_spec.high):
+            raise ParameterError(f"parameter '{key}' item {v!r} is out of range: valid range "
+                                 f"{item_spec.range_text()}")
+    return format_list(items, spec.items)
+
+
 def _validate(p: SimParams) -> None:
     for key in SCHEMA:
         coerced = _check_value(key, getattr(p, key))
@@ -210,7 +221,8 @@ def _validate(p: SimParams) -> None:
         raise ParameterError(
             f"parameter 'n_leaders' = 0 with leader_rule = {p.leader_rule!r}: valid range "
             f"[1, {p.n_particles}]")
-    if p.leader_rule in ("turn", "kick", "hold") and p.n_leaders != 1:
+    if (p.leader_rule != "none" and _parts.RULES[p.leader_rule].leaders == "one"
+            and p.n_leaders != 1):
         raise ParameterError(
             f"parameter 'n_leaders' = {p.n_leaders} with leader_rule = {p.leader_rule!r}: this "
             "rule drives a single leader, valid range [1, 1]")
@@ -224,6 +236,7 @@ def _validate(p: SimParams) -> None:
             raise ParameterError(
                 f"parameter 'flock_diameter' = {p.flock_diameter:g} does not fit in the periodic "
                 f"box of side {L:g}: valid range (0, {L:g}]")
+    _parts.check_params(p)   # the model parts' cross-field checks
 
 
 def make_params(values: Mapping[str, Any] | None = None, /, **kw: Any) -> SimParams:

@@ -1,17 +1,37 @@
 """ROS-free engine of the delay Vicsek model: arrays in, arrays out.
 
 No rclpy, messages, YAML, plotting, logging set-up or clocks in this package.
-"""
-from .brute import adjacency_brute, step_brute, wrap_positions
-from .initial import choose_leaders, initial_configuration, straight_history
-from .kernel import neighbour_counts_cells, step_cells
-from .leaders import RULES, CommandError, LeaderCommand, LeaderControls, scenario_commands
-from .simulation import (AppliedCommand, Simulation, State, Trajectory, initial_state,
-                         leader_indices, run)
 
-__all__ = [
-    "adjacency_brute", "step_brute", "wrap_positions", "choose_leaders", "initial_configuration",
-    "straight_history", "neighbour_counts_cells", "step_cells", "RULES", "CommandError",
-    "LeaderCommand", "LeaderControls", "scenario_commands", "AppliedCommand", "Simulation",
-    "State", "Trajectory", "initial_state", "leader_indices", "run",
-]
+The model is built from parts (:mod:`.parts`: neighbours, delays, weights, dynamics, rules);
+the names below are imported lazily, so that the parameter schema can collect the parts' fields
+(``engine.parts``) without importing the simulation, which needs the schema.
+"""
+from importlib import import_module
+
+_EXPORTS = {
+    "adjacency_brute": "brute", "step_brute": "brute", "wrap_positions": "brute",
+    "choose_leaders": "initial", "initial_configuration": "initial",
+    "straight_history": "initial",
+    "neighbour_counts_cells": "kernel", "step_cells": "kernel",
+    "RULES": "leaders", "CommandError": "leaders", "LeaderCommand": "leaders",
+    "LeaderControls": "leaders", "scenario_commands": "leaders",
+    "AppliedCommand": "simulation", "Simulation": "simulation", "State": "simulation",
+    "Trajectory": "simulation", "initial_state": "simulation", "leader_indices": "simulation",
+    "run": "simulation", "Workspace": "workspace", "make_workspace": "workspace",
+}
+
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name):
+    try:
+        module = _EXPORTS[name]
+    except KeyError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    value = getattr(import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["adjacency_brute", "step_brute", "wrap_positions"]
+__all__ = ["adjacency_brute", "step_brute", "vicsek_update_brute", "wrap_positions",
+           "delayed_sums_brute"]
 
 
 def wrap_positions(pos: np.ndarray, box: float) -> np.ndarray:
@@ -33,7 +34,14 @@ def step_brute(cur_pos, cur_head, del_pos, del_head, noise, driven, rotation,
                speed, radius, box, periodic):
     """One step of Eqs. (1)-(3), (15) with an all-pairs neighbour search. Returns (pos, head)."""
     adj = adjacency_brute(del_pos, radius, box, periodic)
-    s = cur_head + adj.astype(np.float64) @ del_head
+    return vicsek_update_brute(cur_pos, cur_head, adj.astype(np.float64) @ del_head, noise,
+                               driven, rotation, speed, box, periodic)
+
+
+def vicsek_update_brute(cur_pos, cur_head, sums, noise, driven, rotation, speed, box, periodic):
+    """The Vicsek update (Eqs. 1-3, 15) from the neighbour term ``sums`` (N,2) = S̃_i and the
+    noise angles ``noise`` (N,) rad. Returns (pos, head)."""
+    s = cur_head + sums
     norm = np.hypot(s[:, 0], s[:, 1])
     safe = norm > 0
     u = np.where(safe[:, None], s / np.where(safe, norm, 1.0)[:, None], cur_head)
@@ -45,3 +53,74 @@ def step_brute(cur_pos, cur_head, del_pos, del_head, noise, driven, rotation,
     if periodic:
         pos = wrap_positions(pos, box)
     return pos, head
+
+
+# --------------------------------------------------------------------------- part B oracles
+# Topological neighbours and the inertial spin model (issue 10), written without the compiled
+# kernels' helpers: dense distance matrices, sorting, angles instead of rotated vectors.
+
+def topological_neighbours_brute(pos: np.ndarray, k: int, box: float, periodic: bool
+                                 ) -> np.ndarray:
+    """(N, k): the k nearest j != i of every i, nearest first, ties by the smaller index
+    (minimum image if periodic); all pairs, sorted with ``np.lexsort``."""
+    pos = np.asarray(pos, dtype=np.float64)
+    n = len(pos)
+    d = pos[None, :, :] - pos[:, None, :]
+    if periodic:
+        d = d - box * np.round(d / box)
+    r2 = d[:, :, 0] ** 2 + d[:, :, 1] ** 2
+    r2[np.arange(n), np.arange(n)] = np.inf
+    index = np.broadcast_to(np.arange(n), (n, n))
+    out = np.empty((n, k), dtype=np.int64)
+    for i in range(n):
+        out[i] = np.lexsort((index[i], r2[i]))[:k]
+    return out
+
+
+def topological_adjacency_brute(pos: np.ndarray, k: int, box: float, periodic: bool
+                                ) -> np.ndarray:
+    """Dense n_ij (bool, N x N): True iff j is among the k nearest of i (not symmetric)."""
+    nb = topological_neighbours_brute(pos, k, box, periodic)
+    adj = np.zeros((len(pos), len(pos)), dtype=bool)
+    adj[np.arange(len(pos))[:, None], nb] = True
+    return adj
+
+
+def step_inertial_spin_brute(cur_pos, cur_head, cur_spin, adjacency, del_head, normal, driven,
+                             rotation, speed, time_step, inertia, coupling, friction,
+                             temperature, box, periodic):
+    """One step of the 2D inertial spin model with a given (delayed) adjacency n_ij(t-τ).
+
+    With angles θ: F_i = Σ_j n_ij sin(θ_j(t-τ) - θ_i(t)); γ = η_f/χ;
+    s(t+dt) = e^{-γ dt} s + (1 - e^{-γ dt})/γ J F + sqrt(χ T (1 - e^{-2γ dt})) ζ  (dt J F at γ = 0),
+    θ(t+dt) = θ + dt s(t+dt)/χ + b;  driven: s(t+dt) = χ b/dt, θ(t+dt) = θ + b;
+    r(t+dt) = r + v0 dt (cos, sin) θ(t+dt). Returns (pos, head, spin)."""
+    theta = np.arctan2(cur_head[:, 1], cur_head[:, 0])
+    theta_d = np.arctan2(del_head[:, 1], del_head[:, 0])
+    force = (np.asarray(adjacency, dtype=np.float64)
+             * np.sin(theta_d[None, :] - theta[:, None])).sum(axis=1)
+    gamma = friction / inertia
+    dt = time_step
+    decay = np.exp(-gamma * dt)
+    gain = dt if gamma == 0 else (1.0 - decay) / gamma
+    sd = np.sqrt(inertia * temperature * (1.0 - np.exp(-2.0 * gamma * dt)))
+    spin = decay * cur_spin + gain * coupling * force + sd * normal
+    turn = dt * spin / inertia + rotation
+    spin = np.where(driven, inertia * rotation / dt, spin)
+    turn = np.where(driven, rotation, turn)
+    theta = theta + turn
+    head = np.stack([np.cos(theta), np.sin(theta)], axis=1)
+    pos = cur_pos + speed * dt * head
+    if periodic:
+        pos = wrap_positions(pos, box)
+    return pos, head, spin
+
+
+def delayed_sums_brute(sums_history, lags=None, kernel=None):
+    """The delay part, numpy: ``sums_history[k]`` (K+1, N, 2) holds S(t−k). Per-particle lags
+    (N,) int: ``S_i(t − τ_i)``; a memory kernel w (K+1,): ``Σ_k w_k S_i(t−k)``."""
+    h = np.asarray(sums_history)
+    if kernel is not None:
+        return np.einsum("k,kid->id", np.asarray(kernel, dtype=np.float64), h)
+    lags = np.asarray(lags, dtype=np.int64)
+    return h[lags, np.arange(h.shape[1])]

@@ -1,14 +1,11 @@
-"""Leader rules as commands that take effect at a named step.
+"""Leader commands that take effect at a named step; the rules themselves are registered rule
+objects (``engine/rules/``, :data:`..parts.RULES`).
 
 A :class:`LeaderCommand` says *what* (rule, angle), *who* (particle indices) and *when* (the step
 ``t`` at which it takes effect, i.e. before ``t -> t+1`` is computed):
 
-* ``turn``  — v_L(t+1) = T_φ v_L(t) for every later step (Eq. 3: noiseless, no interaction).
-* ``kick``  — h_L(t) is rotated by φ once (the state at step t itself), then free dynamics (Sec. IV).
-  With delay τ the neighbours see it in their step t+τ -> t+τ+1.
-* ``hold``  — h_L(t) is rotated by φ once and kept fixed afterwards (Sec. V).
-* ``bias``  — v_L(t+1) = v0 T_φ R_η[...] (Eq. 15) for every later step.
-* ``release`` — the particles go back to the free dynamics (Eq. 1).
+The paper's rules are turn, kick, hold, bias and release (:mod:`.rules.paper`); :data:`RULES`
+lists every registered rule.
 
 The same commands come from the scenario parameters (batch runs) and from the leader-controller
 node (live runs), so both paths drive the engine identically.
@@ -17,14 +14,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..params import SimParams
+from .parts import RULES as _REGISTRY
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..params import SimParams
 
 __all__ = ["RULES", "LeaderCommand", "LeaderControls", "scenario_commands", "CommandError"]
 
-RULES = ("turn", "kick", "hold", "bias", "release")
+#: names of the registered leader rules (commands may name any of them)
+RULES = _REGISTRY.names()
 
 
 class CommandError(ValueError):
@@ -54,7 +56,7 @@ class LeaderCommand:
         return self
 
 
-def scenario_commands(params: SimParams, leaders: np.ndarray) -> list[LeaderCommand]:
+def scenario_commands(params: "SimParams", leaders: np.ndarray) -> list[LeaderCommand]:
     """The command list a scenario's parameters describe (empty for leader_rule = none)."""
     if params.leader_rule == "none" or len(leaders) == 0:
         return []
@@ -84,16 +86,4 @@ class LeaderControls:
         """Apply ``cmd``; ``headings`` (N,2) is h(t) at the command's step, rotated in place by
         kick and hold."""
         idx = np.asarray(cmd.leaders, dtype=np.int64)
-        if cmd.rule in ("kick", "hold"):
-            c, s = math.cos(cmd.angle), math.sin(cmd.angle)
-            hx, hy = headings[idx, 0].copy(), headings[idx, 1].copy()
-            headings[idx, 0] = c * hx - s * hy
-            headings[idx, 1] = s * hx + c * hy
-        if cmd.rule == "turn":
-            self.driven[idx], self.rotation[idx] = True, cmd.angle
-        elif cmd.rule == "hold":
-            self.driven[idx], self.rotation[idx] = True, 0.0
-        elif cmd.rule == "bias":
-            self.driven[idx], self.rotation[idx] = False, cmd.angle
-        else:  # kick, release
-            self.driven[idx], self.rotation[idx] = False, 0.0
+        _REGISTRY[cmd.rule].apply(self, idx, cmd.angle, headings)

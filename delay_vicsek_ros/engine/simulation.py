@@ -8,10 +8,14 @@ Typical use (a notebook, the CLI, the simulator node and the experiments all do 
     from delay_vicsek_ros.observables import polarization
     phi = polarization(traj.headings)    # (T,)
 
-Randomness: one ``numpy.random.SeedSequence(seed)`` spawns three independent Generators — initial
-condition, leader choice, noise — so that e.g. choosing bias leaders later does not shift the noise
-stream. The noise stream draws N angles every step, whatever η is (η scales them), so changing η
-mid-run keeps the stream aligned.
+Randomness: one ``numpy.random.SeedSequence(seed)`` spawns independent Generators — initial
+condition, leader choice, noise, and a fourth *variant* stream for per-particle draws of the model
+variants (delays τ_i) — so that e.g. choosing bias leaders later does not shift the noise stream,
+and a variant does not shift the paper's streams. The noise stream draws N angles every step,
+whatever η is (η scales them), so changing η mid-run keeps the stream aligned.
+
+The paper's model (metric neighbours, one uniform delay τ, w ≡ 1, Vicsek) is stepped by the fused
+SIMD kernel on the position ring; every other combination of parts by :mod:`.composed`.
 """
 from __future__ import annotations
 
@@ -22,12 +26,14 @@ import numpy as np
 
 from ..params import SimParams
 from .brute import step_brute
+from .composed import ComposedModel, is_paper_path
 from .initial import choose_leaders, initial_configuration, straight_history
-from .kernel import run_cells, step_cells, workspace
+from .kernel import run_cells, step_cells
 from .leaders import LeaderCommand, LeaderControls, scenario_commands
+from .workspace import make_workspace
 
 __all__ = ["State", "Trajectory", "Simulation", "AppliedCommand", "initial_state", "leader_indices",
-           "run"]
+           "run", "variant_stream"]
 
 
 @dataclass(frozen=True)
@@ -94,7 +100,7 @@ def initial_state(params: SimParams, init_rng: np.random.Generator | None = None
     normalised; single leaders are then not moved).
     """
     if init_rng is None or leader_rng is None:
-        init_rng, leader_rng, _ = _streams(params.seed)
+        init_rng, leader_rng, _, _ = _streams(params.seed)
     if initial is None:
         pos, head = initial_configuration(params, init_rng)
         leaders, pos = choose_leaders(params, pos, leader_rng)
@@ -138,7 +144,24 @@ def _check_initial(params: SimParams, positions, headings) -> tuple[np.ndarray, 
 
 
 def _streams(seed: int) -> tuple[np.random.Generator, ...]:
-    return tuple(np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3))
+    """(initial condition, leaders, noise, variant) Generators; the first three are those of
+    ``SeedSequence(seed).spawn(3)`` (a spawned child depends only on its index)."""
+    return tuple(np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(4))
+
+
+def variant_stream(seed: int) -> np.random.Generator:
+    """The seed's fourth stream, from which the model variants draw (τ_i)."""
+    return _streams(seed)[3]
+
+
+def _variant_keys() -> tuple[str, ...]:
+    """Parameters a fork may not change when the model is composed (its parts were built with
+    them): the parts' own fields and the geometry."""
+    from .parts import RULES, schema_fields
+
+    rule_fields = {f.name for r in RULES for f in r.fields}
+    return tuple(f.name for f in schema_fields() if f.name not in rule_fields) + (
+        "radius", "speed", "boundary", "box_size", "density")
 
 
 class Simulation:
@@ -166,8 +189,12 @@ class Simulation:
         if params is not None:
             self.params = params
         p = self.params
-        init_rng, leader_rng, self._noise_rng = _streams(p.seed)
+        init_rng, leader_rng, self._noise_rng, variant_rng = _streams(p.seed)
         self.state, self.leaders = initial_state(p, init_rng, leader_rng, self._initial)
+        self.model: ComposedModel | None = None      # None: the paper's fused path
+        if not is_paper_path(p):
+            self.model = ComposedModel(p, self.leaders, variant_rng, self.backend)
+            self.model.start(self.state.positions, self.state.headings)
         self.controls = LeaderControls(p.n_particles)
         self._pending: list[LeaderCommand] = []
         self.applied: list[AppliedCommand] = []
@@ -176,7 +203,7 @@ class Simulation:
         self._cap = max(4 * p.n_particles, 64)
         self._noise_u = np.empty(p.n_particles)
         self._spare = (np.empty((p.n_particles, 2)), np.empty((p.n_particles, 2)))
-        self._work = workspace(p.n_particles, self._cap)
+        self._work = self._workspace()
         for cmd in (scenario_commands(p, self.leaders) if commands is None else commands):
             self.schedule(cmd)
 
@@ -200,15 +227,26 @@ class Simulation:
             new._noise_amplitude = params.noise
         new.state = self.state.copy()
         new.controls = self.controls.copy()
+        if self.model is not None:
+            if params is not None and not all(getattr(params, k) == getattr(self.params, k)
+                                              for k in _variant_keys()):
+                raise ValueError("fork: the model variant's parameters must equal those of "
+                                 "the parent")
+            new.model = self.model.copy()
         new._noise_u = np.empty_like(self._noise_u)
         new._spare = (np.empty_like(self._spare[0]), np.empty_like(self._spare[1]))
-        new._work = workspace(self.params.n_particles, self._cap)
+        new._work = new._workspace()
         new._noise_rng = copy.deepcopy(self._noise_rng)
         new.applied = list(self.applied)
         new._pending = []
         for cmd in (list(self._pending) if commands is None else commands):
             new.schedule(cmd)
         return new
+
+    def _workspace(self):
+        p = self.params
+        return make_workspace(p.n_particles, self._cap, p.radius,
+                              p.box_length if p.periodic else 1.0, p.periodic)
 
     @property
     def step_index(self) -> int:
@@ -247,6 +285,9 @@ class Simulation:
     def step(self) -> list[AppliedCommand]:
         """Advance t -> t+1. Returns the commands that took effect at step t."""
         done = self._apply_due()
+        if self.model is not None:
+            self._step_composed()
+            return done
         p, st = self.params, self.state
         depth = st.depth
         t = st.step
@@ -254,7 +295,6 @@ class Simulation:
         old = (t + 1) % depth            # slot of r(t-τ); overwritten by r(t+1)
         # ξ = η (2u − 1): the same draws as uniform(-1, 1) * η
         u = self._noise_rng.random(out=self._noise_u)
-        box = p.box_length if p.periodic else 1.0
         rp, rh = st.positions_history, st.headings_history
         if self.backend == "cells":
             if depth == 1:   # τ = 0: the output may not alias the current arrays
@@ -262,18 +302,32 @@ class Simulation:
             else:
                 out_p, out_h = rp[old], rh[old]
             step_cells(rp[cur], rh[cur], rp[old], rh[old], u, self._noise_amplitude,
-                       self.controls.driven, self.controls.rotation, p.speed, p.radius, box,
-                       p.periodic, self._cap, out_p, out_h, *self._work)
+                       self.controls.driven, self.controls.rotation, p.speed, out_p, out_h,
+                       self._work)
             if depth == 1:
                 rp[old], rh[old] = out_p, out_h
         else:
             noise = (-1.0 + 2.0 * u) * self._noise_amplitude
             new_p, new_h = step_brute(rp[cur], rh[cur], rp[old], rh[old], noise,
                                       self.controls.driven, self.controls.rotation, p.speed,
-                                      p.radius, box, p.periodic)
+                                      p.radius, self._work.box, p.periodic)
             rp[old], rh[old] = new_p, new_h
         self.state = State(t + 1, rp, rh)
         return done
+
+    def _step_composed(self) -> None:
+        st = self.state
+        depth = st.depth
+        t = st.step
+        cur, old = t % depth, (t + 1) % depth
+        rp, rh = st.positions_history, st.headings_history
+        noise = self.model.dynamics.draw(self._noise_rng, self.params.n_particles)
+        out_p, out_h = self._spare if depth == 1 else (rp[old], rh[old])
+        self.model.step(t, rp[cur], rh[cur], noise, self._noise_amplitude, self.controls.driven,
+                        self.controls.rotation, out_p, out_h)
+        if depth == 1:
+            rp[old], rh[old] = out_p, out_h
+        self.state = State(t + 1, rp, rh)
 
     #: most particle-steps of noise drawn at once by :meth:`advance` (8 MB)
     _BATCH = 1 << 20
@@ -285,13 +339,12 @@ class Simulation:
         numbers k draws of N give."""
         if steps < 0:
             raise ValueError(f"steps must be >= 0, got {steps}")
-        if self.backend != "cells":
+        if self.backend != "cells" or self.model is not None:
             for _ in range(steps):
                 self.step()
             return
         p = self.params
         n = p.n_particles
-        box = p.box_length if p.periodic else 1.0
         while steps > 0:
             self._apply_due()
             t = self.state.step
@@ -301,8 +354,8 @@ class Simulation:
             u = self._noise_rng.random((k, n))
             st = self.state
             run_cells(st.positions_history, st.headings_history, t, u, self._noise_amplitude,
-                      self.controls.driven, self.controls.rotation, p.speed, p.radius, box,
-                      p.periodic, self._cap, self._spare[0], self._spare[1], *self._work)
+                      self.controls.driven, self.controls.rotation, p.speed, self._spare[0],
+                      self._spare[1], self._work)
             self.state = State(t + k, st.positions_history, st.headings_history)
             steps -= k
 

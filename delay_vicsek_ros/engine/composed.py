@@ -1,0 +1,179 @@
+"""The model variants' step, composed from the registered parts (docs/model-variants.md).
+
+At step t (after the commands of step t took effect on the controls and on h(t)):
+
+1. neighbour part: S(t) = Σ_{j≠i} n_ij(t) w_j h_j(t) of the newest state, once per step;
+2. delay part: the neighbour term S̃_i from the past sums — S_i(t − τ_i) (per-particle delays,
+   uniform τ included) or Σ_k w_k S_i(t − k) (memory kernel; the exponential one by recursion);
+3. dynamics part: h(t+1), r(t+1) from h(t), r(t), S̃ and the control arrays.
+
+S(s) depends only on the state at step s, so computing it once, for the newest state, and
+keeping a ring of the last D sums gives exactly the sums the delayed model needs: a per-particle
+delay costs one neighbour sum per step plus a gather, the same as the uniform delay, and a
+constant distribution gives the uniform-delay trajectories bit for bit. The history t < 0
+(straight motion along the initial headings, Sec. III) enters through the sums of the history
+states, computed at step 0.
+
+The paper's own path (metric, uniform τ, w ≡ 1, Vicsek) is not stepped here but by the fused
+kernel (:mod:`.kernel`) on the position ring, as before: :func:`is_paper_path`.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .brute import delayed_sums_brute
+from .delays.distributions import particle_delays
+from .delays.kernels import history_lags, kernel_decay, kernel_weights
+from .delays.ring import convolve, gather_lags, recurse
+from .initial import straight_history
+from .parts import DYNAMICS, NEIGHBOURS
+from .weights import influence_weights
+from .workspace import make_workspace
+
+__all__ = ["ComposedModel", "is_paper_path", "PAPER_PATH", "variant_summary"]
+
+#: the parts of the paper's model (the fused SIMD step serves exactly this combination)
+PAPER_PATH = {"neighbours": "metric", "delay_distribution": "constant", "memory_kernel": "none",
+              "weights": "none", "dynamics": "vicsek"}
+
+
+def is_paper_path(params) -> bool:
+    return all(getattr(params, k) == v for k, v in PAPER_PATH.items())
+
+
+class ComposedModel:
+    """Neighbour part + delay part + weights + dynamics part of one run.
+
+    ``backend``: "cells" (the parts' compiled kernels) or "brute" (the numpy O(N²) oracles:
+    the neighbour part's adjacency, :func:`..brute.delayed_sums_brute`, the dynamics oracle).
+    ``leaders``: the scenario's leader indices (weights = leaders). ``variant_rng``: the seed's
+    fourth stream (per-particle delays).
+    """
+
+    def __init__(self, params, leaders: np.ndarray, variant_rng: np.random.Generator,
+                 backend: str = "cells"):
+        n = params.n_particles
+        self.params, self.backend = params, backend
+        self.weights = influence_weights(params, leaders)          # (N,) or None
+        part = NEIGHBOURS[params.neighbours]
+        dyn = DYNAMICS[params.dynamics]
+        if backend == "cells":
+            cap = max(4 * n, 64)
+            ws = make_workspace(n, cap, params.radius,
+                                params.box_length if params.periodic else 1.0, params.periodic)
+            self._sums = part.build(params, ws)
+            self.dynamics = dyn.build(params, n)
+        else:
+            def oracle_sums(positions, vectors, out):
+                out[...] = part.adjacency(positions, params).astype(np.float64) @ vectors
+            self._sums = oracle_sums
+            self.dynamics = dyn.oracle(params, n)
+        self.kernel = kernel_weights(params)                       # (K+1,) or None
+        self.decay = kernel_decay(params)                          # a (recursion) or None
+        self.lags = None
+        if self.decay is not None:
+            depth = 1
+        elif self.kernel is not None:
+            depth = len(self.kernel)
+        else:
+            self.lags = particle_delays(params, n, variant_rng)
+            depth = int(self.lags.max()) + 1 if n else 1
+        self.ring = np.zeros((depth, n, 2))                        # ring[s % D] = S(s)
+        self.memory = np.zeros((n, 2)) if self.decay is not None else None
+        self.term = np.zeros((n, 2))                               # S̃ of this step
+        self._vec = np.empty((n, 2)) if self.weights is not None else None
+
+    # ------------------------------------------------------------------ the parts
+    def _vectors(self, headings: np.ndarray) -> np.ndarray:
+        if self.weights is None:
+            return headings
+        np.multiply(headings, self.weights[:, None], out=self._vec)
+        return self._vec
+
+    def start(self, positions: np.ndarray, headings: np.ndarray) -> None:
+        """The sums of the straight-motion history t = −1, −2, ... (before any command)."""
+        p = self.params
+        box = p.box_length if p.periodic else None
+        self.dynamics.start(positions, headings)
+        depth = self.ring.shape[0]
+        lags = history_lags(self.decay) if self.decay is not None else depth - 1
+        if lags < 1:
+            return
+        hist_p, hist_h = straight_history(positions, headings, p.speed, lags, box)
+        vec = self._vectors(np.ascontiguousarray(hist_h[1]))   # h(−k) = h(0)
+        s = np.empty_like(self.term)
+        if self.decay is None:
+            for k in range(1, lags + 1):
+                self._sums(np.ascontiguousarray(hist_p[k]), vec, s)
+                self.ring[(-k) % depth] = s
+        else:                       # E(−1) = Σ_{k>=1} (1−a) a^(k−1) S(−k), oldest first
+            self._sums(np.ascontiguousarray(hist_p[lags]), vec, self.memory)
+            for k in range(lags - 1, 0, -1):
+                self._sums(np.ascontiguousarray(hist_p[k]), vec, s)
+                recurse(self.memory, s, self.decay)
+
+    def neighbour_term(self, t: int, positions: np.ndarray, headings: np.ndarray) -> np.ndarray:
+        """S(t) into the ring, then S̃(t) (N,2) of the delay part."""
+        depth = self.ring.shape[0]
+        slot = self.ring[t % depth]
+        self._sums(positions, self._vectors(headings), slot)
+        if self.backend == "brute":
+            if self.decay is not None:
+                self.memory[...] = self.decay * self.memory + (1.0 - self.decay) * slot
+                self.term[...] = self.memory
+                return self.term
+            hist = self.ring[(t - np.arange(depth)) % depth]   # by lag
+            self.term[...] = delayed_sums_brute(hist, self.lags, self.kernel)
+        elif self.decay is not None:
+            recurse(self.memory, slot, self.decay)
+            return self.memory
+        elif self.kernel is not None:
+            convolve(self.ring, t, self.kernel, self.term)
+        else:
+            gather_lags(self.ring, t, self.lags, self.term)
+        return self.term
+
+    def step(self, t, cur_pos, cur_head, noise, eta, driven, rotation, out_pos, out_head):
+        term = self.neighbour_term(t, cur_pos, cur_head)
+        self.dynamics.step(cur_pos, cur_head, term, noise, eta, driven, rotation, out_pos,
+                           out_head)
+
+    def copy(self) -> "ComposedModel":
+        import copy
+
+        new = copy.copy(self)
+        new.ring = self.ring.copy()
+        new.memory = None if self.memory is None else self.memory.copy()
+        new.term = self.term.copy()
+        new._vec = None if self._vec is None else self._vec.copy()
+        new.dynamics = self.dynamics.copy()
+        if self.backend == "cells":   # own scratch: rebuild the neighbour kernel
+            p = self.params
+            ws = make_workspace(p.n_particles, max(4 * p.n_particles, 64), p.radius,
+                                p.box_length if p.periodic else 1.0, p.periodic)
+            new._sums = NEIGHBOURS[p.neighbours].build(p, ws)
+        return new
+
+
+def variant_summary(params, leaders: np.ndarray) -> dict:
+    """What the bag provenance records about the model variant: the parts and the per-particle
+    draws (τ_i from the seed's variant stream, the weights, the kernel)."""
+    out = {k: getattr(params, k) for k in PAPER_PATH}
+    out["paper_path"] = is_paper_path(params)
+    if out["paper_path"]:
+        return out
+    w = influence_weights(params, leaders)
+    if w is not None:
+        out["influence_weights"] = [float(v) for v in w]
+    kern = kernel_weights(params)
+    if kernel_decay(params) is not None:
+        out["kernel_decay"] = float(kernel_decay(params))
+    elif kern is not None:
+        out["kernel_weights"] = [float(v) for v in kern]
+    else:
+        from .simulation import variant_stream
+
+        out["particle_delays"] = [int(v) for v in
+                                  particle_delays(params, params.n_particles,
+                                                  variant_stream(params.seed))]
+    return out
