@@ -6,7 +6,8 @@ The bag layout is the one the live recorder writes (see README, "Bags"):
   index order, orientation = yaw quaternion of the heading, ``header.stamp`` = log time =
   ``step * time_step`` (sim time; never wall time), ``header.frame_id = params.frame_id``.
 * ``/flock/provenance`` (std_msgs/msg/String, transient-local, stamped at step 0): JSON with the
-  resolved parameters, seed, leader indices, leader commands, package and numpy versions. The same
+  resolved parameters, seed, leader indices, leader commands, the model variant (its parts and
+  per-particle draws: ``engine.composed.variant_summary``), package and numpy versions. The same
   JSON is in ``metadata.yaml`` under ``custom_data["delay_vicsek_ros.provenance"]``.
 """
 from __future__ import annotations
@@ -21,6 +22,7 @@ import msg_tools
 
 from . import __version__
 from .engine import LeaderCommand, Simulation
+from .engine.composed import variant_summary
 from .params import SimParams
 
 __all__ = ["POSES_TOPIC", "PROVENANCE_TOPIC", "provenance", "record_run", "RunResult"]
@@ -42,6 +44,7 @@ def provenance(params: SimParams, leaders: np.ndarray, commands: list[LeaderComm
         "params": params.to_dict(),
         "seed": params.seed,
         "leaders": [int(i) for i in leaders],
+        "variant": variant_summary(params, leaders),
         "commands": [{"rule": c.rule, "angle": c.angle, "step": c.step,
                       "leaders": list(c.leaders)} for c in commands],
         "time_step_ns": params.time_step_ns,

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..params import SimParams
 from .brute import wrap_positions
+from .parts import RULES
 
 __all__ = ["initial_configuration", "choose_leaders", "straight_history"]
 
@@ -51,8 +52,9 @@ def choose_leaders(params: SimParams, positions: np.ndarray, rng: np.random.Gene
                    ) -> tuple[np.ndarray, np.ndarray]:
     """Pick the leader indices and place single leaders; returns (indices, positions).
 
-    * ``leader_rule = bias``: ``n_leaders`` distinct particles drawn at random (Sec. VI).
-    * turn / kick / hold (one leader): particle 0 is the leader. ``leader_position = front`` puts it
+    * ``leader_rule = bias`` (and every rule registered with ``leaders="many"``): ``n_leaders``
+      distinct particles drawn at random (Sec. VI).
+    * turn / kick / hold / pulse (rules with one leader): particle 0 is the leader. ``leader_position = front`` puts it
       at (leader_front_factor · L_F/2, 0) relative to the flock centre, i.e. on the front rim of
       the disc for the default factor 1 (the paper's literal r_L(0) = (L_F, 0) is factor 2, which
       for L_F = 3 leaves the leader 1.5 R outside the flock with nobody to interact with);
@@ -62,7 +64,7 @@ def choose_leaders(params: SimParams, positions: np.ndarray, rng: np.random.Gene
     pos = positions.copy()
     if params.leader_rule == "none":
         return np.zeros(0, np.int64), pos
-    if params.leader_rule == "bias":
+    if RULES[params.leader_rule].leaders == "many":
         idx = np.sort(rng.choice(params.n_particles, size=params.n_leaders, replace=False))
         return idx.astype(np.int64), pos
     centre = np.full(2, 0.5 * params.box_length) if params.periodic else np.zeros(2)

@@ -19,7 +19,7 @@ SIMD kernel on the position ring; every other combination of parts by :mod:`.com
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Iterator, NamedTuple
 
 import numpy as np
@@ -30,6 +30,7 @@ from .composed import ComposedModel, is_paper_path
 from .initial import choose_leaders, initial_configuration, straight_history
 from .kernel import run_cells, step_cells
 from .leaders import LeaderCommand, LeaderControls, scenario_commands
+from .parts import RULES
 from .workspace import make_workspace
 
 __all__ = ["State", "Trajectory", "Simulation", "AppliedCommand", "initial_state", "leader_indices",
@@ -197,6 +198,7 @@ class Simulation:
             self.model.start(self.state.positions, self.state.headings)
         self.controls = LeaderControls(p.n_particles)
         self._pending: list[LeaderCommand] = []
+        self._follow_ups: list[LeaderCommand] = []   # scheduled by periodic rules themselves
         self.applied: list[AppliedCommand] = []
         self._noise_amplitude = p.noise
         # at most 4N grid cells (>= 64): the grid's per-step work stays O(N) for small flocks too
@@ -239,6 +241,7 @@ class Simulation:
         new._noise_rng = copy.deepcopy(self._noise_rng)
         new.applied = list(self.applied)
         new._pending = []
+        new._follow_ups = list(self._follow_ups) if commands is None else []
         for cmd in (list(self._pending) if commands is None else commands):
             new.schedule(cmd)
         return new
@@ -277,10 +280,26 @@ class Simulation:
         done = []
         while self._pending and self._pending[0].step <= t:
             cmd = self._pending.pop(0)
+            self._end_follow_ups(cmd)
             self.controls.apply(cmd, self.state.headings)
             done.append(AppliedCommand(cmd, t, cmd.step < t))
+            follow_up = RULES[cmd.rule].follow_up
+            nxt = None if follow_up is None else follow_up(replace(cmd, step=t), self.params)
+            if nxt is not None:
+                self.schedule(nxt)
+                self._follow_ups.append(nxt)
         self.applied.extend(done)
         return done
+
+    def _end_follow_ups(self, cmd: LeaderCommand) -> None:
+        """A command for some leaders ends the self-scheduled commands of a periodic rule for
+        them (``Rule.follow_up``)."""
+        if not self._follow_ups:
+            return
+        mine = set(cmd.leaders)
+        ended = [c for c in self._follow_ups if c is not cmd and mine & set(c.leaders)]
+        self._follow_ups = [c for c in self._follow_ups if c is not cmd and c not in ended]
+        self._pending = [c for c in self._pending if not any(c is e for e in ended)]
 
     def step(self) -> list[AppliedCommand]:
         """Advance t -> t+1. Returns the commands that took effect at step t."""
