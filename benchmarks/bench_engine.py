@@ -75,7 +75,8 @@ def breakdown(n: int, steps: int) -> dict:
     for _ in range(10):
         sim.step()
     L, cap = params.box_length, sim._cap
-    slot, cur, start, P, Q, G, C, S = workspace = k.workspace(n, cap)
+    workspace = k.make_workspace(n, cap, 1.0, L, True)[4:]   # the scratch arrays
+    slot, cur, start, P, Q, G, C, S = workspace
     out_p, out_h = np.empty((n, 2)), np.empty((n, 2))
     u = np.random.default_rng(0).random(n)
     keys = ("sort, cold input", "sort", "pair sums", "rotations", "update", "step")

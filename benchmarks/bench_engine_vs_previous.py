@@ -1,7 +1,8 @@
 """The step kernel against the previous one (half shell, scalar; commit 1a87ae5), same run.
 
 Loads the previous ``engine/kernel.py`` from git history (``git show REV:...``) as a separate,
-uncached module, and advances the same periodic flock (ρ0 = 4, τ = 5, η = 0.1, v0 = 0.5, polarized
+uncached module (the current kernel is the package's, whose parts live in several modules), and
+advances the same periodic flock (ρ0 = 4, τ = 5, η = 0.1, v0 = 0.5, polarized
 start, same noise draws) with both kernels in alternating rounds. Prints best and median ns per
 particle-step, the per-round ratio, and how far the two trajectories drift apart (summation order
 only), and writes benchmarks/results/engine_vs_previous.json.
@@ -48,10 +49,12 @@ def compare(old, new, n: int, rounds: int) -> dict:
             rh[s] = (1.0, 0.0)
         return rp, rh
 
+    from delay_vicsek_ros.engine.workspace import make_workspace
+
     runs = {"previous": dict(st=state(), t=tau, rng=np.random.default_rng(2),
                              w=old.workspace(n, cap), sums=np.empty((n, 2))),
             "current": dict(st=state(), t=tau, rng=np.random.default_rng(2),
-                            w=new.workspace(n, cap))}
+                            w=make_workspace(n, cap, 1.0, L, True))}
     driven, rotation, u = np.zeros(n, bool), np.zeros(n), np.empty(n)
 
     def steps(name: str, m: int) -> None:
@@ -67,7 +70,7 @@ def compare(old, new, n: int, rounds: int) -> dict:
                                *d["w"])
             else:
                 new.step_cells(rp[cur], rh[cur], rp[o], rh[o], u, 0.1, driven, rotation, 0.5,
-                               1.0, L, True, cap, rp[o], rh[o], *d["w"])
+                               rp[o], rh[o], d["w"])
             d["t"] = t + 1
 
     for name in runs:
@@ -99,13 +102,12 @@ def main() -> None:
                                  capture_output=True, text=True).stdout
     except (OSError, subprocess.CalledProcessError) as exc:
         sys.exit(f"cannot read {KERNEL} at {args.rev} from git: {exc}")
-    with open(os.path.join(ROOT, KERNEL)) as fh:
-        new_src = fh.read()
+    from delay_vicsek_ros.engine import kernel as new   # (the package's, with its parts)
     out = {"benchmark": "step kernel vs the previous one, ns per particle-step, periodic, "
                         "rho0=4, tau=5, eta=0.1, 1 thread, alternating rounds",
            "previous_rev": args.rev, "date": time.strftime("%Y-%m-%d"), "results": {}}
     with tempfile.TemporaryDirectory() as tmp:
-        old, new = _load(old_src, "kernel_previous", tmp), _load(new_src, "kernel_current", tmp)
+        old = _load(old_src, "kernel_previous", tmp)
         for n in (1_000, 10_000):
             r = compare(old, new, n, 4 if args.quick else 16)
             out["results"][str(n)] = r

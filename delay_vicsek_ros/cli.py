@@ -86,6 +86,10 @@ def cmd_run(args) -> int:
     print(f"scenario {args.config}: N={params.n_particles} tau={params.delay} "
           f"eta={params.noise:g} v0={params.speed:g} rule={params.leader_rule} "
           f"phi={params.turn_angle:g} seed={params.seed}")
+    from .engine.composed import PAPER_PATH, is_paper_path
+
+    if not is_paper_path(params):
+        print("model variant: " + " ".join(f"{k}={getattr(params, k)}" for k in PAPER_PATH))
     _print_polarization(res.steps, res.polarization)
     print(f"bag: {res.bag_path} ({len(res.steps)} frames on /flock/poses)")
     if res.interrupted:

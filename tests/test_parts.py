@@ -313,3 +313,41 @@ def test_list_parameters_from_yaml_lists_strings_and_overrides():
     assert a.delays == b.delays == c.delays == d.delays == "1,2,3"
     w = make_params(n_particles=2, weights="list", weight_list=[1, 0.5])
     assert w.weight_list == "1.0,0.5" and w == make_params(w.to_dict())
+
+
+def test_cli_run_with_a_variant_names_it_in_the_bag(tmp_path):
+    """`delay-vicsek run` with YAML keys and --set: the provenance names the parts and the
+    drawn delays, and the bag holds the engine's trajectory of that variant."""
+    import json
+    import subprocess
+    import sys
+
+    import msg_tools
+    from delay_vicsek_ros.batch import PROVENANCE_KEY
+    from delay_vicsek_ros.params import load_config
+
+    cfg = tmp_path / "variant.yaml"
+    cfg.write_text("/**:\n  ros__parameters:\n    n_particles: 12\n    steps: 20\n"
+                   "    delay_distribution: list\n    delays: [0, 1, 2, 3, 4, 5, 0, 1, 2, 3, 4, 5]\n"
+                   "    leader_rule: pulse\n    turn_angle: 0.5\n    pulse_period: 5\n")
+    bag = tmp_path / "bag"
+    proc = subprocess.run([sys.executable, "-m", "delay_vicsek_ros.cli", "run", str(cfg),
+                           "--out", str(bag), "--no-plot", "--quiet", "--set",
+                           "weights=leaders", "--set", "leader_weight=3"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "delay_distribution=list" in proc.stdout and "weights=leaders" in proc.stdout
+    prov = json.loads(msg_tools.BagReader(bag).custom_data[PROVENANCE_KEY])
+    v = prov["variant"]
+    assert v["delay_distribution"] == "list" and v["weights"] == "leaders"
+    assert v["particle_delays"] == [0, 1, 2, 3, 4, 5] * 2 and not v["paper_path"]
+    assert v["influence_weights"][0] == 3.0 and v["influence_weights"][1:] == [1.0] * 11
+    p = load_config(str(cfg), {"weights": "leaders", "leader_weight": 3.0})
+    assert prov["params"] == p.to_dict()
+    frames = msg_tools.read_pose_frames(bag)
+    assert np.array_equal(frames.positions, Simulation(p).run(20).positions)
+    bad = subprocess.run([sys.executable, "-m", "delay_vicsek_ros.cli", "run", str(cfg),
+                          "--out", str(tmp_path / "b2"), "--no-plot", "--set", "delays=1,2"],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
+    assert "'delays' has 2 delays" in bad.stderr

@@ -1,0 +1,190 @@
+"""Model parts benchmark: the paper's path against main's kernel, and the variants' step against
+the uniform-delay step, at N = 10⁴, periodic, ρ0 = 4, η = 0.1, v0 = 0.5, one thread.
+
+1. **Paper path vs main**: main's ``engine/kernel.py`` is read from git (``git show REV:...``,
+   default the ``main`` branch) as a separate, uncached module, and advances the same flock
+   (τ = 5, polarized start, same noise draws) as the current fused step (now composed of the
+   parts' modules and taking one Workspace) in alternating rounds. The trajectories must agree
+   bit for bit; the ratio is the median of the per-round ratios.
+2. **Variants vs the uniform delay**: ``Simulation.step`` of the paper's model (τ = 5) and of the
+   variants (per-particle delays uniform on [0, 10] and on [5, 5], memory kernels of mean 5,
+   leader weights), all from the same seed, in alternating rounds; each variant's figure is the
+   median over rounds of its time / the paper path's time in that round.
+
+Load is recorded (os.getloadavg) since the machine is shared.
+
+    python benchmarks/bench_parts.py [--rev main] [--quick]
+
+Writes benchmarks/results/parts.json (not with --quick).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+KERNEL = "delay_vicsek_ros/engine/kernel.py"
+
+
+def _load(source: str, name: str, tmp: str):
+    path = os.path.join(tmp, name + ".py")
+    with open(path, "w") as fh:
+        fh.write(source.replace("cache=True", "cache=False"))
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def paper_vs_main(old, n: int, rounds: int, steps: int) -> dict:
+    from delay_vicsek_ros.engine import kernel as new
+    from delay_vicsek_ros.engine.workspace import make_workspace
+
+    tau, depth, L = 5, 6, (n / 4.0) ** 0.5
+    cap = max(4 * n, 64)
+    pos0 = np.random.default_rng(1).random((n, 2)) * L
+
+    def state():
+        rp, rh = np.empty((depth, n, 2)), np.empty((depth, n, 2))
+        for s in range(depth):       # straight motion along +x before t = 0
+            rp[s] = (pos0 + 0.5 * np.array([s - tau, 0.0])) % L
+            rh[s] = (1.0, 0.0)
+        return rp, rh
+
+    runs = {"main": dict(st=state(), t=tau, rng=np.random.default_rng(2), w=old.workspace(n, cap)),
+            "current": dict(st=state(), t=tau, rng=np.random.default_rng(2),
+                            w=make_workspace(n, cap, 1.0, L, True))}
+    driven, rotation, u = np.zeros(n, bool), np.zeros(n), np.empty(n)
+
+    def advance(name: str, m: int) -> None:
+        d = runs[name]
+        rp, rh = d["st"]
+        for _ in range(m):
+            t = d["t"]
+            cur, o = t % depth, (t + 1) % depth
+            d["rng"].random(out=u)
+            if name == "main":
+                old.step_cells(rp[cur], rh[cur], rp[o], rh[o], u, 0.1, driven, rotation, 0.5,
+                               1.0, L, True, cap, rp[o], rh[o], *d["w"])
+            else:
+                new.step_cells(rp[cur], rh[cur], rp[o], rh[o], u, 0.1, driven, rotation, 0.5,
+                               rp[o], rh[o], d["w"])
+            d["t"] = t + 1
+
+    for name in runs:
+        advance(name, 2)             # compile
+    times = {name: [] for name in runs}
+    for r in range(rounds):
+        order = list(runs) if r % 2 == 0 else list(runs)[::-1]
+        for name in order:
+            t0 = time.perf_counter()
+            advance(name, steps)
+            times[name].append((time.perf_counter() - t0) / (steps * n) * 1e9)
+    a, b = np.array(times["main"]), np.array(times["current"])
+    same = all(np.array_equal(runs["main"]["st"][k], runs["current"]["st"][k]) for k in (0, 1))
+    return {"main_best_ns": round(float(a.min()), 1), "main_median_ns": round(float(np.median(a)), 1),
+            "current_best_ns": round(float(b.min()), 1),
+            "current_median_ns": round(float(np.median(b)), 1),
+            "current_over_main_median_of_round_ratios": round(float(np.median(b / a)), 3),
+            "bit_identical_trajectories": bool(same), "steps": 2 + rounds * steps}
+
+
+VARIANTS = {
+    "paper path, uniform delay 5": {},
+    "per-particle delays uniform [0, 10]": dict(delay=0, delay_distribution="uniform",
+                                                delay_min=0, delay_max=10),
+    "per-particle delays uniform [5, 5]": dict(delay=0, delay_distribution="uniform",
+                                               delay_min=5, delay_max=5),
+    "memory kernel gamma, mean 5, shape 2": dict(delay=0, memory_kernel="gamma",
+                                                 kernel_mean=5.0, kernel_shape=2.0),
+    "memory kernel exponential, mean 5 (recursion)": dict(delay=0, memory_kernel="exponential",
+                                                          kernel_mean=5.0),
+    "leader weights w_L = 5, 100 bias leaders": dict(weights="leaders", leader_weight=5.0,
+                                                     leader_rule="bias", n_leaders=100,
+                                                     turn_angle=0.01),
+}
+
+
+def variants_vs_uniform(n: int, rounds: int, steps: int) -> dict:
+    from delay_vicsek_ros import Simulation, make_params
+
+    base = dict(n_particles=n, boundary="periodic", density=4.0, delay=5, noise=0.1, speed=0.5,
+                init="uniform", initial_headings="aligned", seed=1)
+    sims = {name: Simulation(make_params(**(base | kw))) for name, kw in VARIANTS.items()}
+    for sim in sims.values():
+        sim.step()                   # compile / warm up
+    times = {name: [] for name in sims}
+    for r in range(rounds):
+        names = list(sims) if r % 2 == 0 else list(sims)[::-1]
+        for name in names:
+            sim = sims[name]
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                sim.step()
+            times[name].append((time.perf_counter() - t0) / (steps * n) * 1e9)
+    ref = np.array(times["paper path, uniform delay 5"])
+    out = {}
+    for name, t in times.items():
+        t = np.array(t)
+        out[name] = {"best_ns": round(float(t.min()), 1),
+                     "median_ns": round(float(np.median(t)), 1),
+                     "over_paper_path_median_of_round_ratios": round(float(np.median(t / ref)),
+                                                                     3)}
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rev", default="main", help="git revision of main's kernel")
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    try:
+        old_src = subprocess.run(["git", "show", f"{args.rev}:{KERNEL}"], cwd=ROOT, check=True,
+                                 capture_output=True, text=True).stdout
+        rev = subprocess.run(["git", "rev-parse", "--short", args.rev], cwd=ROOT, check=True,
+                             capture_output=True, text=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError) as exc:
+        sys.exit(f"cannot read {KERNEL} at {args.rev} from git: {exc}")
+    n = 10_000
+    rounds = 4 if args.quick else 16
+    load0 = os.getloadavg()
+    with tempfile.TemporaryDirectory() as tmp:
+        old = _load(old_src, "kernel_main", tmp)
+        paper = paper_vs_main(old, n, rounds, 10)
+    print(f"paper path at N = 1e4: main {paper['main_best_ns']} ns (median "
+          f"{paper['main_median_ns']}), current {paper['current_best_ns']} ns (median "
+          f"{paper['current_median_ns']}); current / main = "
+          f"{paper['current_over_main_median_of_round_ratios']} (median of round ratios); "
+          f"bit-identical: {paper['bit_identical_trajectories']}", flush=True)
+    var = variants_vs_uniform(n, rounds, 10)
+    for name, r in var.items():
+        print(f"{name:48s} {r['best_ns']:7.1f} ns (median {r['median_ns']:7.1f}); "
+              f"x{r['over_paper_path_median_of_round_ratios']} of the paper path", flush=True)
+    out = {"benchmark": "model parts, N=1e4, periodic, rho0=4, eta=0.1, v0=0.5, 1 thread, "
+                        "alternating rounds",
+           "machine": f"{platform.machine()} {os.cpu_count()} cores, {platform.python_version()}",
+           "date": time.strftime("%Y-%m-%d %H:%M"), "main_rev": rev, "rounds": rounds,
+           "load_average_before": [round(x, 2) for x in load0],
+           "load_average_after": [round(x, 2) for x in os.getloadavg()],
+           "paper_path_vs_main": paper, "variants": var,
+           "targets": {"paper path no slower than main": "current/main <= 1",
+                       "per-particle delays": "<= 1.5x the uniform-delay step"}}
+    if not args.quick:
+        os.makedirs(os.path.join(HERE, "results"), exist_ok=True)
+        with open(os.path.join(HERE, "results", "parts.json"), "w") as fh:
+            json.dump(out, fh, indent=2)
+            fh.write("\n")
+
+
+if __name__ == "__main__":
+    main()
