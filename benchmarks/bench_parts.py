@@ -8,8 +8,11 @@ the uniform-delay step, at N = 10⁴, periodic, ρ0 = 4, η = 0.1, v0 = 0.5, one
    bit for bit; the ratio is the median of the per-round ratios.
 2. **Variants vs the uniform delay**: ``Simulation.step`` of the paper's model (τ = 5) and of the
    variants (per-particle delays uniform on [0, 10] and on [5, 5], memory kernels of mean 5,
-   leader weights), all from the same seed, in alternating rounds; each variant's figure is the
-   median over rounds of its time / the paper path's time in that round.
+   leader weights), all from the same seed, in alternating rounds of 5 steps; each variant's
+   figure is the median over rounds of its time / the paper path's time in that round (and the
+   ratio of the best rounds). [5, 5] gives the paper path's trajectory bit for bit, so its ratio
+   is the composed step's overhead alone; the others move differently, and the cost of a step
+   grows with the mean number of neighbours (printed), which is physics, not the kernel.
 
 Load is recorded (os.getloadavg) since the machine is shared.
 
@@ -83,6 +86,8 @@ def paper_vs_main(old, n: int, rounds: int, steps: int) -> dict:
 
     for name in runs:
         advance(name, 2)             # compile
+    for name in runs:
+        advance(name, steps)         # warm caches and pages alike
     times = {name: [] for name in runs}
     for r in range(rounds):
         order = list(runs) if r % 2 == 0 else list(runs)[::-1]
@@ -96,7 +101,7 @@ def paper_vs_main(old, n: int, rounds: int, steps: int) -> dict:
             "current_best_ns": round(float(b.min()), 1),
             "current_median_ns": round(float(np.median(b)), 1),
             "current_over_main_median_of_round_ratios": round(float(np.median(b / a)), 3),
-            "bit_identical_trajectories": bool(same), "steps": 2 + rounds * steps}
+            "bit_identical_trajectories": bool(same), "steps": 2 + (rounds + 1) * steps}
 
 
 VARIANTS = {
@@ -132,14 +137,20 @@ def variants_vs_uniform(n: int, rounds: int, steps: int) -> dict:
             for _ in range(steps):
                 sim.step()
             times[name].append((time.perf_counter() - t0) / (steps * n) * 1e9)
+    from delay_vicsek_ros.engine import neighbour_counts_cells
+
     ref = np.array(times["paper path, uniform delay 5"])
     out = {}
     for name, t in times.items():
         t = np.array(t)
+        p = sims[name].params
+        nb = neighbour_counts_cells(sims[name].state.positions, 1.0, p.box_length, True, 4 * n)
         out[name] = {"best_ns": round(float(t.min()), 1),
                      "median_ns": round(float(np.median(t)), 1),
                      "over_paper_path_median_of_round_ratios": round(float(np.median(t / ref)),
-                                                                     3)}
+                                                                     3),
+                     "over_paper_path_best_over_best": round(float(t.min() / ref.min()), 3),
+                     "mean_neighbours_at_the_end": round(float(nb.mean()), 2)}
     return out
 
 
@@ -156,20 +167,22 @@ def main() -> None:
     except (OSError, subprocess.CalledProcessError) as exc:
         sys.exit(f"cannot read {KERNEL} at {args.rev} from git: {exc}")
     n = 10_000
-    rounds = 4 if args.quick else 16
+    rounds = 4 if args.quick else 30
     load0 = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
         old = _load(old_src, "kernel_main", tmp)
-        paper = paper_vs_main(old, n, rounds, 10)
+        paper = paper_vs_main(old, n, rounds, 5)
     print(f"paper path at N = 1e4: main {paper['main_best_ns']} ns (median "
           f"{paper['main_median_ns']}), current {paper['current_best_ns']} ns (median "
           f"{paper['current_median_ns']}); current / main = "
           f"{paper['current_over_main_median_of_round_ratios']} (median of round ratios); "
           f"bit-identical: {paper['bit_identical_trajectories']}", flush=True)
-    var = variants_vs_uniform(n, rounds, 10)
+    var = variants_vs_uniform(n, rounds, 5)
     for name, r in var.items():
         print(f"{name:48s} {r['best_ns']:7.1f} ns (median {r['median_ns']:7.1f}); "
-              f"x{r['over_paper_path_median_of_round_ratios']} of the paper path", flush=True)
+              f"x{r['over_paper_path_median_of_round_ratios']} of the paper path (median of "
+              f"round ratios; best/best x{r['over_paper_path_best_over_best']}); "
+              f"{r['mean_neighbours_at_the_end']} neighbours", flush=True)
     out = {"benchmark": "model parts, N=1e4, periodic, rho0=4, eta=0.1, v0=0.5, 1 thread, "
                         "alternating rounds",
            "machine": f"{platform.machine()} {os.cpu_count()} cores, {platform.python_version()}",

@@ -52,6 +52,9 @@ def _group_name(p) -> str:
              f"eta{p.noise:g}"]
     if p.leader_rule != "none":
         parts.append(f"phi{p.turn_angle:g}")
+    from ..engine.composed import PAPER_PATH   # a model variant names its parts
+
+    parts += [f"{getattr(p, k)}" for k, v in PAPER_PATH.items() if getattr(p, k) != v]
     return "_".join(parts)
 
 

@@ -6,6 +6,7 @@ part costs one neighbour sum per step plus the work below.
 """
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 __all__ = ["gather_lags", "convolve", "recurse"]
@@ -24,26 +25,36 @@ def gather_lags(ring, t, lags, out):
 @njit(cache=True)
 def convolve(ring, t, weights, out):
     """out[i] = Σ_k w_k S_i(t − k), k = 0..K in increasing order, zero weights skipped (so a
-    kernel δ_kτ copies S(t − τ): bit for bit the uniform delay τ). D = ring.shape[0] >= K + 1."""
+    kernel δ_kτ copies S(t − τ): bit for bit the uniform delay τ). D = ring.shape[0] >= K + 1.
+
+    Particle-major (each particle's K' terms summed in registers, the ring read once): the
+    memory traffic is the ring's K' slabs, not K' passes over ``out``."""
     depth = ring.shape[0]
-    n = out.shape[0]
-    first = True
+    m = 0
     for k in range(weights.shape[0]):
-        w = weights[k]
-        if w == 0.0:
-            continue
-        src = ring[(t - k) % depth]
-        if first:
-            for i in range(n):
-                out[i, 0] = w * src[i, 0]
-                out[i, 1] = w * src[i, 1]
-            first = False
-        else:
-            for i in range(n):
-                out[i, 0] += w * src[i, 0]
-                out[i, 1] += w * src[i, 1]
-    if first:
+        if weights[k] != 0.0:
+            m += 1
+    if m == 0:
         out[:, :] = 0.0
+        return
+    slots = np.empty(m, np.int64)
+    w = np.empty(m)
+    q = 0
+    for k in range(weights.shape[0]):
+        if weights[k] != 0.0:
+            slots[q] = (t - k) % depth
+            w[q] = weights[k]
+            q += 1
+    for i in range(out.shape[0]):
+        s0 = slots[0]
+        ax = w[0] * ring[s0, i, 0]
+        ay = w[0] * ring[s0, i, 1]
+        for q in range(1, m):
+            sq = slots[q]
+            ax += w[q] * ring[sq, i, 0]
+            ay += w[q] * ring[sq, i, 1]
+        out[i, 0] = ax
+        out[i, 1] = ay
 
 
 @njit(cache=True)
