@@ -86,25 +86,30 @@ def topological_adjacency_brute(pos: np.ndarray, k: int, box: float, periodic: b
     return adj
 
 
-def step_inertial_spin_brute(cur_pos, cur_head, cur_spin, adjacency, del_head, normal, driven,
-                             rotation, speed, time_step, inertia, coupling, friction,
-                             temperature, box, periodic):
-    """One step of the 2D inertial spin model with a given (delayed) adjacency n_ij(t-τ).
-
-    With angles θ: F_i = Σ_j n_ij sin(θ_j(t-τ) - θ_i(t)); γ = η_f/χ;
-    s(t+dt) = e^{-γ dt} s + (1 - e^{-γ dt})/γ J F + sqrt(χ T (1 - e^{-2γ dt})) ζ  (dt J F at γ = 0),
-    θ(t+dt) = θ + dt s(t+dt)/χ + b;  driven: s(t+dt) = χ b/dt, θ(t+dt) = θ + b;
-    r(t+dt) = r + v0 dt (cos, sin) θ(t+dt). Returns (pos, head, spin)."""
+def spin_torque_brute(adjacency, del_head, cur_head) -> np.ndarray:
+    """(N,): Σ_j n_ij sin(θ_j(t-τ) - θ_i(t)) from angles (the inertial spin model's alignment
+    torque per unit J), with ``adjacency`` n_ij(t-τ) dense (N, N)."""
     theta = np.arctan2(cur_head[:, 1], cur_head[:, 0])
     theta_d = np.arctan2(del_head[:, 1], del_head[:, 0])
-    force = (np.asarray(adjacency, dtype=np.float64)
-             * np.sin(theta_d[None, :] - theta[:, None])).sum(axis=1)
+    return (np.asarray(adjacency, dtype=np.float64)
+            * np.sin(theta_d[None, :] - theta[:, None])).sum(axis=1)
+
+
+def inertial_spin_update_brute(cur_pos, cur_head, cur_spin, torque, normal, driven, rotation,
+                               speed, time_step, inertia, coupling, friction, temperature, box,
+                               periodic):
+    """One step of the 2D inertial spin model from the torque F_i (N,) (per unit J), in angles.
+
+    γ = η_f/χ;  s(t+dt) = e^{-γ dt} s + (1 - e^{-γ dt})/γ J F + sqrt(χ T (1 - e^{-2γ dt})) ζ
+    (dt J F at γ = 0),  θ(t+dt) = θ + dt s(t+dt)/χ + b;  driven: s(t+dt) = χ b/dt,
+    θ(t+dt) = θ + b;  r(t+dt) = r + v0 dt (cos, sin) θ(t+dt).  Returns (pos, head, spin)."""
+    theta = np.arctan2(cur_head[:, 1], cur_head[:, 0])
     gamma = friction / inertia
     dt = time_step
     decay = np.exp(-gamma * dt)
     gain = dt if gamma == 0 else (1.0 - decay) / gamma
     sd = np.sqrt(inertia * temperature * (1.0 - np.exp(-2.0 * gamma * dt)))
-    spin = decay * cur_spin + gain * coupling * force + sd * normal
+    spin = decay * cur_spin + gain * coupling * torque + sd * normal
     turn = dt * spin / inertia + rotation
     spin = np.where(driven, inertia * rotation / dt, spin)
     turn = np.where(driven, rotation, turn)
