@@ -4,6 +4,7 @@ kernel δ_kτ = delay τ, weights 1 = plain model), per-particle delays, memory 
 the pulse rule and the schema's checks. No ROS.
 """
 import math
+import os
 
 import numpy as np
 import pytest
@@ -65,6 +66,8 @@ VARIANTS = {
     "gamma": lambda tau: dict(memory_kernel="gamma", kernel_mean=tau + 0.5, kernel_shape=2.0),
     "exp_cut": lambda tau: dict(memory_kernel="exponential", kernel_mean=float(tau),
                                 kernel_cutoff=tau + 3),
+    "erlang_cut": lambda tau: dict(memory_kernel="erlang", kernel_mean=tau + 0.5,
+                                   kernel_shape=3.0, kernel_cutoff=tau + 4),
     "leaders": lambda tau: dict(delay=tau, weights="leaders", leader_weight=5.0,
                                 leader_rule="bias", n_leaders=10, turn_angle=0.2),
 }
@@ -83,18 +86,27 @@ def test_composed_equals_brute_force(boundary, tau, variant):
     np.testing.assert_allclose(a.positions, b.positions, rtol=0, atol=1e-11)
 
 
-def test_exponential_recursion_equals_the_long_truncated_kernel():
-    """The exact recursion (kernel_cutoff = 0) against the kernel truncated where a^(K+1) is below
-    1e-15, summed over the ring -- and against the numpy oracle of that sum."""
+@pytest.mark.parametrize("kernel, shape", [("exponential", 2.0), ("erlang", 1.0),
+                                           ("erlang", 3.0)])
+def test_recursive_kernels_equal_their_long_truncation(kernel, shape):
+    """The exact recursions (kernel_cutoff = 0) against the kernel truncated where its tail is
+    below 1e-16, summed over the ring -- and against the numpy oracle of that sum. (erlang with
+    α = 1 is the exponential kernel.)"""
+    from delay_vicsek_ros.engine.delays.kernels import history_lags
+
     for boundary in ("open", "periodic"):
-        base = _base(boundary, memory_kernel="exponential", kernel_mean=3.0, leader_rule="kick",
-                     turn_angle=1.0, initial_headings="random")
+        base = _base(boundary, memory_kernel=kernel, kernel_mean=3.0, kernel_shape=shape,
+                     leader_rule="kick", turn_angle=1.0, initial_headings="random")
         a = _traj(make_params(**base))
-        cut = int(math.ceil(math.log(1e-15) / math.log(0.75)))
+        m = 3.0
+        cut = history_lags(m / (shape + m) if kernel == "erlang" else m / (1 + m), int(shape))
         b = _traj(make_params(**base | dict(kernel_cutoff=cut)))
         c = _traj(make_params(**base | dict(kernel_cutoff=cut)), "brute")
         np.testing.assert_allclose(a.headings, b.headings, atol=1e-11)
         np.testing.assert_allclose(b.headings, c.headings, atol=1e-11)
+        if kernel == "erlang" and shape == 1.0:
+            np.testing.assert_allclose(a.headings, _traj(make_params(
+                **base | dict(memory_kernel="exponential"))).headings, atol=1e-12)
 
 
 # --------------------------------------------------------------------------- exact invariances
@@ -188,6 +200,8 @@ def test_kernel_weights_sum_to_one_with_the_requested_mean():
                            6.0, 1e-3),
                           (dict(memory_kernel="gamma", kernel_mean=theta, kernel_shape=1.0),
                            binned, 1e-6),
+                          (dict(memory_kernel="erlang", kernel_mean=6.0, kernel_shape=4.0,
+                                kernel_cutoff=2000), 6.0, 1e-9),
                           (dict(memory_kernel="delta", kernel_mean=7.0), 7.0, 0.0)):
         w = kernel_weights(make_params(**kw))
         assert abs(w.sum() - 1.0) < 1e-12 and (w >= 0).all()
@@ -288,6 +302,8 @@ def test_composed_fork_and_advance_match_single_steps():
     ({"memory_kernel": "gamma", "kernel_mean": 2.0, "delay": 1}, r"'delay' = 1 with memory_kernel"),
     ({"memory_kernel": "exponential", "kernel_mean": 9000.0}, r"'kernel_mean' = 9000 is too long"),
     ({"memory_kernel": "delta", "delay_distribution": "uniform"}, r"exclude each other"),
+    ({"memory_kernel": "erlang", "kernel_mean": 2.0, "kernel_shape": 2.5},
+     r"'kernel_shape' = 2.5 must be an integer number of stages"),
     ({"weights": "list", "weight_list": [1.0] * 29}, r"'weight_list' has 29 weights.*= 30"),
     ({"weights": "list", "weight_list": [-1.0] + [1.0] * 29}, r"'weight_list' item -1.0 is out "
                                                                r"of range: valid range \[0, "),
@@ -351,3 +367,28 @@ def test_cli_run_with_a_variant_names_it_in_the_bag(tmp_path):
                          capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
     assert "'delays' has 2 delays" in bad.stderr
+
+
+def test_the_cache_code_version_covers_the_part_packages(tmp_path, monkeypatch):
+    """Editing a part's module (engine/neighbours/..., engine/delays/...) changes the code version
+    the experiments' cache is keyed by."""
+    import shutil
+
+    import delay_vicsek_ros
+    from delay_vicsek_ros.experiments import cache
+
+    root = tmp_path / "pkg"
+    src = os.path.dirname(delay_vicsek_ros.__file__)
+    shutil.copytree(src, root / "delay_vicsek_ros", ignore=shutil.ignore_patterns("__pycache__"))
+    fake = root / "delay_vicsek_ros" / "experiments" / "cache.py"
+    monkeypatch.setattr(cache, "__file__", str(fake))
+    versions = []
+    for rel in (None, ("engine", "delays", "ring.py"), ("engine", "neighbours", "metric.py"),
+                ("spec.py",)):
+        if rel is not None:
+            with open(root.joinpath("delay_vicsek_ros", *rel), "a") as fh:
+                fh.write("\n# edited\n")
+        cache.current_code_version.cache_clear()
+        versions.append(cache.current_code_version())
+    cache.current_code_version.cache_clear()
+    assert len(set(versions)) == 4, versions

@@ -4,7 +4,8 @@ At step t (after the commands of step t took effect on the controls and on h(t))
 
 1. neighbour part: S(t) = Σ_{j≠i} n_ij(t) w_j h_j(t) of the newest state, once per step;
 2. delay part: the neighbour term S̃_i from the past sums — S_i(t − τ_i) (per-particle delays,
-   uniform τ included) or Σ_k w_k S_i(t − k) (memory kernel; the exponential one by recursion);
+   uniform τ included) or Σ_k w_k S_i(t − k) (memory kernel; exponential and erlang ones by
+   recursion);
 3. dynamics part: h(t+1), r(t+1) from h(t), r(t), S̃ and the control arrays.
 
 S(s) depends only on the state at step s, so computing it once, for the newest state, and
@@ -23,7 +24,7 @@ import numpy as np
 
 from .brute import delayed_sums_brute
 from .delays.distributions import particle_delays
-from .delays.kernels import history_lags, kernel_decay, kernel_weights
+from .delays.kernels import history_lags, kernel_recursion, kernel_weights
 from .delays.ring import convolve, gather_lags, recurse
 from .initial import straight_history
 from .parts import DYNAMICS, NEIGHBOURS
@@ -69,7 +70,8 @@ class ComposedModel:
             self._sums = oracle_sums
             self.dynamics = dyn.oracle(params, n)
         self.kernel = kernel_weights(params)                       # (K+1,) or None
-        self.decay = kernel_decay(params)                          # a (recursion) or None
+        rec = kernel_recursion(params)                             # (a, α) or None
+        self.decay, self.stages = (None, 0) if rec is None else rec
         self.lags = None
         if self.decay is not None:
             depth = 1
@@ -79,7 +81,8 @@ class ComposedModel:
             self.lags = particle_delays(params, n, variant_rng)
             depth = int(self.lags.max()) + 1 if n else 1
         self.ring = np.zeros((depth, n, 2))                        # ring[s % D] = S(s)
-        self.memory = np.zeros((n, 2)) if self.decay is not None else None
+        # the recursive kernels' filtered sums E_s, s = 0..α−1
+        self.memory = np.zeros((self.stages, n, 2)) if self.decay is not None else None
         self.term = np.zeros((n, 2))                               # S̃ of this step
         self._vec = np.empty((n, 2)) if self.weights is not None else None
 
@@ -96,7 +99,7 @@ class ComposedModel:
         box = p.box_length if p.periodic else None
         self.dynamics.start(positions, headings)
         depth = self.ring.shape[0]
-        lags = history_lags(self.decay) if self.decay is not None else depth - 1
+        lags = history_lags(self.decay, self.stages) if self.decay is not None else depth - 1
         if lags < 1:
             return
         hist_p, hist_h = straight_history(positions, headings, p.speed, lags, box)
@@ -106,8 +109,9 @@ class ComposedModel:
             for k in range(1, lags + 1):
                 self._sums(np.ascontiguousarray(hist_p[k]), vec, s)
                 self.ring[(-k) % depth] = s
-        else:                       # E(−1) = Σ_{k>=1} (1−a) a^(k−1) S(−k), oldest first
-            self._sums(np.ascontiguousarray(hist_p[lags]), vec, self.memory)
+        else:      # the filters run over the history, oldest first, from E_s = S(−H)
+            self._sums(np.ascontiguousarray(hist_p[lags]), vec, s)
+            self.memory[...] = s
             for k in range(lags - 1, 0, -1):
                 self._sums(np.ascontiguousarray(hist_p[k]), vec, s)
                 recurse(self.memory, s, self.decay)
@@ -119,14 +123,17 @@ class ComposedModel:
         self._sums(positions, self._vectors(headings), slot)
         if self.backend == "brute":
             if self.decay is not None:
-                self.memory[...] = self.decay * self.memory + (1.0 - self.decay) * slot
-                self.term[...] = self.memory
+                x = slot
+                for st in range(self.stages):
+                    self.memory[st] = self.decay * self.memory[st] + (1.0 - self.decay) * x
+                    x = self.memory[st]
+                self.term[...] = x
                 return self.term
             hist = self.ring[(t - np.arange(depth)) % depth]   # by lag
             self.term[...] = delayed_sums_brute(hist, self.lags, self.kernel)
         elif self.decay is not None:
             recurse(self.memory, slot, self.decay)
-            return self.memory
+            return self.memory[-1]
         elif self.kernel is not None:
             convolve(self.ring, t, self.kernel, self.term)
         else:
@@ -166,8 +173,9 @@ def variant_summary(params, leaders: np.ndarray) -> dict:
     if w is not None:
         out["influence_weights"] = [float(v) for v in w]
     kern = kernel_weights(params)
-    if kernel_decay(params) is not None:
-        out["kernel_decay"] = float(kernel_decay(params))
+    rec = kernel_recursion(params)
+    if rec is not None:
+        out["kernel_recursion"] = {"decay": float(rec[0]), "stages": int(rec[1])}
     elif kern is not None:
         out["kernel_weights"] = [float(v) for v in kern]
     else:

@@ -132,15 +132,16 @@ class MemoryKernel:
     """Memory kernel w_k, k = 0..K, Σ w_k = 1: ``weights(params) -> (K+1,) float64``;
     ``None`` for the entry ``none`` (no kernel: the delay distribution decides).
 
-    ``decay(params) -> a or None``: when it gives a number, the kernel is the untruncated
-    geometric one, w_k = (1 − a) a^k for k >= 0, and is computed by the exact recursion
-    E(t) = a E(t−1) + (1 − a) S(t) (O(N) per step, no ring); ``weights`` then gives its
-    truncation (the oracle's and the history's)."""
+    ``recursion(params) -> (a, α) or None``: when it gives a pair, the kernel is the untruncated
+    cascade of α geometric filters, w_k = C(k+α−1, k) (1 − a)^α a^k (α = 1: the geometric
+    kernel), and is computed by the exact recursions E_s(t) = a E_s(t−1) + (1 − a) E_{s−1}(t),
+    E_0 = S (O(α N) per step, no ring); ``weights`` then gives its truncation (the oracle's and
+    the provenance's)."""
 
     name: str
     description: str
     weights: Callable[[Any], "np.ndarray | None"]
-    decay: Callable[[Any], "float | None"] | None = None
+    recursion: Callable[[Any], "tuple[float, int] | None"] | None = None
     fields: tuple[Field, ...] = ()
     check: Callable[[Any], None] | None = None
 

@@ -205,6 +205,7 @@ class Simulation:
         self._cap = max(4 * p.n_particles, 64)
         self._noise_u = np.empty(p.n_particles)
         self._spare = (np.empty((p.n_particles, 2)), np.empty((p.n_particles, 2)))
+        self._spare_ring: tuple[np.ndarray, np.ndarray] | None = None
         self._work = self._workspace()
         for cmd in (scenario_commands(p, self.leaders) if commands is None else commands):
             self.schedule(cmd)
@@ -237,6 +238,7 @@ class Simulation:
             new.model = self.model.copy()
         new._noise_u = np.empty_like(self._noise_u)
         new._spare = (np.empty_like(self._spare[0]), np.empty_like(self._spare[1]))
+        new._spare_ring = None
         new._work = new._workspace()
         new._noise_rng = copy.deepcopy(self._noise_rng)
         new.applied = list(self.applied)
@@ -341,12 +343,19 @@ class Simulation:
         cur, old = t % depth, (t + 1) % depth
         rp, rh = st.positions_history, st.headings_history
         noise = self.model.dynamics.draw(self._noise_rng, self.params.n_particles)
-        out_p, out_h = self._spare if depth == 1 else (rp[old], rh[old])
+        if depth == 1:   # (no position ring: the delays are in the sum ring) swap two buffers
+            if self._spare_ring is None or self._spare_ring[0] is rp:
+                self._spare_ring = (np.empty_like(rp), np.empty_like(rh))
+            new_p, new_h = self._spare_ring
+            out_p, out_h = new_p[0], new_h[0]
+        else:
+            new_p, new_h = rp, rh
+            out_p, out_h = rp[old], rh[old]
         self.model.step(t, rp[cur], rh[cur], noise, self._noise_amplitude, self.controls.driven,
                         self.controls.rotation, out_p, out_h)
         if depth == 1:
-            rp[old], rh[old] = out_p, out_h
-        self.state = State(t + 1, rp, rh)
+            self._spare_ring = (rp, rh)
+        self.state = State(t + 1, new_p, new_h)
 
     #: most particle-steps of noise drawn at once by :meth:`advance` (8 MB)
     _BATCH = 1 << 20

@@ -3,8 +3,9 @@
 One ``.npz`` file per realization, named by the SHA-256 of a canonical JSON of everything that
 determines its content: the task kind, the fully resolved parameters (seed included), the reduction
 options and the *code version* — the package version plus a hash of the source files the result
-depends on (engine, parameters, observables, the signal helpers and this package's reduction and
-task code). Editing any of them invalidates the cache instead of silently reusing stale numbers.
+depends on (the engine with its part packages, the parameters and their specs, observables, the
+signal helpers and this package's reduction and task code). Editing any of them invalidates the
+cache instead of silently reusing stale numbers.
 
 Writes are atomic (temporary file + ``os.replace``), so a run killed mid-write leaves no torn
 entry; an unreadable entry is treated as missing.
@@ -25,7 +26,7 @@ __all__ = ["code_version", "current_code_version", "use_code_version", "task_key
 
 DEFAULT_CACHE_DIR = os.path.join(".cache", "delay_vicsek_ros")
 
-_SOURCES = ("engine", "params.py", "observables.py", os.path.join("analysis", "signal.py"),
+_SOURCES = ("engine", "params.py", "spec.py", "observables.py", os.path.join("analysis", "signal.py"),
             os.path.join("experiments", "summaries.py"), os.path.join("experiments", "tasks.py"))
 
 
@@ -57,8 +58,8 @@ def current_code_version() -> str:
     h = hashlib.sha256()
     for rel in _SOURCES:
         path = os.path.join(root, rel)
-        files = ([os.path.join(path, f) for f in sorted(os.listdir(path)) if f.endswith(".py")]
-                 if os.path.isdir(path) else [path])
+        files = (sorted(os.path.join(d, f) for d, _, names in os.walk(path) for f in names
+                        if f.endswith(".py")) if os.path.isdir(path) else [path])
         for f in files:
             h.update(os.path.relpath(f, root).encode())
             with open(f, "rb") as fh:

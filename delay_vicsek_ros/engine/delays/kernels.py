@@ -11,14 +11,19 @@ untruncated exponential; up to the truncation for the others).
   E(t) = a E(t−1) + (1 − a) S(t) — O(N) per step and no ring; the history t < 0 enters through
   E(−1), built from the straight-motion history back to the lag H where a^H < 1e-16.
   ``kernel_cutoff`` = K > 0: truncated at K and renormalised, computed as a sum over the ring.
+* ``erlang``: w_k = C(k+α−1, k) (1 − a)^α a^k, a = m / (α + m), α = ``kernel_shape`` an integer:
+  the discrete Erlang (negative binomial) kernel, α geometric stages in series -- the discrete
+  twin of a gamma law with integer shape (mean m, peak near m (α − 1)/α). ``kernel_cutoff`` = 0:
+  untruncated, by the exact cascade of α recursions E_s(t) = a E_s(t−1) + (1 − a) E_{s−1}(t),
+  E_0 = S -- O(α N) per step, no ring; K > 0: truncated at K, renormalised, over the ring.
 * ``gamma``: w_k ∝ F(k + ½) − F(k − ½) (F(−½) := 0), F the gamma distribution's CDF with shape
   α = ``kernel_shape`` and scale m/α (mean m, a peak at m (α − 1)/α for α > 1); truncated at
   K = ``kernel_cutoff`` or, for 0, at the first K whose tail 1 − F(K + ½) < 1e-9; renormalised.
 * ``list``: w_k from ``kernel_weights`` (k = 0, 1, ...); they must sum to 1 (|Σ − 1| <= 1e-9).
 
 Cost: the ring kernels cost one neighbour sum per step plus K' (N, 2) multiply-adds, K' the
-number of non-zero weights (:func:`.ring.convolve`); the recursion costs one neighbour sum plus
-one (N, 2) update.
+number of non-zero weights (:func:`.ring.convolve`); the recursions cost one neighbour sum plus
+α (N, 2) updates.
 """
 from __future__ import annotations
 
@@ -30,7 +35,7 @@ from ...spec import Field, ParameterError, Spec, parse_list
 from ..parts import MEMORY_KERNELS, MemoryKernel
 from .distributions import MAX_DELAY, MAX_RING_BYTES
 
-__all__ = ["kernel_weights", "kernel_decay", "history_lags"]
+__all__ = ["kernel_weights", "kernel_recursion", "history_lags"]
 
 KERNEL_MEAN = Field("kernel_mean", 0.0, Spec("m", "mean lag of the memory kernel (delta: its lag)",
                                              "steps", low=0.0, high=MAX_DELAY))
@@ -53,17 +58,33 @@ def kernel_weights(params) -> np.ndarray | None:
     return MEMORY_KERNELS[params.memory_kernel].weights(params)
 
 
-def kernel_decay(params) -> float | None:
-    """a of the exact exponential recursion, or None when the kernel is a sum over the ring."""
+def kernel_recursion(params) -> tuple[float, int] | None:
+    """(a, α) of the exact recursive kernels, or None when the kernel is a sum over the ring."""
     k = MEMORY_KERNELS[params.memory_kernel]
-    return None if k.decay is None else k.decay(params)
+    return None if k.recursion is None else k.recursion(params)
 
 
-def history_lags(decay: float) -> int:
-    """H with a^H < HISTORY_TAIL: how far back E(−1) reads the straight-motion history."""
+def _cascade_log_weights(a: float, stages: int, lags: np.ndarray) -> np.ndarray:
+    """log w_k of the cascade of ``stages`` geometric filters: C(k+α−1, k) (1 − a)^α a^k."""
+    from scipy.special import gammaln
+
+    return (gammaln(lags + stages) - gammaln(stages) - gammaln(lags + 1.0)
+            + stages * math.log1p(-a) + lags * math.log(a))
+
+
+def history_lags(decay: float, stages: int = 1) -> int:
+    """H beyond which the recursive kernel's weights sum to less than HISTORY_TAIL: how far
+    back the filtered sums E_s(−1) read the straight-motion history (MAX_DELAY + 1 if beyond)."""
     if decay <= 0.0:
         return 1
-    return max(1, int(math.ceil(math.log(HISTORY_TAIL) / math.log(decay))))
+    if stages == 1:
+        return max(1, int(math.ceil(math.log(HISTORY_TAIL) / math.log(decay))))
+    k = np.arange(MAX_DELAY + 2, dtype=np.float64)
+    ratio = decay * (k + stages) / (k + 1.0)          # w_{k+1} / w_k, falling below 1
+    with np.errstate(divide="ignore"):
+        bound = _cascade_log_weights(decay, stages, k) - np.log1p(-np.minimum(ratio, 1.0))
+    ok = np.flatnonzero((ratio < 1.0) & (bound < math.log(HISTORY_TAIL)))
+    return int(ok[0]) if ok.size else MAX_DELAY + 1
 
 
 def _a(p) -> float:
@@ -74,6 +95,19 @@ def _exponential(p):
     a = _a(p)
     K = p.kernel_cutoff if p.kernel_cutoff > 0 else history_lags(a)
     w = (1.0 - a) * a ** np.arange(K + 1, dtype=np.float64)
+    return w / w.sum()
+
+
+def _erlang_a(p) -> float:
+    return p.kernel_mean / (p.kernel_shape + p.kernel_mean)
+
+
+def _erlang(p):
+    a, stages = _erlang_a(p), int(p.kernel_shape)
+    if a == 0.0:
+        return np.ones(1)
+    K = p.kernel_cutoff if p.kernel_cutoff > 0 else history_lags(a, stages)
+    w = np.exp(_cascade_log_weights(a, stages, np.arange(K + 1, dtype=np.float64)))
     return w / w.sum()
 
 
@@ -141,6 +175,14 @@ def _check(p) -> None:
             raise ParameterError(f"parameter 'kernel_weights' must sum to 1 (within "
                                  f"{SUM_TOLERANCE:g}), got sum {float(w.sum())!r} of {n_items} "
                                  "weights")
+    if kern == "erlang" and (p.kernel_shape != int(p.kernel_shape) or p.kernel_shape > 100):
+        raise ParameterError(f"parameter 'kernel_shape' = {p.kernel_shape:g} must be an integer "
+                             "number of stages in [1, 100] for memory_kernel = 'erlang'")
+    if kern == "erlang" and p.kernel_cutoff == 0 and \
+            history_lags(_erlang_a(p), int(p.kernel_shape)) > MAX_DELAY:
+        raise ParameterError(f"parameter 'kernel_mean' = {p.kernel_mean:g} is too long for the "
+                             f"untruncated erlang kernel (history > {MAX_DELAY} steps): "
+                             "lower it or set kernel_cutoff")
     if kern == "exponential" and p.kernel_cutoff == 0 and history_lags(_a(p)) > MAX_DELAY:
         raise ParameterError(f"parameter 'kernel_mean' = {p.kernel_mean:g} is too long for the "
                              f"untruncated exponential kernel (history > {MAX_DELAY} steps): "
@@ -150,7 +192,8 @@ def _check(p) -> None:
         raise ParameterError(f"memory_kernel = 'gamma' with kernel_mean = {p.kernel_mean:g}, "
                              f"kernel_shape = {p.kernel_shape:g} has a tail beyond "
                              f"{MAX_DELAY} steps: set kernel_cutoff <= {MAX_DELAY}")
-    if kern in ("delta", "gamma", "list") or (kern == "exponential" and p.kernel_cutoff > 0):
+    if kern in ("delta", "gamma", "list") or (kern in ("exponential", "erlang")
+                                               and p.kernel_cutoff > 0):
         depth = len(MEMORY_KERNELS[kern].weights(p))
         if depth * p.n_particles * 16 > MAX_RING_BYTES:
             raise ParameterError(
@@ -165,8 +208,13 @@ MEMORY_KERNELS.register(MemoryKernel("delta", "w_k = δ(k, kernel_mean): delay k
                                      _delta, fields=(KERNEL_MEAN,)))
 MEMORY_KERNELS.register(MemoryKernel(
     "exponential", "w_k = (1-a) a^k, a = m/(1+m)", _exponential,
-    decay=lambda p: _a(p) if p.kernel_cutoff == 0 else None,
+    recursion=lambda p: (_a(p), 1) if p.kernel_cutoff == 0 else None,
     fields=(KERNEL_MEAN, KERNEL_CUTOFF)))
+MEMORY_KERNELS.register(MemoryKernel(
+    "erlang", "α = kernel_shape geometric stages in series (negative binomial), mean m",
+    _erlang,
+    recursion=lambda p: (_erlang_a(p), int(p.kernel_shape)) if p.kernel_cutoff == 0 else None,
+    fields=(KERNEL_MEAN, KERNEL_SHAPE, KERNEL_CUTOFF)))
 MEMORY_KERNELS.register(MemoryKernel(
     "gamma", "discretised gamma law, mean kernel_mean, shape kernel_shape", _gamma,
     fields=(KERNEL_MEAN, KERNEL_SHAPE, KERNEL_CUTOFF)))

@@ -2,7 +2,8 @@
 
 ``ring[s % D]`` (D, N, 2) holds S(s) = Σ_{j≠i} n_ij(s) w_j h_j(s) for the last D steps s; S(t)
 is computed once per step for the newest state (after the commands of step t), so every delay
-part costs one neighbour sum per step plus the work below.
+part costs one neighbour sum per step plus the work below. (The recursive kernels keep α
+filtered sums instead of a ring.)
 """
 from __future__ import annotations
 
@@ -59,8 +60,14 @@ def convolve(ring, t, weights, out):
 
 @njit(cache=True)
 def recurse(memory, sums, decay):
-    """memory <- a memory + (1 − a) sums: the exponential kernel's exact recursion."""
+    """The cascade E_s <- a E_s + (1 − a) E_{s−1}, s = 0..α−1, E_{−1} = ``sums`` (N,2);
+    ``memory`` (α, N, 2): the geometric (α = 1) and discrete Erlang kernels' exact recursion."""
     b = 1.0 - decay
-    for i in range(memory.shape[0]):
-        memory[i, 0] = decay * memory[i, 0] + b * sums[i, 0]
-        memory[i, 1] = decay * memory[i, 1] + b * sums[i, 1]
+    for i in range(sums.shape[0]):
+        x = sums[i, 0]
+        y = sums[i, 1]
+        for s in range(memory.shape[0]):
+            x = decay * memory[s, i, 0] + b * x
+            y = decay * memory[s, i, 1] + b * y
+            memory[s, i, 0] = x
+            memory[s, i, 1] = y
