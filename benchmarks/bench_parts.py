@@ -4,11 +4,12 @@ the uniform-delay step, at N = 10⁴, periodic, ρ0 = 4, η = 0.1, v0 = 0.5, one
 1. **Paper path vs main**: main's ``engine/kernel.py`` is read from git (``git show REV:...``,
    default the ``main`` branch) as a separate, uncached module, and advances the same flock
    (τ = 5, polarized start, same noise draws) as the current fused step (now composed of the
-   parts' modules and taking one Workspace) in alternating rounds. The trajectories must agree
+   parts' modules and taking one Workspace) in alternating rounds of one step (the load of this
+   shared machine changes within milliseconds: fine alternation keeps the ratios fair). The trajectories must agree
    bit for bit; the ratio is the median of the per-round ratios.
 2. **Variants vs the uniform delay**: ``Simulation.step`` of the paper's model (τ = 5) and of the
    variants (per-particle delays uniform on [0, 10] and on [5, 5], memory kernels of mean 5,
-   leader weights), all from the same seed, in alternating rounds of 5 steps; each variant's
+   leader weights), all from the same seed, in alternating rounds of one step; each variant's
    figure is the median over rounds of its time / the paper path's time in that round (and the
    ratio of the best rounds). [5, 5] gives the paper path's trajectory bit for bit, so its ratio
    is the composed step's overhead alone; the others move differently, and the cost of a step
@@ -114,6 +115,9 @@ VARIANTS = {
                                                  kernel_mean=5.0, kernel_shape=2.0),
     "memory kernel exponential, mean 5 (recursion)": dict(delay=0, memory_kernel="exponential",
                                                           kernel_mean=5.0),
+    "memory kernel erlang, mean 5, 2 stages (recursion)": dict(delay=0, memory_kernel="erlang",
+                                                               kernel_mean=5.0,
+                                                               kernel_shape=2.0),
     "leader weights w_L = 5, 100 bias leaders": dict(weights="leaders", leader_weight=5.0,
                                                      leader_rule="bias", n_leaders=100,
                                                      turn_angle=0.01),
@@ -167,17 +171,17 @@ def main() -> None:
     except (OSError, subprocess.CalledProcessError) as exc:
         sys.exit(f"cannot read {KERNEL} at {args.rev} from git: {exc}")
     n = 10_000
-    rounds = 4 if args.quick else 30
+    rounds = 20 if args.quick else 300
     load0 = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
         old = _load(old_src, "kernel_main", tmp)
-        paper = paper_vs_main(old, n, rounds, 5)
+        paper = paper_vs_main(old, n, rounds, 1)
     print(f"paper path at N = 1e4: main {paper['main_best_ns']} ns (median "
           f"{paper['main_median_ns']}), current {paper['current_best_ns']} ns (median "
           f"{paper['current_median_ns']}); current / main = "
           f"{paper['current_over_main_median_of_round_ratios']} (median of round ratios); "
           f"bit-identical: {paper['bit_identical_trajectories']}", flush=True)
-    var = variants_vs_uniform(n, rounds, 5)
+    var = variants_vs_uniform(n, rounds, 1)
     for name, r in var.items():
         print(f"{name:48s} {r['best_ns']:7.1f} ns (median {r['median_ns']:7.1f}); "
               f"x{r['over_paper_path_median_of_round_ratios']} of the paper path (median of "

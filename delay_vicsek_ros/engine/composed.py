@@ -25,7 +25,7 @@ import numpy as np
 from .brute import delayed_sums_brute
 from .delays.distributions import particle_delays
 from .delays.kernels import history_lags, kernel_recursion, kernel_weights
-from .delays.ring import convolve, gather_lags, recurse
+from .delays.ring import convolve, gather_by_delay, recurse, store_by_delay
 from .initial import straight_history
 from .parts import DYNAMICS, NEIGHBOURS
 from .weights import influence_weights
@@ -81,6 +81,10 @@ class ComposedModel:
             self.lags = particle_delays(params, n, variant_rng)
             depth = int(self.lags.max()) + 1 if n else 1
         self.ring = np.zeros((depth, n, 2))                        # ring[s % D] = S(s)
+        # compiled per-particle delays: the ring's slabs hold the particles sorted by delay
+        self.order = (np.argsort(self.lags, kind="stable").astype(np.int64)
+                      if self.lags is not None and backend == "cells" else None)
+        self._scratch = np.zeros((n, 2))
         # the recursive kernels' filtered sums E_s, s = 0..α−1
         self.memory = np.zeros((self.stages, n, 2)) if self.decay is not None else None
         self.term = np.zeros((n, 2))                               # S̃ of this step
@@ -108,7 +112,7 @@ class ComposedModel:
         if self.decay is None:
             for k in range(1, lags + 1):
                 self._sums(np.ascontiguousarray(hist_p[k]), vec, s)
-                self.ring[(-k) % depth] = s
+                self._store(self.ring[(-k) % depth], s)
         else:      # the filters run over the history, oldest first, from E_s = S(−H)
             self._sums(np.ascontiguousarray(hist_p[lags]), vec, s)
             self.memory[...] = s
@@ -116,10 +120,21 @@ class ComposedModel:
                 self._sums(np.ascontiguousarray(hist_p[k]), vec, s)
                 recurse(self.memory, s, self.decay)
 
+    def _store(self, slab: np.ndarray, sums: np.ndarray) -> None:
+        if self.order is None:
+            slab[...] = sums
+        else:
+            store_by_delay(slab, sums, self.order)
+
     def neighbour_term(self, t: int, positions: np.ndarray, headings: np.ndarray) -> np.ndarray:
         """S(t) into the ring, then S̃(t) (N,2) of the delay part."""
         depth = self.ring.shape[0]
         slot = self.ring[t % depth]
+        if self.order is not None:             # compiled per-particle delays
+            self._sums(positions, self._vectors(headings), self._scratch)
+            store_by_delay(slot, self._scratch, self.order)
+            gather_by_delay(self.ring, t, self.lags, self.order, self.term)
+            return self.term
         self._sums(positions, self._vectors(headings), slot)
         if self.backend == "brute":
             if self.decay is not None:
@@ -134,10 +149,8 @@ class ComposedModel:
         elif self.decay is not None:
             recurse(self.memory, slot, self.decay)
             return self.memory[-1]
-        elif self.kernel is not None:
-            convolve(self.ring, t, self.kernel, self.term)
         else:
-            gather_lags(self.ring, t, self.lags, self.term)
+            convolve(self.ring, t, self.kernel, self.term)
         return self.term
 
     def step(self, t, cur_pos, cur_head, noise, eta, driven, rotation, out_pos, out_head):
@@ -152,6 +165,7 @@ class ComposedModel:
         new.ring = self.ring.copy()
         new.memory = None if self.memory is None else self.memory.copy()
         new.term = self.term.copy()
+        new._scratch = self._scratch.copy()
         new._vec = None if self._vec is None else self._vec.copy()
         new.dynamics = self.dynamics.copy()
         if self.backend == "cells":   # own scratch: rebuild the neighbour kernel

@@ -1,6 +1,7 @@
 """Compiled delay parts on the ring of past neighbour sums.
 
-``ring[s % D]`` (D, N, 2) holds S(s) = Σ_{j≠i} n_ij(s) w_j h_j(s) for the last D steps s; S(t)
+``ring[s % D]`` (D, N, 2) holds S(s) = Σ_{j≠i} n_ij(s) w_j h_j(s) for the last D steps s (for
+per-particle delays with the particles sorted by delay, :func:`store_by_delay`); S(t)
 is computed once per step for the newest state (after the commands of step t), so every delay
 part costs one neighbour sum per step plus the work below. (The recursive kernels keep α
 filtered sums instead of a ring.)
@@ -10,17 +11,30 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["gather_lags", "convolve", "recurse"]
+__all__ = ["store_by_delay", "gather_by_delay", "convolve", "recurse"]
 
 
 @njit(cache=True)
-def gather_lags(ring, t, lags, out):
-    """out[i] = S_i(t − τ_i) = ring[(t − lags[i]) % D, i]   (per-particle delays)."""
+def store_by_delay(slab, sums, order):
+    """slab[q] = sums[order[q]]: S(s) stored with the particles sorted by their delay
+    (``order`` = a stable argsort of τ_i), so that :func:`gather_by_delay` reads each past slab
+    in one contiguous block per delay class instead of a sparse pick across the whole slab."""
+    for q in range(order.shape[0]):
+        i = order[q]
+        slab[q, 0] = sums[i, 0]
+        slab[q, 1] = sums[i, 1]
+
+
+@njit(cache=True)
+def gather_by_delay(ring, t, lags, order, out):
+    """out[i] = S_i(t − τ_i) from a ring stored by :func:`store_by_delay` (per-particle
+    delays): particle i = order[q] reads row q of slab (t − τ_i) mod D."""
     depth = ring.shape[0]
-    for i in range(lags.shape[0]):
+    for q in range(order.shape[0]):
+        i = order[q]
         k = (t - lags[i]) % depth
-        out[i, 0] = ring[k, i, 0]
-        out[i, 1] = ring[k, i, 1]
+        out[i, 0] = ring[k, q, 0]
+        out[i, 1] = ring[k, q, 1]
 
 
 @njit(cache=True)
