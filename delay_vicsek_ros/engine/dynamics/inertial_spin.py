@@ -103,46 +103,89 @@ def spin_coefficients(time_step: float, inertia: float, friction: float, tempera
 
 @njit(cache=True)
 def inertial_spin_update(cur_pos, cur_head, spin, sums, normal, driven, rotation, speed, dt,
-                         inertia, coupling, decay, gain, noise_sd, box, periodic, out_pos,
+                         inertia, coupling, decay, gain, noise_sd, box, periodic, C, S, out_pos,
                          out_head):
     """One step of the scheme above: ``spin`` (N,) s(t) → s(t+dt) in place; writes h(t+dt),
     r(t+dt) into ``out_head``, ``out_pos`` (N,2). ``sums`` (N,2) = S̃_i, ``normal`` (N,)
     standard normal draws, ``driven`` (N,) bool, ``rotation`` (N,) b_i rad; (decay, gain,
-    noise_sd) from :func:`spin_coefficients`. Periodic positions are wrapped into [0, L)."""
+    noise_sd) from :func:`spin_coefficients`; ``C``, ``S`` (N,) scratch (cos, sin of the turns).
+    Periodic positions are wrapped into [0, L).
+
+    Two branch-free loops over flat views (selects instead of ifs), so that LLVM vectorizes
+    them: the spins and the cos/sin of the turns, then the rotation and the move. Turns beyond
+    SINCOS_RANGE and positions more than a box away are redone in a second pass.
+    """
     n = cur_pos.shape[0]
+    ch = cur_head.reshape(2 * n)
+    g = sums.reshape(2 * n)
+    dr = driven.view(np.uint8)
+    kick = gain * coupling
+    inv_inertia = 1.0 / inertia
+    wide = 0
+    for i in range(n):
+        b = rotation[i]
+        free = dr[i] == 0
+        torque = ch[2 * i] * g[2 * i + 1] - ch[2 * i + 1] * g[2 * i]   # Σ_j sin(θ_j − θ_i)
+        s_free = decay * spin[i] + kick * torque + noise_sd * normal[i]
+        spin[i] = s_free if free else inertia * b / dt
+        turn = dt * s_free * inv_inertia + b if free else b
+        c, sn = fast_sincos(turn)
+        C[i] = c
+        S[i] = sn
+        wide += 0 if abs(turn) < SINCOS_RANGE else 1
+    cp = cur_pos.reshape(2 * n)
+    op = out_pos.reshape(2 * n)
+    oh = out_head.reshape(2 * n)
     step = speed * dt
     for i in range(n):
-        hx = cur_head[i, 0]
-        hy = cur_head[i, 1]
-        b = rotation[i]
-        if driven[i]:
-            s = inertia * b / dt
-            turn = b
-        else:
-            torque = hx * sums[i, 1] - hy * sums[i, 0]           # Σ_j sin(θ_j − θ_i)
-            s = decay * spin[i] + gain * coupling * torque + noise_sd * normal[i]
-            turn = dt * s / inertia + b
-        spin[i] = s
-        if abs(turn) < SINCOS_RANGE:
-            c, sn = fast_sincos(turn)
-        else:
-            c, sn = math.cos(turn), math.sin(turn)
+        hx = ch[2 * i]
+        hy = ch[2 * i + 1]
+        c = C[i]
+        sn = S[i]
         nx = c * hx - sn * hy
         ny = sn * hx + c * hy
         inv = 1.0 / math.sqrt(nx * nx + ny * ny)              # keep |h| = 1 against rounding
         nx *= inv
         ny *= inv
-        out_head[i, 0] = nx
-        out_head[i, 1] = ny
-        x = cur_pos[i, 0] + step * nx
-        y = cur_pos[i, 1] + step * ny
+        oh[2 * i] = nx
+        oh[2 * i + 1] = ny
+        x = cp[2 * i] + step * nx
+        y = cp[2 * i + 1] + step * ny
         if periodic:
-            x -= box * math.floor(x / box)
-            y -= box * math.floor(y / box)
             x = x - box if x >= box else x
+            x = x + box if x < 0.0 else x
             y = y - box if y >= box else y
-        out_pos[i, 0] = x
-        out_pos[i, 1] = y
+            y = y + box if y < 0.0 else y
+            wide += 0 if (0.0 <= x) & (x < box) & (0.0 <= y) & (y < box) else 1
+        op[2 * i] = x
+        op[2 * i + 1] = y
+    if wide:
+        _second_pass(cur_pos, cur_head, spin, driven, rotation, step, dt, inertia, box,
+                     periodic, out_pos, out_head)
+
+
+@njit(cache=True)
+def _second_pass(cur_pos, cur_head, spin, driven, rotation, step, dt, inertia, box, periodic,
+                 out_pos, out_head):
+    """Redo, with libm and a full wrap, the particles whose turn is beyond SINCOS_RANGE or whose
+    position left the box by more than one side (the spins are already updated)."""
+    for i in range(cur_pos.shape[0]):
+        turn = rotation[i] if driven[i] else dt * spin[i] * (1.0 / inertia) + rotation[i]
+        if not abs(turn) < SINCOS_RANGE:
+            c, sn = math.cos(turn), math.sin(turn)
+            hx, hy = cur_head[i, 0], cur_head[i, 1]
+            nx, ny = c * hx - sn * hy, sn * hx + c * hy
+            inv = 1.0 / math.sqrt(nx * nx + ny * ny)
+            out_head[i, 0], out_head[i, 1] = nx * inv, ny * inv
+            out_pos[i, 0] = cur_pos[i, 0] + step * out_head[i, 0]
+            out_pos[i, 1] = cur_pos[i, 1] + step * out_head[i, 1]
+        if periodic:
+            for d in range(2):
+                v = out_pos[i, d]
+                if not (0.0 <= v < box):
+                    v -= box * math.floor(v / box)
+                    v = v - box if v >= box else v
+                    out_pos[i, d] = v + box if v < 0.0 else v
 
 
 class InertialSpinDynamics:
@@ -164,6 +207,7 @@ class InertialSpinDynamics:
             self.dt, self.inertia, self.friction, self.temperature)
         self.spins = np.zeros(n)
         self._z = np.empty(n)
+        self._C, self._S = np.empty(n), np.empty(n)
 
     def draw(self, rng: np.random.Generator, n: int) -> np.ndarray:
         return rng.standard_normal(out=self._z)
@@ -174,14 +218,14 @@ class InertialSpinDynamics:
     def step(self, cur_pos, cur_head, sums, noise, eta, driven, rotation, out_pos, out_head):
         inertial_spin_update(cur_pos, cur_head, self.spins, sums, noise, driven, rotation,
                              self.speed, self.dt, self.inertia, self.coupling, self.decay,
-                             self.gain, self.noise_sd, self.box, self.periodic, out_pos,
-                             out_head)
+                             self.gain, self.noise_sd, self.box, self.periodic, self._C,
+                             self._S, out_pos, out_head)
 
     def copy(self) -> "InertialSpinDynamics":
         new = object.__new__(type(self))
         new.__dict__.update(self.__dict__)
         new.spins = self.spins.copy()
-        new._z = np.empty_like(self._z)
+        new._z, new._C, new._S = (np.empty_like(a) for a in (self._z, self._C, self._S))
         return new
 
     def extra(self) -> dict:
