@@ -196,7 +196,7 @@ def _check_list(key: str, spec: Spec, value: Any) -> str:
         items = parse_list(key, value, spec.items)
     else:
         raise ParameterError(f"parameter '{key}' must be {spec.range_text()}, got {value!r}")
-    item_spec = dataclasses.replace(spec, items="")
+    item_spec = spec.item_spec()
     for v in items:
         if not math.isfinite(v):
             raise ParameterError(f"parameter '{key}' item {v!r} must be finite, in "

@@ -32,8 +32,9 @@ class Spec:
 
     ``items`` ("int" or "float") marks a *list* parameter: its value is a string of
     comma-separated numbers (``"3,5,5"``; YAML lists and ``[3, 5, 5]`` are accepted and
-    normalised to that string, so a ROS node declares it as a plain string parameter); ``low`` /
-    ``high`` then bound every item.
+    normalised to that string, so a ROS node declares it as a plain string parameter);
+    ``item_low`` / ``item_high`` bound every item (``low`` / ``high`` stay None: the parameter
+    itself is a string).
     """
 
     symbol: str
@@ -45,20 +46,26 @@ class Spec:
     live: bool = False                # may change while a simulation runs (ROS on-set callback)
     low_open: bool = False            # lower bound exclusive
     items: str = ""                   # "int" | "float": a comma-separated list of numbers
+    item_low: float | None = None     # inclusive bounds of every item of a list parameter
+    item_high: float | None = None
 
     def range_text(self) -> str:
         if self.choices:
             return "one of " + ", ".join(repr(c) for c in self.choices)
-        if self.low is None and self.high is None:
-            rng = "any"
-        else:
-            lo = "-inf" if self.low is None else _fmt(self.low)
-            hi = "inf" if self.high is None else _fmt(self.high)
-            rng = f"{'(' if self.low_open else '['}{lo}, {hi}]"
         if self.items:
             kind = "integers" if self.items == "int" else "numbers"
-            return f"comma-separated {kind} in {rng} (empty: unset)"
-        return rng
+            return (f"comma-separated {kind} in {self.item_spec().range_text()} "
+                    "(empty: unset)")
+        if self.low is None and self.high is None:
+            return "any"
+        lo = "-inf" if self.low is None else _fmt(self.low)
+        hi = "inf" if self.high is None else _fmt(self.high)
+        return f"{'(' if self.low_open else '['}{lo}, {hi}]"
+
+    def item_spec(self) -> "Spec":
+        """The spec of one item of a list parameter (its bounds as a number's)."""
+        return Spec(self.symbol, self.description, self.unit, low=self.item_low,
+                    high=self.item_high)
 
 
 @dataclass(frozen=True)

@@ -20,8 +20,8 @@ LEADER_WEIGHT = Field("leader_weight", 1.0, Spec(
     "w_L", "influence weight of the leaders for weights = leaders (the others weigh 1)",
     low=0.0, high=1e6))
 WEIGHT_LIST = Field("weight_list", "", Spec(
-    "w_j", "one influence weight per particle for weights = list", low=0.0, high=1e6,
-    items="float"))
+    "w_j", "one influence weight per particle for weights = list", items="float",
+    item_low=0.0, item_high=1e6))
 
 
 def influence_weights(params, leaders: np.ndarray) -> np.ndarray | None:

@@ -36,7 +36,7 @@ DELAY_MAX = Field("delay_max", 0, Spec("τ_max", "largest delay of delay_distrib
 DELAY_MEAN = Field("delay_mean", 0.0, Spec("⟨τ⟩", "mean delay of delay_distribution = geometric "
                                                   "or poisson (before the cut-off)", **_F))
 DELAYS = Field("delays", "", Spec("τ_i", "one delay per particle for delay_distribution = list",
-                                  items="int", **_F))
+                                  "steps", items="int", item_low=0, item_high=MAX_DELAY))
 
 
 def particle_delays(params, n: int, rng: np.random.Generator) -> np.ndarray:

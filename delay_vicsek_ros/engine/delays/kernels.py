@@ -47,7 +47,8 @@ KERNEL_CUTOFF = Field("kernel_cutoff", 0, Spec("K", "largest lag of exponential 
                                                "steps", low=0, high=MAX_DELAY))
 KERNEL_WEIGHTS = Field("kernel_weights", "", Spec("w_k", "kernel weights w_0, w_1, ... for "
                                                          "memory_kernel = list (sum 1)",
-                                                  low=0.0, high=1.0, items="float"))
+                                                  items="float", item_low=0.0,
+                                                  item_high=1.0))
 SUM_TOLERANCE = 1e-9
 GAMMA_TAIL = 1e-9
 HISTORY_TAIL = 1e-16

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 from numba import njit
 
-from ...spec import Field, Spec  # noqa: F401  (the metric part uses the core field 'radius')
 from ..brute import adjacency_brute
 from ..parts import NEIGHBOURS, NeighbourPart
 from .metric_simd import ROW_SPLIT, _coord_cell, _sort_into_cells, cell_grid, metric_sums_simd
