@@ -57,6 +57,35 @@ def test_plain_twin_equals_simd_bit_for_bit(periodic):
             assert np.array_equal(out[0], out[1]), (seed, cap)
 
 
+def test_plain_step_equals_the_fused_simd_step_bit_for_bit():
+    """The paper's fused step (SIMD sums + Vicsek update) against the readable composition:
+    the plain-numba sums of the delayed state, then the Vicsek update -- every bit, with
+    driven and biased leaders and noise."""
+    from delay_vicsek_ros.engine.dynamics.vicsek_kernel import vicsek_update
+    from delay_vicsek_ros.engine.kernel import step_cells
+
+    for seed, periodic in ((0, True), (1, False), (2, True)):
+        rng = np.random.default_rng(seed)
+        n, L = 500, 11.0
+        cur_p, del_p = rng.random((n, 2)) * L, rng.random((n, 2)) * L
+        ang = rng.uniform(-np.pi, np.pi, (2, n))
+        cur_h = np.stack([np.cos(ang[0]), np.sin(ang[0])], 1)
+        del_h = np.stack([np.cos(ang[1]), np.sin(ang[1])], 1)
+        u = rng.random(n)
+        driven = rng.random(n) < 0.1
+        rotation = np.where(rng.random(n) < 0.2, 0.3, 0.0)
+        box = L if periodic else 1.0
+        ws = make_workspace(n, 4 * n, 1.0, box, periodic)
+        fused = np.empty((n, 2)), np.empty((n, 2))
+        step_cells(cur_p, cur_h, del_p, del_h, u, 0.4, driven, rotation, 0.3, *fused, ws)
+        sums = np.empty((n, 2))
+        metric_sums_plain(del_p, del_h, make_workspace(n, 4 * n, 1.0, box, periodic), sums)
+        plain = np.empty((n, 2)), np.empty((n, 2))
+        vicsek_update(cur_p, cur_h, sums, u, 0.4, driven, rotation, 0.3, box, periodic,
+                      np.empty(n), np.empty(n), *plain)
+        assert np.array_equal(fused[0], plain[0]) and np.array_equal(fused[1], plain[1])
+
+
 # --------------------------------------------------------------------------- oracle
 VARIANTS = {
     "width0": lambda tau: dict(delay_distribution="uniform", delay_min=tau, delay_max=tau),
