@@ -2,7 +2,8 @@
 Nat. Phys. 10, 691 (2014)) as a dynamics part, optionally delayed like the Vicsek model.
 
     dθ_i/dt = s_i / χ
-    ds_i/dt = J Σ_j n_ij sin(θ_j(t−τ) − θ_i(t)) − (η_f/χ) s_i + ξ_i,   ⟨ξ_i(t) ξ_j(t')⟩ = 2 η_f T δ_ij δ(t−t')
+    ds_i/dt = J Σ_j n_ij sin(θ_j(t−τ) − θ_i(t)) − (η_f/χ) s_i + ξ_i
+    ⟨ξ_i(t) ξ_j(t')⟩ = 2 η_f T δ_ij δ(t−t')
     dr_i/dt = v0 (cos θ_i, sin θ_i)
 
 s_i is the spin (the generator of rotations of the velocity), χ the inertia, J the alignment
@@ -189,7 +190,7 @@ def _second_pass(cur_pos, cur_head, spin, driven, rotation, step, dt, inertia, b
 
 
 class InertialSpinDynamics:
-    """The compiled inertial spin update (the dynamics-part contract, :class:`..parts.DynamicsPart`).
+    """The compiled inertial spin update (the contract of :class:`..parts.DynamicsPart`).
 
     ``spins`` (N,): s_i(t), 0 at t = 0 (set by :meth:`start`).
     """

@@ -402,8 +402,8 @@ def topological_sums_into(pos, vectors, k, box, periodic, work: TopologicalWorks
     arrays of ``work`` (its ``neighbours`` then hold the lists). ``pos`` and ``vectors`` (N, 2)
     C-contiguous float64; positions of a periodic box in [0, L). No checks (the hot path)."""
     _sums_kernel(pos, vectors, k, box, periodic, work.max_cells, OCCUPANCY, work.cell,
-                 work.start, work.order, work.sorted_pos, work.neighbours, work.best_d2, work.cand_d2,
-                 work.cand_j, work.pick_d2, work.pick_j, sums)
+                 work.start, work.order, work.sorted_pos, work.neighbours, work.best_d2,
+                 work.cand_d2, work.cand_j, work.pick_d2, work.pick_j, sums)
 
 
 def topological_neighbours(pos, k, box=math.inf, periodic=False) -> np.ndarray:
