@@ -205,6 +205,22 @@ def test_leader_rules_drive_the_inertial_spin_model():
     assert _spins(sim)[0] == pytest.approx(0.5 * 0.02 / 0.1) and _spins(sim)[1] == 0.0
 
 
+def test_fork_copies_the_spins():
+    """A fork at step 10 continues exactly like the original (same spins, same noise), and
+    stepping the fork leaves the original's spins alone."""
+    p = _params("periodic", delay=2)
+    ref = Simulation(p)
+    ref.advance(10)
+    fork = ref.fork()
+    assert fork.model.dynamics.spins is not ref.model.dynamics.spins
+    before = _spins(ref).copy()
+    fork.advance(10)
+    assert np.array_equal(_spins(ref), before)
+    ref.advance(10)
+    assert np.array_equal(_spins(ref), _spins(fork))
+    assert np.array_equal(ref.state.headings, fork.state.headings)
+
+
 @pytest.mark.parametrize("values, match", [
     (dict(dynamics="inertial_spin", noise=0.1), r"'noise' = 0.1 with dynamics = 'inertial_spin'"),
     (dict(inertia=2.0), r"'inertia' = 2.0 is set but dynamics = 'vicsek'"),
