@@ -15,13 +15,15 @@ Algorithm (plain numba, O(N k) per call for a roughly uniform density; no alloca
 1. Counting sort of the positions into a grid of square cells of side a chosen so that a cell
    holds about ``OCCUPANCY`` particles on average (periodic: the box cut into n x n cells;
    open: a grid over the bounding box of the positions). Queries are taken cell by cell.
-2. Fast path (grids of at least 3 x 3 cells): the d² of every particle of the 3 x 3 cells
-   around i go to a buffer; a threshold t ≥ the k-th smallest d² is found by counting (starting
-   from the previous query's k-th d², a close guess for a nearby particle), the ~k candidates
-   with d² ≤ t are insertion-sorted by (d², j) and the first k taken. Every particle outside the
-   block is at least a + (distance of i to the edge of its own cell) away, so the answer is
-   exact when the k-th d² lies below that reach (strictly: a tie at the reach is resolved by
-   the general path); at ρ0 = 4, k = 7 this holds for > 99 % of the queries.
+2. Fast path (open space, or a periodic grid of at least 4 x 4 cells): the particles of the
+   3 x 3 cells around a cell are gathered once for all its particles, with the image shift of a
+   wrapped cell (then the block's image is the minimum image, as |Δx| < 2a ≤ L/2). For each
+   particle i the d² of the whole block are computed in one branch-free loop, the candidates
+   below a threshold t (1.3 × the previous query's k-th d², grown until k are found: about
+   k + 3 of them) are compacted and insertion-sorted by (d², j), and the first k taken. Every
+   particle outside the block is at least a + (distance of i to the edge of its own cell) away,
+   so the answer is exact when the k-th d² lies below that reach (strictly: a tie at the reach
+   is resolved by the general path); at ρ0 = 4, k = 7 this holds for > 99 % of the queries.
 3. General path (any k, any density): Chebyshev rings r = 0, 1, 2, ... of cells around i, the
    k best candidates kept sorted by (d², j), cells whose nearest point is farther than the
    current k-th skipped; it stops after ring r once k are known and the k-th has d² below
@@ -61,7 +63,7 @@ class TopologicalWorkspace:
     every cell; order (n,) int64 particle of each sorted row; sorted_pos (n, 2) positions in
     sorted order; neighbours (n, k) int64 the result (row i: the k nearest of i, nearest first);
     best_d2 (k,) float64 the distances of the current candidates; cand_d2, cand_j, pick_d2,
-    pick_j (n,) the candidate buffers of the 3 x 3 fast path.
+    pick_j (n,) and block (4, n) the candidate buffers of the 3 x 3 fast path.
     """
 
     n: int
@@ -77,6 +79,7 @@ class TopologicalWorkspace:
     cand_j: np.ndarray
     pick_d2: np.ndarray
     pick_j: np.ndarray
+    block: np.ndarray
 
     @classmethod
     def allocate(cls, n: int, k: int, max_cells: int | None = None) -> "TopologicalWorkspace":
@@ -86,7 +89,7 @@ class TopologicalWorkspace:
         return cls(n, k, cells, np.zeros(n, np.int64), np.zeros(cells + 1, np.int64),
                    np.zeros(n, np.int64), np.zeros((n, 2)), np.zeros((n, k), np.int64),
                    np.zeros(k), np.zeros(n), np.zeros(n, np.int64), np.zeros(n),
-                   np.zeros(n, np.int64))
+                   np.zeros(n, np.int64), np.zeros((4, n)))
 
 
 @njit(cache=True)
@@ -259,53 +262,76 @@ def _query_rings(i, xi, yi, cx, cy, edge, k, box, periodic, x0, y0, side, nx, ny
 
 
 @njit(cache=True)
-def _query_block(i, xi, yi, cx, cy, k, box, periodic, nx, ny, start, order, sorted_pos,
-                 cand_d2, cand_j, pick_d2, pick_j, guess, floor):
-    """The fast path of particle i: the k nearest among the 3 x 3 cells around its cell.
-
-    All candidates' d² go to a buffer (no branches); a threshold t ≥ the k-th smallest d² is
-    found by counting (``guess``: the previous query's k-th d², a close estimate), the
-    candidates with d² ≤ t (about k of them) are insertion-sorted by (d², j). The result is
-    exact if the k-th distance is below the block's reach side + edge; returns that k-th d²,
-    or -1.0 if the block cannot decide (too few candidates, or the k-th beyond the reach).
-    """
-    half = 0.5 * box
+def _gather_block(cx, cy, box, periodic, nx, ny, start, order, sorted_pos, block, block_j):
+    """The particles of the 3 x 3 cells around cell (cx, cy) into the columns of ``block``
+    (rows x, y, sx, sy) and ``block_j`` (their indices); (sx, sy) ∈ {−L, 0, L}² is the image shift that brings a
+    wrapped cell next to (cx, cy) (0 in open space). Returns their number m."""
     m = 0
-    for dy in range(-1, 2):
-        v = cy + dy
+    for dx in range(-1, 2):
+        u = cx + dx
+        sx = 0.0
         if periodic:
-            v = v + ny if v < 0 else (v - ny if v >= ny else v)
-        elif v < 0 or v >= ny:
+            if u < 0:
+                u += nx
+                sx = -box
+            elif u >= nx:
+                u -= nx
+                sx = box
+        elif u < 0 or u >= nx:
             continue
-        for dx in range(-1, 2):
-            u = cx + dx
+        for dy in range(-1, 2):
+            v = cy + dy
+            sy = 0.0
             if periodic:
-                u = u + nx if u < 0 else (u - nx if u >= nx else u)
-            elif u < 0 or u >= nx:
+                if v < 0:
+                    v += ny
+                    sy = -box
+                elif v >= ny:
+                    v -= ny
+                    sy = box
+            elif v < 0 or v >= ny:
                 continue
             c = u * ny + v
             for row in range(start[c], start[c + 1]):
-                ddx = _min_image(sorted_pos[row, 0] - xi, box, half, periodic)
-                ddy = _min_image(sorted_pos[row, 1] - yi, box, half, periodic)
-                j = order[row]
-                cand_d2[m] = ddx * ddx + ddy * ddy if j != i else np.inf
-                cand_j[m] = j
+                block[0, m] = sorted_pos[row, 0]
+                block[1, m] = sorted_pos[row, 1]
+                block[2, m] = sx
+                block[3, m] = sy
+                block_j[m] = order[row]
                 m += 1
+    return m
+
+
+@njit(cache=True)
+def _query_block(i, xi, yi, k, m, block, block_j, cand_d2, pick_d2, pick_j, guess, floor):
+    """The fast path of particle i: the k nearest among the m particles of the 3 x 3 block
+    around its cell (:func:`_gather_block`, shared by all particles of the cell).
+
+    The d² of all candidates go to a buffer (a branch-free loop; the image shift
+    makes it the minimum-image distance, computed as the oracle does: (x_j − x_i) + s); the
+    candidates with d² ≤ t are compacted, t = 1.3 × ``guess`` (the previous query's k-th d²,
+    close for a nearby particle) grown until they are at least k (about k + 3 of them), and
+    insertion-sorted by (d², j). Returns the k-th d² (the result in ``pick_j[:k]``), or −1.0 if
+    the block holds fewer than k others. The caller checks the block's reach.
+    """
     if m - 1 < k:
         return -1.0
-    t = max(guess, floor)             # > 0, so that growing it terminates
-    while True:                       # grow t until at least k candidates lie within it
-        below = 0
+    bx, by, sx, sy = block[0], block[1], block[2], block[3]
+    for a in range(m):
+        dx = (bx[a] - xi) + sx[a]
+        dy = (by[a] - yi) + sy[a]
+        d2 = dx * dx + dy * dy
+        cand_d2[a] = d2 if block_j[a] != i else np.inf
+    t = max(1.3 * guess, floor)       # > 0, so that growing it terminates
+    while True:                       # branch-free compaction of the candidates within t,
+        c = 0                         # t grown until at least k of them are
         for a in range(m):
-            below += 1 if cand_d2[a] <= t else 0
-        if below >= k:
+            pick_d2[c] = cand_d2[a]
+            pick_j[c] = block_j[a]
+            c += 1 if cand_d2[a] <= t else 0
+        if c >= k:
             break
         t *= 1.5
-    c = 0
-    for a in range(m):                # branch-free compaction of the candidates within t
-        pick_d2[c] = cand_d2[a]
-        pick_j[c] = cand_j[a]
-        c += 1 if cand_d2[a] <= t else 0
     for a in range(1, c):             # insertion sort by (d², j)
         d2 = pick_d2[a]
         j = pick_j[a]
@@ -321,15 +347,22 @@ def _query_block(i, xi, yi, cx, cy, k, box, periodic, nx, ny, start, order, sort
 
 @njit(cache=True)
 def _knn(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_pos, neighbours, best_d2,
-         cand_d2, cand_j, pick_d2, pick_j):
-    """neighbours[i] = the k nearest of every particle i; queries taken cell by cell (nearby
-    particles one after the other: warm caches and a good threshold guess)."""
-    block = nx >= 3 and ny >= 3       # a 3 x 3 block of distinct cells exists
+         cand_d2, cand_j, pick_d2, pick_j, block):
+    """neighbours[i] = the k nearest of every particle i; queries taken cell by cell (the
+    particles of a cell share their 3 x 3 block; nearby queries give a good threshold guess)."""
+    # the block's unwrapped image is the minimum image only if |Δx| < 2a ≤ L/2
+    fast = (not periodic) or (nx >= 4 and ny >= 4)
     guess = side * side
     floor = 1e-6 * side * side
     for cx in range(nx):
         for cy in range(ny):
             c0 = cx * ny + cy
+            if start[c0] == start[c0 + 1]:
+                continue
+            m = 0
+            if fast:
+                m = _gather_block(cx, cy, box, periodic, nx, ny, start, order, sorted_pos,
+                                  block, cand_j)
             for row in range(start[c0], start[c0 + 1]):
                 i = order[row]
                 xi = sorted_pos[row, 0]
@@ -338,10 +371,9 @@ def _knn(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_pos, neigh
                 fy = yi - (y0 + cy * side)
                 edge = max(0.0, min(min(fx, side - fx), min(fy, side - fy)))
                 nb = neighbours[i]
-                if block:
-                    kth = _query_block(i, xi, yi, cx, cy, k, box, periodic, nx, ny, start,
-                                       order, sorted_pos, cand_d2, cand_j, pick_d2, pick_j,
-                                       guess, floor)
+                if fast:
+                    kth = _query_block(i, xi, yi, k, m, block, cand_j, cand_d2, pick_d2,
+                                       pick_j, guess, floor)
                     reach = (side + edge) * (1.0 - 1e-12)   # margin: cell-index rounding
                     if kth >= 0.0 and kth < reach * reach:
                         for a in range(k):
@@ -355,11 +387,12 @@ def _knn(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_pos, neigh
 
 @njit(cache=True)
 def _neighbours_kernel(pos, k, box, periodic, max_cells, occupancy, cell, start, order,
-                       sorted_pos, neighbours, best_d2, cand_d2, cand_j, pick_d2, pick_j):
+                       sorted_pos, neighbours, best_d2, cand_d2, cand_j, pick_d2, pick_j,
+                       block):
     x0, y0, side, nx, ny = topological_grid(pos, box, periodic, max_cells, occupancy)
     _sort(pos, x0, y0, side, nx, ny, cell, start, order, sorted_pos)
     _knn(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_pos, neighbours, best_d2,
-         cand_d2, cand_j, pick_d2, pick_j)
+         cand_d2, cand_j, pick_d2, pick_j, block)
 
 
 @njit(cache=True)
@@ -379,9 +412,11 @@ def _sum_over(neighbours, vectors, sums):
 
 @njit(cache=True)
 def _sums_kernel(pos, vectors, k, box, periodic, max_cells, occupancy, cell, start, order,
-                 sorted_pos, neighbours, best_d2, cand_d2, cand_j, pick_d2, pick_j, sums):
+                 sorted_pos, neighbours, best_d2, cand_d2, cand_j, pick_d2, pick_j, block,
+                 sums):
     _neighbours_kernel(pos, k, box, periodic, max_cells, occupancy, cell, start, order,
-                       sorted_pos, neighbours, best_d2, cand_d2, cand_j, pick_d2, pick_j)
+                       sorted_pos, neighbours, best_d2, cand_d2, cand_j, pick_d2, pick_j,
+                       block)
     _sum_over(neighbours, vectors, sums)
 
 
@@ -403,7 +438,7 @@ def topological_sums_into(pos, vectors, k, box, periodic, work: TopologicalWorks
     C-contiguous float64; positions of a periodic box in [0, L). No checks (the hot path)."""
     _sums_kernel(pos, vectors, k, box, periodic, work.max_cells, OCCUPANCY, work.cell,
                  work.start, work.order, work.sorted_pos, work.neighbours, work.best_d2,
-                 work.cand_d2, work.cand_j, work.pick_d2, work.pick_j, sums)
+                 work.cand_d2, work.cand_j, work.pick_d2, work.pick_j, work.block, sums)
 
 
 def topological_neighbours(pos, k, box=math.inf, periodic=False) -> np.ndarray:
@@ -413,7 +448,7 @@ def topological_neighbours(pos, k, box=math.inf, periodic=False) -> np.ndarray:
     work = TopologicalWorkspace.allocate(pos.shape[0], k)
     _neighbours_kernel(pos, k, box, bool(periodic), work.max_cells, OCCUPANCY, work.cell,
                        work.start, work.order, work.sorted_pos, work.neighbours, work.best_d2,
-                       work.cand_d2, work.cand_j, work.pick_d2, work.pick_j)
+                       work.cand_d2, work.cand_j, work.pick_d2, work.pick_j, work.block)
     return work.neighbours
 
 
