@@ -9,8 +9,9 @@ neighbour search).
    ``dynamics=inertial_spin`` (T = 0.01, dt = 0.1, χ = J = η_f = 1) and of the Vicsek model on
    the same composed path (``delay_distribution=uniform`` on [5, 5]: the metric SIMD sums into
    the ring of past sums, bit for bit the paper's trajectory), both from the same seed, in
-   alternating rounds of a few steps; the figure is the median of the per-round ratios (and the
-   ratio of the best rounds). Also against the paper's fused step (τ = 5), the fastest Vicsek
+   alternating rounds of one step (300 rounds: on a loaded machine the best rounds are the
+   ones that ran undisturbed); the figure is the median of the per-round ratios (and the ratio
+   of the best rounds). Also against the paper's fused step (τ = 5), the fastest Vicsek
    step there is. The same comparison with topological neighbours (k = 7) for both dynamics.
 
 The machine is shared: figures are best-of / medians over alternating rounds, and the load
@@ -67,7 +68,7 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="N = 2000, few rounds, no JSON")
     args = ap.parse_args()
     n = 2000 if args.quick else 10_000
-    rounds, steps = (5, 2) if args.quick else (25, 4)
+    rounds, steps = (5, 2) if args.quick else (300, 1)
     load0 = os.getloadavg()
 
     sims = {
@@ -98,7 +99,7 @@ def main() -> None:
     out = np.empty((n, 2))
     topological_sums_into(pos, head, 7, L, True, work, out)
     sums = []
-    for _ in range(rounds):
+    for _ in range(max(rounds // 5, 5)):
         t0 = time.perf_counter()
         topological_sums_into(pos, head, 7, L, True, work, out)
         sums.append((time.perf_counter() - t0) / n * 1e9)
