@@ -162,6 +162,11 @@ def build_parser() -> argparse.ArgumentParser:
             raise
         module.register(sub)
 
+    # explore (issue 13): the paper's open questions as studies -> figures/outlook, OUTLOOK.md
+    from .experiments import explore as explore_module
+
+    explore_module.register(sub)
+
     p = sub.add_parser("params", help="print the parameter table")
     p.set_defaults(func=cmd_params)
     p = sub.add_parser("scenarios", help="list the packaged scenario configs")

@@ -9,6 +9,10 @@ which reading of an ambiguous definition was used. Verdicts:
 * ``partly`` — holds for some of the cases the statement covers, not all (the note says which);
 * ``reading`` — the answer depends on how an ambiguous definition is read: both are shown;
 * ``info`` — a number the paper does not state, reported for completeness.
+
+The studies of the paper's open questions (``explore``) use their own three verdicts,
+:data:`STUDY_VERDICTS` — ``supported``, ``not supported``, ``inconclusive`` — each given by the
+``criterion`` the study's code states before any run.
 """
 from __future__ import annotations
 
@@ -19,10 +23,12 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-__all__ = ["Claim", "fmt", "pm", "close", "verdict_close", "verdict_bool", "render_markdown",
-           "to_jsonable"]
+__all__ = ["Claim", "STUDY_VERDICTS", "fmt", "pm", "close", "verdict_close", "verdict_bool",
+           "render_markdown", "to_jsonable"]
 
 VERDICTS = ("agrees", "disagrees", "partly", "reading", "info")
+#: the verdicts of an open question (``explore``): its criterion is fixed in the study's code
+STUDY_VERDICTS = ("supported", "not supported", "inconclusive")
 
 
 @dataclass
@@ -33,10 +39,12 @@ class Claim:
     verdict: str
     note: str = ""
     values: dict = field(default_factory=dict)
+    criterion: str = ""     # studies: the rule that gives the verdict, written before the runs
 
     def __post_init__(self) -> None:
-        if self.verdict not in VERDICTS:
-            raise ValueError(f"verdict {self.verdict!r} is not one of {VERDICTS}")
+        if self.verdict not in VERDICTS + STUDY_VERDICTS:
+            raise ValueError(f"verdict {self.verdict!r} is not one of "
+                             f"{VERDICTS + STUDY_VERDICTS}")
 
 
 def fmt(x: Any, digits: int = 3) -> str:
@@ -95,14 +103,26 @@ def _cell(text: str) -> str:
     return str(text).replace("|", "\\|").replace("\n", " ")
 
 
-def render_markdown(claims: Iterable[Claim]) -> str:
+_MARKS = {"agrees": "✅ agrees", "disagrees": "❌ disagrees", "partly": "⚠️ partly",
+          "reading": "🔀 reading-dependent", "info": "ℹ️ info", "supported": "✅ supported",
+          "not supported": "❌ not supported", "inconclusive": "❔ inconclusive"}
+
+
+def render_markdown(claims: Iterable[Claim], *, criterion: bool = False) -> str:
+    """The claims table; ``criterion=True`` (studies) adds the verdict's criterion column and
+    calls the columns question / expectation."""
+    if criterion:
+        rows = ["| # | question | expectation (quoted) | measured here | verdict | criterion "
+                "(fixed before the runs) | note |", "|---|---|---|---|---|---|---|"]
+        for i, c in enumerate(claims, 1):
+            rows.append(f"| {i} | {_cell(c.claim)} | {_cell(c.paper)} | {_cell(c.measured)} | "
+                        f"{_MARKS[c.verdict]} | {_cell(c.criterion)} | {_cell(c.note)} |")
+        return "\n".join(rows)
     rows = ["| # | paper says | paper value | measured here | verdict | reading / note |",
             "|---|---|---|---|---|---|"]
-    marks = {"agrees": "✅ agrees", "disagrees": "❌ disagrees", "partly": "⚠️ partly",
-             "reading": "🔀 reading-dependent", "info": "ℹ️ info"}
     for i, c in enumerate(claims, 1):
         rows.append(f"| {i} | {_cell(c.claim)} | {_cell(c.paper)} | {_cell(c.measured)} | "
-                    f"{marks[c.verdict]} | {_cell(c.note)} |")
+                    f"{_MARKS[c.verdict]} | {_cell(c.note)} |")
     return "\n".join(rows)
 
 

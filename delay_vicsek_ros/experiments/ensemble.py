@@ -20,7 +20,7 @@ from ..analysis import (curvature_stats, decay_time, diffusive_exponent, dispers
 
 __all__ = ["stack", "bootstrap", "polarization_curve", "relaxation_analysis",
            "decay_analysis", "curvature_analysis", "signal_ensemble", "maneuver_ensemble",
-           "spike_amplitudes", "EnsembleError", "READINGS"]
+           "spike_amplitudes", "fit_line", "EnsembleError", "READINGS"]
 
 Summary = Mapping[str, np.ndarray]
 
@@ -95,6 +95,23 @@ def spike_amplitudes(t: np.ndarray, phi: np.ndarray, delay: int, count: int = 3)
         if ib < len(t) and t[ia] == a and t[ib] == b:
             out[k - 1] = phi[ia] - phi[ib]
     return out
+
+
+def fit_line(x, y, e) -> tuple[float, float, float]:
+    """Line y = a + b x, weighted by 1/e when every error is positive; returns (a, b, b_err).
+    The slope error is scaled by the scatter of the residuals (np.polyfit ``cov=True``); with
+    fewer than 4 finite points it is NaN. Non-finite y are dropped."""
+    x, y, e = (np.asarray(v, dtype=float) for v in (x, y, e))
+    ok = np.isfinite(y)
+    x, y, e = x[ok], y[ok], e[ok]
+    if len(x) < 2:
+        return math.nan, math.nan, math.nan
+    w = 1.0 / e if np.all(np.isfinite(e) & (e > 0)) else None
+    if len(x) < 4:
+        b, a = np.polyfit(x, y, 1, w=w)
+        return float(a), float(b), math.nan
+    (b, a), cov = np.polyfit(x, y, 1, w=w, cov=True)
+    return float(a), float(b), float(math.sqrt(cov[0, 0]))
 
 
 def relaxation_analysis(summaries: Sequence[Summary], delay: int, *, n_boot: int = 200

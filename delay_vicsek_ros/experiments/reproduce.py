@@ -19,7 +19,8 @@ from .claims import Claim, dumps, render_markdown, to_jsonable
 from .figures import LABELS, SIZES, get
 from .runner import RunStats, run_tasks
 
-__all__ = ["reproduce", "reproduce_figure", "write_report", "ReproduceError", "FigureOutput"]
+__all__ = ["reproduce", "reproduce_figure", "run_definition", "write_report", "ReproduceError",
+           "FigureOutput"]
 
 
 class ReproduceError(ValueError):
@@ -51,6 +52,31 @@ def _cache(cache) -> ResultCache | MemoryCache:
     return ResultCache(cache if cache is not True else DEFAULT_CACHE_DIR)
 
 
+def run_definition(defn, size: str, *, jobs: int = 1, cache=None, quiet: bool = True,
+                   overrides: Mapping | None = None, desc: str | None = None) -> dict:
+    """The driver shared by ``reproduce`` and ``explore``: tasks -> (cached) realizations ->
+    result -> claims, for any definition with ``sizes``, ``tasks``, ``compute`` and ``claims``
+    (a :class:`~.figures.FigureDef` or a :class:`~.studies.StudyDef`).
+
+    This is the one place that calls :func:`~.runner.run_tasks` for both commands (an executor
+    option goes here). Returns cfg, result, claims, stats and the simulate/analyse seconds.
+    """
+    cfg = dict(defn.sizes[size]) | dict(overrides or {}) | {"_jobs": jobs}
+    store = _cache(cache)
+    stats = RunStats()
+    t0 = time.perf_counter()
+    named = defn.tasks(cfg)
+    results = run_tasks(named.values(), jobs=jobs, cache=store, quiet=quiet,
+                        desc=desc or getattr(defn, "label", "runs"), stats=stats)
+    runs = {name: results[task.key] for name, task in named.items()}
+    t1 = time.perf_counter()
+    result = defn.compute(cfg, runs)
+    claims: list[Claim] = defn.claims(cfg, result)
+    t2 = time.perf_counter()
+    return {"config": cfg, "result": result, "claims": claims, "stats": stats,
+            "simulate": t1 - t0, "analyse": t2 - t1, "t0": t0}
+
+
 def reproduce_figure(label: str, size: str = "quick", *, jobs: int = 1, out: str | None = None,
                      cache=None, quiet: bool = True, plot: bool = True,
                      overrides: Mapping | None = None) -> FigureOutput:
@@ -61,18 +87,11 @@ def reproduce_figure(label: str, size: str = "quick", *, jobs: int = 1, out: str
     """
     _check([label], size, jobs)
     fig = get(label)
-    cfg = dict(fig.sizes[size]) | dict(overrides or {}) | {"_jobs": jobs}
-    store = _cache(cache)
-    stats = RunStats()
-    t0 = time.perf_counter()
-    named = fig.tasks(cfg)
-    results = run_tasks(named.values(), jobs=jobs, cache=store, quiet=quiet, desc=label,
-                        stats=stats)
-    runs = {name: results[task.key] for name, task in named.items()}
-    t1 = time.perf_counter()
-    result = fig.compute(cfg, runs)
-    claims: list[Claim] = fig.claims(cfg, result)
-    t2 = time.perf_counter()
+    done = run_definition(fig, size, jobs=jobs, cache=cache, quiet=quiet, overrides=overrides,
+                          desc=label)
+    cfg, result, claims, stats = done["config"], done["result"], done["claims"], done["stats"]
+    t0 = done["t0"]
+    t2 = t0 + done["simulate"] + done["analyse"]
     paths = {}
     if out is not None:
         os.makedirs(out, exist_ok=True)
@@ -83,7 +102,8 @@ def reproduce_figure(label: str, size: str = "quick", *, jobs: int = 1, out: str
             "label": label, "paper": fig.paper, "title": fig.title, "size": size,
             "config": {k: v for k, v in cfg.items() if not k.startswith("_")}, "readings": list(fig.readings), "claims": claims,
             "runs": stats.as_dict(),
-            "seconds": {"simulate": round(t1 - t0, 2), "analyse": round(t2 - t1, 2),
+            "seconds": {"simulate": round(done["simulate"], 2),
+                        "analyse": round(done["analyse"], 2),
                         "plot": round(t3 - t2, 2), "total": round(t3 - t0, 2)},
             "jobs": jobs, "code_version": code_version(),
             "code_version_now": current_code_version(),

@@ -46,6 +46,14 @@ class Task:
     def meta(self) -> dict:
         return {"kind": self.kind, "params": self.params.to_dict(), "options": dict(self.options)}
 
+    def simulation(self):
+        """The engine run of this task. A subclass with its own ``kind`` (so its own cache keys)
+        may prepare it differently, e.g. another history for t < 0
+        (:class:`~.studies.history.FrozenHistoryTask`)."""
+        from ..engine import Simulation
+
+        return Simulation(self.params)
+
 
 def task_cost(task: Task) -> float:
     """Rough cost (particle-steps) for scheduling the longest units first."""
@@ -91,10 +99,8 @@ def make_units(tasks: Iterable[Task]) -> list[Unit]:
 
 
 def _run_single(task: Task) -> dict[str, np.ndarray]:
-    from ..engine import Simulation
-
     p = task.params
-    sim = Simulation(p)
+    sim = task.simulation()
     summ = RunSummarizer(p, sim.leaders, **dict(task.options))
     for step, pos, head in sim.iterate(p.steps, p.record_every):
         summ.add(step, pos, head)

@@ -14,6 +14,7 @@ import numpy as np
 from ...params import load_config
 from ..claims import Claim, fmt, pm, verdict_bool
 from ..ensemble import READINGS, decay_analysis, relaxation_analysis
+from ..ensemble import fit_line as _fit_line
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
 from . import FigureDef, _register
@@ -48,22 +49,6 @@ def tasks(cfg) -> dict:
                 "noise_decay", {"delay": tau, "seed": s, "steps": cfg["decay_steps"],
                                 "record_every": 10}))
     return out
-
-
-def _fit_line(x, y, e):
-    """Line y = a + b x, weighted by 1/e when every error is positive; returns (a, b, b_err).
-    The slope error is scaled by the scatter of the residuals (np.polyfit ``cov=True``)."""
-    x, y, e = (np.asarray(v, dtype=float) for v in (x, y, e))
-    ok = np.isfinite(y)
-    x, y, e = x[ok], y[ok], e[ok]
-    if len(x) < 2:
-        return math.nan, math.nan, math.nan
-    w = 1.0 / e if np.all(np.isfinite(e) & (e > 0)) else None
-    if len(x) < 4:
-        b, a = np.polyfit(x, y, 1, w=w)
-        return float(a), float(b), math.nan
-    (b, a), cov = np.polyfit(x, y, 1, w=w, cov=True)
-    return float(a), float(b), float(math.sqrt(cov[0, 0]))
 
 
 def compute(cfg, runs: dict) -> dict:

@@ -1,0 +1,263 @@
+"""``explore``: the paper's open questions as studies; writes figures/outlook/ and OUTLOOK.md.
+
+For every study (:mod:`.studies`): ``<out>/<study>.png`` (the figure), ``<study>.md`` (question,
+expectation, measurements, verdicts with their criteria), ``<study>.json`` (the same,
+machine-readable, with the configuration, run counts, timings and code version). ``OUTLOOK.md``
+is rebuilt from every ``<study>.json`` in ``<out>`` after each call; a study that has not run (or
+cannot run: its model variants are not in the schema) is listed with the reason.
+
+The driver is the one ``reproduce`` uses (:func:`~.reproduce.run_definition`): same cache, same
+process pool, same resumability.
+"""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+import time
+from typing import Iterable
+
+from .cache import code_version, current_code_version
+from .claims import Claim, dumps, render_markdown, to_jsonable
+from .studies import NAMES, SIZES, get, missing_keys
+
+__all__ = ["explore", "explore_study", "write_outlook", "ExploreError", "StudyOutput",
+           "register"]
+
+
+class ExploreError(ValueError):
+    """Bad study name, size or job count."""
+
+
+class StudyOutput(dict):
+    """What :func:`explore_study` returns: label, status (ran / skipped), result, claims, paths,
+    timings; ``reason`` for a skipped study."""
+
+
+def _check(labels: Iterable[str], size: str, jobs: int) -> list[str]:
+    labels = list(labels)
+    if size not in SIZES:
+        raise ExploreError(f"size {size!r} is not valid: expected one of {', '.join(SIZES)}")
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= 1024:
+        raise ExploreError(f"jobs = {jobs!r} is out of range: valid range [1, 1024]")
+    bad = [x for x in labels if x not in NAMES]
+    if bad:
+        raise ExploreError(f"unknown study {bad[0]!r}: expected one of {', '.join(NAMES)} "
+                           "or 'all'")
+    return labels
+
+
+def skip_reason(label: str) -> str | None:
+    """Why study ``label`` cannot run on this code (None: it can)."""
+    missing = missing_keys(get(label))
+    if not missing:
+        return None
+    return (f"study {label!r} needs the model-variant parameter{'s' if len(missing) > 1 else ''}"
+            f" {', '.join(repr(k) for k in missing)}, unknown to the parameter schema "
+            "(the variants of issue 10 are not in this code): skipped")
+
+
+def explore_study(label: str, size: str = "quick", *, jobs: int = 1, out: str | None = None,
+                  cache=None, quiet: bool = True, plot: bool = True,
+                  overrides=None) -> StudyOutput:
+    """Run one study (or skip it, saying why): tasks -> cached realizations -> result -> claims
+    with verdicts (+ PNG/MD/JSON in ``out``)."""
+    _check([label], size, jobs)
+    study = get(label)
+    reason = skip_reason(label)
+    if reason is not None:
+        return StudyOutput(label=label, status="skipped", reason=reason, claims=[], paths={},
+                           seconds=0.0, stats={})
+    from .reproduce import run_definition
+
+    done = run_definition(study, size, jobs=jobs, cache=cache, quiet=quiet,
+                          overrides=overrides, desc=label)
+    cfg, result, claims, stats = done["config"], done["result"], done["claims"], done["stats"]
+    t0 = done["t0"]
+    t2 = t0 + done["simulate"] + done["analyse"]
+    paths = {}
+    if out is not None:
+        os.makedirs(out, exist_ok=True)
+        if plot:
+            paths["png"] = study.plot(cfg, result, os.path.join(out, f"{label}.png"))
+        t3 = time.perf_counter()
+        doc = to_jsonable({
+            "label": label, "number": study.number, "question": study.question,
+            "source": study.source, "expectation": study.expectation, "method": study.method,
+            "readings": list(study.readings), "size": size,
+            "config": {k: v for k, v in cfg.items() if not k.startswith("_")},
+            "claims": claims, "runs": stats.as_dict(),
+            "seconds": {"simulate": round(done["simulate"], 2),
+                        "analyse": round(done["analyse"], 2), "plot": round(t3 - t2, 2),
+                        "total": round(t3 - t0, 2)},
+            "jobs": jobs, "code_version": code_version(),
+            "code_version_now": current_code_version(),
+            "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
+        })
+        for ext, text in (("json", dumps(doc)),
+                          ("md", _study_markdown(doc, f"{label}.png" if plot else None))):
+            paths[ext] = os.path.join(out, f"{label}.{ext}")
+            with open(paths[ext], "w", encoding="utf-8") as fh:
+                fh.write(text)
+    return StudyOutput(label=label, status="ran", config=cfg, result=result, claims=claims,
+                       paths=paths, stats=stats.as_dict(), seconds=time.perf_counter() - t0)
+
+
+def explore(labels: Iterable[str] | str, size: str = "quick", *, jobs: int = 1,
+            out: str | None = os.path.join("figures", "outlook"), cache=None,
+            quiet: bool = True, report: str | None = None) -> list[StudyOutput]:
+    """Run several studies (``"all"``: every one) one after the other, then rebuild OUTLOOK.md
+    (default: two levels above ``out``, i.e. the repository root for ``figures/outlook``)."""
+    if isinstance(labels, str):
+        labels = list(NAMES) if labels == "all" else [labels]
+    labels = _check(labels, size, jobs)
+    from .reproduce import _cache
+
+    store = _cache(cache)
+    outs = [explore_study(x, size, jobs=jobs, out=out, cache=store, quiet=quiet)
+            for x in labels]
+    if out is not None:
+        write_outlook(out, report)
+    return outs
+
+
+# ------------------------------------------------------------------------- Markdown
+def _study_markdown(doc, image: str | None, level: str = "##", image_prefix: str = "") -> str:
+    lines = [f"{level} {doc['number']}. {doc['question']} (`{doc['label']}`)", "",
+             f"**Expectation** ({doc['source']}): {doc['expectation']}", ""]
+    if doc.get("method"):
+        lines += [f"**Method.** {doc['method']}", ""]
+    if image:
+        lines += [f"![{doc['label']}]({image_prefix}{image})", ""]
+    runs, secs = doc["runs"], doc["seconds"]
+    lines.append(f"Size **{doc['size']}**; {runs['realizations']} realizations "
+                 f"({runs['computed']} computed, {runs['cached']} from the cache), "
+                 f"{secs['total']} s with {doc['jobs']} job(s); code {doc['code_version']}.")
+    if doc.get("readings"):
+        lines += ["", "Readings: " + " ".join(doc["readings"])]
+    lines += ["", render_markdown((Claim(**c) for c in doc["claims"]), criterion=True), ""]
+    return "\n".join(lines)
+
+
+def write_outlook(out: str, report: str | None = None) -> str:
+    """Rebuild OUTLOOK.md from the ``<study>.json`` files in ``out``."""
+    out_abs = os.path.abspath(out)
+    report = report or os.path.join(os.path.dirname(os.path.dirname(out_abs)), "OUTLOOK.md")
+    prefix = os.path.relpath(out_abs, os.path.dirname(os.path.abspath(report)))
+    prefix = "" if prefix == "." else prefix.replace(os.sep, "/") + "/"
+    docs, pending = [], []
+    for label in NAMES:
+        path = os.path.join(out, f"{label}.json")
+        if os.path.isfile(path):
+            with open(path, encoding="utf-8") as fh:
+                docs.append(json.load(fh))
+        else:
+            pending.append(label)
+    lines = ["# Outlook: the paper's open questions, measured", "",
+             "Written by `delay-vicsek explore` from the tables in "
+             f"`{prefix or './'}` (every call rebuilds it from whatever studies are there). "
+             "Each study takes a question the paper leaves open, quotes what the paper (or the "
+             "work it cites) expects, measures it with error bars from independent "
+             "realizations, and gives a verdict — supported, not supported or inconclusive — "
+             "by a criterion that is written in the study's code before any number exists and "
+             "is printed beside the verdict. Companion of REPRODUCTION.md (the paper's own "
+             "claims).", "",
+             "```bash",
+             "delay-vicsek explore all --quick             # every study that can run, minutes",
+             "delay-vicsek explore recovery_law --full     # one study at a referee's statistics",
+             "```", "",
+             "| # | study | question | size | realizations | supported | not supported | "
+             "inconclusive |", "|---|---|---|---|---|---|---|---|"]
+    for d in sorted(docs, key=lambda x: x["number"]):
+        v = [c["verdict"] for c in d["claims"]]
+        lines.append(f"| {d['number']} | [{d['label']}](#{d['label'].replace('_', '-')}) | "
+                     f"{d['question']} | {d['size']} | {d['runs']['realizations']} | "
+                     f"{v.count('supported')} | {v.count('not supported')} | "
+                     f"{v.count('inconclusive')} |")
+    lines.append("")
+    if pending:
+        lines += ["## Not run yet", ""]
+        for label in pending:
+            st = get(label)
+            why = skip_reason(label) or "not run yet with this output directory"
+            lines.append(f"- **{st.number}. {st.question}** (`{label}`; {st.source}). "
+                         f"Expectation: {st.expectation}. Status: {why}.")
+        lines.append("")
+    for d in sorted(docs, key=lambda x: x["number"]):
+        lines.append(f'<a id="{d["label"].replace("_", "-")}"></a>')
+        lines.append("")
+        lines.append(_study_markdown(d, f"{d['label']}.png", image_prefix=prefix))
+    os.makedirs(os.path.dirname(os.path.abspath(report)), exist_ok=True)
+    with open(report, "w", encoding="utf-8") as fh:
+        fh.write("\n".join(lines))
+    return report
+
+
+# ------------------------------------------------------------------------- command line
+def cmd_explore(args) -> int:
+    from ..cli import UserError
+    from .cache import DEFAULT_CACHE_DIR, ResultCache
+    from .runner import default_jobs
+
+    label = args.study
+    if label != "all" and label not in NAMES:
+        raise UserError(f"unknown study {label!r}: expected one of {', '.join(NAMES)} or 'all'")
+    size = "full" if args.full else ("smoke" if args.smoke else "quick")
+    if args.jobs is None:
+        jobs = default_jobs()
+    else:
+        try:
+            jobs = int(args.jobs)
+        except ValueError:
+            raise UserError(f"--jobs = {args.jobs!r} is not an integer: valid range "
+                            "[1, 1024]") from None
+        if not 1 <= jobs <= 1024:
+            raise UserError(f"--jobs = {jobs} is out of range: valid range [1, 1024]")
+    cache = None if args.no_cache else ResultCache(args.cache or DEFAULT_CACHE_DIR)
+    t0 = time.perf_counter()
+    try:
+        outs = explore(label, size, jobs=jobs, out=args.out, cache=cache, quiet=args.quiet,
+                       report=args.report)
+    except ExploreError as exc:
+        raise UserError(str(exc)) from None
+    for o in outs:
+        if o["status"] == "skipped":
+            print(f"{o['label']:22s} skipped: {o['reason']}")
+            continue
+        v = [c.verdict for c in o["claims"]]
+        print(f"{o['label']:22s} {o['seconds']:7.1f} s  {o['stats']['realizations']:5d} runs "
+              f"({o['stats']['cached']} cached)  supported {v.count('supported')}, not supported "
+              f"{v.count('not supported')}, inconclusive {v.count('inconclusive')}  -> "
+              f"{o['paths'].get('md', '')}")
+    report = args.report or os.path.join(
+        os.path.dirname(os.path.dirname(os.path.abspath(args.out))), "OUTLOOK.md")
+    print(f"total {time.perf_counter() - t0:.1f} s ({size}, {jobs} job(s)); report: {report}")
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "explore", help="measure the paper's open questions (studies), write OUTLOOK.md",
+        description="Run the realizations a study needs (in parallel, cached on disk so an "
+                    "interrupted run resumes), analyse them, write STUDY.png, STUDY.md and "
+                    "STUDY.json into --out and rebuild OUTLOOK.md. Studies: "
+                    + ", ".join(NAMES) + ", all. A study whose model variants the parameter "
+                    "schema does not know is skipped with a message.")
+    p.add_argument("study", metavar="STUDY", help="study name, or 'all'")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--quick", action="store_true", help="a look in minutes (default)")
+    g.add_argument("--full", action="store_true", help="a referee's statistics")
+    g.add_argument("--smoke", action="store_true", help="seconds (tests)")
+    p.add_argument("--jobs", help=f"worker processes (default: {os.cpu_count()})")
+    p.add_argument("--out", default=os.path.join("figures", "outlook"),
+                   help="output directory (default: ./figures/outlook)")
+    p.add_argument("--cache", help="cache directory (default: ./.cache/delay_vicsek_ros)")
+    p.add_argument("--no-cache", action="store_true", help="keep realizations in memory only")
+    p.add_argument("--report", help="report path (default: OUTLOOK.md two levels above --out)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_explore)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit("use: delay-vicsek explore STUDY|all ...")

@@ -1,0 +1,181 @@
+"""Reductions of the studies: arrays in, numbers out (ROS-free, no I/O).
+
+They build on :mod:`delay_vicsek_ros.analysis` (``relaxation_time``, ``spike_period``) and
+:mod:`..ensemble` (``bootstrap``, ``fit_line``, ``spike_amplitudes``); the ensemble reductions of
+the figures (``maneuver_ensemble``, ``curvature_analysis``, ``signal_ensemble``, the dispersion
+fits) are used as they are. Times are steps measured from the kick (t = 0), Φ is the polarization.
+Error bars come from a bootstrap over whole runs (``ensemble.bootstrap``).
+
+Bad input raises :class:`~delay_vicsek_ros.analysis.AnalysisError` naming the argument.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple, Sequence
+
+import numpy as np
+
+from ...analysis import AnalysisError, relaxation_time, spike_period
+from ..ensemble import bootstrap, fit_line
+
+__all__ = ["FRACTIONS", "spike_amplitude", "PeriodSignal", "period_signal", "recovery_times",
+           "recovery_ensemble", "DelaySlope", "delay_slope", "law_holds", "spike_ensemble"]
+
+#: the recovery-threshold family of study 6: fraction f of the dip recovered, 0.5 ... 0.99
+FRACTIONS = (0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99)
+
+
+def _series(t, phi) -> tuple[np.ndarray, np.ndarray]:
+    t = np.asarray(t, dtype=float)
+    phi = np.asarray(phi, dtype=float)
+    if t.ndim != 1 or phi.shape != t.shape:
+        raise AnalysisError(f"t and phi must be 1-D of one length, got shapes {t.shape} and "
+                            f"{phi.shape}")
+    if t.size >= 2 and np.any(np.diff(t) <= 0):
+        raise AnalysisError("t must be increasing")
+    return t, phi
+
+
+def spike_amplitude(t, phi, window: float) -> float:
+    """Spike amplitude of a kicked Φ(t): its largest one-step drop Φ(t−1) − Φ(t) over
+    1 ≤ t ≤ ``window`` (the first delay spike; Sec. IV), 0 if Φ never drops there.
+
+    For one delay τ the first spike is the drop at t = τ + 1 (``ensemble.spike_amplitudes``);
+    with distributed delays the arrivals spread over [τ_min + 1, τ_max + 1] and the drop is
+    shared among several steps — what "average out" means. ``t`` must hold consecutive steps
+    (spacing 1) over the window.
+    """
+    t, phi = _series(t, phi)
+    if not window >= 1:
+        raise AnalysisError(f"window = {window!r} is out of range: valid range [1, inf)")
+    sel = np.flatnonzero((t >= 1) & (t <= window))
+    sel = sel[sel >= 1]
+    if sel.size == 0:
+        return math.nan
+    if np.any(t[sel] - t[sel - 1] != 1):
+        raise AnalysisError("spike_amplitude needs Φ at every step (spacing 1) in the window")
+    drops = phi[sel - 1] - phi[sel]
+    return float(max(0.0, drops.max()))
+
+
+class PeriodSignal(NamedTuple):
+    """Whether a period shows in the autocorrelation r(ℓ) of dΦ/dt.
+
+    ``strength`` r(period); ``shows``: r(period) is a local maximum of r and above the
+    white-noise band 2/√n (n increments); ``dominant``: the dominant period (``spike_period``).
+    """
+
+    strength: float
+    shows: bool
+    dominant: float
+    band: float
+
+
+def period_signal(t, phi, period: int, t_max: float | None = None) -> PeriodSignal:
+    """Does the period ``period`` (τ̄ + 1) show in the autocorrelation of dΦ/dt (Sec. IV)?
+
+    Uses Φ for t ≤ ``t_max`` (default: all), equally spaced by 1 step.
+    """
+    t, phi = _series(t, phi)
+    if isinstance(period, bool) or not float(period).is_integer() or period < 1:
+        raise AnalysisError(f"period = {period!r} must be an integer >= 1")
+    period = int(period)
+    if t_max is not None:
+        keep = t <= t_max
+        t, phi = t[keep], phi[keep]
+    n = phi.size - 1
+    if n < period + 4:
+        raise AnalysisError(f"series of {phi.size} samples too short for period {period}: "
+                            f"needs >= {period + 5}")
+    sp = spike_period(phi, t, min_period=1, max_period=min(max(3 * period, period + 1), n - 2))
+    r = sp.acf
+    band = 2.0 / math.sqrt(n)
+    s = float(r[period])
+    local = s >= r[period - 1] and (period + 1 >= r.size or s >= r[period + 1])
+    return PeriodSignal(s, bool(local and s > band), float(sp.period), band)
+
+
+def recovery_times(t, runs, fractions: Sequence[float] = FRACTIONS, *, rule: str = "first",
+                   n_boot: int = 200, seed: int = 12345) -> tuple[np.ndarray, np.ndarray]:
+    """t_R of the run-averaged Φ(t) for each recovery threshold f (fraction of the dip
+    Φ(∞) − Φ_min recovered; ``relaxation_time(measure="recovery")``), and its bootstrap error.
+
+    ``runs``: (R, T) Φ of R runs on the steps ``t``. ``rule``: ``first`` crossing or ``settle``
+    (stays recovered). Returns (values (F,), errors (F,)) — NaN where never recovered.
+    """
+    t = np.asarray(t, dtype=float)
+    runs = np.asarray(runs, dtype=float)
+    if runs.ndim != 2 or runs.shape[1] != t.size:
+        raise AnalysisError(f"runs must have shape (R, {t.size}), got {runs.shape}")
+    fr = [float(f) for f in fractions]
+    bad = [f for f in fr if not 0 < f < 1]
+    if bad:
+        raise AnalysisError(f"fraction {bad[0]!r} is out of range: valid range (0, 1)")
+
+    def stat(x):
+        m = x.mean(axis=0)
+        return np.array([relaxation_time(m, t, fraction=f, measure="recovery", rule=rule).time
+                         for f in fr])
+    v, e = bootstrap(stat, runs, n_boot, seed)
+    return np.asarray(v, dtype=float), np.asarray(e, dtype=float)
+
+
+class DelaySlope(NamedTuple):
+    """Fitted t_R(τ) = intercept + slope τ (weighted by the t_R errors)."""
+
+    slope: float
+    error: float
+    intercept: float
+
+
+def delay_slope(delays, values, errors) -> DelaySlope:
+    """The slope dt_R/dτ of t_R(τ) and its error (``ensemble.fit_line``, ≥ 4 points for an
+    error); the paper's law t_R(τ) = t_R(0) + τ has slope 1."""
+    a, b, be = fit_line(delays, values, errors)
+    return DelaySlope(b, be, a)
+
+
+def law_holds(slope: float, error: float, tolerance: float = 0.1) -> bool:
+    """The slope is compatible with 1: |slope − 1| ≤ max(2 error, tolerance)."""
+    if not math.isfinite(slope):
+        return False
+    err = error if math.isfinite(error) else 0.0
+    return abs(slope - 1.0) <= max(2.0 * err, tolerance)
+
+
+def recovery_ensemble(t, runs, delays, fractions: Sequence[float] = FRACTIONS, *,
+                      rule: str = "first", n_boot: int = 200) -> dict[str, Any]:
+    """Study 6's reduction for one history convention: t_R(τ, f) ± error for every delay and
+    threshold, the fitted slope dt_R/dτ per threshold ± its error, and whether the law holds.
+
+    ``runs``: {τ: (R, T) Φ runs}, all on the steps ``t`` from the kick.
+    """
+    fr = list(fractions)
+    tr = np.full((len(delays), len(fr)), np.nan)
+    te = np.full_like(tr, np.nan)
+    for i, tau in enumerate(delays):
+        tr[i], te[i] = recovery_times(t, runs[tau], fr, rule=rule, n_boot=n_boot)
+    fits = [delay_slope(delays, tr[:, j], te[:, j]) for j in range(len(fr))]
+    return {"delays": list(delays), "fractions": fr, "t_R": tr, "t_R_err": te,
+            "slope": np.array([f.slope for f in fits]),
+            "slope_err": np.array([f.error for f in fits]),
+            "intercept": np.array([f.intercept for f in fits]),
+            "holds": np.array([law_holds(f.slope, f.error) for f in fits])}
+
+
+def spike_ensemble(t, runs, mean_delay: float, window: float, *, n_boot: int = 200
+                   ) -> dict[str, Any]:
+    """Study 1's reduction of one delay distribution: the spike amplitude of the run-averaged
+    Φ ± bootstrap error, and whether the period τ̄ + 1 shows in the autocorrelation of dΦ/dt.
+
+    ``runs``: (R, T) Φ on consecutive steps ``t`` from the kick; ``window``: the spike search
+    window (see :func:`spike_amplitude`).
+    """
+    t = np.asarray(t, dtype=float)
+    runs = np.asarray(runs, dtype=float)
+    v, e = bootstrap(lambda x: spike_amplitude(t, x.mean(axis=0), window), runs, n_boot)
+    period = int(round(mean_delay)) + 1
+    ps = period_signal(t, runs.mean(axis=0), period)
+    return {"amplitude": float(v), "amplitude_err": float(e), "period": period,
+            "period_strength": ps.strength, "period_shows": ps.shows,
+            "dominant_period": ps.dominant, "band": ps.band, "n_runs": int(runs.shape[0])}

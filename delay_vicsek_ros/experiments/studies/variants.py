@@ -1,0 +1,62 @@
+"""The parameter keys of the model variants (issue 10) the studies use — in one table.
+
+Studies 1-5 run model variants that live on another branch (per-particle delays, memory kernels,
+topological neighbours, leadership weights, the inertial spin model). They name the variants only
+through the functions below, so a renamed key or value is fixed here, once. A study lists the keys
+it needs in ``StudyDef.requires``; while the schema lacks one, ``explore`` skips the study and
+names the missing keys.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["DISTRIBUTED_DELAY_KEYS", "KERNEL_KEYS", "TOPOLOGICAL_KEYS", "WEIGHT_KEYS",
+           "SPIN_KEYS", "uniform_delays", "geometric_delays", "exponential_kernel",
+           "topological", "leader_weights", "inertial_spin"]
+
+DISTRIBUTED_DELAY_KEYS = ("delay_distribution", "delay_min", "delay_max", "delay_mean")
+KERNEL_KEYS = ("memory_kernel", "kernel_mean")
+TOPOLOGICAL_KEYS = ("neighbours", "n_nearest")
+WEIGHT_KEYS = ("weights", "leader_weight")
+SPIN_KEYS = ("dynamics", "inertia", "coupling", "friction", "temperature", "spin_time_step")
+
+
+def uniform_delays(mean: int, half_width: int) -> dict[str, Any]:
+    """Per-particle τ_i uniform on the integers [τ̄ − w, τ̄ + w] (w = 0: the uniform delay τ̄,
+    the paper's path)."""
+    if half_width == 0:
+        return {"delay": int(mean)}
+    return {"delay": int(mean), "delay_distribution": "uniform",
+            "delay_min": int(mean - half_width), "delay_max": int(mean + half_width)}
+
+
+def geometric_delays(mean: int, maximum: int) -> dict[str, Any]:
+    """Per-particle τ_i geometric on {0, 1, ...} with mean τ̄ (truncated at ``maximum``)."""
+    return {"delay": int(mean), "delay_distribution": "geometric", "delay_mean": float(mean),
+            "delay_max": int(maximum)}
+
+
+def exponential_kernel(mean: float) -> dict[str, Any]:
+    """Memory kernel w_k ∝ exp(−k/T) with mean Σ k w_k = ``mean`` (every particle)."""
+    return {"delay": int(round(mean)), "memory_kernel": "exponential",
+            "kernel_mean": float(mean)}
+
+
+def topological(k: int = 7) -> dict[str, Any]:
+    """k nearest neighbours instead of the metric radius R."""
+    return {"neighbours": "topological", "n_nearest": int(k)}
+
+
+def leader_weights(weight: float) -> dict[str, Any]:
+    """The leaders' headings weighted w_L in their neighbours' sums (w_L = 1: the plain model)."""
+    if weight == 1:
+        return {}
+    return {"weights": "leaders", "leader_weight": float(weight)}
+
+
+def inertial_spin(inertia: float, coupling: float, friction: float, temperature: float = 0.0,
+                  spin_time_step: float = 1.0) -> dict[str, Any]:
+    """The inertial spin model (Cavagna et al. 2015) with χ, J, η_f, T and its time step."""
+    return {"dynamics": "inertial_spin", "inertia": float(inertia), "coupling": float(coupling),
+            "friction": float(friction), "temperature": float(temperature),
+            "spin_time_step": float(spin_time_step)}
