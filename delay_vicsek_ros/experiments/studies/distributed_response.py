@@ -29,7 +29,7 @@ SIGMAS = (0.0, 0.00125, 0.0025)
 SIZES = {
     "smoke": {"n": 200, "mean": 5, "spreads": (0, 5), "sigmas": SIGMAS, "realizations": 2,
               "t_i": 500, "steps": 2000, "linear_max": 0.0025},
-    "quick": {"n": 1000, "mean": 5, "spreads": (0, 2, 5), "sigmas": SIGMAS, "realizations": 2,
+    "quick": {"n": 1000, "mean": 5, "spreads": (0, 1, 3, 5), "sigmas": SIGMAS, "realizations": 4,
               "t_i": 2000, "steps": 4500, "linear_max": 0.0025},
     "full": {"n": 1000, "mean": 5, "spreads": (0, 1, 2, 3, 4, 5), "sigmas": SIGMAS,
              "realizations": 10, "t_i": 10000, "steps": 30000, "linear_max": 0.0025},
@@ -86,7 +86,8 @@ def compute(cfg, runs) -> dict:
 
 
 CRITERION = (f"supported if every α (each spread, geometric, kernel) is within max(2 SE, "
-             f"{int(REL * 100)} %) of the mean-field prediction; not supported if one is outside "
+             f"{int(REL * 100)} %) of the mean-field prediction with 2 SE < {int(REL * 100)} % "
+             "of it (resolved); not supported if one is outside "
              f"and its 2 SE < {int(REL * 100)} % of the prediction (resolved); inconclusive "
              "otherwise")
 
@@ -103,7 +104,9 @@ def claims(cfg, res) -> list:
         "the delays are distributed (mean-field prediction)?",
         "α = 1/(1 + τ̄(N−1)/N) for any spread (mean field, NOTES.md §9)",
         f"α_mf = {fmt(pred, 4)}; " + ", ".join(f"{n}: {pm(*a[n])}" for n in names),
-        "supported" if all(ok) else ("not supported" if any(resolved) else "inconclusive"),
+        "supported" if all(ok) and all(math.isfinite(a[n][1]) and 2 * a[n][1] < REL * pred
+                                       for n in names)
+        else ("not supported" if any(resolved) else "inconclusive"),
         f"weighted fit ⟨κ⟩ = α σ over 0 < σ ≤ {cfg['linear_max']:g}; {cfg['realizations']} "
         f"realizations of {cfg['steps'] - cfg['t_i']} steps after t_I = {cfg['t_i']}",
         {"prediction": pred, "alpha": a}, CRITERION)]

@@ -90,17 +90,18 @@ def compute(cfg, runs) -> dict:
 def _verdict(slopes, errs) -> str:
     """The criterion of rows 1-4, fixed before the runs (see CRITERION)."""
     holds = [law_holds(s, e, TOLERANCE) for s, e in zip(slopes, errs)]
-    if all(holds):
+    resolved = [math.isfinite(s) and math.isfinite(e) and e <= RESOLVED
+                for s, e in zip(slopes, errs)]
+    if all(holds) and all(resolved):
         return "supported"
-    resolved_fail = [not h and math.isfinite(s) and math.isfinite(e) and e <= RESOLVED
-                     for h, s, e in zip(holds, slopes, errs)]
-    return "not supported" if any(resolved_fail) else "inconclusive"
+    return ("not supported" if any(not h and r for h, r in zip(holds, resolved))
+            else "inconclusive")
 
 
 CRITERION = (f"supported if the fitted slope dt_R/dτ is compatible with 1, |slope − 1| ≤ "
-             f"max(2 SE, {TOLERANCE}), for every threshold f of the family; not supported if it "
-             f"is incompatible for at least one f whose slope SE ≤ {RESOLVED}; inconclusive "
-             "otherwise")
+             f"max(2 SE, {TOLERANCE}), and resolved, SE ≤ {RESOLVED}, for every threshold f of "
+             f"the family; not supported if it is incompatible for at least one f whose slope "
+             f"SE ≤ {RESOLVED}; inconclusive otherwise")
 
 
 def claims(cfg, res) -> list:
@@ -147,7 +148,8 @@ def claims(cfg, res) -> list:
         "the paper states no convention (Sec. III: straight motion is this package's reading)",
         "slope(straight) − slope(frozen), first crossing: " + ", ".join(
             f"f={f}: {pm(x, y)}" for f, x, y in zip(fr, d, de)),
-        "supported" if all(same) else ("not supported" if any(resolved) else "inconclusive"),
+        "supported" if res["identical"] or (all(same) and all(np.isfinite(de) & (de <= RESOLVED)))
+        else ("not supported" if any(resolved) else "inconclusive"),
         "differences of the fitted slopes, errors added in quadrature. "
         + ("The two histories gave bit-identical Φ(t) in every run: n_ij(t − τ) compares the "
            "delayed positions with each other, and straight motion of the aligned flock is a "
@@ -155,7 +157,9 @@ def claims(cfg, res) -> list:
            "matter (it would for random initial headings)" if res["identical"] else
            "the two histories gave different runs"),
         {"fractions": fr, "difference": d, "difference_err": de},
-        f"supported if |Δslope| ≤ max(2 SE, {TOLERANCE}) for every f; not supported if it "
+        f"supported if the two histories give bit-identical runs, or |Δslope| ≤ max(2 SE, "
+        f"{TOLERANCE}) with SE ≤ {RESOLVED} for every f; "
+        "not supported if it "
         f"exceeds that for an f with SE ≤ {RESOLVED}; inconclusive otherwise"))
     both = {(h, r): [f for f, ok in zip(fr, res[h]["family"][r]["holds"]) if ok]
             for h in res["histories"] for r in RULES}

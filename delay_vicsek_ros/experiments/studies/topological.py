@@ -65,8 +65,8 @@ def compute(cfg, runs) -> dict:
     return out
 
 
-CRITERION = (f"supported if β(topological) is within max(2 SE, {TOL}) of β(metric) for every "
-             f"(v0, τ) and the change of β from the smallest to the largest τ has the same sign "
+CRITERION = (f"supported if β(topological) is within max(2 SE, {TOL}) of β(metric), with a "
+             f"combined SE ≤ {TOL / 2}, for every (v0, τ) and the change of β from the smallest to the largest τ has the same sign "
              f"for both at every v0; not supported if some β differs by more than that with a "
              f"combined SE ≤ {TOL / 2} or a trend has the opposite sign beyond 2 SE; "
              "inconclusive otherwise")
@@ -94,7 +94,9 @@ def claims(cfg, res) -> list:
                         f[("topological", v, t0)]["exponent_err"])
         trend_ok.append(np.sign(dm) == np.sign(dt))
         trend_bad.append(np.sign(dm) != np.sign(dt) and abs(dm) > 2 * em and abs(dt) > 2 * et)
-    good = all(s for s, _ in same) and all(trend_ok)
+    sharp = all(math.hypot(f[("topological", v, t)]["exponent_err"],
+                           f[("metric", v, t)]["exponent_err"]) <= TOL / 2 for v, t in keys)
+    good = all(s for s, _ in same) and all(trend_ok) and sharp
     bad = any(r for _, r in same) or any(trend_bad)
     out = [Claim(
         f"Does signal spreading with k = {cfg['k']} nearest neighbours give the metric model's "
