@@ -19,7 +19,6 @@ Writes benchmarks/results/explore.json.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import os
 import platform
@@ -39,34 +38,11 @@ def _cpu_seconds() -> float:
     return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
-@contextlib.contextmanager
-def _variants_dropped():
-    """make_params that ignores unknown keys (only to list a skipped study's tasks); the dropped
-    keys go into ``frame_id`` (which changes neither the run nor its cost), so two variants stay
-    two tasks."""
-    from delay_vicsek_ros import params
-
-    original = params.make_params
-
-    def lenient(values=None, /, **kw):
-        merged = dict(values or {}) | kw
-        dropped = {k: v for k, v in merged.items() if k not in params.SCHEMA}
-        kept = {k: v for k, v in merged.items() if k in params.SCHEMA}
-        if dropped:       # keep variants apart (no dedup, no shared transient across them)
-            kept["frame_id"] = "variant:" + json.dumps(dropped, sort_keys=True)
-        return original(kept)
-
-    params.make_params = lenient
-    try:
-        yield
-    finally:
-        params.make_params = original
-
-
 def _cost(study, size: str) -> dict:
+    from delay_vicsek_ros.experiments.studies.variants import paper_model_only
     from delay_vicsek_ros.experiments.tasks import make_units
 
-    with _variants_dropped():
+    with paper_model_only():
         named = study.tasks(dict(study.sizes[size]))
     unique = {t.key: t for t in named.values()}
     units = make_units(unique.values())

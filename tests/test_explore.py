@@ -256,3 +256,44 @@ def test_bad_size_and_jobs_in_the_api():
         ex.explore_study("recovery_law", "huge")
     with pytest.raises(ex.ExploreError, match="jobs = 0"):
         ex.explore("all", "smoke", jobs=0, out=None)
+
+
+# the variant studies' pipelines (tasks -> compute -> claims -> plot) on the paper's model with
+# the variant keys dropped: their physics waits for issue 10, their plumbing is tested now
+PLUMBING = {
+    "spikes": {"runs": 3, "steps": 120},
+    "distributed_response": {"n": 100, "t_i": 200, "steps": 600},
+    "inertia": {"runs": 2, "kick_runs": 3, "steps": 300, "kick_steps": 150},
+    "topological": {"runs": 2, "speeds": (0.5,)},
+    "hierarchy": {"n": 100, "t_i": 200, "steps": 600, "kick_runs": 3, "kick_steps": 150},
+}
+
+
+@pytest.mark.parametrize("name", sorted(PLUMBING))
+def test_variant_study_pipeline_on_the_paper_model(name, tmp_path):
+    from delay_vicsek_ros.experiments.reproduce import run_definition
+    from delay_vicsek_ros.experiments.studies.variants import paper_model_only
+
+    st = get(name)
+    with paper_model_only():
+        done = run_definition(st, "smoke", overrides=PLUMBING[name])
+    rows = done["claims"]
+    assert rows and all(c.verdict in ("supported", "not supported", "inconclusive", "info")
+                        for c in rows)
+    assert all(c.criterion for c in rows if c.verdict != "info")
+    assert st.plot(done["config"], done["result"], str(tmp_path / "p.png"))
+    assert (tmp_path / "p.png").stat().st_size > 1000
+
+
+def test_paper_model_only_drops_unknown_keys_and_keeps_variants_apart():
+    from delay_vicsek_ros import params
+    from delay_vicsek_ros.experiments.studies.variants import paper_model_only
+
+    unknown = {"no_such_variant": "x", "no_such_level": 3}
+    with paper_model_only():
+        a = params.load_config("sudden_turn", {"delay": 2} | unknown)
+        b = params.load_config("sudden_turn", {"delay": 2})
+    assert a.delay == b.delay == 2 and a.frame_id != b.frame_id
+    assert (a.n_particles, a.steps) == (b.n_particles, b.steps)
+    with pytest.raises(ValueError, match="no_such_level"):
+        params.load_config("sudden_turn", unknown)    # outside the block: an error again

@@ -8,9 +8,11 @@ names the missing keys.
 """
 from __future__ import annotations
 
+import contextlib
+import json
 from typing import Any
 
-__all__ = ["DISTRIBUTED_DELAY_KEYS", "KERNEL_KEYS", "TOPOLOGICAL_KEYS", "WEIGHT_KEYS",
+__all__ = ["paper_model_only", "DISTRIBUTED_DELAY_KEYS", "KERNEL_KEYS", "TOPOLOGICAL_KEYS", "WEIGHT_KEYS",
            "SPIN_KEYS", "uniform_delays", "geometric_delays", "exponential_kernel",
            "topological", "leader_weights", "inertial_spin"]
 
@@ -60,3 +62,29 @@ def inertial_spin(inertia: float, coupling: float, friction: float, temperature:
     return {"dynamics": "inertial_spin", "inertia": float(inertia), "coupling": float(coupling),
             "friction": float(friction), "temperature": float(temperature),
             "spin_time_step": float(spin_time_step)}
+
+
+@contextlib.contextmanager
+def paper_model_only():
+    """Within the block, parameter keys unknown to the schema are dropped (not an error): a
+    variant study's tasks then describe the paper's model with the same N, steps and runs. The
+    dropped keys are kept in ``frame_id`` (which changes neither a run nor its cost), so two
+    variants stay two tasks. For cost estimates (benchmarks/bench_explore.py) and for testing a
+    study's pipeline before its variants exist — never for results."""
+    from ... import params
+
+    original = params.make_params
+
+    def lenient(values=None, /, **kw):
+        merged = dict(values or {}) | kw
+        dropped = {k: v for k, v in merged.items() if k not in params.SCHEMA}
+        kept = {k: v for k, v in merged.items() if k in params.SCHEMA}
+        if dropped:
+            kept["frame_id"] = "variant:" + json.dumps(dropped, sort_keys=True)
+        return original(kept)
+
+    params.make_params = lenient
+    try:
+        yield
+    finally:
+        params.make_params = original
