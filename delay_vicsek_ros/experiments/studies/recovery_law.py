@@ -161,13 +161,18 @@ def claims(cfg, res) -> list:
         f"{TOLERANCE}) with SE ≤ {RESOLVED} for every f; "
         "not supported if it "
         f"exceeds that for an f with SE ≤ {RESOLVED}; inconclusive otherwise"))
+    low = res["straight"]["family"]["first"]["t_R"][:, 0]
     both = {(h, r): [f for f, ok in zip(fr, res[h]["family"][r]["holds"]) if ok]
             for h in res["histories"] for r in RULES}
     out.append(Claim(
         "For which readings does the paper's law hold?", "all (the paper names one reading)",
         "; ".join(f"{h}/{r}: f ∈ {{{', '.join(str(f) for f in v) or '—'}}}"
                   for (h, r), v in both.items()),
-        "info", "summary of rows 1-4 (|slope − 1| ≤ max(2 SE, 0.1))", {"holds": both}))
+        "info", "summary of rows 1-4 (|slope − 1| ≤ max(2 SE, 0.1)). The first "
+        f"{fr[0]:g} of the dip is recovered at t_R = "
+        f"{fmt(np.nanmin(low))}…{fmt(np.nanmax(low))} for every τ (straight history, first "
+        "crossing): the kicked leader's own re-alignment with its (delayed) neighbours, which "
+        "does not wait for the delay", {"holds": both, "t_R_lowest_f": low}))
     return out
 
 
