@@ -204,7 +204,7 @@ def plot(cfg, res, path) -> str:
     axes[1].set_xlabel("τ")
     axes[1].set_ylabel("t_R (first crossing)")
     axes[1].set_title("t_R(τ) (lines: t_R(0) + τ; open: frozen)", fontsize=9)
-    axes[1].legend(fontsize=6, ncol=2)
+    axes[1].legend(fontsize=6, ncol=2, loc="center left")
     tau = taus[len(taus) // 2]
     for hist, c in zip(res["histories"], COLORS):
         t = res[hist]["t"]
