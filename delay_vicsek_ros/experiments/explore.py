@@ -60,7 +60,7 @@ def skip_reason(label: str) -> str | None:
 
 def explore_study(label: str, size: str = "quick", *, jobs: int = 1, out: str | None = None,
                   cache=None, quiet: bool = True, plot: bool = True,
-                  overrides=None) -> StudyOutput:
+                  overrides=None, executor=None) -> StudyOutput:
     """Run one study (or skip it, saying why): tasks -> cached realizations -> result -> claims
     with verdicts (+ PNG/MD/JSON in ``out``)."""
     _check([label], size, jobs)
@@ -72,7 +72,7 @@ def explore_study(label: str, size: str = "quick", *, jobs: int = 1, out: str | 
     from .reproduce import run_definition
 
     done = run_definition(study, size, jobs=jobs, cache=cache, quiet=quiet,
-                          overrides=overrides, desc=label)
+                          overrides=overrides, desc=label, executor=executor)
     cfg, result, claims, stats = done["config"], done["result"], done["claims"], done["stats"]
     t0 = done["t0"]
     t2 = t0 + done["simulate"] + done["analyse"]
@@ -106,17 +106,18 @@ def explore_study(label: str, size: str = "quick", *, jobs: int = 1, out: str | 
 
 def explore(labels: Iterable[str] | str, size: str = "quick", *, jobs: int = 1,
             out: str | None = os.path.join("figures", "outlook"), cache=None,
-            quiet: bool = True, report: str | None = None) -> list[StudyOutput]:
+            quiet: bool = True, report: str | None = None, executor=None) -> list[StudyOutput]:
     """Run several studies (``"all"``: every one) one after the other, then rebuild OUTLOOK.md
-    (default: two levels above ``out``, i.e. the repository root for ``figures/outlook``)."""
+    (default: :func:`default_report`). ``executor``: where realizations run
+    (:mod:`.executors`; default the local process pool of ``jobs`` workers)."""
     if isinstance(labels, str):
         labels = list(NAMES) if labels == "all" else [labels]
     labels = _check(labels, size, jobs)
     from .reproduce import _cache
 
     store = _cache(cache)
-    outs = [explore_study(x, size, jobs=jobs, out=out, cache=store, quiet=quiet)
-            for x in labels]
+    outs = [explore_study(x, size, jobs=jobs, out=out, cache=store, quiet=quiet,
+                          executor=executor) for x in labels]
     if out is not None:
         write_outlook(out, report)
     return outs
@@ -140,10 +141,21 @@ def _study_markdown(doc, image: str | None, level: str = "##", image_prefix: str
     return "\n".join(lines)
 
 
+def default_report(out: str) -> str:
+    """Where OUTLOOK.md goes for the output directory ``out``: the repository layout
+    ``ROOT/figures/outlook`` puts it at ``ROOT/OUTLOOK.md``; any other directory gets its own
+    ``out/OUTLOOK.md`` (never a file two levels above an arbitrary directory)."""
+    out_abs = os.path.abspath(out)
+    parent = os.path.dirname(out_abs)
+    if os.path.basename(out_abs) == "outlook" and os.path.basename(parent) == "figures":
+        return os.path.join(os.path.dirname(parent), "OUTLOOK.md")
+    return os.path.join(out_abs, "OUTLOOK.md")
+
+
 def write_outlook(out: str, report: str | None = None) -> str:
     """Rebuild OUTLOOK.md from the ``<study>.json`` files in ``out``."""
     out_abs = os.path.abspath(out)
-    report = report or os.path.join(os.path.dirname(os.path.dirname(out_abs)), "OUTLOOK.md")
+    report = report or default_report(out)
     prefix = os.path.relpath(out_abs, os.path.dirname(os.path.abspath(report)))
     prefix = "" if prefix == "." else prefix.replace(os.sep, "/") + "/"
     docs, pending = [], []
@@ -214,12 +226,19 @@ def cmd_explore(args) -> int:
                             "[1, 1024]") from None
         if not 1 <= jobs <= 1024:
             raise UserError(f"--jobs = {jobs} is out of range: valid range [1, 1024]")
+    from .executors import ExecutorError, from_args
+
+    try:
+        executor = from_args(args, jobs)
+    except ExecutorError as exc:
+        raise UserError(str(exc)) from None
     cache = None if args.no_cache else ResultCache(args.cache or DEFAULT_CACHE_DIR)
     t0 = time.perf_counter()
     try:
-        outs = explore(label, size, jobs=jobs, out=args.out, cache=cache, quiet=args.quiet,
-                       report=args.report)
-    except ExploreError as exc:
+        with executor:
+            outs = explore(label, size, jobs=jobs, out=args.out, cache=cache, quiet=args.quiet,
+                           report=args.report, executor=executor)
+    except (ExploreError, ExecutorError) as exc:
         raise UserError(str(exc)) from None
     for o in outs:
         if o["status"] == "skipped":
@@ -230,8 +249,7 @@ def cmd_explore(args) -> int:
               f"({o['stats']['cached']} cached)  supported {v.count('supported')}, not supported "
               f"{v.count('not supported')}, inconclusive {v.count('inconclusive')}  -> "
               f"{o['paths'].get('md', '')}")
-    report = args.report or os.path.join(
-        os.path.dirname(os.path.dirname(os.path.abspath(args.out))), "OUTLOOK.md")
+    report = args.report or default_report(args.out)
     print(f"total {time.perf_counter() - t0:.1f} s ({size}, {jobs} job(s)); report: {report}")
     return 0
 
@@ -254,7 +272,11 @@ def register(subparsers) -> None:
                    help="output directory (default: ./figures/outlook)")
     p.add_argument("--cache", help="cache directory (default: ./.cache/delay_vicsek_ros)")
     p.add_argument("--no-cache", action="store_true", help="keep realizations in memory only")
-    p.add_argument("--report", help="report path (default: OUTLOOK.md two levels above --out)")
+    p.add_argument("--report", help="report path (default: ./OUTLOOK.md for figures/outlook, "
+                                    "else OUT/OUTLOOK.md)")
+    from .executors import add_arguments as add_executor_arguments
+
+    add_executor_arguments(p)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_explore)
 

@@ -28,19 +28,19 @@ def uniform_delays(mean: int, half_width: int) -> dict[str, Any]:
     the paper's path)."""
     if half_width == 0:
         return {"delay": int(mean)}
-    return {"delay": int(mean), "delay_distribution": "uniform",
+    return {"delay": 0, "delay_distribution": "uniform",
             "delay_min": int(mean - half_width), "delay_max": int(mean + half_width)}
 
 
 def geometric_delays(mean: int, maximum: int) -> dict[str, Any]:
     """Per-particle τ_i geometric on {0, 1, ...} with mean τ̄ (truncated at ``maximum``)."""
-    return {"delay": int(mean), "delay_distribution": "geometric", "delay_mean": float(mean),
+    return {"delay": 0, "delay_distribution": "geometric", "delay_mean": float(mean),
             "delay_max": int(maximum)}
 
 
 def exponential_kernel(mean: float) -> dict[str, Any]:
     """Memory kernel w_k ∝ exp(−k/T) with mean Σ k w_k = ``mean`` (every particle)."""
-    return {"delay": int(round(mean)), "memory_kernel": "exponential",
+    return {"delay": 0, "memory_kernel": "exponential",
             "kernel_mean": float(mean)}
 
 
