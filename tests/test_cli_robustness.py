@@ -10,6 +10,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 import pytest
 import yaml
 from mcap.reader import make_reader
@@ -20,7 +22,7 @@ from delay_vicsek_ros import load_config, make_params
 from delay_vicsek_ros.batch import PROVENANCE_KEY, record_run
 from delay_vicsek_ros.cli import main
 from delay_vicsek_ros.engine import Simulation, memory
-from delay_vicsek_ros.engine.kernel import workspace
+from delay_vicsek_ros.engine.workspace import make_workspace
 from delay_vicsek_ros.params import ParameterError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -113,7 +115,8 @@ def test_memory_estimate_matches_the_arrays_the_engine_allocates():
         ring = sim.state.positions_history.nbytes + sim.state.headings_history.nbytes
         assert est.history == ring == 32 * (delay + 1) * n
         cap = max(4 * n, 64)
-        assert memory.workspace_bytes(n, cap) == sum(a.nbytes for a in workspace(n, cap))
+        assert memory.workspace_bytes(n, cap) == sum(a.nbytes for a in make_workspace(n, cap)
+                                                      if isinstance(a, np.ndarray))
         assert est.frames == 4 * 56 * n
 
 
@@ -338,3 +341,18 @@ def test_reproduce_refuses_before_running_when_the_workers_would_not_fit(monkeyp
     with pytest.raises(memory.InsufficientMemory, match=r"2 runs at once x .* the machine has "
                                                         r"1.00 MiB available"):
         reproduce_figure("trajectories", "smoke", jobs=2, cache=None)
+
+
+def test_memory_estimate_counts_a_variant_ring_and_refuses_a_huge_one():
+    """Per-particle delays keep a ring of max τ_i + 1 neighbour sums: the estimate counts exactly
+    that ring; a distribution that would need terabytes is refused by the schema itself."""
+    p = make_params(n_particles=1000, delay=0, delay_distribution="uniform", delay_min=0,
+                    delay_max=9)
+    ring = Simulation(p).model.ring.nbytes
+    assert ring == 10 * 1000 * 2 * 8
+    est = memory.estimate_run_memory(p)
+    assert est.variant >= ring
+    assert est.total - est.variant == memory.estimate_run_memory(make_params(n_particles=1000)).total
+    with pytest.raises(ParameterError, match="ring of 100001 neighbour sums"):   # the schema
+        make_params(n_particles=10**6, delay=0, delay_distribution="uniform", delay_min=0,
+                    delay_max=100000)

@@ -24,7 +24,7 @@ from typing import NamedTuple
 from ..params import ParameterError, SimParams
 
 __all__ = ["MemoryEstimate", "InsufficientMemory", "estimate_run_memory", "workspace_bytes",
-           "available_memory", "check_run_memory", "format_bytes"]
+           "available_memory", "check_run_memory", "format_bytes", "variant_bytes"]
 
 #: bytes of one pose in a PoseArray's CDR (Point x, y, z + Quaternion x, y, z, w)
 POSE_BYTES = 56
@@ -46,19 +46,22 @@ class MemoryEstimate(NamedTuple):
     workspace: int    # kernel scratch arrays, noise draws, per-step arrays
     frames: int       # a recorded frame in flight (0 if nothing is recorded)
     base: int         # interpreter and libraries
+    variant: int = 0  # a model variant's arrays: the ring of neighbour sums, its parts' scratch
 
     @property
     def total(self) -> int:
-        steady = self.history + self.workspace + self.frames
+        steady = self.history + self.workspace + self.frames + self.variant
         return self.base + max(steady, self.history + self.initial)
 
     def describe(self) -> str:
-        twice = self.history + self.initial > self.history + self.workspace + self.frames
+        twice = (self.history + self.initial
+                 > self.history + self.workspace + self.frames + self.variant)
         return (f"{format_bytes(self.total)} (delay ring buffer (τ+1)·N·4 doubles "
                 f"{format_bytes(self.history)}"
                 + (", about twice while the initial state is built" if twice else "")
                 + f", kernel workspace {format_bytes(self.workspace)}"
                 + (f", frames {format_bytes(self.frames)}" if self.frames else "")
+                + (f", model variant {format_bytes(self.variant)}" if self.variant else "")
                 + f", base {format_bytes(self.base)})")
 
 
@@ -71,13 +74,42 @@ def format_bytes(n: float) -> str:
 
 
 def workspace_bytes(n: int, cap: int) -> int:
-    """Bytes of ``kernel.workspace(n, cap)`` without allocating it (the same shapes; a test
+    """Bytes of the arrays of ``workspace.make_workspace(n, cap)`` without allocating them (the same shapes; a test
     compares the two)."""
     from .kernel import MAX_LANES, ROW_SPLIT
 
     cells = ROW_SPLIT * (3 * cap + 8) + 1
     rows = 4 * n + 2 * MAX_LANES
     return 4 * n + 2 * 4 * cells + rows * 4 * 8 + rows * 2 * 8 + n * 2 * 8 + 2 * 8 * n
+
+
+def variant_bytes(params: SimParams) -> int:
+    """Bytes of the arrays a model variant adds (:mod:`.composed`; 0 on the paper's path): the
+    ring of past neighbour sums — max τ_i + 1 steps for per-particle delays, K + 1 lags for a
+    kernel read over the ring, the filter stages of a recursive kernel —, the per-step (N, 2)
+    scratch, and the k-nearest lists of topological neighbours and the spins."""
+    from .composed import is_paper_path
+
+    if is_paper_path(params):
+        return 0
+    from .delays.kernels import kernel_recursion, kernel_weights
+    from .parts import DELAY_DISTRIBUTIONS
+
+    n = params.n_particles
+    rec = kernel_recursion(params)
+    weights = None if rec is not None else kernel_weights(params)
+    if rec is not None:
+        depth = 1 + rec[1]
+    elif weights is not None:
+        depth = len(weights)
+    else:
+        depth = DELAY_DISTRIBUTIONS[params.delay_distribution].max_delay(params) + 1
+    total = (depth + 4) * n * 2 * 8 + 2 * n * 8          # sums ring, scratch, weights, lags
+    if params.neighbours == "topological":
+        total += n * params.n_nearest * 8 + 16 * n * 8
+    if params.dynamics == "inertial_spin":
+        total += 4 * n * 8
+    return total
 
 
 def estimate_run_memory(params: SimParams, *, record: bool = True) -> MemoryEstimate:
@@ -94,7 +126,7 @@ def estimate_run_memory(params: SimParams, *, record: bool = True) -> MemoryEsti
     # the history arrays and the ring they are copied into, plus the temporaries of the
     # straight-motion history (its wrap-around masks: measured 2.07 x the ring at N = 10^5)
     initial = history + history // 8
-    return MemoryEstimate(history, initial, work, frames, BASE_BYTES)
+    return MemoryEstimate(history, initial, work, frames, BASE_BYTES, variant_bytes(params))
 
 
 def available_memory() -> int | None:
