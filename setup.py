@@ -21,7 +21,7 @@ setup(
         (f"share/{PACKAGE}/config", glob(f"{PACKAGE}/config/*.yaml")),
     ],
     install_requires=["setuptools", "numpy", "numba", "scipy", "matplotlib", "mcap",
-                      "mcap-ros2-support", "rosbags", "pyyaml", "tqdm"],
+                      "mcap-ros2-support", "rosbags", "pyyaml", "tqdm", "av"],
     zip_safe=False,
     maintainer="delay_vicsek_ros developers",
     maintainer_email="dev@delay-vicsek.invalid",

@@ -162,6 +162,11 @@ def build_parser() -> argparse.ArgumentParser:
             raise
         module.register(sub)
 
+    # animate (movies from bags) and view (live): delay_vicsek_ros/viz
+    from .viz import commands as viz_commands
+
+    viz_commands.register(sub)
+
     p = sub.add_parser("params", help="print the parameter table")
     p.set_defaults(func=cmd_params)
     p = sub.add_parser("scenarios", help="list the packaged scenario configs")
