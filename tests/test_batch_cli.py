@@ -124,9 +124,9 @@ def test_params_and_scenarios_commands(capsys):
     assert main(["params"]) == 0
     table = capsys.readouterr().out
     assert "| `delay` | τ |" in table and "| `noise` | η |" in table
-    readme = open(os.path.join(ROOT, "README.md"), encoding="utf-8").read()
+    readme = open(os.path.join(ROOT, "docs", "parameters.md"), encoding="utf-8").read()
     for line in table.splitlines()[2:]:
-        assert line in readme, f"README parameter table is stale: {line}"
+        assert line in readme, f"docs/parameters.md parameter table is stale: {line}"
     assert main(["scenarios"]) == 0
     assert "linear_response" in capsys.readouterr().out
 

@@ -77,6 +77,14 @@ def cmd_reproduce(args) -> int:
               f"({o['stats']['cached']} cached)  agrees {v.count('agrees')}, partly "
               f"{v.count('partly')}, disagrees {v.count('disagrees')}, reading-dependent "
               f"{v.count('reading')}  -> {o['paths'].get('md', '')}")
+    if getattr(args, "movies", False):  # scenario figures as short movies (viz/figure_movies)
+        from ..viz.figure_movies import MOVIES, figure_movie, movie_labels
+
+        wanted = list(LABELS) if label == "all" else [label]
+        if not movie_labels(wanted):
+            print(f"--movies: no movie for {label} (movies exist for {', '.join(MOVIES)})")
+        for name in movie_labels(wanted):
+            figure_movie(name, args.out)
     report = args.report or os.path.join(os.path.dirname(os.path.abspath(args.out)),
                                          "REPRODUCTION.md")
     print(f"total {time.perf_counter() - t0:.1f} s ({size}, {jobs} job(s)); report: {report}")
@@ -119,6 +127,9 @@ def register(subparsers) -> None:
                         "figure's JSON) instead of recomputing after an edit that does not "
                         "change them; recorded in the figure's JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument("--movies", action="store_true",
+                   help="also write short movies of the scenario figures (Figs. 1, 3, 4, 5: "
+                        "one realization each) as FIGURE.mp4 next to the PNGs")
     p.set_defaults(func=cmd_reproduce)
 
 

@@ -44,7 +44,8 @@ class AnimateOptions:
     per second of the movie; size: (width, height) in inches; dpi: pixels per inch;
     window: (first step, last step) inclusive, None for an open end; camera: see
     :data:`CAMERAS` (None: ``box`` for a periodic run, else ``flock``); rate_max: colour range
-    of θ̇_i in rad/step (None: the largest per-frame 99.5 % quantile of |θ̇_i| in the window);
+    of θ̇_i in rad/step (None: the median over the drawn frames of the per-frame 99 % quantile
+    of |θ̇_i|, so that a spreading signal stays visible as it weakens; larger rates saturate);
     strip: draw the Φ(t)/κ(t) strip.
     """
 
@@ -182,7 +183,7 @@ def _first_pass(run, opts: AnimateOptions, followed: np.ndarray, camera: str,
     lo_xy = np.full(2, np.inf)
     hi_xy = np.full(2, -np.inf)
     radius = 0.0
-    rate_max = 0.0
+    quantiles: list[float] = []
     prev = None
     count = 0
     want_rates = opts.color == "rate" and opts.rate_max is None
@@ -209,7 +210,7 @@ def _first_pass(run, opts: AnimateOptions, followed: np.ndarray, camera: str,
             np.maximum(hi_xy, pos.max(axis=0), out=hi_xy)
         if want_rates and (count % opts.stride == 0) and prev is not None:
             r = np.abs(_rates(prev[1], head, step - prev[0]))
-            rate_max = max(rate_max, float(np.quantile(r, 0.995)))
+            quantiles.append(float(np.quantile(r, 0.99)))
         if want_rates:
             prev = (step, head.copy())
         count += 1
@@ -237,9 +238,10 @@ def _first_pass(run, opts: AnimateOptions, followed: np.ndarray, camera: str,
     else:
         half = max(radius * 1.08, 2.0 * p.radius)
         extent = ((-half, half), (-half, half))
+    rate_max = float(np.median(quantiles)) if quantiles else 0.0
     if opts.rate_max is not None:
         rate_max = opts.rate_max
-    elif rate_max <= 0:
+    elif not rate_max > 0:
         rate_max = max(abs(p.turn_angle), 1e-6)
     rendered = np.arange(0, len(steps_a), opts.stride)
     return _Pass1(steps_a, phi, kappa, np.asarray(centres), np.asarray(fxy), extent,

@@ -178,14 +178,20 @@ class MovieWriter:
             self._discard()
 
 
-def read_movie(path: str | os.PathLike) -> tuple[np.ndarray, float]:
-    """Decode a movie into (frames (T, H, W, 3) uint8 RGB, frames per second)."""
+def read_movie(path: str | os.PathLike, max_frames: int | None = None
+               ) -> tuple[np.ndarray, float]:
+    """Decode a movie into (frames (T, H, W, 3) uint8 RGB, frames per second); at most
+    ``max_frames`` frames if given."""
     import av
 
+    frames = []
     with av.open(os.fspath(path)) as container:
         stream = container.streams.video[0]
         fps = float(stream.average_rate or stream.guessed_rate or 0)
-        frames = [f.to_ndarray(format="rgb24") for f in container.decode(stream)]
+        for f in container.decode(stream):
+            frames.append(f.to_ndarray(format="rgb24"))
+            if max_frames is not None and len(frames) >= max_frames:
+                break
     if not frames:
         return np.zeros((0, 0, 0, 3), np.uint8), fps
     return np.stack(frames), fps
