@@ -102,6 +102,14 @@ class MovieWriter:
         except Exception:
             self._discard()
             raise
+        import queue
+        import threading
+
+        self._queue: queue.Queue = queue.Queue(maxsize=8)
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._encode_loop, name="movie-encoder",
+                                        daemon=True)
+        self._thread.start()
 
     def write(self, rgb: np.ndarray) -> None:
         """Append one frame, (H, W, 3) uint8 RGB (an RGBA buffer's first three channels will
@@ -120,9 +128,33 @@ class MovieWriter:
                 frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(rgb[..., :3]),
                                                    format="rgb24")
         frame.pts = self.frames
-        for packet in self._stream.encode(frame):
-            self._container.mux(packet)
+        self._raise_encoder_error()
+        self._queue.put(frame)
         self.frames += 1
+
+    # The encoder runs in a thread of its own: PyAV releases the GIL while FFmpeg encodes, so
+    # drawing the next frame (matplotlib, in this thread) and encoding this one overlap.
+    def _encode_loop(self) -> None:
+        try:
+            while True:
+                frame = self._queue.get()
+                if frame is None:
+                    break
+                for packet in self._stream.encode(frame):
+                    self._container.mux(packet)
+        except BaseException as exc:  # noqa: BLE001 - re-raised in the writing thread
+            self._error = exc
+            while self._queue.get() is not None:  # unblock the writer until it stops
+                pass
+
+    def _raise_encoder_error(self) -> None:
+        if self._error is not None:
+            raise MovieError(f"encoding {self.path!r} failed: {self._error}") from self._error
+
+    def _stop_encoder(self) -> None:
+        if self._thread.is_alive():
+            self._queue.put(None)
+            self._thread.join()
 
     def _quantize(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """GIF: one 256-colour palette (from the first frame) for the whole movie, so colours
@@ -144,6 +176,8 @@ class MovieWriter:
     def close(self) -> str:
         """Flush the encoder, close the file and rename it to ``path``; returns ``path``."""
         try:
+            self._stop_encoder()
+            self._raise_encoder_error()
             for packet in self._stream.encode(None):
                 self._container.mux(packet)
             self._container.close()
@@ -157,6 +191,10 @@ class MovieWriter:
         return self.path
 
     def _discard(self) -> None:
+        thread = getattr(self, "_thread", None)
+        if thread is not None and thread.is_alive():
+            self._queue.put(None)
+            thread.join()
         try:
             container = getattr(self, "_container", None)
             if container is not None:

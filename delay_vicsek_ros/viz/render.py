@@ -209,7 +209,8 @@ class FlockCanvas:
 
         self.phi_line = self.kappa_line = self.readout = None
         if style.strip:
-            sx = pos.x1 + 1.2 * style.dpi / self.width  # colour bar, its labels: 1.2 in
+            # room for the colour bar and its labels: 1.2 in, less in a narrow frame
+            sx = pos.x1 + min(1.2 * style.dpi / self.width, max(0.06, 0.865 - pos.x1))
             sw = 0.985 - sx
             bx = fig.add_axes((sx, 0.57, sw, 0.37))
             kx = fig.add_axes((sx, 0.1, sw, 0.37), sharex=bx)
