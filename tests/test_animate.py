@@ -165,3 +165,36 @@ def test_movie_writer_round_trip_all_formats(tmp_path):
         assert frames.shape == (10, 48, 64, 3) and fps == pytest.approx(10.0)
         cols = centroids(frames)[:, 0]
         assert np.allclose(cols, 4 * np.arange(10) + 7.5, atol=1.0), (suffix, cols)
+
+
+def test_figure_movie_and_reproduce_movies_flag(tmp_path, monkeypatch, capsys):
+    """``reproduce FIGURE --movies`` writes FIGURE.mp4 next to the figure: the scenario's bag,
+    drawn (small spec here; the real ones differ only in size)."""
+    import importlib
+
+    from delay_vicsek_ros.viz import figure_movies
+
+    reproduce_module = importlib.import_module("delay_vicsek_ros.experiments.reproduce")
+
+    small = figure_movies.MovieSpec("sudden_turn", {"delay": 2, "steps": 24, "seed": 0},
+                                    {"size": (4.0, 3.0), "dpi": 80, "stride": 2}, "test")
+    monkeypatch.setitem(figure_movies.MOVIES, "polarizationvarytau", small)
+    path = figure_movies.figure_movie("polarizationvarytau", str(tmp_path / "figs"), log=None)
+    assert path == str(tmp_path / "figs" / "polarizationvarytau.mp4")
+    frames, _ = read_movie(path)
+    assert frames.shape == (13, 240, 320, 3) and np.isfinite(centroids(frames)).all()
+
+    calls = []
+    monkeypatch.setattr(figure_movies, "figure_movie", lambda label, out: calls.append(
+        (label, out)))
+    monkeypatch.setattr(reproduce_module, "reproduce", lambda *a, **k: [])
+    out = str(tmp_path / "o")
+    assert main(["reproduce", "all", "--movies", "--out", out, "--no-cache", "--quiet"]) == 0
+    assert calls == [(x, out) for x in ("trajectories", "polarizationvarytau",
+                                        "SpatialSignalSpreading2", "SpatialSignalSpreading1")]
+    calls.clear()
+    assert main(["reproduce", "LinearResp", "--movies", "--out", out, "--no-cache",
+                 "--quiet"]) == 0
+    assert calls == [] and "no movie for LinearResp" in capsys.readouterr().out
+    assert main(["reproduce", "LinearResp", "--out", out, "--no-cache", "--quiet"]) == 0
+    assert calls == []
