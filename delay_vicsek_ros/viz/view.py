@@ -90,10 +90,16 @@ class LiveFlock:
         self.analysis: dict[str, float] = {}
         self.finished_step: int | None = None
         self.rejected = 0
+        self.callbacks = 0                  # messages handled, of every topic
         self.topics = {}
         for role, (name, msgtype, kind) in TOPICS.items():
-            cb = getattr(self, f"_on_{role}", None) or (lambda data, r=role: self._on_value(r,
-                                                                                          data))
+            handler = getattr(self, f"_on_{role}", None) or (
+                lambda data, r=role: self._on_value(r, data))
+
+            def cb(data, handler=handler):
+                self.callbacks += 1
+                handler(data)
+
             sub = node.create_subscription(_message_class(msgtype), name, cb, _qos(kind, depth),
                                            raw=True)
             self.topics[role] = sub.topic_name
@@ -214,12 +220,13 @@ class _Picture:
         return origin
 
 
-def _stride(text, name) -> int:
+def _parse(text, kind=int) -> float:
+    """The number in ``text``, or -1 (out of every range) if it is none."""
     try:
-        value = int(text)
+        value = kind(text)
     except (TypeError, ValueError):
-        value = -1
-    return value
+        return -1
+    return value if math.isfinite(value) else -1
 
 
 def run_view(args) -> int:
@@ -230,9 +237,9 @@ def run_view(args) -> int:
 
     try:
         style_kw = style_options(args)
-        frames_max = _stride(args.frames, "--frames")
-        stride = _stride(args.stride, "--stride")
-        timeout = float(args.timeout) if str(args.timeout).replace(".", "", 1).isdigit() else -1
+        frames_max = _parse(args.frames)
+        stride = _parse(args.stride)
+        timeout = _parse(args.timeout, float)
         _check(AnimateOptions(stride=max(stride, 1), **style_kw))
     except AnimateError as exc:
         raise ViewError(str(exc)) from None
@@ -298,7 +305,13 @@ def run_view(args) -> int:
         last_frame_wall = time.monotonic()
         first_wall = None
         while stop["why"] is None:
+            # take everything that has arrived (one callback per spin_once), then draw
             executor.spin_once(timeout_sec=0.02)
+            for _ in range(1000):
+                before = live.callbacks
+                executor.spin_once(timeout_sec=0.0)
+                if live.callbacks == before:
+                    break
             now = time.monotonic()
             if live.frames:
                 last_frame_wall = now
