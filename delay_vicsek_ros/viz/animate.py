@@ -313,7 +313,7 @@ def animate(bag: str | os.PathLike, out: str | os.PathLike, options: AnimateOpti
                          f"{p.leader_rule}" + (f" φ = {p.turn_angle:g}"
                                                if p.leader_rule != "none" else "")),
                   x_label=f"x − X(t) / R  ({what})" if relative else "x / R",
-                  y_label=f"y − Y(t) / R" if relative else "y / R")
+                  y_label="y − Y(t) / R" if relative else "y / R")
     canvas = FlockCanvas(n, style, first.extent, box=p.box_length if p.periodic else None,
                          leaders=leaders, followed=followed,
                          steps_range=(int(first.steps[0]), int(first.steps[-1])),

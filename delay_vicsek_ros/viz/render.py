@@ -11,7 +11,7 @@ and the live window show the same picture.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -45,7 +45,6 @@ class Style:
     title: str = ""
     x_label: str = "x / R"
     y_label: str = "y / R"
-    extra: dict = field(default_factory=dict)
 
 
 def heading_cmap():
