@@ -100,6 +100,10 @@ def main() -> int:
         "variants": results,
         "target_seconds": 120,
         "meets_target": None if default is None else default["seconds_best"] <= 120,
+        # the CPU time of the render (drawing + the encoder's threads): the wall time it would
+        # take on one idle core; on two idle cores drawing and encoding overlap (less)
+        "meets_target_on_idle_cpu": None if default is None
+        else default["cpu_seconds_best"] <= 120,
         "cpus": os.cpu_count(),
         "python": platform.python_version(),
         "note": "shared 2-core VM: other sessions' load slows the wall time; see the load "
