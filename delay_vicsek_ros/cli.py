@@ -113,7 +113,7 @@ def _print_polarization(steps, phi, rows: int = 11) -> None:
 
 
 def cmd_params(args) -> int:
-    """Print the parameter table (Markdown) that the README quotes."""
+    """Print the parameter table (Markdown) that docs/parameters.md quotes."""
     print("| name | symbol | meaning | unit | default | valid range | live |")
     print("|---|---|---|---|---|---|---|")
     for key, spec in SCHEMA.items():
