@@ -1,6 +1,6 @@
 """Benchmark of ``delay-vicsek animate`` (issue #12): wall time to render a 4000-frame bag of
 N = 10³ particles (``config/demo.yaml``: periodic box, ρ0 = 4, τ = 2, η = 0.1, 50 bias leaders,
-4000 steps, every step recorded) to a 960x540 MP4 with the default options (arrows coloured by
+4000 steps, every step recorded) to an 800x450 MP4 with the default options (arrows coloured by
 heading, leaders marked, Φ/κ strip); target ≤ 2 min on this machine.
 
 The bag is made once by a batch run in a temporary directory. Each variant is rendered
@@ -10,7 +10,7 @@ down (CPU time is what the render costs on an idle core, the encoder's own threa
 
     python benchmarks/bench_animate.py [--rounds R] [--frames T] [--variants default,rate,dot,gif]
 
-Writes benchmarks/results/animate.json.
+Writes benchmarks/results/animate.json (entries of variants not run this time are kept).
 """
 from __future__ import annotations
 
@@ -90,6 +90,11 @@ def main() -> int:
                 "load_average_before": [round(x, 2) for x in load_before],
                 "load_average_after": [round(x, 2) for x in os.getloadavg()],
             }
+    # keep the entries of variants not measured in this call
+    if os.path.exists(RESULTS):
+        with open(RESULTS, encoding="utf-8") as fh:
+            old = json.load(fh).get("variants", {})
+        results = {**{k: v for k, v in old.items() if k not in results}, **results}
     default = results.get("default")
     doc = {
         "benchmark": "delay-vicsek animate: 4000-frame N = 1000 bag (config/demo.yaml)",

@@ -56,7 +56,7 @@ class AnimateOptions:
     stride: int = 1
     fps: float = 30.0
     size: tuple[float, float] = (8.0, 4.5)
-    dpi: float = 120.0
+    dpi: float = 100.0
     window: tuple[int | None, int | None] = (None, None)
     camera: str | None = None
     rate_max: float | None = None

@@ -115,7 +115,7 @@ def _style_arguments(p) -> None:
     p.add_argument("--fps", default="30", help="frames per second of the movie [30]")
     p.add_argument("--size", default="8x4.5", metavar="WxH",
                    help="frame size in inches [8x4.5]")
-    p.add_argument("--dpi", default="120", help="pixels per inch [120: 960x540 px]")
+    p.add_argument("--dpi", default="100", help="pixels per inch [100: 800x450 px]")
     p.add_argument("--rate-max", metavar="X",
                    help="colour range of θ̇_i in rad/step for --color rate [auto]")
     p.add_argument("--no-strip", action="store_true", help="no Φ(t)/κ(t) strip")

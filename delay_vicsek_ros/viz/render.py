@@ -39,7 +39,7 @@ class Style:
     color: str = "heading"
     glyph: str = "arrow"
     size: tuple[float, float] = (8.0, 4.5)
-    dpi: float = 120.0
+    dpi: float = 100.0
     rate_max: float = 0.05
     strip: bool = True
     title: str = ""
