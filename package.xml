@@ -33,6 +33,7 @@
   <exec_depend>python3-rosbags-pip</exec_depend>
   <!-- dask[distributed] (the Dask executor of reproduce/sweep) and pyarrow (sweep's Parquet
        tables) have no rosdep key: pip install -r requirements.txt -->
+  <exec_depend>python3-av</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -13,7 +13,7 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["tests", "tests.*", "benchmarks"]),
-    package_data={PACKAGE: ["config/*.yaml"]},
+    package_data={PACKAGE: ["config/*.yaml", "config/foxglove/*.json"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
@@ -21,7 +21,7 @@ setup(
         (f"share/{PACKAGE}/config", glob(f"{PACKAGE}/config/*.yaml")),
     ],
     install_requires=["setuptools", "numpy", "numba", "scipy", "matplotlib", "mcap",
-                      "mcap-ros2-support", "rosbags", "pyyaml", "tqdm"],
+                      "mcap-ros2-support", "rosbags", "pyyaml", "tqdm", "av"],
     zip_safe=False,
     maintainer="delay_vicsek_ros developers",
     maintainer_email="dev@delay-vicsek.invalid",

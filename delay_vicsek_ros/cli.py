@@ -150,7 +150,7 @@ def _print_polarization(steps, phi, rows: int = 11) -> None:
 
 
 def cmd_params(args) -> int:
-    """Print the parameter table (Markdown) that the README quotes."""
+    """Print the parameter table (Markdown) that docs/parameters.md quotes."""
     print("| name | symbol | meaning | unit | default | valid range | live |")
     print("|---|---|---|---|---|---|---|")
     for key, spec in SCHEMA.items():
@@ -208,6 +208,11 @@ def build_parser() -> argparse.ArgumentParser:
     from .experiments import explore as explore_module
 
     explore_module.register(sub)
+
+    # animate (movies from bags) and view (live): delay_vicsek_ros/viz
+    from .viz import commands as viz_commands
+
+    viz_commands.register(sub)
 
     p = sub.add_parser("params", help="print the parameter table")
     p.set_defaults(func=cmd_params)
