@@ -24,23 +24,23 @@ from collections import deque
 import numpy as np
 
 from .. import observables
+from ..nodes import interface
 from .render import FlockCanvas, Style
 
 __all__ = ["TOPICS", "ANALYSIS_LABELS", "ViewError", "run_view", "LiveFlock"]
 
-#: role -> (topic name relative to the flock's namespace, message type, QoS kind). The one
-#: place that names the topics the view reads.
+#: role -> (topic name relative to the flock's namespace, message type, QoS kind of the view's
+#: subscription). Names and types come from the nodes' one interface table
+#: (:mod:`..nodes.interface`); the QoS kinds are the view's own (see :func:`_qos`).
+_ROLES = {"poses": (interface.POSES, "frames"), "provenance": (interface.PROVENANCE, "latched"),
+          "status": (interface.STATUS, "events"),
+          "polarization": (interface.POLARIZATION, "metrics"),
+          "kappa": (interface.KAPPA, "metrics"), "kappa_mean": (interface.KAPPA_MEAN, "metrics"),
+          "kappa_var": (interface.KAPPA_VAR, "metrics"),
+          "response": (interface.RESPONSE, "metrics"),
+          "relaxation_time": (interface.RELAXATION_TIME, "metrics")}
 TOPICS: dict[str, tuple[str, str, str]] = {
-    "poses": ("flock/poses", "geometry_msgs/msg/PoseArray", "frames"),
-    "provenance": ("flock/provenance", "std_msgs/msg/String", "latched"),
-    "status": ("flock/status", "std_msgs/msg/String", "events"),
-    "polarization": ("analysis/polarization", "std_msgs/msg/Float64", "metrics"),
-    "kappa": ("analysis/kappa", "std_msgs/msg/Float64", "metrics"),
-    "kappa_mean": ("analysis/kappa_mean", "std_msgs/msg/Float64", "metrics"),
-    "kappa_var": ("analysis/kappa_var", "std_msgs/msg/Float64", "metrics"),
-    "response": ("analysis/response", "std_msgs/msg/Float64", "metrics"),
-    "relaxation_time": ("analysis/relaxation_time", "std_msgs/msg/Float64", "metrics"),
-}
+    role: (name, interface.TOPICS[name].type, kind) for role, (name, kind) in _ROLES.items()}
 
 #: analysis role -> label of the read-out line (roles absent here are not shown)
 ANALYSIS_LABELS = {"kappa_mean": "⟨κ⟩", "kappa_var": "Var κ", "response": "⟨κ⟩/σ",
