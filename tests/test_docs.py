@@ -159,12 +159,18 @@ def test_foxglove_layout_is_current_and_well_formed():
     three_d = layout["configById"]["3D!flock"]
     assert list(three_d["topics"]) == [POSES_TOPIC] == ["/" + TOPICS["poses"][0]]
     assert three_d["followTf"] == "world"  # params' default frame_id
-    float_topics = {"/" + name for name, msgtype, _ in TOPICS.values()
-                    if msgtype == "std_msgs/msg/Float64"}
-    plotted = [s["value"] for pid, c in layout["configById"].items() if pid.startswith("Plot")
-               for s in c["paths"]]
-    assert plotted and all(v.endswith(".data") and v[:-5] in float_topics for v in plotted)
-    assert "/analysis/polarization.data" in plotted
+    from delay_vicsek_ros.nodes.interface import RECORDED_BY_DEFAULT, STAMPED_FIELDS
+
+    series = [s for pid, c in layout["configById"].items() if pid.startswith("Plot")
+              for s in c["paths"]]
+    assert series
+    for s in series:   # a recorded stamped topic, the component that holds the labelled field
+        topic, _, path = s["value"].partition(".")
+        assert topic[1:] in RECORDED_BY_DEFAULT and topic[1:] in STAMPED_FIELDS
+        assert STAMPED_FIELDS[topic[1:]]["xyz".index(path[-1])] == s["label"]
+        assert s["timestampMethod"] == "headerStamp"
+    assert {"value": "/analysis/stamped/order.vector.z", "label": "polarization"}.items() <= \
+        next(s for s in series if s["label"] == "polarization").items()
     assert layout["configById"]["RawMessages!status"]["topicPath"] == "/" + TOPICS["status"][0]
     # another namespace moves every topic
     other = json.loads(foxglove_layout.render("/flockA"))

@@ -183,6 +183,7 @@ class AnalyzerNode(FlockNode):
             count, first, last = out.missed
             self.status.event("missed_frames", count=count, first_missing=first,
                               last_missing=last, total=self.stream.missed_total)
+        # x, y, z as interface.STAMPED_FIELDS names them
         self._vec(I.ORDER, (out.mean_heading[0], out.mean_heading[1], out.polarization), stamp)
         live = self._live_on
         if not math.isnan(out.kappa):

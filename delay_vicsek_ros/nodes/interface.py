@@ -19,7 +19,7 @@ from typing import Any, Mapping, NamedTuple
 __all__ = ["Topic", "INTERFACE", "TOPICS", "POSES", "CLOCK", "PROVENANCE", "STATUS", "COMMANDS",
            "SCRIPT", "ACK", "ORDER", "CURVATURE", "RESPONSE_STAMPED", "RELAXATION",
            "POLARIZATION", "KAPPA", "KAPPA_MEAN", "KAPPA_VAR", "RESPONSE", "RELAXATION_TIME",
-           "SIGMA", "ALPHA_MEAN_FIELD", "LIVE_ANALYSIS", "LEADER_TURN_RATE", "LEADER_KICK",
+           "SIGMA", "ALPHA_MEAN_FIELD", "LIVE_ANALYSIS", "STAMPED_FIELDS", "LEADER_TURN_RATE", "LEADER_KICK",
            "LEADER_HOLD", "LEADER_BIAS", "LEADER_RELEASE", "LEADER_COMMAND", "PROJECT_TOPICS",
            "RECORDED_BY_DEFAULT", "QOS_KINDS", "qos", "qos_for_topic", "QosMixin",
            "message_class", "FRAME_DEPTH", "METRIC_DEPTH", "EVENT_DEPTH", "NodeError"]
@@ -100,6 +100,16 @@ TOPICS: dict[str, Topic] = {t.name: t for t in INTERFACE}
  RELAXATION, POLARIZATION, KAPPA, KAPPA_MEAN, KAPPA_VAR, RESPONSE, SIGMA, ALPHA_MEAN_FIELD,
  RELAXATION_TIME, LEADER_TURN_RATE, LEADER_KICK, LEADER_HOLD, LEADER_BIAS, LEADER_RELEASE,
  LEADER_COMMAND) = (t.name for t in INTERFACE)
+
+#: what the x, y, z of each stamped analysis topic hold (the analyzer packs them in this order;
+#: the Foxglove layout plots them under these names). The stamped topics are the recorded ones:
+#: their header stamp ties each value to its frame.
+STAMPED_FIELDS: dict[str, tuple[str, str, str]] = {
+    ORDER: ("mean_heading_x", "mean_heading_y", "polarization"),
+    CURVATURE: ("kappa", "kappa_mean", "kappa_var"),
+    RESPONSE_STAMPED: ("response", "sigma", "alpha_mean_field"),
+    RELAXATION: ("relaxation_time", "kick_step", "plateau"),
+}
 
 #: the analyzer's unstamped std_msgs/Float64 outputs (live, published while subscribed).
 LIVE_ANALYSIS = (POLARIZATION, KAPPA, KAPPA_MEAN, KAPPA_VAR, RESPONSE, SIGMA, ALPHA_MEAN_FIELD,

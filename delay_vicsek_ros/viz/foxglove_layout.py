@@ -24,12 +24,25 @@ def layout_path() -> str:
 
     return os.path.join(config_dir(), "foxglove", "flock.json")
 
-#: (panel id, analysis roles plotted, title) for the plot panels; roles name TOPICS entries
+#: (panel id, quantities plotted, title): each quantity is a field name of
+#: ``interface.STAMPED_FIELDS``, plotted from the recorded Vector3Stamped topic that holds it at
+#: its header stamp (sim time), so the plots work on recorded bags and live alike.
 PLOTS = (
     ("Plot!polarization", ("polarization",), "polarization Φ(t)"),
     ("Plot!kappa", ("kappa", "kappa_mean"), "curvature κ(t) and ⟨κ⟩"),
     ("Plot!kappa_var", ("kappa_var", "response"), "Var κ and ⟨κ⟩/σ"),
 )
+
+
+def _field_path(name: str) -> tuple[str, str]:
+    """(topic, message path) of the stamped field ``name``: e.g. ('analysis/stamped/order',
+    'vector.z') for the polarization."""
+    from ..nodes.interface import STAMPED_FIELDS
+
+    for topic, fields in STAMPED_FIELDS.items():
+        if name in fields:
+            return topic, "vector." + "xyz"[fields.index(name)]
+    raise KeyError(f"no stamped analysis topic holds {name!r}")
 
 
 def _config(model) -> dict:
@@ -63,8 +76,11 @@ def build(namespace: str = "/") -> dict:
     )
     config_by_id = {"3D!flock": _config(three_d)}
     for panel_id, roles, title in PLOTS:
-        series = [fl.PlotSeries(value=f"{topic(r)}.data", label=r, enabled=True,
-                                timestamp_method="receiveTime") for r in roles]
+        series = []
+        for name in roles:
+            t, path = _field_path(name)
+            series.append(fl.PlotSeries(value=f"{ns}{t}.{path}", label=name, enabled=True,
+                                        timestamp_method="headerStamp"))
         config_by_id[panel_id] = _config(fl.PlotConfig(paths=series, show_legend=True,
                                                        legend_display="floating",
                                                        is_synced=True))
