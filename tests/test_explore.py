@@ -216,7 +216,7 @@ def test_studies_needing_unknown_keys_are_skipped_with_the_keys_named():
 
 
 def test_explore_all_smoke(tmp_path, capsys):
-    out = tmp_path / "figs" / "outlook"
+    out = tmp_path / "figures" / "outlook"     # the repository layout: OUTLOOK.md two up
     rc = main(["explore", "all", "--smoke", "--out", str(out), "--no-cache", "--jobs", "1",
                "--quiet"])
     assert rc == 0
@@ -297,3 +297,8 @@ def test_paper_model_only_drops_unknown_keys_and_keeps_variants_apart():
     assert (a.n_particles, a.steps) == (b.n_particles, b.steps)
     with pytest.raises(ValueError, match="no_such_level"):
         params.load_config("sudden_turn", unknown)    # outside the block: an error again
+
+
+def test_default_report_is_never_two_levels_above_an_arbitrary_directory(tmp_path):
+    assert ex.default_report(str(tmp_path / "figures" / "outlook")) == str(tmp_path / "OUTLOOK.md")
+    assert ex.default_report(str(tmp_path / "x" / "y")) == str(tmp_path / "x" / "y" / "OUTLOOK.md")
