@@ -31,8 +31,10 @@
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
-  <!-- dask[distributed] (the Dask executor of reproduce/sweep) and pyarrow (sweep's Parquet
-       tables) have no rosdep key: pip install -r requirements.txt -->
+  <!-- the Dask executor of reproduce/sweep/explore, sweep's Parquet tables (PyPI) -->
+  <exec_depend>python3-dask</exec_depend>
+  <exec_depend>python3-distributed</exec_depend>
+  <exec_depend>python3-pyarrow-pip</exec_depend>
   <exec_depend>python3-av</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -192,7 +192,7 @@ def test_package_xml_declares_what_the_nodes_and_the_launch_file_import():
                 "python3-rosbags-pip"):
         assert key in deps, key
     # every pinned PyPI requirement (but the ROS wheels) has its exec_depend
-    reqs = [line.split("==")[0].strip().lower() for line in
+    reqs = [line.split("==")[0].split("[")[0].strip().lower() for line in
             (ROOT / "requirements.txt").read_text().splitlines()
             if line.strip() and not line.startswith("#") and not line.startswith("ros-")]
     names = {d.removeprefix("python3-").removesuffix("-pip") for d in deps}

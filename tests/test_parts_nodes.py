@@ -8,7 +8,7 @@ import json
 
 import msg_tools
 from delay_vicsek_ros import make_params
-from delay_vicsek_ros.batch import record_run
+from delay_vicsek_ros.batch import POSES_TOPIC, record_run
 from delay_vicsek_ros.nodes import common as C
 
 from conftest import RosProcesses, new_domain_id, ros_env_for
@@ -36,8 +36,8 @@ def test_variant_through_the_nodes_equals_the_batch_run(tmp_path):
         procs.stop_all()
     batch = tmp_path / "batch"
     record_run(make_params(VARIANT), batch)
-    live = list(msg_tools.BagReader(bag).messages(C.POSES))
-    ref = list(msg_tools.BagReader(batch).messages(C.POSES))
+    live = list(msg_tools.BagReader(bag).messages(POSES_TOPIC))
+    ref = list(msg_tools.BagReader(batch).messages(POSES_TOPIC))
     assert len(live) == len(ref) == VARIANT["steps"] + 1
     assert all(a.data == b.data for a, b in zip(live, ref))
     prov = json.loads(msg_tools.BagReader(bag).custom_data["delay_vicsek_ros.provenance"])
@@ -45,6 +45,6 @@ def test_variant_through_the_nodes_equals_the_batch_run(tmp_path):
     assert prov["variant"] == want["variant"] and not prov["variant"]["paper_path"]
     assert len(prov["variant"]["particle_delays"]) == 60
     status = [json.loads(msg_tools.decode_string(m.data))
-              for m in msg_tools.BagReader(bag).messages(C.STATUS)]
+              for m in msg_tools.BagReader(bag).messages("/" + C.STATUS)]
     applied = [e["applied_step"] for e in status if e["event"] == "command_applied"]
     assert applied == [5, 30, 55, 80, 105]       # the pulses the simulator scheduled itself

@@ -12,7 +12,7 @@ import numpy as np
 
 import msg_tools
 from delay_vicsek_ros import Simulation, make_params
-from delay_vicsek_ros.batch import PROVENANCE_KEY, record_run
+from delay_vicsek_ros.batch import POSES_TOPIC, PROVENANCE_KEY, record_run
 from delay_vicsek_ros.nodes import common as C
 from delay_vicsek_ros.params import load_config
 
@@ -69,8 +69,8 @@ def test_topological_inertial_spin_through_the_nodes_equals_the_batch_run(tmp_pa
         procs.stop_all()
     batch = tmp_path / "batch"
     record_run(make_params(VARIANT), batch)
-    live = list(msg_tools.BagReader(bag).messages(C.POSES))
-    ref = list(msg_tools.BagReader(batch).messages(C.POSES))
+    live = list(msg_tools.BagReader(bag).messages(POSES_TOPIC))
+    ref = list(msg_tools.BagReader(batch).messages(POSES_TOPIC))
     assert len(live) == len(ref) == VARIANT["steps"] + 1
     assert all(a.data == b.data for a, b in zip(live, ref))
     prov = json.loads(msg_tools.BagReader(bag).custom_data[PROVENANCE_KEY])
@@ -79,5 +79,5 @@ def test_topological_inertial_spin_through_the_nodes_equals_the_batch_run(tmp_pa
     assert prov["variant"]["neighbours"] == "topological"
     assert prov["variant"]["dynamics"] == "inertial_spin"
     status = [json.loads(msg_tools.decode_string(m.data))
-              for m in msg_tools.BagReader(bag).messages(C.STATUS)]
+              for m in msg_tools.BagReader(bag).messages("/" + C.STATUS)]
     assert [e["applied_step"] for e in status if e["event"] == "command_applied"] == [5]
