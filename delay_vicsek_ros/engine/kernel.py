@@ -58,13 +58,18 @@ def step_cells(cur_pos, cur_head, del_pos, del_head, noise_u, eta, driven, rotat
     ws : the :class:`Workspace` (radius, box, periodic, cap and the scratch arrays; no
     allocation here). ``out_*`` may alias the delayed arrays (they are read before being
     written) but not cur_*. All (N,2) arrays must be C-contiguous.
+    Returns 0; or, if the grid needs longer ``ws.cur``/``ws.start`` arrays, that length, and
+    nothing is written (grow them, :func:`~.workspace.grow_cells`, and call again).
     """
-    _pair_sums(del_pos, del_head, ws.radius, ws.box, ws.periodic, ws.cap, ws.slot, ws.cur,
-               ws.start, ws.P, ws.Q, LANES)
+    need = _pair_sums(del_pos, del_head, ws.radius, ws.box, ws.periodic, ws.cap, ws.slot,
+                      ws.cur, ws.start, ws.P, ws.Q, LANES)
+    if need:
+        return need
     _rotations(noise_u, eta, driven, rotation, ws.C, ws.S)
     _gather(ws.slot, ws.Q, ws.G)
     _update(cur_pos, cur_head, driven, speed, ws.box, ws.periodic, out_pos, out_head, ws.G,
             ws.C, ws.S)
+    return 0
 
 
 @njit(cache=True)
@@ -74,17 +79,24 @@ def run_cells(pos_ring, head_ring, t0, noise_u, eta, driven, rotation, speed, sp
     per-call cost of :func:`step_cells` dominates small flocks): step k reads slots
     (t0+k) % D (current) and (t0+k+1) % D (delayed, then overwritten), D = τ+1, with the noise
     draws ``noise_u[k]``. Exactly ``noise_u.shape[0]`` calls of :func:`step_cells`.
-    ``spare_*`` (N,2) hold the output for τ = 0 (D = 1), where it may not alias the input."""
+    ``spare_*`` (N,2) hold the output for τ = 0 (D = 1), where it may not alias the input.
+    Returns (steps done, 0), or (k, cells needed) if step k's grid does not fit ``ws`` (steps
+    0..k-1 are done, step k is not)."""
     depth = pos_ring.shape[0]
     for k in range(noise_u.shape[0]):
         t = t0 + k
         c = t % depth
         o = (t + 1) % depth
         if depth == 1:
-            step_cells(pos_ring[c], head_ring[c], pos_ring[o], head_ring[o], noise_u[k], eta,
-                       driven, rotation, speed, spare_pos, spare_head, ws)
+            need = step_cells(pos_ring[c], head_ring[c], pos_ring[o], head_ring[o], noise_u[k],
+                              eta, driven, rotation, speed, spare_pos, spare_head, ws)
+            if need:
+                return k, need
             pos_ring[o, :, :] = spare_pos
             head_ring[o, :, :] = spare_head
         else:
-            step_cells(pos_ring[c], head_ring[c], pos_ring[o], head_ring[o], noise_u[k], eta,
-                       driven, rotation, speed, pos_ring[o], head_ring[o], ws)
+            need = step_cells(pos_ring[c], head_ring[c], pos_ring[o], head_ring[o], noise_u[k],
+                              eta, driven, rotation, speed, pos_ring[o], head_ring[o], ws)
+            if need:
+                return k, need
+    return noise_u.shape[0], 0

@@ -26,12 +26,14 @@ import numpy as np
 
 from ..params import SimParams
 from .brute import step_brute
+from .cell_order import CellOrder, default_resort_every, run_cells_ordered
 from .composed import ComposedModel, is_paper_path
 from .initial import choose_leaders, initial_configuration, straight_history
-from .kernel import run_cells, step_cells
+from .kernel import cell_grid, run_cells, step_cells
+from .neighbours.metric_simd import grid_cells
 from .leaders import LeaderCommand, LeaderControls, scenario_commands
 from .parts import RULES
-from .workspace import make_workspace
+from .workspace import cells_bound, grow_cells, make_workspace
 
 __all__ = ["State", "Trajectory", "Simulation", "AppliedCommand", "initial_state", "leader_indices",
            "run", "variant_stream"]
@@ -44,11 +46,25 @@ class State:
     ``positions_history[k % (τ+1)]`` holds r(k) for k in [step-τ, step] (same for headings).
     The arrays are advanced in place by :meth:`Simulation.step` (copying τ+1 snapshots every
     step would dominate the cost); use :meth:`copy` to keep a state.
+
+    ``order`` (N,) int32 or None: with the cell-order storage of large flocks
+    (:mod:`.cell_order`), row q of every ring slot holds particle ``order[q]``; the accessors
+    below then return new arrays in the public order (else views). The ``*_history`` arrays are
+    always in storage order.
     """
 
     step: int
     positions_history: np.ndarray   # (τ+1, N, 2)
     headings_history: np.ndarray    # (τ+1, N, 2)
+    order: np.ndarray | None = None
+
+    def public(self, stored: np.ndarray) -> np.ndarray:
+        """An (N, ...) array in storage order -> public order (itself if not re-sorted)."""
+        if self.order is None:
+            return stored
+        out = np.empty_like(stored)
+        out[self.order] = stored
+        return out
 
     @property
     def depth(self) -> int:
@@ -61,21 +77,23 @@ class State:
 
     @property
     def positions(self) -> np.ndarray:
-        """r(t), (N,2) — a view into the ring buffer."""
-        return self.positions_history[self.slot(0)]
+        """r(t), (N,2) — a view into the ring buffer (a copy in cell-order storage)."""
+        return self.public(self.positions_history[self.slot(0)])
 
     @property
     def headings(self) -> np.ndarray:
-        """h(t) = v(t)/v0, (N,2) unit vectors — a view into the ring buffer."""
-        return self.headings_history[self.slot(0)]
+        """h(t) = v(t)/v0, (N,2) unit vectors — a view into the ring buffer (a copy in
+        cell-order storage)."""
+        return self.public(self.headings_history[self.slot(0)])
 
     def delayed(self, lag: int) -> tuple[np.ndarray, np.ndarray]:
-        """(r(t-lag), h(t-lag)) views."""
+        """(r(t-lag), h(t-lag)) views (copies in cell-order storage)."""
         k = self.slot(lag)
-        return self.positions_history[k], self.headings_history[k]
+        return self.public(self.positions_history[k]), self.public(self.headings_history[k])
 
     def copy(self) -> "State":
-        return State(self.step, self.positions_history.copy(), self.headings_history.copy())
+        return State(self.step, self.positions_history.copy(), self.headings_history.copy(),
+                     None if self.order is None else self.order.copy())
 
 
 class Trajectory(NamedTuple):
@@ -172,15 +190,26 @@ class Simulation:
     ``commands``: leader commands to schedule; default: those of the scenario parameters
     (``scenario_commands``). Pass ``[]`` to let a live controller send them instead.
     ``initial``: optional (positions, headings) at t = 0 instead of the drawn configuration.
+    ``resort_every``: steps between two re-sorts of the storage by cell (:mod:`.cell_order`;
+    the paper's path on the cells backend only); 0 = off; default (None):
+    :func:`.cell_order.default_resort_every` (20 for N >= 10⁵, else off). It changes the
+    neighbour summation order, hence the last bits, and nothing else.
     """
 
     def __init__(self, params: SimParams, *, backend: str = "cells",
                  commands: list[LeaderCommand] | None = None,
-                 initial: tuple[np.ndarray, np.ndarray] | None = None):
+                 initial: tuple[np.ndarray, np.ndarray] | None = None,
+                 resort_every: int | None = None):
         if backend not in ("cells", "brute"):
             raise ValueError(f"backend {backend!r} must be 'cells' or 'brute'")
+        if resort_every is not None and (isinstance(resort_every, bool)
+                                         or not isinstance(resort_every, (int, np.integer))
+                                         or resort_every < 0):
+            raise ValueError(f"resort_every must be an integer >= 0 (0 = off), "
+                             f"got {resort_every!r}")
         self.backend = backend
         self._initial = initial
+        self._resort_request = resort_every
         self.reset(params, commands=commands)
 
     # ------------------------------------------------------------------ set-up
@@ -201,6 +230,12 @@ class Simulation:
         self._follow_ups: list[LeaderCommand] = []   # scheduled by periodic rules themselves
         self.applied: list[AppliedCommand] = []
         self._noise_amplitude = p.noise
+        every = (default_resort_every(p.n_particles) if self._resort_request is None
+                 else int(self._resort_request))
+        self._order = (CellOrder(p.n_particles, every)
+                       if every > 0 and self.backend == "cells" and self.model is None else None)
+        if self._order is not None:
+            self.state = replace(self.state, order=self._order.order)
         # at most 4N grid cells (>= 64): the grid's per-step work stays O(N) for small flocks too
         self._cap = max(4 * p.n_particles, 64)
         self._noise_u = np.empty(p.n_particles)
@@ -229,6 +264,9 @@ class Simulation:
             new.params = params
             new._noise_amplitude = params.noise
         new.state = self.state.copy()
+        if self._order is not None:
+            new._order = self._order.copy()
+            new.state = replace(new.state, order=new._order.order)
         new.controls = self.controls.copy()
         if self.model is not None:
             if params is not None and not all(getattr(params, k) == getattr(self.params, k)
@@ -239,7 +277,7 @@ class Simulation:
         new._noise_u = np.empty_like(self._noise_u)
         new._spare = (np.empty_like(self._spare[0]), np.empty_like(self._spare[1]))
         new._spare_ring = None
-        new._work = new._workspace()
+        new._work = new._workspace(len(self._work.start))
         new._noise_rng = copy.deepcopy(self._noise_rng)
         new.applied = list(self.applied)
         new._pending = []
@@ -248,10 +286,52 @@ class Simulation:
             new.schedule(cmd)
         return new
 
-    def _workspace(self):
+    @property
+    def resort_every(self) -> int:
+        """Steps between two re-sorts of the storage by cell (0: the storage is the public
+        order)."""
+        return 0 if self._order is None else self._order.every
+
+    def _workspace(self, cells: int | None = None):
+        """The kernels' workspace, ``cur``/``start`` sized from the actual grid (a periodic
+        box's is fixed; an open flock's gets twice its present size and grows on demand)
+        instead of for the worst grid of ``_cap`` cells (≈ 12× more at ρ0 = 4)."""
         p = self.params
-        return make_workspace(p.n_particles, self._cap, p.radius,
-                              p.box_length if p.periodic else 1.0, p.periodic)
+        box = p.box_length if p.periodic else 1.0
+        if cells is None:
+            if self.model is not None or self.backend != "cells":
+                cells = 1 if self.backend != "cells" else None   # composed parts: the bound
+            else:
+                nx, ny = cell_grid(self.state.positions_history[self.state.slot(0)], p.radius,
+                                   box, p.periodic, self._cap)[3:]
+                need = int(grid_cells(nx, ny))
+                cells = need if p.periodic else min(2 * need, cells_bound(self._cap))
+        return make_workspace(p.n_particles, self._cap, p.radius, box, p.periodic, cells)
+
+    def _grow(self, need: int) -> None:
+        self._work = grow_cells(self._work, need)
+
+    def _run_cells(self, u: np.ndarray) -> None:
+        """The steps t .. t+K-1 of the fast path for noise draws ``u`` (K, N) in public order
+        (growing the workspace when an open flock's grid outgrows it)."""
+        p, st = self.params, self.state
+        t, done, k = st.step, 0, u.shape[0]
+        rp, rh = st.positions_history, st.headings_history
+        while done < k:
+            if self._order is None:
+                n_done, need = run_cells(rp, rh, t + done, u[done:], self._noise_amplitude,
+                                         self.controls.driven, self.controls.rotation, p.speed,
+                                         self._spare[0], self._spare[1], self._work)
+            else:
+                o = self._order
+                n_done, need = run_cells_ordered(
+                    rp, rh, t + done, u[done:], self._noise_amplitude, self.controls.driven,
+                    self.controls.rotation, p.speed, self._spare[0], self._spare[1], self._work,
+                    o.every, o.order, o.perm, o.tmp, o.noise, o.driven, o.rotation)
+            done += n_done
+            if need:
+                self._grow(need)
+        self.state = State(t + k, rp, rh, st.order)
 
     @property
     def step_index(self) -> int:
@@ -283,7 +363,12 @@ class Simulation:
         while self._pending and self._pending[0].step <= t:
             cmd = self._pending.pop(0)
             self._end_follow_ups(cmd)
-            self.controls.apply(cmd, self.state.headings)
+            if self._order is None:
+                self.controls.apply(cmd, self.state.headings)
+            else:   # kick and hold rotate h(t) in place: in public order, then stored back
+                head = self.state.headings
+                self.controls.apply(cmd, head)
+                self.state.headings_history[self.state.slot(0)] = head[self._order.order]
             done.append(AppliedCommand(cmd, t, cmd.step < t))
             follow_up = RULES[cmd.rule].follow_up
             nxt = None if follow_up is None else follow_up(replace(cmd, step=t), self.params)
@@ -317,14 +402,21 @@ class Simulation:
         # ξ = η (2u − 1): the same draws as uniform(-1, 1) * η
         u = self._noise_rng.random(out=self._noise_u)
         rp, rh = st.positions_history, st.headings_history
+        if self._order is not None:
+            self._run_cells(u[None, :])
+            return done
         if self.backend == "cells":
             if depth == 1:   # τ = 0: the output may not alias the current arrays
                 out_p, out_h = self._spare
             else:
                 out_p, out_h = rp[old], rh[old]
-            step_cells(rp[cur], rh[cur], rp[old], rh[old], u, self._noise_amplitude,
-                       self.controls.driven, self.controls.rotation, p.speed, out_p, out_h,
-                       self._work)
+            while True:
+                need = step_cells(rp[cur], rh[cur], rp[old], rh[old], u, self._noise_amplitude,
+                                  self.controls.driven, self.controls.rotation, p.speed, out_p,
+                                  out_h, self._work)
+                if not need:
+                    break
+                self._grow(need)
             if depth == 1:
                 rp[old], rh[old] = out_p, out_h
         else:
@@ -379,12 +471,7 @@ class Simulation:
             k = min(steps, max(1, self._BATCH // n))
             if self._pending:                       # stop where the next command is due
                 k = min(k, self._pending[0].step - t)
-            u = self._noise_rng.random((k, n))
-            st = self.state
-            run_cells(st.positions_history, st.headings_history, t, u, self._noise_amplitude,
-                      self.controls.driven, self.controls.rotation, p.speed, self._spare[0],
-                      self._spare[1], self._work)
-            self.state = State(t + k, st.positions_history, st.headings_history)
+            self._run_cells(self._noise_rng.random((k, n)))
             steps -= k
 
     def iterate(self, steps: int, every: int = 1, *, include_initial: bool = True

@@ -32,7 +32,7 @@ from numba import literally, njit, types
 from numba.core.errors import TypingError
 from numba.extending import intrinsic
 
-__all__ = ["cell_grid", "neighbour_sums", "neighbour_counts_cells", "LANES", "MAX_LANES",
+__all__ = ["cell_grid", "grid_cells", "neighbour_sums", "neighbour_counts_cells", "LANES", "MAX_LANES",
            "ROW_SPLIT", "CELL_MARGIN", "metric_sums_simd"]
 
 
@@ -289,19 +289,30 @@ def _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur
 
 
 # --------------------------------------------------------------------------- neighbour sums
+@njit(cache=True, inline="always")
+def grid_cells(nx, ny):
+    """Length of the ``cur``/``start`` arrays a grid of nx × ny cells needs (ghost layer and
+    row split included): ROW_SPLIT (nx + 2)(ny + 2) + 1."""
+    return ROW_SPLIT * (nx + 2) * (ny + 2) + 1
+
+
 @njit(cache=True)
 def _pair_sums(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, lanes):
-    """Q[slot[i]] = Σ_{j≠i, |dpos_i − dpos_j| < radius} dhead[j]; O(N).
+    """Q[slot[i]] = Σ_{j≠i, |dpos_i − dpos_j| < radius} dhead[j]; O(N). Returns 0, or, if the
+    grid needs longer ``cur``/``start`` arrays than given, that length (nothing is written then).
 
     ``lanes`` (W) must be a compile-time constant (it is made literal here).
     """
-    _pair_sums_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q,
-                 literally(lanes))
+    return _pair_sums_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q,
+                        literally(lanes))
 
 
 @njit(cache=True)
 def _pair_sums_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, lanes):
     x0, y0, side, nx, ny = cell_grid(dpos, radius, box, periodic, cap)
+    need = grid_cells(nx, ny)
+    if need > start.shape[0] or need > cur.shape[0]:
+        return need
     _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur, start, P)
     g = ROW_SPLIT
     nyr = ny * g
@@ -324,6 +335,7 @@ def _pair_sums_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q
                         start[col + r0], start[col + r1],
                         start[right + r0], start[right + r1], r2, lanes)
             a += lanes
+    return 0
 
 
 @njit(cache=True)
