@@ -1,0 +1,141 @@
+"""Large flocks: ns per particle-step with the cell-order re-sort on vs off, and peak memory.
+
+The paper's fast path on a periodic box (ρ0 = 4, τ = 5, η = 0.1, v0 = 0.5, uniform positions,
+polarized start) at N = 10³ … 10⁶: two Simulations of the same seed, one with
+``resort_every = 0`` (storage = public order, as before) and one with ``resort_every = 20``, are
+advanced in alternating rounds of the same number of steps (a multiple of 20, so every round of
+the re-sorted run pays its re-sorts). Prints best and median ns per particle-step, the median of
+the per-round ratios, the growth from N = 10⁴ to 10⁶, and the peak RSS of a fresh process
+building and stepping each N (and N = 10⁷, re-sort on, a few steps), with the workspace sized from
+the grid and, at N <= 10⁶, sized for the worst grid as before (``--full-workspace``). Records the
+load average. Writes benchmarks/results/large.json.
+
+    python benchmarks/bench_large.py [--quick] [--no-1e7]
+    python benchmarks/bench_large.py --memory N [--full-workspace]   (one child: prints RSS)
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+EVERY = 20
+
+
+def _params(n: int, steps: int = 1):
+    from delay_vicsek_ros import make_params
+
+    return make_params(n_particles=n, delay=5, noise=0.1, speed=0.5, boundary="periodic",
+                       density=4.0, init="uniform", initial_headings="aligned", seed=1,
+                       steps=steps)
+
+
+def compare(n: int, rounds: int) -> dict:
+    from delay_vicsek_ros import Simulation
+
+    p = _params(n)
+    sims = {"off": Simulation(p, resort_every=0), "on": Simulation(p, resort_every=EVERY)}
+    m = max(EVERY, (2_000_000 // n) // EVERY * EVERY)      # steps per round
+    for sim in sims.values():                              # compile, first re-sort
+        sim.advance(EVERY)
+    times = {k: [] for k in sims}
+    for _ in range(rounds):
+        for name, sim in sims.items():
+            t0 = time.perf_counter()
+            sim.advance(m)
+            times[name].append((time.perf_counter() - t0) / (m * n) * 1e9)
+    a, b = np.array(times["off"]), np.array(times["on"])
+    dh = float(np.abs(sims["off"].state.headings - sims["on"].state.headings).max())
+    return {"off_best": round(float(a.min()), 1), "off_median": round(float(np.median(a)), 1),
+            "on_best": round(float(b.min()), 1), "on_median": round(float(np.median(b)), 1),
+            "off_over_on_median_of_round_ratios": round(float(np.median(a / b)), 2),
+            "steps": EVERY + rounds * m, "steps_per_round": m,
+            "max_heading_difference_on_vs_off": dh}
+
+
+def memory_child(n: int, full: bool, steps: int) -> None:
+    """Build and step one flock; print the peak RSS (MiB) as JSON."""
+    from delay_vicsek_ros import Simulation
+    from delay_vicsek_ros.engine.workspace import make_workspace
+
+    sim = Simulation(_params(n))
+    if full:   # the workspace as it was: cur/start for the worst grid of 4N cells
+        p = sim.params
+        sim._work = make_workspace(n, sim._cap, p.radius, p.box_length, True)
+    t0 = time.perf_counter()
+    sim.advance(steps)
+    dt = time.perf_counter() - t0
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    print(json.dumps({"n": n, "peak_rss_mib": round(rss, 1), "resort_every": sim.resort_every,
+                      "workspace_cells": len(sim._work.start), "steps": steps,
+                      "seconds_per_step": round(dt / steps, 2)}))
+
+
+def memory(n: int, full: bool = False, steps: int = 3) -> dict:
+    cmd = [sys.executable, os.path.abspath(__file__), "--memory", str(n), "--steps", str(steps)]
+    if full:
+        cmd.append("--full-workspace")
+    res = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    if res.returncode != 0:
+        return {"n": n, "error": res.stderr.strip().splitlines()[-1:]}
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer rounds, no N = 10^6, no record")
+    ap.add_argument("--no-1e7", action="store_true", help="skip the N = 10^7 memory run")
+    ap.add_argument("--memory", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--full-workspace", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--steps", type=int, default=3, help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.memory:
+        memory_child(args.memory, args.full_workspace, args.steps)
+        return
+    sizes = (1_000, 10_000, 100_000) if args.quick else (1_000, 10_000, 100_000, 1_000_000)
+    out = {"benchmark": "periodic, rho0=4, tau=5, eta=0.1, v0=0.5, polarized start, 1 thread; "
+                        "ns per particle-step, cell-order re-sort off vs on (every "
+                        f"{EVERY} steps), alternating rounds; peak RSS of a fresh process",
+           "date": time.strftime("%Y-%m-%d %H:%M"), "load_average_before": os.getloadavg(),
+           "results": {}, "memory": {}}
+    for n in sizes:
+        r = compare(n, 3 if args.quick else 5)
+        out["results"][str(n)] = r
+        print(f"N = {n:>8}: off {r['off_best']} ns (median {r['off_median']}), on "
+              f"{r['on_best']} ns (median {r['on_median']}): off/on {r['off_over_on_median_of_round_ratios']}x;"
+              f" max |dh| on vs off after {r['steps']} steps {r['max_heading_difference_on_vs_off']:.1e}",
+              flush=True)
+    res = out["results"]
+    if "1000000" in res:
+        for k in ("off", "on"):
+            g = res["1000000"][f"{k}_median"] / res["10000"][f"{k}_median"]
+            gb = res["1000000"][f"{k}_best"] / res["10000"][f"{k}_best"]
+            out[f"growth_1e4_to_1e6_{k}"] = {"median": round(g, 2), "best": round(gb, 2)}
+            print(f"growth per particle 10^4 -> 10^6, re-sort {k}: {g:.2f}x (median), "
+                  f"{gb:.2f}x (best)")
+    for n in sizes + (() if args.no_1e7 or args.quick else (10_000_000,)):
+        m = memory(n)
+        out["memory"][str(n)] = m
+        line = f"peak RSS N = {n:>8}: {m.get('peak_rss_mib')} MiB"
+        if n <= 1_000_000:
+            f = memory(n, full=True)
+            out["memory"][f"{n}_full_workspace"] = f
+            line += f" (worst-grid workspace as before: {f.get('peak_rss_mib')} MiB)"
+        print(line, flush=True)
+    out["load_average_after"] = os.getloadavg()
+    if not args.quick:
+        with open(os.path.join(HERE, "results", "large.json"), "w") as fh:
+            json.dump(out, fh, indent=2)
+            fh.write("\n")
+
+
+if __name__ == "__main__":
+    main()

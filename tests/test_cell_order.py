@@ -1,0 +1,157 @@
+"""Cell-order storage (engine/cell_order.py) and the grid-sized workspace of the fast path.
+
+The re-sort is forced on at small N (``resort_every``); no ROS in here.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from delay_vicsek_ros import LeaderCommand, Simulation, make_params
+from delay_vicsek_ros.engine import neighbour_counts_cells
+from delay_vicsek_ros.engine.cell_order import RESORT_EVERY, RESORT_MIN_PARTICLES
+from delay_vicsek_ros.engine.workspace import cells_bound, make_workspace
+
+
+def _periodic(n=400, **kw):
+    base = dict(n_particles=n, boundary="periodic", init="uniform", density=3.0,
+                initial_headings="random", delay=3, noise=0.3, speed=0.3, steps=60, seed=2)
+    base.update(kw)
+    return make_params(**base)
+
+
+@pytest.mark.parametrize("boundary", ["open", "periodic"])
+@pytest.mark.parametrize("delay", [0, 5])
+@pytest.mark.parametrize("rule", ["turn", "kick", "hold", "bias"])
+def test_resorted_cells_equal_brute_force(boundary, delay, rule):
+    """The O(N²) oracle (public order, same noise draws) against the re-sorted fast path, every
+    rule: a wrong permutation of noise, controls, commands or ring slots is an O(1) error."""
+    for seed in range(2):
+        extra = dict(init="uniform", density=3.0, initial_headings="random") \
+            if boundary == "periodic" else dict(flock_diameter=8.0)
+        p = make_params(n_particles=150, boundary=boundary, delay=delay, noise=0.4, speed=0.3,
+                        leader_rule=rule, turn_angle=0.3, n_leaders=7 if rule == "bias" else 1,
+                        leader_start=3, steps=100, seed=seed, **extra)
+        sim = Simulation(p, resort_every=3)
+        a = sim.run(p.steps)
+        b = Simulation(p, backend="brute").run(p.steps)
+        assert not np.array_equal(sim.state.order, np.arange(150))   # the storage is permuted
+        np.testing.assert_allclose(a.headings, b.headings, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(a.positions, b.positions, rtol=0, atol=1e-12)
+
+
+def test_resorted_run_is_byte_identical_from_call_to_call_and_batching():
+    p = _periodic(leader_rule="kick", turn_angle=1.0, leader_start=10)
+    a = Simulation(p, resort_every=7).run(60)
+    b = Simulation(p, resort_every=7).run(60)
+    c = Simulation(p, resort_every=7).run(60, 9)      # other batches between records
+    stepped = Simulation(p, resort_every=7)
+    for _ in range(60):
+        stepped.step()
+    assert a.positions.tobytes() == b.positions.tobytes()
+    assert a.headings.tobytes() == b.headings.tobytes()
+    np.testing.assert_array_equal(c.headings, a.headings[::9])
+    np.testing.assert_array_equal(stepped.state.headings, a.headings[-1])
+    np.testing.assert_array_equal(stepped.state.positions, a.positions[-1])
+
+
+def test_noiseless_resorted_trajectories_stay_within_rounding():
+    """Only the neighbour summation order changes: after 200 noiseless steps of a disordered
+    periodic flock (N = 4000, ρ0 = 4, τ = 5) the headings differ by < 1e-12 (measured: ~1e-14)."""
+    p = make_params(n_particles=4000, boundary="periodic", init="uniform", density=4.0,
+                    initial_headings="random", delay=5, noise=0.0, speed=0.5, seed=3)
+    off = Simulation(p, resort_every=0).run(200, 50)
+    on_sim = Simulation(p, resort_every=10)
+    on = on_sim.run(200, 50)
+    assert not np.array_equal(on_sim.state.order, np.arange(4000))
+    dh = np.abs(on.headings - off.headings).max()
+    dr = np.abs(on.positions - off.positions).max()
+    assert dh < 1e-12 and dr < 1e-11, (dh, dr)
+    # (the flock did evolve: the comparison is not between two frozen states)
+    assert np.abs(on.headings[-1] - on.headings[0]).max() > 0.1
+
+
+def test_isolated_particles_are_bit_identical_so_the_noise_is_drawn_in_public_order():
+    """v0 = 0 in a dilute box: a particle with at most one neighbour has nothing to reorder, so
+    its noisy heading must equal the unsorted run's bit for bit — only if particle i receives
+    the public draw u_i whatever its storage row."""
+    p = make_params(n_particles=400, boundary="periodic", init="uniform", density=0.02,
+                    initial_headings="random", delay=2, noise=1.0, speed=0.0, seed=5)
+    off = Simulation(p, resort_every=0).run(30)
+    on = Simulation(p, resort_every=4).run(30)
+    counts = neighbour_counts_cells(off.positions[0], p.radius, p.box_length, True, 4 * 400)
+    lonely = counts <= 1
+    assert lonely.sum() > 300
+    np.testing.assert_array_equal(on.headings[:, lonely], off.headings[:, lonely])
+    np.testing.assert_allclose(on.headings, off.headings, rtol=0, atol=1e-12)
+
+
+def test_commands_name_public_indices():
+    """A turn leader i (driven: no sums at all) turns by exactly φ per step, a kick of j rotates
+    h_j(t) of the public particle j, with the storage re-sorted under them."""
+    p = _periodic(noise=0.2)
+    i, j, phi = 17, 250, 0.25
+    cmds = [LeaderCommand("turn", phi, 5, (i,)), LeaderCommand("kick", 1.0, 23, (j,))]
+    sim = Simulation(p, commands=cmds, resort_every=3)
+    ref = Simulation(p, commands=cmds, resort_every=0)
+    tr, tref = sim.run(40), ref.run(40)
+    c, s = math.cos(phi), math.sin(phi)
+    h = tr.headings[:, i]
+    for t in range(6, 40):
+        assert h[t, 0] == c * h[t - 1, 0] - s * h[t - 1, 1]
+        assert h[t, 1] == s * h[t - 1, 0] + c * h[t - 1, 1]
+    # the kick of j is recorded at step 23 (the kicked state), as without the re-sort
+    np.testing.assert_allclose(tr.headings[23, j], tref.headings[23, j], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(tr.headings, tref.headings, rtol=0, atol=1e-12)
+    assert [a.applied_step for a in sim.applied] == [5, 23]
+
+
+def test_fork_and_reset_with_resort():
+    p = _periodic()
+    whole = Simulation(p, resort_every=5).run(77)
+    sim = Simulation(p, resort_every=5)
+    sim.advance(37)
+    branch = sim.fork()
+    sim.advance(40)
+    branch.advance(40)
+    for s in (sim, branch):
+        np.testing.assert_array_equal(s.state.headings, whole.headings[-1])
+        np.testing.assert_array_equal(s.state.positions, whole.positions[-1])
+    assert branch.state.order is not sim.state.order
+    quiet = sim.fork(params=p.replace(noise=0.0))
+    quiet.advance(3)
+    np.testing.assert_array_equal(sim.state.headings, whole.headings[-1])   # parent untouched
+    sim.reset()
+    again = sim.run(77)
+    np.testing.assert_array_equal(again.headings, whole.headings)
+
+
+def test_default_engagement_and_bad_values():
+    assert Simulation(_periodic()).resort_every == 0                        # paper sizes: off
+    big = make_params(n_particles=RESORT_MIN_PARTICLES, boundary="periodic", init="uniform")
+    assert Simulation(big).resort_every == RESORT_EVERY
+    assert Simulation(big, resort_every=0).resort_every == 0
+    assert Simulation(_periodic(), backend="brute", resort_every=5).resort_every == 0
+    assert Simulation(_periodic(delay=0, delay_distribution="poisson", delay_mean=2.0, delay_max=6),
+                      resort_every=5).resort_every == 0                       # variants: plain
+    for bad in (-1, 2.5, True, "5"):
+        with pytest.raises(ValueError, match="resort_every"):
+            Simulation(_periodic(), resort_every=bad)
+
+
+def test_workspace_is_sized_from_the_grid_and_grows_for_an_open_flock():
+    """Periodic: cur/start hold exactly the fixed grid (>= 10× less than the worst-grid bound);
+    open: a spreading flock outgrows its first workspace, which grows, and the run equals one
+    with the worst-grid workspace bit for bit."""
+    per = Simulation(_periodic(n=4000))
+    assert len(per._work.start) * 10 < cells_bound(per._cap)
+    p = make_params(n_particles=300, flock_diameter=4.0, initial_headings="random", noise=0.5,
+                    speed=1.0, delay=2, seed=4)
+    grown = Simulation(p)
+    first = len(grown._work.start)
+    full = Simulation(p)
+    full._work = make_workspace(300, full._cap, p.radius, 1.0, False)
+    a, b = grown.run(150), full.run(150)
+    assert len(grown._work.start) > first
+    np.testing.assert_array_equal(a.positions, b.positions)
+    np.testing.assert_array_equal(a.headings, b.headings)
