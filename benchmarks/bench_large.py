@@ -61,6 +61,15 @@ def compare(n: int, rounds: int) -> dict:
             "max_heading_difference_on_vs_off": dh}
 
 
+def _peak_rss_mib() -> float:
+    """VmHWM of this process (ru_maxrss would include the parent's peak, inherited by fork)."""
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024.0
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 def memory_child(n: int, full: bool, steps: int) -> None:
     """Build and step one flock; print the peak RSS (MiB) as JSON."""
     from delay_vicsek_ros import Simulation
@@ -73,7 +82,7 @@ def memory_child(n: int, full: bool, steps: int) -> None:
     t0 = time.perf_counter()
     sim.advance(steps)
     dt = time.perf_counter() - t0
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    rss = _peak_rss_mib()
     print(json.dumps({"n": n, "peak_rss_mib": round(rss, 1), "resort_every": sim.resort_every,
                       "workspace_cells": len(sim._work.start), "steps": steps,
                       "seconds_per_step": round(dt / steps, 2)}))

@@ -50,6 +50,7 @@ class CellOrder:
         self.noise = np.empty(n)
         self.driven = np.zeros(n, np.bool_)
         self.rotation = np.zeros(n)
+        self.stale = True    # driven/rotation must be permuted anew (commands, new copy)
 
     def copy(self) -> "CellOrder":
         new = CellOrder(len(self.order), self.every)
@@ -109,16 +110,19 @@ def _to_storage(order, driven, rotation, driven_s, rotation_s):
 
 @njit(cache=True)
 def run_cells_ordered(pos_ring, head_ring, t0, noise_u, eta, driven, rotation, speed, spare_pos,
-                      spare_head, ws, every, order, perm, tmp, noise_s, driven_s, rotation_s):
+                      spare_head, ws, every, order, perm, tmp, noise_s, driven_s, rotation_s,
+                      stale):
     """:func:`..kernel.run_cells` on a ring stored in cell order, re-sorted at the steps t with
     t % every == 0 (every >= 1). ``noise_u`` (K, N), ``driven``, ``rotation`` (N,) are in public
     order; ``order`` (N,) int32 is updated by the re-sorts; ``perm``, ``tmp``, ``noise_s``,
-    ``driven_s``, ``rotation_s`` are scratch (:class:`CellOrder`). Returns (steps done, 0) or
+    ``driven_s``, ``rotation_s`` are the storage-order controls (:class:`CellOrder`), permuted
+    anew here if ``stale`` (the public ones changed) and after every re-sort. Returns (steps done, 0) or
     (k, cells needed) as run_cells does (a re-sort repeated at step k on the next call is the
     identity: the storage is already in that order)."""
     depth = pos_ring.shape[0]
     n = order.shape[0]
-    _to_storage(order, driven, rotation, driven_s, rotation_s)
+    if stale:
+        _to_storage(order, driven, rotation, driven_s, rotation_s)
     for k in range(noise_u.shape[0]):
         t = t0 + k
         c = t % depth

@@ -327,7 +327,8 @@ class Simulation:
                 n_done, need = run_cells_ordered(
                     rp, rh, t + done, u[done:], self._noise_amplitude, self.controls.driven,
                     self.controls.rotation, p.speed, self._spare[0], self._spare[1], self._work,
-                    o.every, o.order, o.perm, o.tmp, o.noise, o.driven, o.rotation)
+                    o.every, o.order, o.perm, o.tmp, o.noise, o.driven, o.rotation, o.stale)
+                o.stale = False
             done += n_done
             if need:
                 self._grow(need)
@@ -376,6 +377,8 @@ class Simulation:
                 self.schedule(nxt)
                 self._follow_ups.append(nxt)
         self.applied.extend(done)
+        if done and self._order is not None:
+            self._order.stale = True
         return done
 
     def _end_follow_ups(self, cmd: LeaderCommand) -> None:
