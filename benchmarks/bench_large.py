@@ -2,10 +2,12 @@
 
 The paper's fast path on a periodic box (ρ0 = 4, τ = 5, η = 0.1, v0 = 0.5, uniform positions,
 polarized start) at N = 10³ … 10⁶: two Simulations of the same seed, one with
-``resort_every = 0`` (storage = public order, as before) and one with ``resort_every = 20``, are
-advanced in alternating rounds of the same number of steps (a multiple of 20, so every round of
-the re-sorted run pays its re-sorts). Prints best and median ns per particle-step, the median of
-the per-round ratios, the growth from N = 10⁴ to 10⁶, and the peak RSS of a fresh process
+``resort_every = 0`` (storage = public order, as before) and one with ``resort_every = 50``, are
+advanced in alternating rounds (every size and both modes in each round, so that ratios between
+sizes are also measured under the same load) of a multiple of 50 steps (every round of the
+re-sorted run pays its re-sorts). Prints best and median ns per particle-step, the median of the
+per-round ratios, the growth from N = 10⁴ to 10⁶, and the peak RSS (and virtual size) of a fresh
+process
 building and stepping each N (and N = 10⁷, re-sort on, a few steps), with the workspace sized from
 the grid and, at N <= 10⁶, sized for the worst grid as before (``--full-workspace``). Records the
 load average. Writes benchmarks/results/large.json.
@@ -27,7 +29,7 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-EVERY = 20
+EVERY = 50
 
 
 def _params(n: int, steps: int = 1):
@@ -38,34 +40,44 @@ def _params(n: int, steps: int = 1):
                        steps=steps)
 
 
-def compare(n: int, rounds: int) -> dict:
+def compare(sizes, rounds: int) -> dict:
+    """Every (N, off/on) pair advanced once per round, all in the same rounds (the load of the
+    machine changes by the minute: the growth ratios are taken per round too)."""
     from delay_vicsek_ros import Simulation
 
-    p = _params(n)
-    sims = {"off": Simulation(p, resort_every=0), "on": Simulation(p, resort_every=EVERY)}
-    m = max(EVERY, (2_000_000 // n) // EVERY * EVERY)      # steps per round
-    for sim in sims.values():                              # compile, first re-sort
-        sim.advance(EVERY)
-    times = {k: [] for k in sims}
+    sims, steps = {}, {}
+    for n in sizes:
+        p = _params(n)
+        steps[n] = max(EVERY, (2_000_000 // n) // EVERY * EVERY)      # steps per round
+        for mode, every in (("off", 0), ("on", EVERY)):
+            sims[n, mode] = sim = Simulation(p, resort_every=every)
+            sim.advance(EVERY)                                       # compile, first re-sort
+    times = {key: [] for key in sims}
     for _ in range(rounds):
-        for name, sim in sims.items():
+        for (n, mode), sim in sims.items():
             t0 = time.perf_counter()
-            sim.advance(m)
-            times[name].append((time.perf_counter() - t0) / (m * n) * 1e9)
-    a, b = np.array(times["off"]), np.array(times["on"])
-    dh = float(np.abs(sims["off"].state.headings - sims["on"].state.headings).max())
-    return {"off_best": round(float(a.min()), 1), "off_median": round(float(np.median(a)), 1),
+            sim.advance(steps[n])
+            times[n, mode].append((time.perf_counter() - t0) / (steps[n] * n) * 1e9)
+    out = {}
+    for n in sizes:
+        a, b = np.array(times[n, "off"]), np.array(times[n, "on"])
+        dh = float(np.abs(sims[n, "off"].state.headings - sims[n, "on"].state.headings).max())
+        out[str(n)] = {
+            "off_best": round(float(a.min()), 1), "off_median": round(float(np.median(a)), 1),
             "on_best": round(float(b.min()), 1), "on_median": round(float(np.median(b)), 1),
             "off_over_on_median_of_round_ratios": round(float(np.median(a / b)), 2),
-            "steps": EVERY + rounds * m, "steps_per_round": m,
-            "max_heading_difference_on_vs_off": dh}
+            "steps": EVERY + rounds * steps[n], "steps_per_round": steps[n],
+            "max_heading_difference_on_vs_off": dh, "rounds_off": [round(x, 1) for x in a],
+            "rounds_on": [round(x, 1) for x in b]}
+    return out, times
 
 
-def _peak_rss_mib() -> float:
-    """VmHWM of this process (ru_maxrss would include the parent's peak, inherited by fork)."""
+def _status_mib(key: str) -> float:
+    """VmHWM (peak resident) or VmPeak (peak virtual) of this process, MiB (ru_maxrss would
+    include the parent's peak, inherited by fork)."""
     with open("/proc/self/status") as fh:
         for line in fh:
-            if line.startswith("VmHWM:"):
+            if line.startswith(key + ":"):
                 return int(line.split()[1]) / 1024.0
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
@@ -82,8 +94,10 @@ def memory_child(n: int, full: bool, steps: int) -> None:
     t0 = time.perf_counter()
     sim.advance(steps)
     dt = time.perf_counter() - t0
-    rss = _peak_rss_mib()
-    print(json.dumps({"n": n, "peak_rss_mib": round(rss, 1), "resort_every": sim.resort_every,
+    rss = _status_mib("VmHWM")
+    print(json.dumps({"n": n, "peak_rss_mib": round(rss, 1),
+                      "peak_virtual_mib": round(_status_mib("VmPeak"), 1),
+                      "resort_every": sim.resort_every,
                       "workspace_cells": len(sim._work.start), "steps": steps,
                       "seconds_per_step": round(dt / steps, 2)}))
 
@@ -115,9 +129,9 @@ def main() -> None:
                         f"{EVERY} steps), alternating rounds; peak RSS of a fresh process",
            "date": time.strftime("%Y-%m-%d %H:%M"), "load_average_before": os.getloadavg(),
            "results": {}, "memory": {}}
+    out["results"], times = compare(sizes, 3 if args.quick else 7)
     for n in sizes:
-        r = compare(n, 3 if args.quick else 5)
-        out["results"][str(n)] = r
+        r = out["results"][str(n)]
         print(f"N = {n:>8}: off {r['off_best']} ns (median {r['off_median']}), on "
               f"{r['on_best']} ns (median {r['on_median']}): off/on {r['off_over_on_median_of_round_ratios']}x;"
               f" max |dh| on vs off after {r['steps']} steps {r['max_heading_difference_on_vs_off']:.1e}",
@@ -127,17 +141,21 @@ def main() -> None:
         for k in ("off", "on"):
             g = res["1000000"][f"{k}_median"] / res["10000"][f"{k}_median"]
             gb = res["1000000"][f"{k}_best"] / res["10000"][f"{k}_best"]
-            out[f"growth_1e4_to_1e6_{k}"] = {"median": round(g, 2), "best": round(gb, 2)}
-            print(f"growth per particle 10^4 -> 10^6, re-sort {k}: {g:.2f}x (median), "
-                  f"{gb:.2f}x (best)")
+            gr = float(np.median(np.array(times[1_000_000, k]) / np.array(times[10_000, k])))
+            out[f"growth_1e4_to_1e6_{k}"] = {"of_medians": round(g, 2), "of_bests": round(gb, 2),
+                                             "median_of_round_ratios": round(gr, 2)}
+            print(f"growth per particle 10^4 -> 10^6, re-sort {k}: {g:.2f}x (medians), "
+                  f"{gb:.2f}x (bests), {gr:.2f}x (median of the per-round ratios)")
     for n in sizes + (() if args.no_1e7 or args.quick else (10_000_000,)):
         m = memory(n)
         out["memory"][str(n)] = m
-        line = f"peak RSS N = {n:>8}: {m.get('peak_rss_mib')} MiB"
+        line = (f"peak RSS N = {n:>8}: {m.get('peak_rss_mib')} MiB (virtual "
+                f"{m.get('peak_virtual_mib')} MiB)")
         if n <= 1_000_000:
             f = memory(n, full=True)
             out["memory"][f"{n}_full_workspace"] = f
-            line += f" (worst-grid workspace as before: {f.get('peak_rss_mib')} MiB)"
+            line += (f"; worst-grid workspace as before: {f.get('peak_rss_mib')} MiB (virtual "
+                     f"{f.get('peak_virtual_mib')} MiB)")
         print(line, flush=True)
     out["load_average_after"] = os.getloadavg()
     if not args.quick:

@@ -26,7 +26,7 @@ __all__ = ["RESORT_EVERY", "RESORT_MIN_PARTICLES", "default_resort_every", "Cell
            "run_cells_ordered"]
 
 #: default steps between two re-sorts (when engaged)
-RESORT_EVERY = 20
+RESORT_EVERY = 50
 #: the re-sort engages by default from this many particles on (smaller flocks fit the caches;
 #: every scenario and figure of the paper, N <= 10³, keeps its bits)
 RESORT_MIN_PARTICLES = 100_000

@@ -192,7 +192,7 @@ class Simulation:
     ``initial``: optional (positions, headings) at t = 0 instead of the drawn configuration.
     ``resort_every``: steps between two re-sorts of the storage by cell (:mod:`.cell_order`;
     the paper's path on the cells backend only); 0 = off; default (None):
-    :func:`.cell_order.default_resort_every` (20 for N >= 10⁵, else off). It changes the
+    :func:`.cell_order.default_resort_every` (50 for N >= 10⁵, else off). It changes the
     neighbour summation order, hence the last bits, and nothing else.
     """
 
