@@ -239,6 +239,7 @@ class Simulation:
         # at most 4N grid cells (>= 64): the grid's per-step work stays O(N) for small flocks too
         self._cap = max(4 * p.n_particles, 64)
         self._noise_u = np.empty(p.n_particles)
+        self._noise_batch: np.ndarray | None = None    # (k, N) draws of advance(), reused
         self._spare = (np.empty((p.n_particles, 2)), np.empty((p.n_particles, 2)))
         self._spare_ring: tuple[np.ndarray, np.ndarray] | None = None
         self._work = self._workspace()
@@ -275,6 +276,7 @@ class Simulation:
                                  "the parent")
             new.model = self.model.copy()
         new._noise_u = np.empty_like(self._noise_u)
+        new._noise_batch = None
         new._spare = (np.empty_like(self._spare[0]), np.empty_like(self._spare[1]))
         new._spare_ring = None
         new._work = new._workspace(len(self._work.start))
@@ -474,7 +476,9 @@ class Simulation:
             k = min(steps, max(1, self._BATCH // n))
             if self._pending:                       # stop where the next command is due
                 k = min(k, self._pending[0].step - t)
-            self._run_cells(self._noise_rng.random((k, n)))
+            if self._noise_batch is None:   # (drawing into fresh pages costs ~7 ns a number)
+                self._noise_batch = np.empty((max(1, self._BATCH // n), n))
+            self._run_cells(self._noise_rng.random(out=self._noise_batch[:k]))
             steps -= k
 
     def iterate(self, steps: int, every: int = 1, *, include_initial: bool = True
