@@ -15,7 +15,9 @@ and a variant does not shift the paper's streams. The noise stream draws N angle
 whatever η is (η scales them), so changing η mid-run keeps the stream aligned.
 
 The paper's model (metric neighbours, one uniform delay τ, w ≡ 1, Vicsek) is stepped by the fused
-SIMD kernel on the position ring; every other combination of parts by :mod:`.composed`.
+SIMD kernel on the position ring; every other combination of parts by :mod:`.composed`. From
+N = 10⁵ on, that ring is stored in cell order, re-sorted every 50 steps (:mod:`.cell_order`,
+docs/large-flocks.md), behind the public order.
 """
 from __future__ import annotations
 
