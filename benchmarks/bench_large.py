@@ -133,9 +133,9 @@ def main() -> None:
     for n in sizes:
         r = out["results"][str(n)]
         print(f"N = {n:>8}: off {r['off_best']} ns (median {r['off_median']}), on "
-              f"{r['on_best']} ns (median {r['on_median']}): off/on {r['off_over_on_median_of_round_ratios']}x;"
-              f" max |dh| on vs off after {r['steps']} steps {r['max_heading_difference_on_vs_off']:.1e}",
-              flush=True)
+              f"{r['on_best']} ns (median {r['on_median']}): off/on "
+              f"{r['off_over_on_median_of_round_ratios']}x; max |dh| on vs off after "
+              f"{r['steps']} steps {r['max_heading_difference_on_vs_off']:.1e}", flush=True)
     res = out["results"]
     if "1000000" in res:
         for k in ("off", "on"):

@@ -114,11 +114,11 @@ def run_cells_ordered(pos_ring, head_ring, t0, noise_u, eta, driven, rotation, s
                       stale):
     """:func:`..kernel.run_cells` on a ring stored in cell order, re-sorted at the steps t with
     t % every == 0 (every >= 1). ``noise_u`` (K, N), ``driven``, ``rotation`` (N,) are in public
-    order; ``order`` (N,) int32 is updated by the re-sorts; ``perm``, ``tmp``, ``noise_s``,
-    ``driven_s``, ``rotation_s`` are the storage-order controls (:class:`CellOrder`), permuted
-    anew here if ``stale`` (the public ones changed) and after every re-sort. Returns (steps done, 0) or
-    (k, cells needed) as run_cells does (a re-sort repeated at step k on the next call is the
-    identity: the storage is already in that order)."""
+    order; ``order`` (N,) int32 is updated by the re-sorts; ``perm``, ``tmp``, ``noise_s`` are
+    scratch and ``driven_s``, ``rotation_s`` the storage-order controls (:class:`CellOrder`),
+    permuted anew here if ``stale`` (the public ones changed) and after every re-sort.
+    Returns (steps done, 0) or (k, cells needed) as run_cells does (a re-sort repeated at step k
+    on the next call is the identity: the storage is already in that order)."""
     depth = pos_ring.shape[0]
     n = order.shape[0]
     if stale:

@@ -32,8 +32,8 @@ from numba import literally, njit, types
 from numba.core.errors import TypingError
 from numba.extending import intrinsic
 
-__all__ = ["cell_grid", "grid_cells", "neighbour_sums", "neighbour_counts_cells", "LANES", "MAX_LANES",
-           "ROW_SPLIT", "CELL_MARGIN", "metric_sums_simd"]
+__all__ = ["cell_grid", "grid_cells", "neighbour_sums", "neighbour_counts_cells", "LANES",
+           "MAX_LANES", "ROW_SPLIT", "CELL_MARGIN", "metric_sums_simd"]
 
 
 def _host_lanes() -> int:
