@@ -108,7 +108,7 @@ def _to_storage(order, driven, rotation, driven_s, rotation_s):
         rotation_s[q] = rotation[i]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)   # releases the GIL: batch.record_run stays interruptible
 def run_cells_ordered(pos_ring, head_ring, t0, noise_u, eta, driven, rotation, speed, spare_pos,
                       spare_head, ws, every, order, perm, tmp, noise_s, driven_s, rotation_s,
                       stale):
