@@ -39,7 +39,7 @@ from .neighbours.metric_simd import (CELL_MARGIN, LANES, MAX_LANES, ROW_SPLIT, _
                                      neighbour_counts_cells, neighbour_sums)
 from .workspace import Workspace, make_workspace
 
-__all__ = ["step_cells", "run_cells", "neighbour_counts_cells", "neighbour_sums", "cell_grid",
+__all__ = ["step_cells", "run_cells", "run_cells_flat", "neighbour_counts_cells", "neighbour_sums", "cell_grid",
            "make_workspace", "Workspace", "LANES", "MAX_LANES", "ROW_SPLIT", "CELL_MARGIN",
            "SINCOS_RANGE", "fast_sincos"]
 
@@ -100,3 +100,15 @@ def run_cells(pos_ring, head_ring, t0, noise_u, eta, driven, rotation, speed, sp
             if need:
                 return k, need
     return noise_u.shape[0], 0
+
+
+@njit(cache=True, nogil=True)
+def run_cells_flat(pos_ring, head_ring, t0, noise_u, eta, driven, rotation, speed, spare_pos,
+                   spare_head, radius, box, periodic, cap, slot, cur, start, P, Q, G, C, S):
+    """:func:`run_cells` with the :class:`Workspace` passed as its fields (``*ws``) and rebuilt
+    inside compiled code. The entry point for Python callers: numba types a NamedTuple argument
+    in Python, which costs about 1 µs a call — a fifth of a whole step of a 30-particle flock —
+    while arrays and scalars are typed in C."""
+    return run_cells(pos_ring, head_ring, t0, noise_u, eta, driven, rotation, speed, spare_pos,
+                     spare_head, Workspace(radius, box, periodic, cap, slot, cur, start, P, Q,
+                                           G, C, S))

@@ -31,7 +31,7 @@ from .brute import step_brute
 from .cell_order import CellOrder, default_resort_every, run_cells_ordered
 from .composed import ComposedModel, is_paper_path
 from .initial import choose_leaders, initial_configuration, straight_history
-from .kernel import cell_grid, run_cells, step_cells
+from .kernel import cell_grid, run_cells, run_cells_flat, step_cells
 from .neighbours.metric_simd import grid_cells
 from .leaders import LeaderCommand, LeaderControls, scenario_commands
 from .parts import RULES
@@ -480,8 +480,20 @@ class Simulation:
                 k = min(k, self._pending[0].step - t)
             if self._noise_batch is None:   # (drawing into fresh pages costs ~7 ns a number)
                 self._noise_batch = np.empty((max(1, self._BATCH // n), n))
-            self._run_cells(self._noise_rng.random(out=self._noise_batch[:k]))
+            u = self._noise_rng.random(out=self._noise_batch[:k])
             steps -= k
+            if self._order is None:   # the common case in one call (small flocks: per-call cost)
+                st = self.state
+                n_done, need = run_cells_flat(st.positions_history, st.headings_history, t, u,
+                                              self._noise_amplitude, self.controls.driven,
+                                              self.controls.rotation, p.speed, self._spare[0],
+                                              self._spare[1], *self._work)
+                self.state = State(t + n_done, st.positions_history, st.headings_history)
+                if not need:
+                    continue
+                self._grow(need)      # an open flock outgrew the grid: the rest as below
+                u = u[n_done:]
+            self._run_cells(u)
 
     def iterate(self, steps: int, every: int = 1, *, include_initial: bool = True
                 ) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
