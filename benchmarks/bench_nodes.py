@@ -52,6 +52,7 @@ def probe_main(out_path: str, seconds: float) -> None:
     import rclpy
     from geometry_msgs.msg import Vector3Stamped
     from rclpy.experimental import EventsExecutor
+    from rclpy.executors import ExternalShutdownException
     from rosgraph_msgs.msg import Clock
     from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
 
@@ -85,7 +86,7 @@ def probe_main(out_path: str, seconds: float) -> None:
             ex.spin_once(timeout_sec=0.2)
             if seen["lags"] and time.monotonic() - seen["last"] > 3.0:
                 break
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):   # SIGINT from the harness
         pass
     with open(out_path, "w") as fh:
         json.dump({"clock": seen["clock"], "lags": seen["lags"]}, fh)
