@@ -36,16 +36,10 @@ class StudyOutput(dict):
 
 
 def _check(labels: Iterable[str], size: str, jobs: int) -> list[str]:
-    labels = list(labels)
-    if size not in SIZES:
-        raise ExploreError(f"size {size!r} is not valid: expected one of {', '.join(SIZES)}")
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= 1024:
-        raise ExploreError(f"jobs = {jobs!r} is out of range: valid range [1, 1024]")
-    bad = [x for x in labels if x not in NAMES]
-    if bad:
-        raise ExploreError(f"unknown study {bad[0]!r}: expected one of {', '.join(NAMES)} "
-                           "or 'all'")
-    return labels
+    from .reproduce import check_request
+
+    return check_request(labels, size, jobs, known=NAMES, sizes=SIZES, error=ExploreError,
+                         what="study")
 
 
 def skip_reason(label: str) -> str | None:

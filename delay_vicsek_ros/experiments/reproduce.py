@@ -32,17 +32,24 @@ class FigureOutput(dict):
     """What :func:`reproduce_figure` returns: label, result, claims, paths, timings."""
 
 
-def _check(labels: Iterable[str], size: str, jobs: int) -> list[str]:
-    labels = list(labels)
-    if size not in SIZES:
-        raise ReproduceError(f"size {size!r} is not valid: expected one of {', '.join(SIZES)}")
+def check_request(labels: Iterable[str], size: str, jobs: int, *, known: Iterable[str],
+                  sizes: Iterable[str], error: type[ValueError], what: str) -> list[str]:
+    """The labels of a ``reproduce``/``explore`` request, after checking the size, the job count
+    and every label against ``known`` (raising ``error`` naming the bad value)."""
+    labels, known, sizes = list(labels), tuple(known), tuple(sizes)
+    if size not in sizes:
+        raise error(f"size {size!r} is not valid: expected one of {', '.join(sizes)}")
     if isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= 1024:
-        raise ReproduceError(f"jobs = {jobs!r} is out of range: valid range [1, 1024]")
-    bad = [x for x in labels if x not in LABELS]
+        raise error(f"jobs = {jobs!r} is out of range: valid range [1, 1024]")
+    bad = [x for x in labels if x not in known]
     if bad:
-        raise ReproduceError(f"unknown figure {bad[0]!r}: expected one of {', '.join(LABELS)} "
-                             "or 'all'")
+        raise error(f"unknown {what} {bad[0]!r}: expected one of {', '.join(known)} or 'all'")
     return labels
+
+
+def _check(labels: Iterable[str], size: str, jobs: int) -> list[str]:
+    return check_request(labels, size, jobs, known=LABELS, sizes=SIZES, error=ReproduceError,
+                         what="figure")
 
 
 def _cache(cache) -> ResultCache | MemoryCache:
