@@ -20,9 +20,11 @@ VARIANT = dict(n_particles=60, flock_diameter=5.0, speed=0.4, noise=0.1,
                leader_start=5, steps=120, seed=3)
 
 
-def test_variant_through_the_nodes_equals_the_batch_run(tmp_path):
+def nodes_and_batch_bags(tmp_path, variant: dict):
+    """Run ``variant`` through simulator + leader_controller + recorder and as a batch run;
+    returns the two bags' /flock/poses messages and provenances (live, batch) and the live bag."""
     bag = tmp_path / "bag"
-    ros = write_params(tmp_path, VARIANT, {
+    ros = write_params(tmp_path, variant, {
         "simulator": {"consumers": "recorder", "wait_for_script": True, "exit_on_finish": True},
         "recorder": {"output": str(bag), "flush_period": 0.2}})
     procs = RosProcesses(ros_env_for(new_domain_id()), tmp_path / "logs")
@@ -35,13 +37,17 @@ def test_variant_through_the_nodes_equals_the_batch_run(tmp_path):
     finally:
         procs.stop_all()
     batch = tmp_path / "batch"
-    record_run(make_params(VARIANT), batch)
-    live = list(msg_tools.BagReader(bag).messages(POSES_TOPIC))
-    ref = list(msg_tools.BagReader(batch).messages(POSES_TOPIC))
+    record_run(make_params(variant), batch)
+    frames = [list(msg_tools.BagReader(b).messages(POSES_TOPIC)) for b in (bag, batch)]
+    provs = [json.loads(msg_tools.BagReader(b).custom_data["delay_vicsek_ros.provenance"])
+             for b in (bag, batch)]
+    return frames, provs, bag
+
+
+def test_variant_through_the_nodes_equals_the_batch_run(tmp_path):
+    (live, ref), (prov, want), bag = nodes_and_batch_bags(tmp_path, VARIANT)
     assert len(live) == len(ref) == VARIANT["steps"] + 1
     assert all(a.data == b.data for a, b in zip(live, ref))
-    prov = json.loads(msg_tools.BagReader(bag).custom_data["delay_vicsek_ros.provenance"])
-    want = json.loads(msg_tools.BagReader(batch).custom_data["delay_vicsek_ros.provenance"])
     assert prov["variant"] == want["variant"] and not prov["variant"]["paper_path"]
     assert len(prov["variant"]["particle_delays"]) == 60
     status = [json.loads(msg_tools.decode_string(m.data))

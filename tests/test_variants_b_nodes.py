@@ -11,13 +11,12 @@ import sys
 import numpy as np
 
 import msg_tools
-from delay_vicsek_ros import Simulation, make_params
-from delay_vicsek_ros.batch import POSES_TOPIC, PROVENANCE_KEY, record_run
+from delay_vicsek_ros import Simulation
+from delay_vicsek_ros.batch import PROVENANCE_KEY
 from delay_vicsek_ros.nodes import common as C
 from delay_vicsek_ros.params import load_config
 
-from conftest import RosProcesses, new_domain_id, ros_env_for
-from test_nodes import write_params
+from test_parts_nodes import nodes_and_batch_bags
 
 VARIANT = dict(n_particles=50, flock_diameter=5.0, speed=0.4, delay=2, neighbours="topological",
                n_nearest=6, dynamics="inertial_spin", inertia=0.5, coupling=1.0, friction=0.5,
@@ -54,27 +53,9 @@ def test_cli_run_names_topological_and_inertial_spin_in_the_bag(tmp_path):
 
 
 def test_topological_inertial_spin_through_the_nodes_equals_the_batch_run(tmp_path):
-    bag = tmp_path / "bag"
-    ros = write_params(tmp_path, VARIANT, {
-        "simulator": {"consumers": "recorder", "wait_for_script": True, "exit_on_finish": True},
-        "recorder": {"output": str(bag), "flush_period": 0.2}})
-    procs = RosProcesses(ros_env_for(new_domain_id()), tmp_path / "logs")
-    try:
-        for name in ("recorder", "leader_controller", "simulator"):
-            procs.node(name, *ros)
-        assert procs.wait("simulator", 90) == 0, procs.log("simulator")[-3000:]
-        assert procs.stop("leader_controller") == 0
-        assert procs.stop("recorder", 30) == 0, procs.log("recorder")[-2000:]
-    finally:
-        procs.stop_all()
-    batch = tmp_path / "batch"
-    record_run(make_params(VARIANT), batch)
-    live = list(msg_tools.BagReader(bag).messages(POSES_TOPIC))
-    ref = list(msg_tools.BagReader(batch).messages(POSES_TOPIC))
+    (live, ref), (prov, want), bag = nodes_and_batch_bags(tmp_path, VARIANT)
     assert len(live) == len(ref) == VARIANT["steps"] + 1
     assert all(a.data == b.data for a, b in zip(live, ref))
-    prov = json.loads(msg_tools.BagReader(bag).custom_data[PROVENANCE_KEY])
-    want = json.loads(msg_tools.BagReader(batch).custom_data[PROVENANCE_KEY])
     assert prov["variant"] == want["variant"]
     assert prov["variant"]["neighbours"] == "topological"
     assert prov["variant"]["dynamics"] == "inertial_spin"
