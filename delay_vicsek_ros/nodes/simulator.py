@@ -236,14 +236,17 @@ class SimulatorNode(FlockNode):
         """What the run still waits for before its first frame."""
         missing = []
         if self.consumers:
-            topic = self._pub_poses.topic_name
-            subs = {f"{i.node_namespace.rstrip('/')}/{i.node_name}"
-                    for i in self.get_subscriptions_info_by_topic(topic)}
+            # the frames, and the events that say which run they belong to and which commands
+            # took effect (transient local, but only a matched subscriber gets them before a
+            # simulator with exit_on_finish is gone)
+            topics = (self._pub_poses.topic_name, self.status.publisher.topic_name)
+            subs = {t: {f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                        for i in self.get_subscriptions_info_by_topic(t)} for t in topics}
             for name in self.consumers:
                 if name not in self._acks:
                     missing.append(f"{name} (no hello on {I.ACK})")
-                elif name not in subs:
-                    missing.append(f"{name} (not subscribed to {topic})")
+                missing += [f"{name} (not subscribed to {t})" for t in topics
+                            if name not in subs[t]]
         need = max(len(self.consumers), self.min_subscribers)
         if self._pub_poses.get_subscription_count() < need:
             missing.append(f"{need} matched subscriptions of {I.POSES} "
