@@ -1,16 +1,14 @@
 """Benchmark of ``delay-vicsek explore all --quick`` (issue 13: all six studies ≤ 10 min here).
 
 Runs ``explore all --quick`` from an empty cache (a fresh temporary directory) with ``--jobs``
-worker processes and records its wall and CPU time and the machine's load average. On a code
-without the model variants of issue 10 only the studies the schema can run are run (today:
-``recovery_law``); for the others the benchmark *estimates* the time from their task lists: it
-builds each skipped study's tasks with the variant keys dropped (the paper's model with the same
-N, steps, runs and shared transients), sums the cost model of the runner (``Unit.cost``,
-(N + 30) particle-steps per step) and converts it with the CPU rate measured in this very run on
-``recovery_law`` (small flocks) and the rate of ``reproduce LinearResp --full`` in
-benchmarks/results/reproduce.json (N = 10³), times a slowdown factor for the variants' plain
-kernels (``--variant-factor``, default 2: an assumption, to be replaced by a measurement once the
-variants are merged).
+worker processes and records its wall and CPU time and the machine's load average. A study the
+schema cannot run (a model variant missing from the code) is not run; the benchmark then
+*estimates* its time from its task lists: it builds the study's tasks with the variant keys
+dropped (the paper's model with the same N, steps, runs and shared transients), sums the cost
+model of the runner (``Unit.cost``, (N + 30) particle-steps per step) and converts it with the CPU
+rate measured in this very run and the rate of ``reproduce LinearResp --full`` in
+benchmarks/results/reproduce.json (N = 10³), times ``--variant-factor`` (default 2, an
+assumption). With every variant in the code, all six studies are run and nothing is estimated.
 
     python benchmarks/bench_explore.py [--jobs N] [--variant-factor F]
 
