@@ -145,7 +145,7 @@ def claims_traj(cfg, res) -> list:
         "reading",
         "literally the leader starts 1.5 R beyond the rim, out of range of every follower: "
         "it never interacts and the flock never turns. The figures use the front rim "
-        "(L_F/2, 0) (README conventions)",
+        "(L_F/2, 0) (conventions in docs/model.md)",
         {"literal_dwell": [lit[a]["dwell"] for a in main],
          "literal_impact": [lit[a]["impact"] for a in main]}))
     return out
@@ -165,7 +165,7 @@ def claims_pol(cfg, res) -> list:
         "1 − Φ(10³): " + ", ".join(f"τ={a}: {pm(d, e)}" for a, (d, e) in zip(main, drops)),
         verdict_bool([d > 2 * e for d, e in drops]),
         f"{cfg['runs']} runs per τ; Φ = |Σ v_i|/(N v0) (the printed (Σv)²/(v0 N) is not 1 for "
-        "an aligned flock, README conventions). The decrease is of order 10⁻⁵-10⁻⁴: only the "
+        "an aligned flock, conventions in docs/model.md). The decrease is of order 10⁻⁵-10⁻⁴: only the "
         "leader's own heading (turned by 0.05 rad in total) leaves the common direction",
         {"delays": main, "one_minus_phi_end": [d for d, _ in drops],
          "err": [e for _, e in drops]}))
@@ -238,7 +238,7 @@ def plot_pol(cfg, res, path) -> str:
 
 _READINGS = ("Leader on the front rim (L_F/2, 0) (leader_front_factor = 1); the literal "
              "(L_F, 0) is shown in the table.",
-             "History for t < 0: straight motion along +x (README conventions).")
+             "History for t < 0: straight motion along +x (conventions in docs/model.md).")
 
 FIGURE_TRAJ = _register(FigureDef(
     "trajectories", "Fig. 1, Sec. III", "Fate of a flock following a slowly turning leader",
