@@ -155,8 +155,8 @@ def test_verdict_helpers_of_the_variant_studies():
     assert spikes._amp_verdict(3.0, 0.1, 0.5, 0.1) == "supported"
     assert spikes._amp_verdict(3.0, 0.1, 2.0, 0.1) == "not supported"
     assert spikes._amp_verdict(3.0, 0.1, 1.0, 0.2) == "inconclusive"
-    assert inertia.match(12.0, {0.5: 5.0, 1.0: 11.0, 2.0: 20.0}) == 1.0
-    assert math.isnan(inertia.match(math.nan, {1.0: 3.0}))
+    assert inertia.nearest(12.0, {0.5: 5.0, 1.0: 11.0, 2.0: 20.0}) == 1.0
+    assert math.isnan(inertia.nearest(math.nan, {1.0: 3.0}))
     assert inertia.kept({"escaped": 0.25, "escaped_err": 0.05}) == (0.75, 0.05)
     sig = (0.0, 0.001, 0.002)
     stats = {s: {"mean": 0.4 * s, "mean_err": 1e-5} for s in sig}
