@@ -16,13 +16,14 @@ def test_match_interpolates_linearly_between_the_bracketing_points():
     assert m["bracketed"] and not m["flag"] and m["z"] == 0.0
     assert m["chi"] == pytest.approx(0.75, abs=1e-12)
     assert m["weights"] == pytest.approx({0.5: 0.5, 1.0: 0.5})
-    assert m["t_R"] == 15.0 and m["t_R_err"] == pytest.approx(math.sqrt(0.5), rel=1e-12)
+    # the grid's errors add linearly (same seeds at every χ): 0.5·1 + 0.5·1
+    assert m["t_R"] == 15.0 and m["t_R_err"] == pytest.approx(1.0, rel=1e-12)
     # χ's error: the combined t_R error through the local slope dt_R/dχ = 20
-    assert m["chi_err"] == pytest.approx(math.hypot(0.5, math.sqrt(0.5)) / 20.0, rel=1e-12)
+    assert m["chi_err"] == pytest.approx(math.hypot(0.5, 1.0) / 20.0, rel=1e-12)
     m = inertia.match((35.0, 1.0), FAMILY)
     assert m["chi"] == pytest.approx(1.75, abs=1e-12)
     assert m["weights"] == pytest.approx({1.0: 0.25, 2.0: 0.75})
-    assert m["t_R_err"] == pytest.approx(math.hypot(0.25, 1.5), rel=1e-12)
+    assert m["t_R_err"] == pytest.approx(0.25 * 1.0 + 0.75 * 2.0, rel=1e-12)
     # a grid point hit exactly, a NaN point skipped, the first bracket (smallest χ) taken
     assert inertia.match((20.0, 1.0), FAMILY)["chi"] == pytest.approx(1.0)
     assert inertia.match((30.0, 1.0), FAMILY | {1.5: (math.nan, 1.0)})["chi"] == pytest.approx(
@@ -46,8 +47,8 @@ def test_a_target_outside_the_family_takes_the_end_and_is_flagged_beyond_2_se():
 
 def test_observable_at_the_match_and_the_verdict_rule():
     m = inertia.match((15.0, 0.5), FAMILY)
-    v, e = inertia.at_match(m, {0.5: (0.2, 0.1), 1.0: (0.6, 0.1), 2.0: (9.0, 9.0)})
-    assert v == pytest.approx(0.4) and e == pytest.approx(0.1 / math.sqrt(2))
+    v, e = inertia.at_match(m, {0.5: (0.2, 0.1), 1.0: (0.6, 0.3), 2.0: (9.0, 9.0)})
+    assert v == pytest.approx(0.4) and e == pytest.approx(0.2)
     assert inertia.compare((0.9, 0.05), (0.5, 0.05)) == "up"
     assert inertia.compare((0.5, 0.05), (0.9, 0.05)) == "down"
     assert inertia.compare((0.6, 0.05), (0.5, 0.05)) == "same"
@@ -89,7 +90,7 @@ def test_study_on_synthetic_runs(tau5_scale, verdict):
                                           "runs": 20, "kick_runs": 4}
     t = np.arange(0.0, 400.0)
     scales = {("delay", 0): 5.0, ("delay", 5): tau5_scale, ("spin", 0.5): 4.0,
-              ("spin", 1.0): 8.0, ("spin", 2.0): 16.0, ("control", 0.1): 6.0}
+              ("spin", 1.0): 8.0, ("spin", 2.0): 16.0, ("control", cfg["control"]["inertia"]): 6.0}
     spreads = {1.0: 0.1, 2.0: 0.5}
     runs = {}
     for (model, x), scale in scales.items():

@@ -39,20 +39,26 @@ z² − (1 + β − αλ) z + β = 0:
   kick quickly breaks the dense turn flock up. Unlike the Vicsek average the ISM's torque is a
   sum, not a mean: its stiffness grows with the number of neighbours.
 
-**Family and match.** χ at fixed J = 4, η_f = 1, T = 0, dt = 0.1 (ISM speed 5): from χ = 0.25
-(α λ_max-bound 25 > 23: stable in the turn flock; at χ = 0.15 it is not and the flock breaks up)
-to χ = 2.5, t_R rises monotonically from ≈ 19 steps (the floor set by stability: no member
-stable in the turn flock relaxes the kick faster) through the underdamped 4.6 χ/(η_f dt) to
-≈ 100 steps. For every τ the delay model's sudden-turn t_R (Fig. 3, φ = 1; 99 % of the dip
-recovered, first crossing, ``READINGS['recovery']``) is matched by :func:`match`: linear
-interpolation in χ between the first consecutive grid points whose t_R bracket it; the ISM's
-observables at the match are the same linear interpolation of the two grid points' (SE combined
-as independent). A t_R outside the family's range is matched to the nearest grid point and
+**Family and match.** χ at fixed J = 1, η_f = 1, T = 0, dt = 0.1 (ISM speed 5), χ = 0.03 … 2.5.
+J is fixed by the Vicsek model: J dt/η_f = 0.1 ≈ 1/(n̄ + 1) for the turn flock's n̄ ≈ 9, so the
+overdamped end (χ → 0) is the Vicsek update linearised in that flock (``engine/dynamics/
+inertial_spin.py``), and χ > 0 adds inertia to it as τ > 0 adds a delay. Along the family the
+kick t_R rises monotonically from the overdamped floor ≈ 21.5 steps (χ = 0.03; the kick flock is
+sparse, n̄ ≈ 2.7, so this ISM aligns it more slowly than the Vicsek average does) through the
+underdamped ≈ 4.6 χ/(η_f dt) to ≈ 120 steps (χ = 2.5). Its stability bound 2(1 + β)/α rises from
+21.5 (χ = 0.03) to > 100 (χ ≥ 0.3) against the turn flocks' λ_max ≈ 16 (23 at most). A faster
+ISM needs a larger α, which breaks the dense turn flock up (J = 4 at χ = 0.15 does): no ISM
+stable in both flocks relaxes the kick much faster than ≈ 18 steps. For every τ the delay
+model's sudden-turn t_R (Fig. 3, φ = 1; 99 % of the dip recovered, first crossing,
+``READINGS['recovery']``) is matched by :func:`match`: linear interpolation in χ between the first consecutive grid points whose t_R bracket it; the ISM's
+observables at the match are the same linear interpolation of the two grid points', with
+SE Σ w_k SE_k (the grid points share their seeds, so their errors are correlated: this is the
+bound for any correlation). A t_R outside the family's range is matched to the nearest grid point and
 flagged when the two t_R differ by more than 2 SE. The table shows both t_R with their errors.
 
-**Control.** A t_R match fixes one combination of (χ, J, η_f): one ISM with J = 1, χ = 0.1 (its
-t_R is near the family's at τ = 5's t_R) shows how much the turn outcome depends on the choice
-of J at a similar t_R (an info row).
+**Control.** A t_R match fixes one combination of (χ, J, η_f): one ISM 4× stiffer, J = 4, χ = 0.3
+(its kick t_R ≈ 20, near the family's floor and τ = 5's t_R) shows how much the turn outcome
+depends on J at a similar t_R (an info row).
 """
 from __future__ import annotations
 
@@ -68,17 +74,18 @@ from ..tasks import Task
 from . import StudyDef, _register
 from .variants import SPIN_KEYS, inertial_spin
 
+TAU_COLORS = ("tab:green", "tab:purple", "tab:brown", "tab:gray")
 V0 = 0.5                                        # the Vicsek speed of both setups (per step)
-SPIN = {"coupling": 4.0, "friction": 1.0, "temperature": 0.0, "spin_time_step": 0.1}
-CONTROL = {"inertia": 0.1, "coupling": 1.0}     # another J, at a similar kick t_R
+SPIN = {"coupling": 1.0, "friction": 1.0, "temperature": 0.0, "spin_time_step": 0.1}
+CONTROL = {"inertia": 0.3, "coupling": 4.0}     # another J, at a similar kick t_R
 SIZES = {
     "smoke": {"delays": (0, 5), "inertias": (0.3, 1.0), "runs": 4, "kick_runs": 6,
               "steps": 1000, "kick_steps": 300, "n_boot": 10, "spin": SPIN, "control": CONTROL},
-    "quick": {"delays": (0, 1, 5, 20), "inertias": (0.25, 0.5, 1.0, 1.5, 2.0, 2.5), "runs": 30,
+    "quick": {"delays": (0, 1, 5, 20), "inertias": (0.03, 0.3, 1.0, 1.5, 2.0, 2.5), "runs": 30,
               "kick_runs": 40, "steps": 1000, "kick_steps": 600, "n_boot": 50, "spin": SPIN,
               "control": CONTROL},
     "full": {"delays": (0, 1, 5, 20),
-             "inertias": (0.25, 0.3, 0.4, 0.5, 0.7, 1.0, 1.25, 1.5, 1.75, 2.0, 2.5),
+             "inertias": (0.03, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0, 1.25, 1.5, 1.75, 2.0, 2.5),
              "runs": 100, "kick_runs": 200, "steps": 1000, "kick_steps": 600, "n_boot": 100,
              "spin": SPIN, "control": CONTROL},
 }
@@ -130,7 +137,8 @@ def match(target: tuple[float, float], family: dict) -> dict:
 
     Rule: sort the grid by χ (points with a finite t_R only); the first consecutive pair
     χ_k < χ_{k+1} whose t_R bracket the target gives χ* = χ_k + w (χ_{k+1} − χ_k),
-    w = (T − t_k)/(t_{k+1} − t_k), with t_R(χ*) = T ± √((1−w)² e_k² + w² e_{k+1}²) and
+    w = (T − t_k)/(t_{k+1} − t_k), with t_R(χ*) = T ± ((1−w) e_k + w e_{k+1}) (the grid
+    points share their seeds: the errors add linearly, the bound for any correlation) and
     χ* ± √(SE_T² + SE(χ*)²)/|slope|. Otherwise (the target is outside the family's range) the
     nearest grid point in t_R, weight 1. ``z`` = |t_R(χ*) − T| / √(SE_T² + SE(χ*)²) and
     ``flag`` = z > 2 (the match is off by more than 2 SE; never for a bracketed target).
@@ -148,7 +156,7 @@ def match(target: tuple[float, float], family: dict) -> dict:
     for (c0, (t0, e0)), (c1, (t1, e1)) in zip(pts, pts[1:]):
         if t0 != t1 and (t0 - value) * (t1 - value) <= 0:
             w = (value - t0) / (t1 - t0)
-            e = math.sqrt((1 - w) ** 2 * _finite(e0) ** 2 + w ** 2 * _finite(e1) ** 2)
+            e = (1 - w) * _finite(e0) + w * _finite(e1)
             slope = abs((t1 - t0) / (c1 - c0))
             return {"chi": c0 + w * (c1 - c0), "chi_err": math.hypot(err, e) / slope,
                     "t_R": value, "t_R_err": e, "weights": {c0: 1 - w, c1: w},
@@ -166,12 +174,12 @@ def _finite(x: float) -> float:
 
 
 def at_match(m: dict, values: dict) -> tuple[float, float]:
-    """An observable {χ: (value, SE)} at the match ``m``: Σ w v ± √(Σ w² SE²) over its
-    weights (NaN if there is no match)."""
+    """An observable {χ: (value, SE)} at the match ``m``: Σ w v ± Σ w SE over its weights
+    (correlated grid points: same seeds; NaN if there is no match)."""
     if not m["weights"]:
         return math.nan, math.nan
     v = sum(w * values[c][0] for c, w in m["weights"].items())
-    e = math.sqrt(sum((w * values[c][1]) ** 2 for c, w in m["weights"].items()))
+    e = sum(w * values[c][1] for c, w in m["weights"].items())
     return v, e
 
 
@@ -318,7 +326,7 @@ def plot(cfg, res, path) -> str:
     ax.errorbar(chis, [res["t_R_spin"][c][0] for c in chis],
                 [res["t_R_spin"][c][1] for c in chis], fmt="s-", color=COLORS[1], capsize=2,
                 label=f"ISM family (J = {fmt(cfg['spin']['coupling'])})")
-    grid = np.linspace(min(chis), max(chis), 50)
+    grid = np.geomspace(min(chis), max(chis), 50)
     ax.plot(grid, math.log(100) * grid / (cfg["spin"]["friction"] *
                                           cfg["spin"]["spin_time_step"]),
             ":", color=COLORS[1], lw=1, label="ln(100) χ/(η_f dt)")
@@ -328,16 +336,19 @@ def plot(cfg, res, path) -> str:
                 label=f"control J = {fmt(cfg['control']['coupling'])}")
     for i, tau in enumerate(taus):
         t, e = res["t_R_delay"][tau]
-        col = COLORS[(i + 4) % len(COLORS)]
+        col = TAU_COLORS[i % len(TAU_COLORS)]
         ax.axhspan(t - e, t + e, color=col, alpha=0.15, lw=0)
         ax.axhline(t, color=col, lw=0.8, label=f"delay τ = {tau}")
         m = res["match"][tau]
         if math.isfinite(m["chi"]):
             ax.plot([m["chi"]], [m["t_R"]], "o", color=col, mfc="none" if m["flag"] else col)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
     ax.set_xlabel("χ (ISM)")
     ax.set_ylabel("kick t_R, steps (99 % recovered)")
-    ax.set_ylim(0, 1.15 * max([res["t_R_spin"][c][0] for c in chis if
-                               math.isfinite(res["t_R_spin"][c][0])] + [1.0]))
+    finite = [v for c in chis for v in (res["t_R_spin"][c][0],) if math.isfinite(v) and v > 0]
+    if finite:
+        ax.set_ylim(0.6 * min(finite + [10.0]), 1.5 * max(finite))
     ax.set_title("matching the relaxation times (open: off by > 2 SE)", fontsize=9)
     ax.legend(fontsize=6, ncol=2)
     for ax, observable, lab in ((axes[1], kept, "fraction with follower at t = 10³"),
@@ -345,9 +356,12 @@ def plot(cfg, res, path) -> str:
         y = [observable(res["delay"][t]) for t in taus]
         ax.errorbar(range(len(taus)), [a for a, _ in y], [b for _, b in y], fmt="o",
                     color=COLORS[0], capsize=2, label="delay τ")
-        z = [matched(res, t, observable) for t in taus]
-        ax.errorbar(np.arange(len(taus)) + 0.15, [a for a, _ in z], [b for _, b in z], fmt="s",
-                    color=COLORS[1], capsize=2, label="ISM matched to τ")
+        for i, t in enumerate(taus):
+            a, b = matched(res, t, observable)
+            flag = res["match"][t]["flag"]
+            ax.errorbar([i + 0.15], [a], [b], fmt="s", color=COLORS[1], capsize=2,
+                        mfc="none" if flag else COLORS[1],
+                        label=None if i else "ISM matched to τ (open: t_R off > 2 SE)")
         ax.set_xticks(range(len(taus)))
         ax.set_xticklabels([f"τ={t}" for t in taus])
         ax.set_ylabel(lab)
@@ -363,15 +377,16 @@ STUDY = _register(StudyDef(
     "Figs. 1-2 setup (N = 30, L_F = 3, v0 = 0.5, η = 0, leader turning 5·10⁻⁵ rad/step, 10³ "
     "steps): delay Vicsek model at τ = 0, 1, 5, 20 against the inertial spin model (ISM), "
     "both at equal displacement (0.5) and leader turn per step (ISM speed = v0/dt), the step "
-    "being the clock of both. ISM family: χ from 0.25 to 2.5 at J = 4, η_f = 1, T = 0, "
-    "dt = 0.1; per step it keeps β = e^{−η_f dt/χ} of its spin and gains α = (J dt/η_f)"
+    "being the clock of both. ISM family: χ from 0.03 to 2.5 at J = 1, η_f = 1, T = 0, "
+    "dt = 0.1 (J dt/η_f = 1/(n̄ + 1) for the turn flock's n̄ ≈ 9 neighbours: the overdamped "
+    "end is the Vicsek update linearised); per step it keeps β = e^{−η_f dt/χ} of its spin and gains α = (J dt/η_f)"
     "(1 − β) per unit torque: overdamped (η_f dt/χ ≫ 1) it aligns at (J dt/η_f)·n per step "
     "for n neighbours, underdamped (spin waves) the dip recovers on the envelope e^{−η_f t/χ}, "
     "t_R ≈ ln(100) χ/(η_f dt) steps; it is stable iff α λ_max < 2(1 + β) (λ_max of the "
-    "neighbour graph's Laplacian, ≈ 23 in the dense turn flock), which sets the family's lower "
-    "end and a floor t_R ≈ 19. Each τ is matched by linear interpolation in χ of the sudden-turn "
+    "neighbour graph's Laplacian, up to ≈ 23 in the dense turn flock), so no ISM stable in "
+    "both flocks relaxes the kick much faster than ≈ 18 steps (this family: ≥ 21.5). Each τ is matched by linear interpolation in χ of the sudden-turn "
     "t_R (φ = 1; 99 % of the dip recovered), the ISM's observables interpolated alike; a τ "
     "outside the family's range takes the nearest point and is flagged when its t_R is off by "
     "more than 2 SE. Measured: fraction of runs whose leader keeps a follower within R at "
     "t = 10³, heading spread and radius of gyration of the followers, SE over runs; a control "
-    "ISM with J = 1 at a similar t_R."))
+    "ISM with J = 4, χ = 0.3 at a similar t_R."))
