@@ -47,7 +47,7 @@ kick t_R rises monotonically from the overdamped floor ≈ 21.5 steps (χ = 0.03
 sparse, n̄ ≈ 2.7, so this ISM aligns it more slowly than the Vicsek average does) through the
 underdamped ≈ 4.6 χ/(η_f dt) to ≈ 120 steps (χ = 2.5). Its stability bound 2(1 + β)/α rises from
 21.5 (χ = 0.03) to > 100 (χ ≥ 0.3) against the turn flocks' λ_max ≈ 16 (23 at most). A faster
-ISM needs a larger α, which breaks the dense turn flock up (J = 4 at χ = 0.15 does): no ISM
+ISM needs a larger α, which breaks the dense turn flock up (J = 4 at χ = 0.1 does): no ISM
 stable in both flocks relaxes the kick much faster than ≈ 18 steps. For every τ the delay
 model's sudden-turn t_R (Fig. 3, φ = 1; 99 % of the dip recovered, first crossing,
 ``READINGS['recovery']``) is matched by :func:`match`: linear interpolation in χ between the first consecutive grid points whose t_R bracket it; the ISM's
