@@ -231,3 +231,42 @@ def test_fork_copies_the_spins():
 def test_bad_inertial_spin_parameters_are_rejected(values, match):
     with pytest.raises(ParameterError, match=match):
         make_params(values)
+
+
+# --------------------------------------------------------------------------- pinned bits
+#: sha256 (first 16 hex digits) of the trajectories below, computed on main's code at commit
+#: 4ca749d (before the update was vectorized and the normals drawn by numba, issue 10
+#: performance): the compiled inertial spin step must keep producing them bit for bit (the
+#: committed inertia studies of OUTLOOK.md were run on that code).
+PINNED = {
+    ("open", 0, 0.05, 0.7): "398314e75e7916fc",
+    ("open", 5, 0.05, 0.7): "656176a029e06c15",
+    ("periodic", 0, 0.05, 0.7): "1a78c2f296736431",
+    ("periodic", 5, 0.05, 0.7): "17a82cf3125e8268",
+    ("open", 0, 0.0, 0.0): "98e035131dfd6d5c",            # γ = 0: gain = dt, no noise
+    ("periodic", 5, 2.0, 20.0): "a82b392afcbd6349",       # overdamped, hot
+}
+
+
+def _trajectory_digest(boundary, tau, temperature, friction, steps=300):
+    import hashlib
+
+    p = _params(boundary, n_particles=80, delay=tau, temperature=temperature,
+                friction=friction, steps=steps)
+    cmds = [LeaderCommand("kick", 1.0, 20, (0,)), LeaderCommand("turn", 0.05, 40, (1,)),
+            LeaderCommand("hold", 0.5, 60, (2,)), LeaderCommand("bias", 0.1, 30, (3, 4)),
+            LeaderCommand("release", 0.0, 150, (1, 2, 3, 4))]
+    sim = Simulation(p, commands=cmds)
+    tr = sim.run(steps)
+    h = hashlib.sha256()
+    for a in (tr.positions, tr.headings, _spins(sim)):
+        h.update(np.ascontiguousarray(a, dtype="<f8").tobytes())
+    return h.hexdigest()[:16]
+
+
+@pytest.mark.parametrize("case", list(PINNED))
+def test_trajectories_are_bit_for_bit_those_of_main(case):
+    """300 steps of N = 80 with T > 0 (and the γ = 0 and overdamped corners), τ ∈ {0, 5}, open
+    and periodic, every leader rule: positions, headings (every step) and final spins hash to
+    the digests computed on main's code."""
+    assert _trajectory_digest(*case) == PINNED[case]
