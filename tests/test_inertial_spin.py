@@ -243,15 +243,16 @@ PINNED = {
     ("open", 5, 0.05, 0.7): "656176a029e06c15",
     ("periodic", 0, 0.05, 0.7): "1a78c2f296736431",
     ("periodic", 5, 0.05, 0.7): "17a82cf3125e8268",
-    ("open", 0, 0.0, 0.0): "98e035131dfd6d5c",            # γ = 0: gain = dt, no noise
-    ("periodic", 5, 2.0, 20.0): "a82b392afcbd6349",       # overdamped, hot
+    ("open", 0, 0.0, 0.0): "98e035131dfd6d5c",              # γ = 0: gain = dt, no noise
+    ("periodic", 5, 2.0, 20.0): "a82b392afcbd6349",         # overdamped, hot
+    ("periodic", 5, 0.05, 0.7, 2500, 30): "42bc0366e1a8a750",   # N ≥ NUMBA_NORMALS_FROM
 }
 
 
-def _trajectory_digest(boundary, tau, temperature, friction, steps=300):
+def _trajectory_digest(boundary, tau, temperature, friction, n=80, steps=300):
     import hashlib
 
-    p = _params(boundary, n_particles=80, delay=tau, temperature=temperature,
+    p = _params(boundary, n_particles=n, delay=tau, temperature=temperature,
                 friction=friction, steps=steps)
     cmds = [LeaderCommand("kick", 1.0, 20, (0,)), LeaderCommand("turn", 0.05, 40, (1,)),
             LeaderCommand("hold", 0.5, 60, (2,)), LeaderCommand("bias", 0.1, 30, (3, 4)),
@@ -267,6 +268,34 @@ def _trajectory_digest(boundary, tau, temperature, friction, steps=300):
 @pytest.mark.parametrize("case", list(PINNED))
 def test_trajectories_are_bit_for_bit_those_of_main(case):
     """300 steps of N = 80 with T > 0 (and the γ = 0 and overdamped corners), τ ∈ {0, 5}, open
-    and periodic, every leader rule: positions, headings (every step) and final spins hash to
-    the digests computed on main's code."""
+    and periodic, every leader rule, and 30 steps of N = 2500 (numba's normals): positions,
+    headings (every step) and final spins hash to the digests computed on main's code."""
     assert _trajectory_digest(*case) == PINNED[case]
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_numba_normals_are_numpys_bit_for_bit(seed):
+    """standard_normal_into = Generator.standard_normal: the same 10⁶ numbers, the tail beyond
+    the ziggurat's base r = 3.654 (its rejection loop) is among them, and both generators are
+    left in the same state (the same number of raw draws consumed)."""
+    from delay_vicsek_ros.engine.dynamics.inertial_spin import standard_normal_into
+
+    a, b = np.random.default_rng(seed), np.random.default_rng(seed)
+    x = standard_normal_into(a, np.empty(1_000_000))
+    assert np.array_equal(x, b.standard_normal(1_000_000))
+    assert (np.abs(x) > 3.6541528853610088).sum() > 100
+    assert a.bit_generator.state == b.bit_generator.state
+
+
+@pytest.mark.parametrize("n", [100, 5000])
+def test_the_draw_is_numpys_standard_normal_at_every_size(n):
+    """Below and above NUMBA_NORMALS_FROM the dynamics part draws numpy's normals, twice in a
+    row (the second draw continues the stream)."""
+    from delay_vicsek_ros.engine.dynamics.inertial_spin import (NUMBA_NORMALS_FROM,
+                                                                InertialSpinDynamics)
+
+    assert (n >= NUMBA_NORMALS_FROM) == (n == 5000)
+    dyn = InertialSpinDynamics(_params(n_particles=n), n)
+    a, b = np.random.default_rng(9), np.random.default_rng(9)
+    for _ in range(2):
+        assert np.array_equal(dyn.draw(a, n), b.standard_normal(n))

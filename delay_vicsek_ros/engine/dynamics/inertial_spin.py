@@ -25,8 +25,9 @@ steps (a delay time τ·dt); positions advance by v0·dt per step (``speed`` v0 
     r(t+dt) = r(t) + v0 dt (cos θ(t+dt), sin θ(t+dt))
 
 with γ = η_f/χ, ζ_i standard normal (the seed's noise stream draws N of them every step,
-whatever T is), (1 − e^{−γ dt})/γ := dt at γ = 0, and b_i the leader rotation. The spin step is
-the exact solution of ds = (J F − γ s) dt + sqrt(2 η_f T) dW with F held over the step (an
+whatever T is: numpy's ``standard_normal``, for large N by numba's bit-identical port of it),
+(1 − e^{−γ dt})/γ := dt at γ = 0, and b_i the leader rotation. The spin step is the exact
+solution of ds = (J F − γ s) dt + sqrt(2 η_f T) dW with F held over the step (an
 Ornstein-Uhlenbeck step: the stationary ⟨s²⟩ = χ T for J = 0 at any dt, and no stiffness limit
 for large friction), the angle step uses the new spin (semi-implicit / symplectic Euler):
 
@@ -57,7 +58,7 @@ from ..parts import DYNAMICS, DynamicsPart
 from .vicsek_kernel import SINCOS_RANGE, fast_sincos
 
 __all__ = ["inertial_spin_update", "InertialSpinDynamics", "InertialSpinOracle",
-           "spin_coefficients", "FIELDS"]
+           "spin_coefficients", "standard_normal_into", "NUMBA_NORMALS_FROM", "FIELDS"]
 
 NAME = "inertial_spin"
 
@@ -102,7 +103,22 @@ def spin_coefficients(time_step: float, inertia: float, friction: float, tempera
     return decay, gain, sd
 
 
+#: flocks from this size draw their normals with :func:`standard_normal_into` (numba's unboxing
+#: of a Generator costs ~7 µs a call, numpy's ziggurat ~6 ns a number more than numba's)
+NUMBA_NORMALS_FROM = 2048
+
+
 @njit(cache=True)
+def standard_normal_into(rng, out):
+    """``rng.standard_normal(out=out)`` bit for bit, about 3x faster for large ``out`` (N,):
+    numba's port of numpy's ziggurat on the same bit generator, which it advances exactly as
+    numpy does (tests/test_inertial_spin.py compares them over the rejection branches)."""
+    for i in range(out.shape[0]):
+        out[i] = rng.standard_normal()
+    return out
+
+
+@njit(cache=True, error_model="numpy")
 def inertial_spin_update(cur_pos, cur_head, spin, sums, normal, driven, rotation, speed, dt,
                          inertia, coupling, decay, gain, noise_sd, box, periodic, C, S, out_pos,
                          out_head):
@@ -114,7 +130,10 @@ def inertial_spin_update(cur_pos, cur_head, spin, sums, normal, driven, rotation
 
     Two branch-free loops over flat views (selects instead of ifs), so that LLVM vectorizes
     them: the spins and the cos/sin of the turns, then the rotation and the move. Turns beyond
-    SINCOS_RANGE and positions more than a box away are redone in a second pass.
+    SINCOS_RANGE and positions more than a box away are redone in a second pass. Compiled with
+    numpy's error model: Python's check for a division by zero (a branch to an exception per
+    element, e.g. in 1/|h|) keeps LLVM from vectorizing either loop (3x slower); no divisor
+    here can be 0 (χ, dt > 0 by the schema, |R h| = 1) and the arithmetic is the same.
     """
     n = cur_pos.shape[0]
     ch = cur_head.reshape(2 * n)
@@ -211,6 +230,8 @@ class InertialSpinDynamics:
         self._C, self._S = np.empty(n), np.empty(n)
 
     def draw(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        if n >= NUMBA_NORMALS_FROM:
+            return standard_normal_into(rng, self._z)
         return rng.standard_normal(out=self._z)
 
     def start(self, positions: np.ndarray, headings: np.ndarray) -> None:
