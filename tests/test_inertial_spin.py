@@ -245,7 +245,7 @@ PINNED = {
     ("periodic", 5, 0.05, 0.7): "17a82cf3125e8268",
     ("open", 0, 0.0, 0.0): "98e035131dfd6d5c",              # γ = 0: gain = dt, no noise
     ("periodic", 5, 2.0, 20.0): "a82b392afcbd6349",         # overdamped, hot
-    ("periodic", 5, 0.05, 0.7, 2500, 30): "42bc0366e1a8a750",   # N ≥ NUMBA_NORMALS_FROM
+    ("periodic", 5, 0.05, 0.7, 2500, 30): "42bc0366e1a8a750",   # a larger flock
 }
 
 
@@ -268,34 +268,37 @@ def _trajectory_digest(boundary, tau, temperature, friction, n=80, steps=300):
 @pytest.mark.parametrize("case", list(PINNED))
 def test_trajectories_are_bit_for_bit_those_of_main(case):
     """300 steps of N = 80 with T > 0 (and the γ = 0 and overdamped corners), τ ∈ {0, 5}, open
-    and periodic, every leader rule, and 30 steps of N = 2500 (numba's normals): positions,
+    and periodic, every leader rule, and 30 steps of N = 2500: positions,
     headings (every step) and final spins hash to the digests computed on main's code."""
     assert _trajectory_digest(*case) == PINNED[case]
 
 
-@pytest.mark.parametrize("seed", [3, 4])
-def test_numba_normals_are_numpys_bit_for_bit(seed):
+def test_numba_normals_are_numpys_bit_for_bit():
     """standard_normal_into = Generator.standard_normal: the same 10⁶ numbers, the tail beyond
-    the ziggurat's base r = 3.654 (its rejection loop) is among them, and both generators are
-    left in the same state (the same number of raw draws consumed)."""
-    from delay_vicsek_ros.engine.dynamics.inertial_spin import standard_normal_into
+    the ziggurat's base r = 3.654 (its rejection loop) among them, and the generator left in
+    the same state (the same number of raw draws consumed); every numpy bit generator (their
+    C functions are looked up once per type), sizes 0 and 1, two draws in a row."""
+    from delay_vicsek_ros.engine.normals import standard_normal_into
 
-    a, b = np.random.default_rng(seed), np.random.default_rng(seed)
+    a, b = np.random.default_rng(3), np.random.default_rng(3)
     x = standard_normal_into(a, np.empty(1_000_000))
     assert np.array_equal(x, b.standard_normal(1_000_000))
     assert (np.abs(x) > 3.6541528853610088).sum() > 100
     assert a.bit_generator.state == b.bit_generator.state
+    for kind in (np.random.PCG64, np.random.PCG64DXSM, np.random.Philox, np.random.SFC64,
+                 np.random.MT19937):
+        a, b = np.random.Generator(kind(5)), np.random.Generator(kind(5))
+        for n in (0, 1, 20_000, 7):
+            assert np.array_equal(standard_normal_into(a, np.empty(n)), b.standard_normal(n))
+        assert np.array_equal(a.bit_generator.random_raw(64), b.bit_generator.random_raw(64))
 
 
-@pytest.mark.parametrize("n", [100, 5000])
-def test_the_draw_is_numpys_standard_normal_at_every_size(n):
-    """Below and above NUMBA_NORMALS_FROM the dynamics part draws numpy's normals, twice in a
+@pytest.mark.parametrize("backend", ["cells", "brute"])
+def test_the_draw_is_numpys_standard_normal(backend):
+    """The compiled part (numba) and the oracle (numpy) draw the same normals, twice in a
     row (the second draw continues the stream)."""
-    from delay_vicsek_ros.engine.dynamics.inertial_spin import (NUMBA_NORMALS_FROM,
-                                                                InertialSpinDynamics)
-
-    assert (n >= NUMBA_NORMALS_FROM) == (n == 5000)
-    dyn = InertialSpinDynamics(_params(n_particles=n), n)
+    p = _params(n_particles=300)
+    sim = Simulation(p, backend=backend)
     a, b = np.random.default_rng(9), np.random.default_rng(9)
     for _ in range(2):
-        assert np.array_equal(dyn.draw(a, n), b.standard_normal(n))
+        assert np.array_equal(sim.model.dynamics.draw(a, 300), b.standard_normal(300))

@@ -25,7 +25,7 @@ steps (a delay time τ·dt); positions advance by v0·dt per step (``speed`` v0 
     r(t+dt) = r(t) + v0 dt (cos θ(t+dt), sin θ(t+dt))
 
 with γ = η_f/χ, ζ_i standard normal (the seed's noise stream draws N of them every step,
-whatever T is: numpy's ``standard_normal``, for large N by numba's bit-identical port of it),
+whatever T is: numpy's ``standard_normal``, drawn by numba's port, :mod:`..normals`),
 (1 − e^{−γ dt})/γ := dt at γ = 0, and b_i the leader rotation. The spin step is the exact
 solution of ds = (J F − γ s) dt + sqrt(2 η_f T) dW with F held over the step (an
 Ornstein-Uhlenbeck step: the stationary ⟨s²⟩ = χ T for J = 0 at any dt, and no stiffness limit
@@ -54,11 +54,12 @@ from numba import njit
 
 from ...spec import Field, ParameterError, Spec
 from ..brute import inertial_spin_update_brute
+from ..normals import standard_normal_into
 from ..parts import DYNAMICS, DynamicsPart
 from .vicsek_kernel import SINCOS_RANGE, fast_sincos
 
 __all__ = ["inertial_spin_update", "InertialSpinDynamics", "InertialSpinOracle",
-           "spin_coefficients", "standard_normal_into", "NUMBA_NORMALS_FROM", "FIELDS"]
+           "spin_coefficients", "FIELDS"]
 
 NAME = "inertial_spin"
 
@@ -101,21 +102,6 @@ def spin_coefficients(time_step: float, inertia: float, friction: float, tempera
     gain = time_step if gamma == 0.0 else -math.expm1(-gamma * time_step) / gamma
     sd = math.sqrt(-inertia * temperature * math.expm1(-2.0 * gamma * time_step))
     return decay, gain, sd
-
-
-#: flocks from this size draw their normals with :func:`standard_normal_into` (numba's unboxing
-#: of a Generator costs ~7 µs a call, numpy's ziggurat ~6 ns a number more than numba's)
-NUMBA_NORMALS_FROM = 2048
-
-
-@njit(cache=True)
-def standard_normal_into(rng, out):
-    """``rng.standard_normal(out=out)`` bit for bit, about 3x faster for large ``out`` (N,):
-    numba's port of numpy's ziggurat on the same bit generator, which it advances exactly as
-    numpy does (tests/test_inertial_spin.py compares them over the rejection branches)."""
-    for i in range(out.shape[0]):
-        out[i] = rng.standard_normal()
-    return out
 
 
 @njit(cache=True, error_model="numpy")
@@ -230,9 +216,7 @@ class InertialSpinDynamics:
         self._C, self._S = np.empty(n), np.empty(n)
 
     def draw(self, rng: np.random.Generator, n: int) -> np.ndarray:
-        if n >= NUMBA_NORMALS_FROM:
-            return standard_normal_into(rng, self._z)
-        return rng.standard_normal(out=self._z)
+        return standard_normal_into(rng, self._z)     # = rng.standard_normal(out=self._z)
 
     def start(self, positions: np.ndarray, headings: np.ndarray) -> None:
         self.spins[:] = 0.0
@@ -257,6 +241,9 @@ class InertialSpinDynamics:
 class InertialSpinOracle(InertialSpinDynamics):
     """The same step in plain numpy with angles (:func:`..brute.inertial_spin_update_brute`);
     the torque |S̃_i| sin(arg S̃_i − θ_i) = Σ_j sin(θ_j − θ_i) for unit headings."""
+
+    def draw(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        return rng.standard_normal(out=self._z)       # numpy's own (the compiled part: numba)
 
     def step(self, cur_pos, cur_head, sums, noise, eta, driven, rotation, out_pos, out_head):
         theta = np.arctan2(cur_head[:, 1], cur_head[:, 0])
