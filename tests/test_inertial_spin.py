@@ -3,8 +3,9 @@ topological, open and periodic, τ ∈ {0, 1, 5}, mixed delays, every leader rul
 convergence in the time step, conservation of the total spin for η_f = T = 0 with symmetric
 undelayed interactions (and its breaking by delay or topological neighbours), the overdamped
 limit = the linearised Vicsek update, the stationary spin variance χT, the spin-wave frequency
-and speed on a static lattice against theory/inertial_spin.py (NOTES.md §9), leader rules, and
-the schema's checks. No ROS.
+and speed on a static lattice against theory/inertial_spin.py (NOTES.md §9), leader rules, the
+schema's checks; the trajectories pinned bit for bit to main's code (4ca749d) and the compiled
+normals (engine/normals.py) = numpy's. No ROS.
 """
 import math
 
