@@ -3,8 +3,9 @@ topological, open and periodic, τ ∈ {0, 1, 5}, mixed delays, every leader rul
 convergence in the time step, conservation of the total spin for η_f = T = 0 with symmetric
 undelayed interactions (and its breaking by delay or topological neighbours), the overdamped
 limit = the linearised Vicsek update, the stationary spin variance χT, the spin-wave frequency
-and speed on a static lattice against theory/inertial_spin.py (NOTES.md §9), leader rules, and
-the schema's checks. No ROS.
+and speed on a static lattice against theory/inertial_spin.py (NOTES.md §9), leader rules, the
+schema's checks; the trajectories pinned bit for bit to main's code (4ca749d) and the compiled
+normals (engine/normals.py) = numpy's. No ROS.
 """
 import math
 
@@ -231,3 +232,74 @@ def test_fork_copies_the_spins():
 def test_bad_inertial_spin_parameters_are_rejected(values, match):
     with pytest.raises(ParameterError, match=match):
         make_params(values)
+
+
+# --------------------------------------------------------------------------- pinned bits
+#: sha256 (first 16 hex digits) of the trajectories below, computed on main's code at commit
+#: 4ca749d (before the update was vectorized and the normals drawn by numba, issue 10
+#: performance): the compiled inertial spin step must keep producing them bit for bit (the
+#: committed inertia studies of OUTLOOK.md were run on that code).
+PINNED = {
+    ("open", 0, 0.05, 0.7): "398314e75e7916fc",
+    ("open", 5, 0.05, 0.7): "656176a029e06c15",
+    ("periodic", 0, 0.05, 0.7): "1a78c2f296736431",
+    ("periodic", 5, 0.05, 0.7): "17a82cf3125e8268",
+    ("open", 0, 0.0, 0.0): "98e035131dfd6d5c",              # γ = 0: gain = dt, no noise
+    ("periodic", 5, 2.0, 20.0): "a82b392afcbd6349",         # overdamped, hot
+    ("periodic", 5, 0.05, 0.7, 2500, 30): "42bc0366e1a8a750",   # a larger flock
+}
+
+
+def _trajectory_digest(boundary, tau, temperature, friction, n=80, steps=300):
+    import hashlib
+
+    p = _params(boundary, n_particles=n, delay=tau, temperature=temperature,
+                friction=friction, steps=steps)
+    cmds = [LeaderCommand("kick", 1.0, 20, (0,)), LeaderCommand("turn", 0.05, 40, (1,)),
+            LeaderCommand("hold", 0.5, 60, (2,)), LeaderCommand("bias", 0.1, 30, (3, 4)),
+            LeaderCommand("release", 0.0, 150, (1, 2, 3, 4))]
+    sim = Simulation(p, commands=cmds)
+    tr = sim.run(steps)
+    h = hashlib.sha256()
+    for a in (tr.positions, tr.headings, _spins(sim)):
+        h.update(np.ascontiguousarray(a, dtype="<f8").tobytes())
+    return h.hexdigest()[:16]
+
+
+@pytest.mark.parametrize("case", list(PINNED))
+def test_trajectories_are_bit_for_bit_those_of_main(case):
+    """300 steps of N = 80 with T > 0 (and the γ = 0 and overdamped corners), τ ∈ {0, 5}, open
+    and periodic, every leader rule, and 30 steps of N = 2500: positions,
+    headings (every step) and final spins hash to the digests computed on main's code."""
+    assert _trajectory_digest(*case) == PINNED[case]
+
+
+def test_numba_normals_are_numpys_bit_for_bit():
+    """standard_normal_into = Generator.standard_normal: the same 10⁶ numbers, the tail beyond
+    the ziggurat's base r = 3.654 (its rejection loop) among them, and the generator left in
+    the same state (the same number of raw draws consumed); every numpy bit generator (their
+    C functions are looked up once per type), sizes 0 and 1, two draws in a row."""
+    from delay_vicsek_ros.engine.normals import standard_normal_into
+
+    a, b = np.random.default_rng(3), np.random.default_rng(3)
+    x = standard_normal_into(a, np.empty(1_000_000))
+    assert np.array_equal(x, b.standard_normal(1_000_000))
+    assert (np.abs(x) > 3.6541528853610088).sum() > 100
+    assert a.bit_generator.state == b.bit_generator.state
+    for kind in (np.random.PCG64, np.random.PCG64DXSM, np.random.Philox, np.random.SFC64,
+                 np.random.MT19937):
+        a, b = np.random.Generator(kind(5)), np.random.Generator(kind(5))
+        for n in (0, 1, 20_000, 7):
+            assert np.array_equal(standard_normal_into(a, np.empty(n)), b.standard_normal(n))
+        assert np.array_equal(a.bit_generator.random_raw(64), b.bit_generator.random_raw(64))
+
+
+@pytest.mark.parametrize("backend", ["cells", "brute"])
+def test_the_draw_is_numpys_standard_normal(backend):
+    """The compiled part (numba) and the oracle (numpy) draw the same normals, twice in a
+    row (the second draw continues the stream)."""
+    p = _params(n_particles=300)
+    sim = Simulation(p, backend=backend)
+    a, b = np.random.default_rng(9), np.random.default_rng(9)
+    for _ in range(2):
+        assert np.array_equal(sim.model.dynamics.draw(a, 300), b.standard_normal(300))

@@ -25,8 +25,9 @@ steps (a delay time τ·dt); positions advance by v0·dt per step (``speed`` v0 
     r(t+dt) = r(t) + v0 dt (cos θ(t+dt), sin θ(t+dt))
 
 with γ = η_f/χ, ζ_i standard normal (the seed's noise stream draws N of them every step,
-whatever T is), (1 − e^{−γ dt})/γ := dt at γ = 0, and b_i the leader rotation. The spin step is
-the exact solution of ds = (J F − γ s) dt + sqrt(2 η_f T) dW with F held over the step (an
+whatever T is: numpy's ``standard_normal``, drawn by numba's port, :mod:`..normals`),
+(1 − e^{−γ dt})/γ := dt at γ = 0, and b_i the leader rotation. The spin step is the exact
+solution of ds = (J F − γ s) dt + sqrt(2 η_f T) dW with F held over the step (an
 Ornstein-Uhlenbeck step: the stationary ⟨s²⟩ = χ T for J = 0 at any dt, and no stiffness limit
 for large friction), the angle step uses the new spin (semi-implicit / symplectic Euler):
 
@@ -53,6 +54,7 @@ from numba import njit
 
 from ...spec import Field, ParameterError, Spec
 from ..brute import inertial_spin_update_brute
+from ..normals import standard_normal_into
 from ..parts import DYNAMICS, DynamicsPart
 from .vicsek_kernel import SINCOS_RANGE, fast_sincos
 
@@ -102,7 +104,7 @@ def spin_coefficients(time_step: float, inertia: float, friction: float, tempera
     return decay, gain, sd
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def inertial_spin_update(cur_pos, cur_head, spin, sums, normal, driven, rotation, speed, dt,
                          inertia, coupling, decay, gain, noise_sd, box, periodic, C, S, out_pos,
                          out_head):
@@ -114,7 +116,10 @@ def inertial_spin_update(cur_pos, cur_head, spin, sums, normal, driven, rotation
 
     Two branch-free loops over flat views (selects instead of ifs), so that LLVM vectorizes
     them: the spins and the cos/sin of the turns, then the rotation and the move. Turns beyond
-    SINCOS_RANGE and positions more than a box away are redone in a second pass.
+    SINCOS_RANGE and positions more than a box away are redone in a second pass. Compiled with
+    numpy's error model: Python's check for a division by zero (a branch to an exception per
+    element, e.g. in 1/|h|) keeps LLVM from vectorizing either loop (3x slower); no divisor
+    here can be 0 (χ, dt > 0 by the schema, |R h| = 1) and the arithmetic is the same.
     """
     n = cur_pos.shape[0]
     ch = cur_head.reshape(2 * n)
@@ -211,7 +216,7 @@ class InertialSpinDynamics:
         self._C, self._S = np.empty(n), np.empty(n)
 
     def draw(self, rng: np.random.Generator, n: int) -> np.ndarray:
-        return rng.standard_normal(out=self._z)
+        return standard_normal_into(rng, self._z)     # = rng.standard_normal(out=self._z)
 
     def start(self, positions: np.ndarray, headings: np.ndarray) -> None:
         self.spins[:] = 0.0
@@ -236,6 +241,9 @@ class InertialSpinDynamics:
 class InertialSpinOracle(InertialSpinDynamics):
     """The same step in plain numpy with angles (:func:`..brute.inertial_spin_update_brute`);
     the torque |S̃_i| sin(arg S̃_i − θ_i) = Σ_j sin(θ_j − θ_i) for unit headings."""
+
+    def draw(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        return rng.standard_normal(out=self._z)       # numpy's own (the compiled part: numba)
 
     def step(self, cur_pos, cur_head, sums, noise, eta, driven, rotation, out_pos, out_head):
         theta = np.arctan2(cur_head[:, 1], cur_head[:, 0])
