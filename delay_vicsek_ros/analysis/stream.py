@@ -15,7 +15,8 @@ Per frame at step t (headings h_i, shape (N, 2), unit vectors):
   reports in its ``command_applied`` events); ⟨κ⟩/σ over frames since σ last changed (while
   σ ≠ 0) and the mean-field slope α_MF = ⟨κ⟩_MF/σ = 1/(1 + τ (N−1)/N)
   (``theory.mean_field.curvature_mean``).
-* after a kick at step t_k, once a frame at step >= t_k + ``relaxation_window`` arrives: the
+* after a kick at step t_k (a command of a rule registered with ``impulse=True``: kick, each
+  pulse of pulse), once a frame at step >= t_k + ``relaxation_window`` arrives: the
   relaxation time t_R of Φ over [t_k, t_k + window] (``analysis.relaxation_time``).
 
 A step that does not advance (``step <= last step``) starts a new run (``restart``): the
@@ -33,6 +34,7 @@ import numpy as np
 
 from .. import observables
 from ..engine import LeaderCommand, LeaderControls
+from ..engine.parts import RULES
 from ._checks import AnalysisError
 from .timeseries import CrossingTime, RunningStats, relaxation_time
 
@@ -137,7 +139,8 @@ class StreamAnalysis:
                 continue
             self.controls.apply(cmd, np.zeros((n, 2)))
             changed = True
-            if cmd.rule == "kick":   # frames since the kick's step seen already count too
+            if RULES[cmd.rule].impulse:   # a kick (or a pulse): Φ relaxes after it; frames
+                # since the command's step seen already count too
                 past = [(s, f) for s, f in self._phi_history if s >= cmd.step]
                 self._kick = (cmd.step, [s for s, _ in past], [f for _, f in past])
         if changed:

@@ -25,6 +25,8 @@ the part packages, whose modules register themselves.
 from __future__ import annotations
 
 import importlib
+import os
+import re
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Callable, Generic, Iterator, TypeVar
 
@@ -35,7 +37,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["Registry", "NeighbourPart", "DelayDistribution", "MemoryKernel", "WeightsPart",
            "DynamicsPart", "Rule", "NEIGHBOURS", "DELAY_DISTRIBUTIONS", "MEMORY_KERNELS",
-           "WEIGHTS", "DYNAMICS", "RULES", "load_parts", "schema_fields", "check_params"]
+           "WEIGHTS", "DYNAMICS", "RULES", "RULE_ARGUMENTS", "PLUGINS_ENV", "PluginError",
+           "load_parts", "schema_fields", "check_params"]
 
 T = TypeVar("T")
 
@@ -190,7 +193,16 @@ class Rule:
     scenario's ``leader_rule``; ``scenario``: selectable as ``leader_rule`` (release is not);
     ``follow_up(command, params) -> LeaderCommand | None``: a command the rule schedules itself
     when one of its commands takes effect (a periodic rule); a later command for the same leaders
-    cancels it."""
+    cancels it.
+
+    How the nodes drive it live (``nodes/interface.py`` builds the ``leader/*`` rows of the
+    topic table from these, the leader_controller subscribes to each): ``topic`` — the input
+    topic's name relative to ``leader/`` (default: the rule's name); ``argument`` — ``"angle"``
+    (the message carries φ in rad: std_msgs/Float64) or ``"none"`` (the command has no angle:
+    std_msgs/Empty, φ = 0); ``topic_doc`` — one line for the topic table (default: the
+    description). ``impulse``: the command rotates h(t) once at its step and leaves the leaders
+    free (kick, pulse), so Φ relaxes after it: the live analysis measures a relaxation time
+    after every such command (``analysis/stream.py``)."""
 
     name: str
     description: str
@@ -200,6 +212,32 @@ class Rule:
     follow_up: Callable[[Any, Any], Any] | None = None
     fields: tuple[Field, ...] = ()
     check: Callable[[Any], None] | None = None
+    topic: str | None = None
+    argument: str = "angle"
+    topic_doc: str = ""
+    impulse: bool = False
+
+    def __post_init__(self) -> None:
+        if self.topic is None:
+            object.__setattr__(self, "topic", self.name)
+        if not self.topic_doc:
+            object.__setattr__(self, "topic_doc", self.description)
+        if not re.fullmatch(r"[a-z][a-z0-9_]*", self.topic) or self.topic in RESERVED_TOPICS:
+            raise ValueError(f"leader rule {self.name!r}: topic {self.topic!r} must be a "
+                             "lower-case ROS name token [a-z][a-z0-9_]* other than "
+                             f"{', '.join(RESERVED_TOPICS)}")
+        if self.argument not in RULE_ARGUMENTS:
+            raise ValueError(f"leader rule {self.name!r}: argument {self.argument!r} must be "
+                             f"one of {', '.join(RULE_ARGUMENTS)}")
+        if self.leaders not in ("one", "many"):
+            raise ValueError(f"leader rule {self.name!r}: leaders {self.leaders!r} must be "
+                             "'one' or 'many'")
+
+
+#: what a rule's live command carries: ``angle`` (φ, rad) or ``none``
+RULE_ARGUMENTS = ("angle", "none")
+#: ``leader/<name>`` topics that are not a rule's (``leader/command`` takes JSON for any rule)
+RESERVED_TOPICS = ("command",)
 
 
 NEIGHBOURS: Registry[NeighbourPart] = Registry(
@@ -219,13 +257,32 @@ _REGISTRIES = (NEIGHBOURS, DELAY_DISTRIBUTIONS, MEMORY_KERNELS, WEIGHTS, DYNAMIC
 _LOADED: list[bool] = []
 
 
+#: environment variable naming extra modules that register parts (comma-separated module
+#: names, imported after the built-in packages): a part defined outside this package
+PLUGINS_ENV = "DELAY_VICSEK_PARTS"
+
+
+class PluginError(ImportError):
+    """A module named in ``DELAY_VICSEK_PARTS`` cannot be imported (the message says which)."""
+
+
 def load_parts() -> None:
-    """Import the part packages (their modules register themselves); idempotent."""
+    """Import the part packages (their modules register themselves), then the modules named in
+    ``$DELAY_VICSEK_PARTS``; idempotent."""
     if _LOADED:
         return
     _LOADED.append(True)
     for pkg in PART_PACKAGES:
         importlib.import_module(f"{__package__}.{pkg}")
+    for name in (s.strip() for s in os.environ.get(PLUGINS_ENV, "").split(",")):
+        if not name:
+            continue
+        try:
+            importlib.import_module(name)
+        except ImportError as exc:
+            raise PluginError(f"{PLUGINS_ENV}={os.environ[PLUGINS_ENV]!r}: cannot import "
+                              f"module {name!r} ({exc}); valid: importable module names, "
+                              "comma-separated") from None
 
 
 def schema_fields() -> list[Field]:

@@ -1,7 +1,9 @@
 """The ROS interface of the nodes in ONE table: every topic with its (relative) name, message
 type, QoS class, the nodes that publish and subscribe it, and whether the recorder records it by
 default. The nodes, the recorder's default list and the documentation (docs/ros-interface.md,
-checked by ``tests/test_nodes_interface.py``) all read this table.
+checked by ``tests/test_nodes_protocol.py``) all read this table. Its ``leader/*`` input rows
+are generated from the registered leader rules (:data:`LEADER_TOPICS`): each rule names its
+topic and whether it carries an angle (``engine.parts.Rule``).
 
 Names are *relative* (ROS 2 naming conventions): they resolve in the node's namespace, so
 ``-r __ns:=/flockA`` moves every topic of a flock to ``/flockA/...`` (services are private,
@@ -20,7 +22,8 @@ __all__ = ["Topic", "INTERFACE", "TOPICS", "POSES", "CLOCK", "PROVENANCE", "STAT
            "SCRIPT", "ACK", "ORDER", "CURVATURE", "RESPONSE_STAMPED", "RELAXATION",
            "POLARIZATION", "KAPPA", "KAPPA_MEAN", "KAPPA_VAR", "RESPONSE", "RELAXATION_TIME",
            "SIGMA", "ALPHA_MEAN_FIELD", "LIVE_ANALYSIS", "STAMPED_FIELDS", "LEADER_TURN_RATE", "LEADER_KICK",
-           "LEADER_HOLD", "LEADER_BIAS", "LEADER_RELEASE", "LEADER_COMMAND", "PROJECT_TOPICS",
+           "LEADER_HOLD", "LEADER_BIAS", "LEADER_RELEASE", "LEADER_COMMAND", "LEADER_TOPICS",
+           "ARGUMENT_TYPES", "PROJECT_TOPICS",
            "RECORDED_BY_DEFAULT", "QOS_KINDS", "qos", "qos_for_topic", "QosMixin",
            "message_class", "FRAME_DEPTH", "METRIC_DEPTH", "EVENT_DEPTH", "NodeError"]
 
@@ -41,7 +44,7 @@ class Topic(NamedTuple):
 
 SIM, LC, AN, REC, USER = "simulator", "leader_controller", "analyzer", "recorder", "user"
 
-INTERFACE: tuple[Topic, ...] = (
+_FIXED: tuple[Topic, ...] = (
     Topic("flock/poses", "geometry_msgs/msg/PoseArray", "frames", (SIM,), (AN, REC), True,
           "one message per published frame; header.stamp = step x time_step (sim time)"),
     Topic("clock", "rosgraph_msgs/msg/Clock", "frames", (SIM,), (LC, REC), True,
@@ -80,26 +83,47 @@ INTERFACE: tuple[Topic, ...] = (
           "mean-field slope 1/(1 + tau (N-1)/N) (theory.mean_field)"),
     Topic("analysis/relaxation_time", "std_msgs/msg/Float64", "metrics", (AN,), (USER,), False,
           "t_R - t_kick [steps], once per kick"),
-    Topic("leader/turn_rate", "std_msgs/msg/Float64", "input", (USER,), (LC,), False,
-          "turn: leaders rotate by data rad per step (Eq. 3)"),
-    Topic("leader/kick", "std_msgs/msg/Float64", "input", (USER,), (LC,), False,
-          "kick: headings rotated once by data rad, then free (Sec. IV)"),
-    Topic("leader/hold", "std_msgs/msg/Float64", "input", (USER,), (LC,), False,
-          "hold: rotated once by data rad, then kept (Sec. V)"),
-    Topic("leader/bias", "std_msgs/msg/Float64", "input", (USER,), (LC,), False,
-          "bias: Eq. (15), data rad per step on top of the Vicsek update (Sec. VI)"),
-    Topic("leader/release", "std_msgs/msg/Empty", "input", (USER,), (LC,), False,
-          "back to the free dynamics (Eq. 1)"),
-    Topic("leader/command", "std_msgs/msg/String", "input", (USER,), (LC,), False,
-          "JSON {rule, angle, step (absolute) or in (steps from now), leaders (optional)}"),
 )
+_COMMAND = Topic("leader/command", "std_msgs/msg/String", "input", (USER,), (LC,), False,
+                 "JSON {rule, angle, step (absolute) or in (steps from now), leaders (optional)}")
+
+#: a rule's ``argument`` (engine.parts.Rule) -> the message type of its ``leader/*`` topic
+ARGUMENT_TYPES = {"angle": "std_msgs/msg/Float64", "none": "std_msgs/msg/Empty"}
+
+
+def _leader_topics() -> dict[str, Topic]:
+    """rule name -> its ``leader/<rule.topic>`` input, from the registered rules
+    (``engine.parts.RULES``, in registration order): a new rule gets its live topic here."""
+    from ..engine.parts import RULES
+
+    out: dict[str, Topic] = {}
+    seen: dict[str, str] = {}
+    for rule in RULES:
+        name = f"leader/{rule.topic}"
+        if name in seen:
+            raise NodeError(f"leader rules {seen[name]!r} and {rule.name!r} both take topic "
+                            f"{name!r}; give one of them another 'topic'")
+        seen[name] = rule.name
+        out[rule.name] = Topic(name, ARGUMENT_TYPES[rule.argument], "input", (USER,), (LC,),
+                               False, rule.topic_doc)
+    return out
+
+
+#: rule name -> the hand-published input topic that drives it live (a generated row each)
+LEADER_TOPICS: dict[str, Topic] = _leader_topics()
+
+#: every topic: the fixed ones, one leader/* input per registered rule, leader/command
+INTERFACE: tuple[Topic, ...] = _FIXED + tuple(LEADER_TOPICS.values()) + (_COMMAND,)
 
 TOPICS: dict[str, Topic] = {t.name: t for t in INTERFACE}
 
 (POSES, CLOCK, PROVENANCE, STATUS, COMMANDS, SCRIPT, ACK, ORDER, CURVATURE, RESPONSE_STAMPED,
  RELAXATION, POLARIZATION, KAPPA, KAPPA_MEAN, KAPPA_VAR, RESPONSE, SIGMA, ALPHA_MEAN_FIELD,
- RELAXATION_TIME, LEADER_TURN_RATE, LEADER_KICK, LEADER_HOLD, LEADER_BIAS, LEADER_RELEASE,
- LEADER_COMMAND) = (t.name for t in INTERFACE)
+ RELAXATION_TIME) = (t.name for t in _FIXED)
+LEADER_COMMAND = _COMMAND.name
+#: the paper's rules' topics by name (users' scripts and the README use these names)
+LEADER_TURN_RATE, LEADER_KICK, LEADER_HOLD, LEADER_BIAS, LEADER_RELEASE = (
+    LEADER_TOPICS[r].name for r in ("turn", "kick", "hold", "bias", "release"))
 
 #: what the x, y, z of each stamped analysis topic hold (the analyzer packs them in this order;
 #: the Foxglove layout plots them under these names). The stamped topics are the recorded ones:

@@ -5,25 +5,16 @@ Scripted: at start it publishes the scenario's commands (``leader_rule``, ``turn
 batch run draws from the seed) as one "script" message on flock/script (latched, so a
 simulator that starts later still gets it).
 
-Live: a user publishes by hand (units: rad, steps):
+Live: a user publishes by hand (units: rad, steps) on one ``leader/<topic>`` input per
+registered leader rule — the rows of ``interface.LEADER_TOPICS``, generated from
+``engine.parts.RULES`` (a rule with ``argument="angle"`` takes a std_msgs/Float64 φ, one with
+``argument="none"`` a std_msgs/Empty) — or on leader/command (std_msgs/String, JSON
+{"rule", "angle", "step" (absolute) or "in" (steps from now), "leaders" (optional)}, any rule).
+The paper's: leader/turn_rate, leader/kick, leader/hold, leader/bias (Float64),
+leader/release (Empty); docs/ros-interface.md lists them all. A topic's command takes effect
+at step now + ``lead_steps``.
 
-============================  ======================  =============================================
-topic                         type                    effect (from step now + ``lead_steps``)
-============================  ======================  =============================================
-leader/turn_rate              std_msgs/Float64        turn: the leaders rotate by data rad per step,
-                                                      ignoring the flock (Eq. 3)
-leader/kick                   std_msgs/Float64        kick: headings rotated once by data rad, then
-                                                      free (Sec. IV)
-leader/hold                   std_msgs/Float64        hold: rotated once by data rad, then kept
-                                                      (Sec. V)
-leader/bias                   std_msgs/Float64        bias: Eq. (15), data rad per step on top of
-                                                      the Vicsek update (Sec. VI)
-leader/release                std_msgs/Empty          back to the free dynamics (Eq. 1)
-leader/command                std_msgs/String (JSON)  {"rule", "angle", "step" (absolute) or "in"
-                                                      (steps from now), "leaders" (optional)}
-============================  ======================  =============================================
-
-(names relative to the node's namespace). "now" is the step of the latest ``clock`` message.
+Names are relative to the node's namespace. "now" is the step of the latest ``clock`` message.
 Every command sent is published on flock/commands (volatile: the QoS of a default
 ``ros2 topic pub``) and reported on flock/status; a bad one is rejected there. Only this node
 subscribes to leader/*, so ``ros2 topic pub --once leader/kick ...`` (which publishes as soon as
@@ -78,10 +69,10 @@ class LeaderControllerNode(FlockNode):
         self._pub = self.create_publisher(String, I.COMMANDS, self._qos("commands"))
         self._pub_script = self.create_publisher(String, I.SCRIPT, self._qos("latched"))
         self.create_subscription(Clock, I.CLOCK, self._on_clock, self._qos("frames", 1), raw=True)
-        for topic, rule in ((I.LEADER_TURN_RATE, "turn"), (I.LEADER_KICK, "kick"),
-                            (I.LEADER_HOLD, "hold"), (I.LEADER_BIAS, "bias")):
-            self.create_subscription(Float64, topic, self._angle_cb(rule), self._qos("input"))
-        self.create_subscription(Empty, I.LEADER_RELEASE, self._on_release, self._qos("input"))
+        for rule, topic in I.LEADER_TOPICS.items():     # one input per registered rule
+            angle = topic.type == I.ARGUMENT_TYPES["angle"]
+            self.create_subscription(Float64 if angle else Empty, topic.name,
+                                     self._rule_cb(rule, angle), self._qos("input"))
         self.create_subscription(String, I.LEADER_COMMAND, self._on_command, self._qos("input"),
                                  raw=True)
 
@@ -104,16 +95,14 @@ class LeaderControllerNode(FlockNode):
         except msg_tools.MsgError as exc:
             self.status.event("message_rejected", topic=I.CLOCK, reason=str(exc))
 
-    def _angle_cb(self, rule: str):
+    def _rule_cb(self, rule: str, takes_angle: bool):
         def cb(msg) -> None:
-            # (a Float64 is always a float; validate() rejects NaN, inf and |angle| > pi)
-            self._live(LeaderCommand(rule, float(msg.data), self.now_step + self.lead_steps,
+            # (a Float64 is always a float; validate() rejects NaN, inf and |angle| > pi;
+            # an Empty carries no angle: 0)
+            angle = float(msg.data) if takes_angle else 0.0
+            self._live(LeaderCommand(rule, angle, self.now_step + self.lead_steps,
                                      self.live_leaders))
         return cb
-
-    def _on_release(self, msg) -> None:   # noqa: ARG002
-        self._live(LeaderCommand("release", 0.0, self.now_step + self.lead_steps,
-                                 self.live_leaders))
 
     def _on_command(self, data: bytes) -> None:
         try:

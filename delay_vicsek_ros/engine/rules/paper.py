@@ -48,8 +48,14 @@ def _release(controls, idx, angle, headings):
     controls.driven[idx], controls.rotation[idx] = False, 0.0
 
 
-RULES.register(Rule("turn", "Eq. (3)", _turn))
-RULES.register(Rule("kick", "turned once then free (Sec. IV)", _kick))
-RULES.register(Rule("hold", "turned once and kept (Sec. V)", _hold))
-RULES.register(Rule("bias", "Eq. (15) on N_L leaders", _bias, leaders="many"))
-RULES.register(Rule("release", "back to the free dynamics", _release, scenario=False))
+RULES.register(Rule("turn", "Eq. (3)", _turn, topic="turn_rate",
+                    topic_doc="turn: leaders rotate by data rad per step (Eq. 3)"))
+RULES.register(Rule("kick", "turned once then free (Sec. IV)", _kick, impulse=True,
+                    topic_doc="kick: headings rotated once by data rad, then free (Sec. IV)"))
+RULES.register(Rule("hold", "turned once and kept (Sec. V)", _hold,
+                    topic_doc="hold: rotated once by data rad, then kept (Sec. V)"))
+RULES.register(Rule("bias", "Eq. (15) on N_L leaders", _bias, leaders="many",
+                    topic_doc="bias: Eq. (15), data rad per step on top of the Vicsek update "
+                              "(Sec. VI)"))
+RULES.register(Rule("release", "back to the free dynamics", _release, scenario=False,
+                    argument="none", topic_doc="back to the free dynamics (Eq. 1)"))

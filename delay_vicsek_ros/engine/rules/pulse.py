@@ -30,4 +30,6 @@ def _next_pulse(cmd, params):
 
 
 RULES.register(Rule("pulse", "kicked by φ every pulse_period steps", _pulse,
-                    follow_up=_next_pulse, fields=(PULSE_PERIOD,)))
+                    follow_up=_next_pulse, fields=(PULSE_PERIOD,), impulse=True,
+                    topic_doc="pulse: kicked by data rad, again every pulse_period steps "
+                              "(the running scenario's P) until a later command"))
