@@ -11,7 +11,9 @@ Per frame at step t (headings h_i, shape (N, 2), unit vectors):
   exactly ``record_every`` steps earlier, else NaN.
 * ⟨κ⟩, Var κ: running mean and population variance (``analysis.RunningStats``) of κ at steps
   >= ``transient``.
-* σ = Σ_{biased} b_i / N from the applied leader commands (:meth:`apply`: what the simulator
+* σ = Σ_{biased} b_i / N from the applied leader commands — b_i the ``rotation`` control of
+  the particles the rules leave free (not ``driven``), which the dynamics add after the update
+  (Eq. 15; the DynamicsPart contract), whatever rule set it (:meth:`apply`: what the simulator
   reports in its ``command_applied`` events); ⟨κ⟩/σ over frames since σ last changed (while
   σ ≠ 0) and the mean-field slope α_MF = ⟨κ⟩_MF/σ = 1/(1 + τ (N−1)/N)
   (``theory.mean_field.curvature_mean``).

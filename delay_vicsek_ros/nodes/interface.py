@@ -66,7 +66,8 @@ _FIXED: tuple[Topic, ...] = (
     Topic("analysis/stamped/response", "geometry_msgs/msg/Vector3Stamped", "metrics", (AN,),
           (REC,), True, "(mean kappa / sigma, sigma, alpha_MF) while a bias is on"),
     Topic("analysis/stamped/relaxation", "geometry_msgs/msg/Vector3Stamped", "metrics", (AN,),
-          (REC,), True, "(t_R - t_kick, t_kick, Phi(inf)) once per kick"),
+          (REC,), True, "(t_R - t_kick, t_kick, Phi(inf)) once per kick (impulse rule: kick, "
+          "pulse)"),
     Topic("analysis/polarization", "std_msgs/msg/Float64", "metrics", (AN,), (USER,), False,
           "polarization Phi of the latest frame"),
     Topic("analysis/kappa", "std_msgs/msg/Float64", "metrics", (AN,), (USER,), False,
@@ -82,7 +83,7 @@ _FIXED: tuple[Topic, ...] = (
     Topic("analysis/alpha_mean_field", "std_msgs/msg/Float64", "metrics", (AN,), (USER,), False,
           "mean-field slope 1/(1 + tau (N-1)/N) (theory.mean_field)"),
     Topic("analysis/relaxation_time", "std_msgs/msg/Float64", "metrics", (AN,), (USER,), False,
-          "t_R - t_kick [steps], once per kick"),
+          "t_R - t_kick [steps], once per kick (or pulse)"),
 )
 _COMMAND = Topic("leader/command", "std_msgs/msg/String", "input", (USER,), (LC,), False,
                  "JSON {rule, angle, step (absolute) or in (steps from now), leaders (optional)}")
