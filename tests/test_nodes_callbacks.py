@@ -117,7 +117,7 @@ SCRIPT = textwrap.dedent(r'''
     lc._on_clock(b"\x00\x01\x00\x00\x01")
     from std_msgs.msg import Float64
     for value in (math.nan, math.inf, 1e308, -4.0):
-        lc._angle_cb("kick")(Float64(data=value))
+        lc._rule_cb("kick", True)(Float64(data=value))
     out["lc_sent"] = len(sent)
     out["lc_events"] = sorted({e["event"] for e in events})
     events.clear()
