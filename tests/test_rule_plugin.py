@@ -5,7 +5,7 @@ through ``DELAY_VICSEK_PARTS``, driven end to end with no edit of any module of 
 the schema (``delay-vicsek params`` lists its field and the rule), ``--set`` (and its range
 check), the simulator over DDS on loopback with a live ``leader/zigzag`` message (the
 leader_controller subscribes to it because the rule is registered), the follow-up kicks the rule
-schedules itself, the bag provenance, and ``delay-vicsek analyze`` (the generic reduction, said
+schedules itself, the analyzer's relaxation time after each (an impulse rule), the bag provenance, and ``delay-vicsek analyze`` (the generic reduction, said
 so). Every process is a child with the plugin on its PYTHONPATH; the pytest process never
 registers the rule (its schema is built already).
 """
@@ -104,20 +104,23 @@ PROBE = textwrap.dedent('''
 def test_a_plugin_rule_runs_live_through_the_nodes_into_the_bag_and_analyze(tmp_path):
     bag, batch = tmp_path / "bag", tmp_path / "batch"
     ros = write_params(tmp_path, SCENARIO, {
-        "simulator": {"consumers": "recorder", "autostart": False, "exit_on_finish": True},
+        "simulator": {"consumers": "analyzer,recorder", "autostart": False,
+                      "exit_on_finish": True},
         "leader_controller": {"script": False, "lead_steps": LEAD},
+        "analyzer": {"wait_for_subscribers": 1, "relaxation_window": 10},
         "recorder": {"output": str(bag), "flush_period": 0.2}})
     probe = tmp_path / "probe.py"
     probe.write_text(PROBE)
     procs = RosProcesses(plugin_env(ros_env_for(new_domain_id())), tmp_path / "logs")
     try:
-        for name in ("recorder", "leader_controller", "simulator"):
+        for name in ("recorder", "analyzer", "leader_controller", "simulator"):
             procs.node(name, *ros)
         procs.script("probe", probe, SCENARIO["turn_angle"])
         assert procs.wait("probe", 150) == 0, (procs.log("probe")
                                                + procs.log("leader_controller")[-2000:])
         assert procs.wait("simulator", 60) == 0, procs.log("simulator")[-3000:]
         assert procs.stop("leader_controller") == 0
+        assert procs.stop("analyzer") == 0, procs.log("analyzer")[-2000:]
         assert procs.stop("recorder", 30) == 0, procs.log("recorder")[-2000:]
     finally:
         procs.stop_all()
@@ -129,6 +132,9 @@ def test_a_plugin_rule_runs_live_through_the_nodes_into_the_bag_and_analyze(tmp_
     a = SCENARIO["turn_angle"]
     assert applied == [(10, "zigzag", a), (25, "zigzag", -a), (40, "zigzag", a),
                        (55, "zigzag", -a)]
+    # the analyzer measured t_R after each zigzag kick (the rule is an impulse rule; the last
+    # window, 55 + 10, is past the end): no rule name is known to it
+    assert [e["kick_step"] for e in status if e["event"] == "relaxation"] == [10, 25, 40]
     sent = [e for e in status if e["event"] == "command_sent" and e["source"] == "live"]
     assert len(sent) == 1 and sent[0]["commands"][0]["rule"] == "zigzag"
     prov = json.loads(msg_tools.BagReader(bag).custom_data[PROVENANCE_KEY])
