@@ -8,6 +8,9 @@ over DDS)."""
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -179,3 +182,17 @@ def test_parts_env_names_the_module_it_cannot_import(monkeypatch):
     with pytest.raises(parts.PluginError, match=r"DELAY_VICSEK_PARTS='no_such_module_zz': "
                                                 r"cannot import module 'no_such_module_zz'"):
         parts.load_parts()
+
+
+def test_a_bad_parts_env_is_one_line_and_exit_2_for_every_entry_point(tmp_path):
+    """The error is raised while the package is imported, before any CLI handler exists."""
+    env = dict(os.environ, DELAY_VICSEK_PARTS="no_such_module_zz")
+    for code in ("from delay_vicsek_ros.cli import main; main(['params'])",
+                 "from delay_vicsek_ros.nodes.simulator import main; main()"):
+        r = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path,
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 2, r.stderr
+        assert r.stderr.strip().splitlines() == [
+            "error: DELAY_VICSEK_PARTS='no_such_module_zz': cannot import module "
+            "'no_such_module_zz' (No module named 'no_such_module_zz'); valid: importable "
+            "module names, comma-separated"]

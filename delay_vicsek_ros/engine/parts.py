@@ -27,6 +27,7 @@ from __future__ import annotations
 import importlib
 import os
 import re
+import sys
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Callable, Generic, Iterator, TypeVar
 
@@ -266,6 +267,20 @@ class PluginError(ImportError):
     """A module named in ``DELAY_VICSEK_PARTS`` cannot be imported (the message says which)."""
 
 
+def _plugin_error_hook(kind, exc, tb, _previous=sys.excepthook):
+    """An uncaught :class:`PluginError` ends the program with its one line and exit status 2.
+
+    It is raised while the package is imported (the schema collects the plugins' fields), so
+    before any command line's own error handling exists: every entry point (``delay-vicsek``,
+    the nodes) reports a bad ``DELAY_VICSEK_PARTS`` as it reports any bad input. A caller that
+    catches the error is not affected."""
+    if isinstance(exc, PluginError):
+        sys.stderr.write(f"error: {exc}\n")
+        sys.stderr.flush()
+        os._exit(2)
+    _previous(kind, exc, tb)
+
+
 def load_parts() -> None:
     """Import the part packages (their modules register themselves), then the modules named in
     ``$DELAY_VICSEK_PARTS``; idempotent."""
@@ -280,6 +295,7 @@ def load_parts() -> None:
         try:
             importlib.import_module(name)
         except ImportError as exc:
+            sys.excepthook = _plugin_error_hook
             raise PluginError(f"{PLUGINS_ENV}={os.environ[PLUGINS_ENV]!r}: cannot import "
                               f"module {name!r} ({exc}); valid: importable module names, "
                               "comma-separated") from None
