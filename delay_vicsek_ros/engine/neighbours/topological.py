@@ -54,16 +54,26 @@ __all__ = ["OCCUPANCY", "TopologicalWorkspace", "topological_grid", "topological
 #: ρ0 = 4 by benchmarks/bench_variants_b.py; any value gives the same neighbours).
 OCCUPANCY = 4.0
 
+#: The fast path's first threshold, in units of the particle's k-th d² of the previous call
+#: (a speed-up only: any value > 0 gives the same neighbours; measured by
+#: benchmarks/bench_topological.py).
+HINT_FACTOR = 1.15
+
+_BIG = np.iinfo(np.int64).max
+_U = np.uintp     # unsigned row indices in the hot loop (no negative-index wraparound)
+
 
 @dataclass
 class TopologicalWorkspace:
     """Scratch arrays of the k-nearest search for ``n`` particles, allocated once.
 
     cell (n,) int64 cell of each particle; start (max_cells + 1,) int64 first sorted row of
-    every cell; order (n,) int64 particle of each sorted row; sorted_pos (n, 2) positions in
-    sorted order; neighbours (n, k) int64 the result (row i: the k nearest of i, nearest first);
-    best_d2 (k,) float64 the distances of the current candidates; cand_d2, cand_j, pick_d2,
-    pick_j (n,) and block (4, n) the candidate buffers of the 3 x 3 fast path.
+    every cell; order (n,) int64 particle of each sorted row; sorted_xy (2, n) x and y in
+    sorted order; neighbours (n, k) int64 the result (row i: the k nearest of i, nearest first)
+    and last_d2 (n,) the k-th d² of each i; hint (1,) int64 nonzero once they hold a previous
+    call's result (the next call's thresholds start from last_d2: a speed-up only, see
+    :func:`_knn`); best_d2 (k,) the distances of the ring search's candidates; pick_d2, pick_r,
+    pick_j (max(n, 8),) the candidates of the 3 x 3 fast path (d², sorted row, index).
     """
 
     n: int
@@ -72,24 +82,25 @@ class TopologicalWorkspace:
     cell: np.ndarray
     start: np.ndarray
     order: np.ndarray
-    sorted_pos: np.ndarray
+    sorted_xy: np.ndarray
     neighbours: np.ndarray
+    last_d2: np.ndarray
+    hint: np.ndarray
     best_d2: np.ndarray
-    cand_d2: np.ndarray
-    cand_j: np.ndarray
     pick_d2: np.ndarray
+    pick_r: np.ndarray
     pick_j: np.ndarray
-    block: np.ndarray
 
     @classmethod
     def allocate(cls, n: int, k: int, max_cells: int | None = None) -> "TopologicalWorkspace":
         if not 1 <= k <= n - 1:
             raise ValueError(f"n_nearest k = {k} must be in [1, N - 1] = [1, {n - 1}]")
         cells = max(int(max_cells if max_cells is not None else 2 * n), 1)
+        m = max(n, 8)
         return cls(n, k, cells, np.zeros(n, np.int64), np.zeros(cells + 1, np.int64),
-                   np.zeros(n, np.int64), np.zeros((n, 2)), np.zeros((n, k), np.int64),
-                   np.zeros(k), np.zeros(n), np.zeros(n, np.int64), np.zeros(n),
-                   np.zeros(n, np.int64), np.zeros((4, n)))
+                   np.zeros(n, np.int64), np.zeros((2, n)), np.zeros((n, k), np.int64),
+                   np.zeros(n), np.zeros(1, np.int64), np.zeros(k), np.zeros(m),
+                   np.zeros(m, np.int64), np.zeros(m, np.int64))
 
 
 @njit(cache=True)
@@ -136,7 +147,7 @@ def _cell_index(v, v0, side, m):
 
 
 @njit(cache=True)
-def _sort(pos, x0, y0, side, nx, ny, cell, start, order, sorted_pos):
+def _sort(pos, x0, y0, side, nx, ny, cell, start, order, sorted_xy):
     """Counting sort of ``pos`` into the nx*ny cells (x-major); a cell's particles keep
     increasing index order."""
     n = pos.shape[0]
@@ -154,8 +165,8 @@ def _sort(pos, x0, y0, side, nx, ny, cell, start, order, sorted_pos):
         k = start[c]
         start[c] = k + 1
         order[k] = i
-        sorted_pos[k, 0] = pos[i, 0]
-        sorted_pos[k, 1] = pos[i, 1]
+        sorted_xy[0, k] = pos[i, 0]
+        sorted_xy[1, k] = pos[i, 1]
     for c in range(ncell, 0, -1):  # start[c] now holds the end of cell c: shift back
         start[c] = start[c - 1]
     start[0] = 0
@@ -172,7 +183,7 @@ def _min_image(d, box, half, periodic):
 
 
 @njit(cache=True, inline="always")
-def _scan_cell(i, xi, yi, c, start, order, sorted_pos, box, periodic, nb, best_d2, count, k):
+def _scan_cell(i, xi, yi, c, start, order, sorted_xy, box, periodic, nb, best_d2, count, k):
     """Offer the particles of cell ``c`` to the sorted candidate list of particle i (row ``nb``
     of the neighbours array); returns the new candidate count."""
     half = 0.5 * box
@@ -180,8 +191,8 @@ def _scan_cell(i, xi, yi, c, start, order, sorted_pos, box, periodic, nb, best_d
         j = order[row]
         if j == i:
             continue
-        dx = _min_image(sorted_pos[row, 0] - xi, box, half, periodic)
-        dy = _min_image(sorted_pos[row, 1] - yi, box, half, periodic)
+        dx = _min_image(sorted_xy[0, row] - xi, box, half, periodic)
+        dy = _min_image(sorted_xy[1, row] - yi, box, half, periodic)
         d2 = dx * dx + dy * dy
         if count == k:
             worst = best_d2[k - 1]
@@ -210,7 +221,7 @@ def _cell_gap(u, xi, x0, side, box, half, periodic):
 
 @njit(cache=True)
 def _query_rings(i, xi, yi, cx, cy, edge, k, box, periodic, x0, y0, side, nx, ny, start, order,
-                 sorted_pos, nb, best_d2):
+                 sorted_xy, nb, best_d2):
     """The general search of particle i (any k, any density): rings r = 0, 1, 2, ... with the
     sorted candidate list, cells that cannot hold a closer particle skipped."""
     half = 0.5 * box
@@ -227,7 +238,7 @@ def _query_rings(i, xi, yi, cx, cy, edge, k, box, periodic, x0, y0, side, nx, ny
                     oy = (v - cy) % ny
                     if inx and (oy <= rs or oy >= ny - rs):
                         continue
-                    count = _scan_cell(i, xi, yi, u * ny + v, start, order, sorted_pos, box,
+                    count = _scan_cell(i, xi, yi, u * ny + v, start, order, sorted_xy, box,
                                        periodic, nb, best_d2, count, k)
             return
         for dy in range(-r, r + 1):
@@ -250,7 +261,7 @@ def _query_rings(i, xi, yi, cx, cy, edge, k, box, periodic, x0, y0, side, nx, ny
                     gx = _cell_gap(u, xi, x0, side, box, half, periodic)
                     if gx * gx + gy * gy > best_d2[k - 1] * (1.0 + 1e-12):
                         continue
-                count = _scan_cell(i, xi, yi, u * ny + v, start, order, sorted_pos, box,
+                count = _scan_cell(i, xi, yi, u * ny + v, start, order, sorted_xy, box,
                                    periodic, nb, best_d2, count, k)
         bound = (r * side + edge) * (1.0 - 1e-12)   # margin: rounding of the cell index
         if count == k and best_d2[k - 1] < bound * bound:
@@ -261,14 +272,27 @@ def _query_rings(i, xi, yi, cx, cy, edge, k, box, periodic, x0, y0, side, nx, ny
         r += 1
 
 
-@njit(cache=True)
-def _gather_block(cx, cy, box, periodic, nx, ny, start, order, sorted_pos, block, block_j):
-    """The particles of the 3 x 3 cells around cell (cx, cy) into the columns of ``block``
-    (rows x, y, sx, sy) and ``block_j`` (their indices); (sx, sy) ∈ {−L, 0, L}² is the image shift that brings a
-    wrapped cell next to (cx, cy) (0 in open space). Returns their number m."""
+@njit(cache=True, inline="always")
+def _block_cells(cx, cy, box, periodic, nx, ny, start, lo, hi, col_sx, col_ok, cell_sy):
+    """The 3 x 3 cells around cell (cx, cy) as runs of sorted rows: cell (u, v) of column
+    u = cx − 1 + a, row v = cy − 1 + q has rows lo[a, q]..hi[a, q]−1. Cells (u, v−1..v+1) are
+    consecutive in the x-major sort, so a column is one run unless it wraps in y. The image
+    shift (col_sx[a], cell_sy[q]) ∈ {−L, 0, L}² brings a cell next to (cx, cy) (0 in open
+    space); col_ok[a] is False for a column outside an open grid, a row outside it is an empty
+    run. Returns whether the columns wrap in y (then only each cell is a run by itself) and
+    the number of particles in the block."""
+    wrap = False
+    for q in range(3):
+        cell_sy[q] = 0.0
+    if periodic and cy == 0:
+        cell_sy[0] = -box
+        wrap = True
+    if periodic and cy == ny - 1:
+        cell_sy[2] = box
+        wrap = True
     m = 0
-    for dx in range(-1, 2):
-        u = cx + dx
+    for a in range(3):
+        u = cx - 1 + a
         sx = 0.0
         if periodic:
             if u < 0:
@@ -277,81 +301,198 @@ def _gather_block(cx, cy, box, periodic, nx, ny, start, order, sorted_pos, block
             elif u >= nx:
                 u -= nx
                 sx = box
-        elif u < 0 or u >= nx:
+        col_ok[a] = periodic or 0 <= u < nx
+        col_sx[a] = sx
+        if not col_ok[a]:
             continue
-        for dy in range(-1, 2):
-            v = cy + dy
-            sy = 0.0
+        base = u * ny
+        for q in range(3):
+            v = cy - 1 + q
             if periodic:
-                if v < 0:
-                    v += ny
-                    sy = -box
-                elif v >= ny:
-                    v -= ny
-                    sy = box
-            elif v < 0 or v >= ny:
-                continue
-            c = u * ny + v
-            for row in range(start[c], start[c + 1]):
-                block[0, m] = sorted_pos[row, 0]
-                block[1, m] = sorted_pos[row, 1]
-                block[2, m] = sx
-                block[3, m] = sy
-                block_j[m] = order[row]
-                m += 1
-    return m
+                v = v + ny if v < 0 else (v - ny if v >= ny else v)
+            if v < 0:               # below an open grid: an empty run before row v = 0
+                lo[a, q] = hi[a, q] = start[base]
+            elif v >= ny:           # above it: an empty run after row v = ny − 1
+                lo[a, q] = hi[a, q] = start[base + ny]
+            else:
+                lo[a, q] = start[base + v]
+                hi[a, q] = start[base + v + 1]
+            m += hi[a, q] - lo[a, q]
+    return wrap, m
 
 
-@njit(cache=True)
-def _query_block(i, xi, yi, k, m, block, block_j, cand_d2, pick_d2, pick_j, guess, floor):
-    """The fast path of particle i: the k nearest among the m particles of the 3 x 3 block
-    around its cell (:func:`_gather_block`, shared by all particles of the cell).
-
-    The d² of all candidates go to a buffer (a branch-free loop; the image shift
-    makes it the minimum-image distance, computed as the oracle does: (x_j − x_i) + s); the
-    candidates with d² ≤ t are compacted, t = 1.3 × ``guess`` (the previous query's k-th d²,
-    close for a nearby particle) grown until they are at least k (about k + 3 of them), and
-    insertion-sorted by (d², j). Returns the k-th d² (the result in ``pick_j[:k]``), or −1.0 if
-    the block holds fewer than k others. The caller checks the block's reach.
-    """
-    if m - 1 < k:
-        return -1.0
-    bx, by, sx, sy = block[0], block[1], block[2], block[3]
-    for a in range(m):
-        dx = (bx[a] - xi) + sx[a]
-        dy = (by[a] - yi) + sy[a]
+@njit(cache=True, inline="always")
+def _compact_rows(lo, hi, xi, yi, sx, sy, t, xs, ys, pick_d2, pick_r, c):
+    """Append the sorted rows lo..hi−1 with d² ≤ t to (pick_d2, pick_r) from slot c on
+    (branch-free: every row is written, the slot advances only for a candidate); d² is the
+    minimum-image distance computed as the oracle does, (x_j − x_i) + s. Unsigned indices:
+    no negative-index wraparound in the hot loop."""
+    for r in range(lo, hi):
+        ur = _U(r)
+        dx = (xs[ur] - xi) + sx
+        dy = (ys[ur] - yi) + sy
         d2 = dx * dx + dy * dy
-        cand_d2[a] = d2 if block_j[a] != i else np.inf
-    t = max(1.3 * guess, floor)       # > 0, so that growing it terminates
-    while True:                       # branch-free compaction of the candidates within t,
-        c = 0                         # t grown until at least k of them are
-        for a in range(m):
-            pick_d2[c] = cand_d2[a]
-            pick_j[c] = block_j[a]
-            c += 1 if cand_d2[a] <= t else 0
+        uc = _U(c)
+        pick_d2[uc] = d2
+        pick_r[uc] = r
+        c += 1 if d2 <= t else 0
+    return c
+
+
+@njit(cache=True, inline="always")
+def _compact(lo, hi, me, xi, yi, sx, sy, t, xs, ys, pick_d2, pick_r, c):
+    """:func:`_compact_rows` of rows lo..hi−1 but row ``me`` (the particle itself)."""
+    if lo <= me < hi:
+        c = _compact_rows(lo, me, xi, yi, sx, sy, t, xs, ys, pick_d2, pick_r, c)
+        lo = me + 1
+    return _compact_rows(lo, hi, xi, yi, sx, sy, t, xs, ys, pick_d2, pick_r, c)
+
+
+@njit(cache=True, inline="always")
+def _ce(da, ja, db, jb):
+    """Compare-exchange of two (d², j) keys, the smaller first, without a branch: min/max for
+    d² (equal d² may go either way), the index pair swapped by arithmetic on the comparison."""
+    swap = np.int64((db < da) | ((db == da) & (jb < ja)))
+    dj = (jb - ja) * swap
+    return min(da, db), ja + dj, max(da, db), jb - dj
+
+
+@njit(cache=True, inline="always")
+def _sort8(c, d, j):
+    """Sort the c ≤ 8 keys (d[:c], j[:c]) by (d², j) in place: Batcher's 19-comparator network
+    for 8 inputs, slots c..7 padded with (+inf, int64 max), which sort last."""
+    for a in range(c, 8):
+        d[a] = np.inf
+        j[a] = _BIG
+    d0, d1, d2, d3, d4, d5, d6, d7 = d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7]
+    j0, j1, j2, j3, j4, j5, j6, j7 = j[0], j[1], j[2], j[3], j[4], j[5], j[6], j[7]
+    d0, j0, d2, j2 = _ce(d0, j0, d2, j2)
+    d1, j1, d3, j3 = _ce(d1, j1, d3, j3)
+    d4, j4, d6, j6 = _ce(d4, j4, d6, j6)
+    d5, j5, d7, j7 = _ce(d5, j5, d7, j7)
+    d0, j0, d4, j4 = _ce(d0, j0, d4, j4)
+    d1, j1, d5, j5 = _ce(d1, j1, d5, j5)
+    d2, j2, d6, j6 = _ce(d2, j2, d6, j6)
+    d3, j3, d7, j7 = _ce(d3, j3, d7, j7)
+    d0, j0, d1, j1 = _ce(d0, j0, d1, j1)
+    d2, j2, d3, j3 = _ce(d2, j2, d3, j3)
+    d4, j4, d5, j5 = _ce(d4, j4, d5, j5)
+    d6, j6, d7, j7 = _ce(d6, j6, d7, j7)
+    d2, j2, d4, j4 = _ce(d2, j2, d4, j4)
+    d3, j3, d5, j5 = _ce(d3, j3, d5, j5)
+    d1, j1, d4, j4 = _ce(d1, j1, d4, j4)
+    d3, j3, d6, j6 = _ce(d3, j3, d6, j6)
+    d1, j1, d2, j2 = _ce(d1, j1, d2, j2)
+    d3, j3, d4, j4 = _ce(d3, j3, d4, j4)
+    d5, j5, d6, j6 = _ce(d5, j5, d6, j6)
+    d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7] = d0, d1, d2, d3, d4, d5, d6, d7
+    j[0], j[1], j[2], j[3], j[4], j[5], j[6], j[7] = j0, j1, j2, j3, j4, j5, j6, j7
+
+
+@njit(cache=True, inline="always")
+def _sort_keys(c, k, d, j):
+    """The k smallest of the c keys (d[:c], j[:c]) by (d², j), sorted, into d[:k], j[:k].
+    k ≤ 8: the network on the first min(c, 8), then each further key inserted into the sorted
+    eight if it beats the eighth (rare: the threshold keeps c close to k); else insertion."""
+    if k <= 8 and d.shape[0] >= 8:
+        _sort8(min(c, 8), d, j)
+        for a in range(8, c):
+            da = d[a]
+            ja = j[a]
+            if da > d[7] or (da == d[7] and ja > j[7]):
+                continue
+            p = 7
+            while p > 0 and (d[p - 1] > da or (d[p - 1] == da and j[p - 1] > ja)):
+                d[p] = d[p - 1]
+                j[p] = j[p - 1]
+                p -= 1
+            d[p] = da
+            j[p] = ja
+        return
+    for a in range(1, c):
+        da = d[a]
+        ja = j[a]
+        p = a
+        while p > 0 and (d[p - 1] > da or (d[p - 1] == da and j[p - 1] > ja)):
+            d[p] = d[p - 1]
+            j[p] = j[p - 1]
+            p -= 1
+        d[p] = da
+        j[p] = ja
+
+
+@njit(cache=True, inline="always")
+def _query_block(row, xi, yi, fx, fy, k, side, margin, wrap, lo, hi, col_sx, col_ok, cell_sy,
+                 xs, ys, order, pick_d2, pick_r, pick_j, t, floor):
+    """The fast path of the particle of sorted row ``row`` at (fx, fy) inside its cell: the
+    k nearest among the other particles of the 3 x 3 block around its cell
+    (:func:`_block_cells`, shared by all particles of the cell).
+
+    The candidates with d² ≤ t are compacted in one pass over the block (t grown by 1.5 and
+    the pass repeated until at least k are found), then sorted by (d², j): any threshold gives
+    the same first k, the block's k nearest (what is left out is farther than all k taken).
+    A cell of the block whose nearest point is farther than √t (by ``margin``, against the
+    rounding of the cell index) holds no candidate and is not scanned. Returns the k-th d²
+    (the result in ``pick_j[:k]``). The caller checks that the block holds at least k others
+    and the block's reach.
+    """
+    t = max(t, floor)                 # > 0, so that growing it terminates
+    gl = max(fx - margin, 0.0)        # gaps to the neighbouring columns and rows
+    gr = max(side - fx - margin, 0.0)
+    gb = max(fy - margin, 0.0)
+    gt = max(side - fy - margin, 0.0)
+    while True:
+        tt = t * (1.0 + 1e-9)
+        c = 0
+        for a in range(3):
+            if not col_ok[a]:
+                continue
+            gx = gl if a == 0 else (gr if a == 2 else 0.0)
+            gx2 = gx * gx
+            if gx2 > tt:
+                continue
+            qa = 0 if gx2 + gb * gb <= tt else 1
+            qb = 2 if gx2 + gt * gt <= tt else 1
+            sx = col_sx[a]
+            if not wrap:
+                c = _compact(lo[a, qa], hi[a, qb], row, xi, yi, sx, 0.0, t, xs, ys, pick_d2,
+                             pick_r, c)
+            else:
+                for q in range(qa, qb + 1):
+                    c = _compact(lo[a, q], hi[a, q], row, xi, yi, sx, cell_sy[q], t, xs, ys,
+                                 pick_d2, pick_r, c)
         if c >= k:
             break
         t *= 1.5
-    for a in range(1, c):             # insertion sort by (d², j)
-        d2 = pick_d2[a]
-        j = pick_j[a]
-        p = a
-        while p > 0 and (pick_d2[p - 1] > d2 or (pick_d2[p - 1] == d2 and pick_j[p - 1] > j)):
-            pick_d2[p] = pick_d2[p - 1]
-            pick_j[p] = pick_j[p - 1]
-            p -= 1
-        pick_d2[p] = d2
-        pick_j[p] = j
+    for a in range(c):
+        pick_j[a] = order[pick_r[a]]
+    _sort_keys(c, k, pick_d2, pick_j)
     return pick_d2[k - 1]
 
 
 @njit(cache=True)
-def _knn(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_pos, neighbours, best_d2,
-         cand_d2, cand_j, pick_d2, pick_j, block):
-    """neighbours[i] = the k nearest of every particle i; queries taken cell by cell (the
-    particles of a cell share their 3 x 3 block; nearby queries give a good threshold guess)."""
+def _knn(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy, neighbours,
+         last_d2, hinted, best_d2, pick_d2, pick_r, pick_j):
+    """neighbours[i] = the k nearest of every particle i, last_d2[i] its k-th d²; queries taken
+    cell by cell (the particles of a cell share their 3 x 3 block).
+
+    The fast path's threshold t is, if ``hinted`` (``last_d2`` holds the previous call's k-th
+    d², e.g. of the previous step, in which particles moved a little), ``HINT_FACTOR`` x
+    last_d2[i]; otherwise 1.3 x the previous query's k-th d² (close for a nearby particle).
+    t only decides how many candidates are sorted (it grows until there are k), never which k
+    are taken: the answer is exact whatever the hint.
+    """
     # the block's unwrapped image is the minimum image only if |Δx| < 2a ≤ L/2
     fast = (not periodic) or (nx >= 4 and ny >= 4)
+    lo = np.zeros((3, 3), np.int64)
+    hi = np.zeros((3, 3), np.int64)
+    col_sx = np.zeros(3)
+    col_ok = np.zeros(3, np.bool_)
+    cell_sy = np.zeros(3)
+    xs = sorted_xy[0]
+    ys = sorted_xy[1]
+    # rounding of coordinates and cell indices, far above it and far below any cell
+    margin = 1e-12 * (abs(x0) + abs(y0) + (nx + ny) * side + (box if periodic else 0.0))
     guess = side * side
     floor = 1e-6 * side * side
     for cx in range(nx):
@@ -360,39 +501,43 @@ def _knn(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_pos, neigh
             if start[c0] == start[c0 + 1]:
                 continue
             m = 0
+            wrap = False
             if fast:
-                m = _gather_block(cx, cy, box, periodic, nx, ny, start, order, sorted_pos,
-                                  block, cand_j)
+                wrap, m = _block_cells(cx, cy, box, periodic, nx, ny, start, lo, hi, col_sx,
+                                       col_ok, cell_sy)
             for row in range(start[c0], start[c0 + 1]):
                 i = order[row]
-                xi = sorted_pos[row, 0]
-                yi = sorted_pos[row, 1]
+                xi = xs[row]
+                yi = ys[row]
                 fx = xi - (x0 + cx * side)
                 fy = yi - (y0 + cy * side)
                 edge = max(0.0, min(min(fx, side - fx), min(fy, side - fy)))
-                nb = neighbours[i]
-                if fast:
-                    kth = _query_block(i, xi, yi, k, m, block, cand_j, cand_d2, pick_d2,
-                                       pick_j, guess, floor)
+                if fast and m - 1 >= k:
+                    t = HINT_FACTOR * last_d2[i] if hinted else 1.3 * guess
+                    kth = _query_block(row, xi, yi, fx, fy, k, side, margin, wrap, lo, hi,
+                                       col_sx, col_ok, cell_sy, xs, ys, order, pick_d2,
+                                       pick_r, pick_j, t, floor)
                     reach = (side + edge) * (1.0 - 1e-12)   # margin: cell-index rounding
-                    if kth >= 0.0 and kth < reach * reach:
+                    if kth < reach * reach:
                         for a in range(k):
-                            nb[a] = pick_j[a]
+                            neighbours[i, a] = pick_j[a]
+                        last_d2[i] = kth
                         guess = kth
                         continue
                 _query_rings(i, xi, yi, cx, cy, edge, k, box, periodic, x0, y0, side, nx, ny,
-                             start, order, sorted_pos, nb, best_d2)
+                             start, order, sorted_xy, neighbours[i], best_d2)
+                last_d2[i] = best_d2[k - 1]
                 guess = best_d2[k - 1]
 
 
 @njit(cache=True)
 def _neighbours_kernel(pos, k, box, periodic, max_cells, occupancy, cell, start, order,
-                       sorted_pos, neighbours, best_d2, cand_d2, cand_j, pick_d2, pick_j,
-                       block):
+                       sorted_xy, neighbours, last_d2, hint, best_d2, pick_d2, pick_r, pick_j):
     x0, y0, side, nx, ny = topological_grid(pos, box, periodic, max_cells, occupancy)
-    _sort(pos, x0, y0, side, nx, ny, cell, start, order, sorted_pos)
-    _knn(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_pos, neighbours, best_d2,
-         cand_d2, cand_j, pick_d2, pick_j, block)
+    _sort(pos, x0, y0, side, nx, ny, cell, start, order, sorted_xy)
+    _knn(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy, neighbours, last_d2,
+         hint[0] != 0, best_d2, pick_d2, pick_r, pick_j)
+    hint[0] = 1
 
 
 @njit(cache=True)
@@ -412,11 +557,9 @@ def _sum_over(neighbours, vectors, sums):
 
 @njit(cache=True)
 def _sums_kernel(pos, vectors, k, box, periodic, max_cells, occupancy, cell, start, order,
-                 sorted_pos, neighbours, best_d2, cand_d2, cand_j, pick_d2, pick_j, block,
-                 sums):
+                 sorted_xy, neighbours, last_d2, hint, best_d2, pick_d2, pick_r, pick_j, sums):
     _neighbours_kernel(pos, k, box, periodic, max_cells, occupancy, cell, start, order,
-                       sorted_pos, neighbours, best_d2, cand_d2, cand_j, pick_d2, pick_j,
-                       block)
+                       sorted_xy, neighbours, last_d2, hint, best_d2, pick_d2, pick_r, pick_j)
     _sum_over(neighbours, vectors, sums)
 
 
@@ -432,13 +575,18 @@ def _check(pos, k, box, periodic):
     return pos, int(k), float(box) if periodic else 1.0
 
 
+def _kernel_args(work: TopologicalWorkspace):
+    return (work.max_cells, OCCUPANCY, work.cell, work.start, work.order, work.sorted_xy,
+            work.neighbours, work.last_d2, work.hint, work.best_d2, work.pick_d2, work.pick_r,
+            work.pick_j)
+
+
 def topological_sums_into(pos, vectors, k, box, periodic, work: TopologicalWorkspace, sums):
     """sums (N, 2) = Σ_{j among the k nearest of i} vectors[j], in place, with the scratch
-    arrays of ``work`` (its ``neighbours`` then hold the lists). ``pos`` and ``vectors`` (N, 2)
+    arrays of ``work`` (its ``neighbours`` then hold the lists, and the next call starts its
+    search from them: fastest when called step after step). ``pos`` and ``vectors`` (N, 2)
     C-contiguous float64; positions of a periodic box in [0, L). No checks (the hot path)."""
-    _sums_kernel(pos, vectors, k, box, periodic, work.max_cells, OCCUPANCY, work.cell,
-                 work.start, work.order, work.sorted_pos, work.neighbours, work.best_d2,
-                 work.cand_d2, work.cand_j, work.pick_d2, work.pick_j, work.block, sums)
+    _sums_kernel(pos, vectors, k, box, periodic, *_kernel_args(work), sums)
 
 
 def topological_neighbours(pos, k, box=math.inf, periodic=False) -> np.ndarray:
@@ -446,9 +594,7 @@ def topological_neighbours(pos, k, box=math.inf, periodic=False) -> np.ndarray:
     smaller index; minimum image in a periodic box of side ``box`` (positions in [0, L))."""
     pos, k, box = _check(pos, k, box, periodic)
     work = TopologicalWorkspace.allocate(pos.shape[0], k)
-    _neighbours_kernel(pos, k, box, bool(periodic), work.max_cells, OCCUPANCY, work.cell,
-                       work.start, work.order, work.sorted_pos, work.neighbours, work.best_d2,
-                       work.cand_d2, work.cand_j, work.pick_d2, work.pick_j, work.block)
+    _neighbours_kernel(pos, k, box, bool(periodic), *_kernel_args(work))
     return work.neighbours
 
 
