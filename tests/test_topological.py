@@ -65,6 +65,78 @@ def test_sums_are_the_adjacency_times_the_vectors_and_the_workspace_is_reusable(
         np.testing.assert_allclose(topological_sums(pos, vec, k, L, True), out, rtol=0, atol=0)
 
 
+# --------------------------------------------------------------------------- the hint
+def _hinted(frames, k, box, periodic, factor):
+    """Neighbour lists and sums of consecutive calls on one workspace (every call after the
+    first starts each particle's threshold from ``factor`` x its previous k-th d²), each
+    checked against the oracle and, bit for bit, against a fresh (unhinted) call."""
+    n = len(frames[0])
+    work = TopologicalWorkspace.allocate(n, k)
+    work.hint_factor = factor
+    out = np.empty((n, 2))
+    vec = np.random.default_rng(7).normal(size=(n, 2))
+    for pos in frames:
+        pos = np.ascontiguousarray(pos)
+        topological_sums_into(pos, vec, k, box, periodic, work, out)
+        want = topological_neighbours_brute(pos, k, box, periodic)
+        assert np.array_equal(work.neighbours, want), np.argwhere(work.neighbours != want)[:5]
+        np.testing.assert_array_equal(out, topological_sums(pos, vec, k, box, periodic))
+    return work
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+@pytest.mark.parametrize("factor", [1e-6, 1.0, 1.15, 1e6])
+def test_hinted_calls_equal_the_oracle_whatever_the_hint(periodic, factor):
+    """The threshold hint only decides how many candidates are sorted, never which k are
+    taken. Factors: 1e-6 (far too small: the threshold must grow), 1.0 (exactly the previous
+    k-th d²: on repeated positions the ties sit at the threshold), 1.15 (the default), 1e6
+    (every particle of the block a candidate: more than 8, the insertion path, no cell
+    skipped). Frames: a gas moving a little, the same scaled by 3 (hints 9x too small) and back
+    (9x too large), a lattice of spacing 0.5 whose points lie on the cell edges (twice) and
+    the lattice moved across the periodic boundary; k = 7 (the network) and 12 (insertion)."""
+    rng = np.random.default_rng(11)
+    L = 12.0
+    gas = rng.random((400, 2)) * (L / 3)
+    frames = [gas, gas + 0.02 * rng.normal(size=gas.shape), 3.0 * gas, gas]
+    g = np.arange(24) * 0.5
+    lattice = np.array([(x, y) for x in g for y in g])[:400]
+    frames += [lattice, lattice, (lattice + [L - 0.25, L - 0.5]) % L]
+    if periodic:
+        frames = [f % L for f in frames]
+    for k in (7, 12):
+        _hinted(frames, k, L, periodic, factor)
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+def test_a_neighbour_from_beyond_the_last_radius_and_neighbours_that_move_away(periodic):
+    """Particle 0 at (5, 5) has k = 3 neighbours at 0.4 (indices 1-3), particle 4 sits at 0.95
+    (beyond its last k-th distance, in the next cell); then 4 jumps in to 0.1 (a neighbour
+    that was not a candidate of the hint: 4 first, then two of 1-3), then 1-3 and 4 move out
+    to 0.9 and 2.0 (the k-th distance grows past the hint). A dilute gas around them."""
+    rng = np.random.default_rng(5)
+    L = 10.0
+    gas = 4.0 + 2.0 * rng.random((60, 2))
+    gas = gas[np.hypot(gas[:, 0] - 5.0, gas[:, 1] - 5.0) > 2.5]
+    ang = np.array([0.3, 0.3 + 2 * np.pi / 3, 0.3 + 4 * np.pi / 3])
+
+    def frame(r_near, r4):
+        near = 5.0 + r_near * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        return np.concatenate([[[5.0, 5.0]], near, [[5.0 + r4, 5.0]], gas])
+
+    frames = [frame(0.4, 0.95), frame(0.4, 0.1), frame(0.9, 2.0)]
+    work = _hinted(frames[:1], 3, L, periodic, 1.15)
+    first = work.neighbours[0].copy()
+    vec = np.zeros((len(frames[0]), 2))
+    out = np.empty_like(vec)
+    assert set(first) == {1, 2, 3}
+    for pos, head in zip(frames[1:], [4, None]):
+        topological_sums_into(np.ascontiguousarray(pos), vec, 3, L, periodic, work, out)
+        nb = work.neighbours[0]
+        assert (nb[0] == 4 and set(nb[1:]) < {1, 2, 3}) if head else set(nb) == {1, 2, 3}
+        assert np.array_equal(work.neighbours, topological_neighbours_brute(pos, 3, L,
+                                                                            periodic))
+
+
 def test_bad_arguments_name_the_value():
     with pytest.raises(ValueError, match=r"n_nearest k = 10 must be in \[1, N - 1\] = \[1, 9\]"):
         topological_neighbours(np.zeros((10, 2)), 10)

@@ -55,8 +55,8 @@ __all__ = ["OCCUPANCY", "TopologicalWorkspace", "topological_grid", "topological
 OCCUPANCY = 4.0
 
 #: The fast path's first threshold, in units of the particle's k-th d² of the previous call
-#: (a speed-up only: any value > 0 gives the same neighbours; measured by
-#: benchmarks/bench_topological.py).
+#: (the default of :attr:`TopologicalWorkspace.hint_factor`; a speed-up only: any value > 0
+#: gives the same neighbours; chosen with benchmarks/bench_topological.py).
 HINT_FACTOR = 1.15
 
 _BIG = np.iinfo(np.int64).max
@@ -73,7 +73,8 @@ class TopologicalWorkspace:
     and last_d2 (n,) the k-th d² of each i; hint (1,) int64 nonzero once they hold a previous
     call's result (the next call's thresholds start from last_d2: a speed-up only, see
     :func:`_knn`); best_d2 (k,) the distances of the ring search's candidates; pick_d2, pick_r,
-    pick_j (max(n, 8),) the candidates of the 3 x 3 fast path (d², sorted row, index).
+    pick_j (max(n, 8),) the candidates of the 3 x 3 fast path (d², sorted row, index);
+    hint_factor the first threshold in units of last_d2 (any value > 0 gives the same result).
     """
 
     n: int
@@ -90,6 +91,7 @@ class TopologicalWorkspace:
     pick_d2: np.ndarray
     pick_r: np.ndarray
     pick_j: np.ndarray
+    hint_factor: float = HINT_FACTOR
 
     @classmethod
     def allocate(cls, n: int, k: int, max_cells: int | None = None) -> "TopologicalWorkspace":
@@ -472,12 +474,12 @@ def _query_block(row, xi, yi, fx, fy, k, side, margin, wrap, lo, hi, col_sx, col
 
 @njit(cache=True)
 def _knn(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy, neighbours,
-         last_d2, hinted, best_d2, pick_d2, pick_r, pick_j):
+         last_d2, hinted, hint_factor, best_d2, pick_d2, pick_r, pick_j):
     """neighbours[i] = the k nearest of every particle i, last_d2[i] its k-th d²; queries taken
     cell by cell (the particles of a cell share their 3 x 3 block).
 
     The fast path's threshold t is, if ``hinted`` (``last_d2`` holds the previous call's k-th
-    d², e.g. of the previous step, in which particles moved a little), ``HINT_FACTOR`` x
+    d², e.g. of the previous step, in which particles moved a little), ``hint_factor`` x
     last_d2[i]; otherwise 1.3 x the previous query's k-th d² (close for a nearby particle).
     t only decides how many candidates are sorted (it grows until there are k), never which k
     are taken: the answer is exact whatever the hint.
@@ -513,7 +515,7 @@ def _knn(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy, neighb
                 fy = yi - (y0 + cy * side)
                 edge = max(0.0, min(min(fx, side - fx), min(fy, side - fy)))
                 if fast and m - 1 >= k:
-                    t = HINT_FACTOR * last_d2[i] if hinted else 1.3 * guess
+                    t = hint_factor * last_d2[i] if hinted else 1.3 * guess
                     kth = _query_block(row, xi, yi, fx, fy, k, side, margin, wrap, lo, hi,
                                        col_sx, col_ok, cell_sy, xs, ys, order, pick_d2,
                                        pick_r, pick_j, t, floor)
@@ -532,11 +534,12 @@ def _knn(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy, neighb
 
 @njit(cache=True)
 def _neighbours_kernel(pos, k, box, periodic, max_cells, occupancy, cell, start, order,
-                       sorted_xy, neighbours, last_d2, hint, best_d2, pick_d2, pick_r, pick_j):
+                       sorted_xy, neighbours, last_d2, hint, hint_factor, best_d2, pick_d2,
+                       pick_r, pick_j):
     x0, y0, side, nx, ny = topological_grid(pos, box, periodic, max_cells, occupancy)
     _sort(pos, x0, y0, side, nx, ny, cell, start, order, sorted_xy)
     _knn(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy, neighbours, last_d2,
-         hint[0] != 0, best_d2, pick_d2, pick_r, pick_j)
+         hint[0] != 0, hint_factor, best_d2, pick_d2, pick_r, pick_j)
     hint[0] = 1
 
 
@@ -557,9 +560,11 @@ def _sum_over(neighbours, vectors, sums):
 
 @njit(cache=True)
 def _sums_kernel(pos, vectors, k, box, periodic, max_cells, occupancy, cell, start, order,
-                 sorted_xy, neighbours, last_d2, hint, best_d2, pick_d2, pick_r, pick_j, sums):
+                 sorted_xy, neighbours, last_d2, hint, hint_factor, best_d2, pick_d2, pick_r,
+                 pick_j, sums):
     _neighbours_kernel(pos, k, box, periodic, max_cells, occupancy, cell, start, order,
-                       sorted_xy, neighbours, last_d2, hint, best_d2, pick_d2, pick_r, pick_j)
+                       sorted_xy, neighbours, last_d2, hint, hint_factor, best_d2, pick_d2,
+                       pick_r, pick_j)
     _sum_over(neighbours, vectors, sums)
 
 
@@ -577,8 +582,8 @@ def _check(pos, k, box, periodic):
 
 def _kernel_args(work: TopologicalWorkspace):
     return (work.max_cells, OCCUPANCY, work.cell, work.start, work.order, work.sorted_xy,
-            work.neighbours, work.last_d2, work.hint, work.best_d2, work.pick_d2, work.pick_r,
-            work.pick_j)
+            work.neighbours, work.last_d2, work.hint, float(work.hint_factor), work.best_d2,
+            work.pick_d2, work.pick_r, work.pick_j)
 
 
 def topological_sums_into(pos, vectors, k, box, periodic, work: TopologicalWorkspace, sums):
