@@ -10,7 +10,8 @@ import pytest
 from delay_vicsek_ros import LeaderCommand, Simulation, make_params
 from delay_vicsek_ros.engine.brute import adjacency_brute, topological_neighbours_brute
 from delay_vicsek_ros.engine.neighbours.topological import (
-    TopologicalWorkspace, topological_neighbours, topological_sums, topological_sums_into)
+    OCCUPANCY, TopologicalWorkspace, topological_grid, topological_neighbours, topological_sums,
+    topological_sums_into)
 from delay_vicsek_ros.params import ParameterError
 
 
@@ -92,15 +93,18 @@ def test_hinted_calls_equal_the_oracle_whatever_the_hint(periodic, factor):
     k-th d²: on repeated positions the ties sit at the threshold), 1.15 (the default), 1e6
     (every particle of the block a candidate: more than 8, the insertion path, no cell
     skipped). Frames: a gas moving a little, the same scaled by 3 (hints 9x too small) and back
-    (9x too large), a lattice of spacing 0.5 whose points lie on the cell edges (twice) and
-    the lattice moved across the periodic boundary; k = 7 (the network) and 12 (insertion)."""
+    (9x too large), a lattice of spacing a/4 (periodic: every 4th line on a cell edge; every
+    distance tied many times), twice, and moved across the periodic boundary; k = 7 (the
+    network) and 12 (insertion)."""
     rng = np.random.default_rng(11)
     L = 12.0
     gas = rng.random((400, 2)) * (L / 3)
     frames = [gas, gas + 0.02 * rng.normal(size=gas.shape), 3.0 * gas, gas]
-    g = np.arange(24) * 0.5
+    side = topological_grid(gas, L, True, 800, OCCUPANCY)[2]     # the periodic grid's cell
+    g = np.arange(int(round(4 * L / side))) * (side / 4)
     lattice = np.array([(x, y) for x in g for y in g])[:400]
-    frames += [lattice, lattice, (lattice + [L - 0.25, L - 0.5]) % L]
+    assert len(lattice) == 400 and lattice.max() < L
+    frames += [lattice, lattice, (lattice + [L - side / 4, L - side / 2]) % L]
     if periodic:
         frames = [f % L for f in frames]
     for k in (7, 12):

@@ -14,15 +14,22 @@ Algorithm (plain numba, O(N k) per call for a roughly uniform density; no alloca
 
 1. Counting sort of the positions into a grid of square cells of side a chosen so that a cell
    holds about ``OCCUPANCY`` particles on average (periodic: the box cut into n x n cells;
-   open: a grid over the bounding box of the positions). Queries are taken cell by cell.
-2. Fast path (open space, or a periodic grid of at least 4 x 4 cells): the particles of the
-   3 x 3 cells around a cell are gathered once for all its particles, with the image shift of a
-   wrapped cell (then the block's image is the minimum image, as |Δx| < 2a ≤ L/2). For each
-   particle i the d² of the whole block are computed in one branch-free loop, the candidates
-   below a threshold t (1.3 × the previous query's k-th d², grown until k are found: about
-   k + 3 of them) are compacted and insertion-sorted by (d², j), and the first k taken. Every
-   particle outside the block is at least a + (distance of i to the edge of its own cell) away,
-   so the answer is exact when the k-th d² lies below that reach (strictly: a tie at the reach
+   open: a grid over the bounding box of the positions), x-major, so that the cells
+   (u, v−1), (u, v), (u, v+1) are consecutive sorted rows. Queries are taken cell by cell.
+2. Fast path (open space, or a periodic grid of at least 4 x 4 cells): the 3 x 3 cells around
+   a cell, read in place as runs of sorted rows with the image shift of a wrapped cell (then
+   the block's image is the minimum image, as |Δx| < 2a ≤ L/2). For each particle i a
+   threshold t is set: ``hint_factor`` (1.15) x i's k-th d² of the previous call when the
+   workspace holds one (a run calls it step after step, and particles move little between
+   steps), else 1.3 x the previous query's. One branch-free pass over the block compacts the
+   candidates with d² ≤ t, skipping the cells whose nearest point lies beyond √t; t grows by
+   1.5 until at least k are found (about k + 1 of them); they are sorted by (d², j) with a
+   branch-free 8-input sorting network (insertion beyond 8 candidates or for k > 8) and the
+   first k taken. **Exact whatever t**: everything left out has d² > t ≥ the k-th d² among
+   the block, so t only decides how many candidates are sorted, never which k are taken (the
+   cell skip uses a margin far above the rounding of cell indices). Every particle outside
+   the block is at least a + (distance of i to the edge of its own cell) away, so the block's
+   answer is the answer when the k-th d² lies below that reach (strictly: a tie at the reach
    is resolved by the general path); at ρ0 = 4, k = 7 this holds for > 99 % of the queries.
 3. General path (any k, any density): Chebyshev rings r = 0, 1, 2, ... of cells around i, the
    k best candidates kept sorted by (d², j), cells whose nearest point is farther than the
@@ -47,12 +54,13 @@ from ...spec import Field, ParameterError, Spec
 from ..brute import topological_adjacency_brute
 from ..parts import NEIGHBOURS, NeighbourPart
 
-__all__ = ["OCCUPANCY", "TopologicalWorkspace", "topological_grid", "topological_neighbours",
-           "topological_sums", "topological_sums_into"]
+__all__ = ["HINT_FACTOR", "OCCUPANCY", "TopologicalWorkspace", "topological_grid",
+           "topological_neighbours", "topological_sums", "topological_sums_into"]
 
-#: Mean number of particles per grid cell the grid is sized for (measured best at k = 7,
-#: ρ0 = 4 by benchmarks/bench_variants_b.py; any value gives the same neighbours).
-OCCUPANCY = 4.0
+#: Mean number of particles per grid cell the grid is sized for (any value gives the same
+#: neighbours; at k = 7, ρ0 = 4 the cost is flat from 5 to 16 with the cell skip of the fast
+#: path, 4 is 10 % slower: benchmarks/bench_topological.py).
+OCCUPANCY = 6.0
 
 #: The fast path's first threshold, in units of the particle's k-th d² of the previous call
 #: (the default of :attr:`TopologicalWorkspace.hint_factor`; a speed-up only: any value > 0
