@@ -80,8 +80,8 @@ class TopologicalWorkspace:
     sorted order; neighbours (n, k) int64 the result (row i: the k nearest of i, nearest first)
     and last_d2 (n,) the k-th d² of each i; hint (1,) int64 nonzero once they hold a previous
     call's result (the next call's thresholds start from last_d2: a speed-up only, see
-    :func:`_knn`); best_d2 (k,) the distances of the ring search's candidates; pick_d2, pick_r,
-    pick_j (max(n, 8),) the candidates of the 3 x 3 fast path (d², sorted row, index);
+    :func:`_knn`); best_d2 (k,) the distances of the ring search's candidates; pick_d2,
+    pick_j (max(n, 8),) the candidates of the 3 x 3 fast path (d², index);
     hint_factor the first threshold in units of last_d2 (any value > 0 gives the same result).
     """
 
@@ -97,7 +97,6 @@ class TopologicalWorkspace:
     hint: np.ndarray
     best_d2: np.ndarray
     pick_d2: np.ndarray
-    pick_r: np.ndarray
     pick_j: np.ndarray
     hint_factor: float = HINT_FACTOR
 
@@ -110,7 +109,7 @@ class TopologicalWorkspace:
         return cls(n, k, cells, np.zeros(n, np.int64), np.zeros(cells + 1, np.int64),
                    np.zeros(n, np.int64), np.zeros((2, n)), np.zeros((n, k), np.int64),
                    np.zeros(n), np.zeros(1, np.int64), np.zeros(k), np.zeros(m),
-                   np.zeros(m, np.int64), np.zeros(m, np.int64))
+                   np.zeros(m, np.int64))
 
 
 @njit(cache=True)
@@ -332,9 +331,9 @@ def _block_cells(cx, cy, box, periodic, nx, ny, start, lo, hi, col_sx, col_ok, c
 
 
 @njit(cache=True, inline="always")
-def _compact_rows(lo, hi, xi, yi, sx, sy, t, xs, ys, pick_d2, pick_r, c):
-    """Append the sorted rows lo..hi−1 with d² ≤ t to (pick_d2, pick_r) from slot c on
-    (branch-free: every row is written, the slot advances only for a candidate); d² is the
+def _compact_rows(lo, hi, xi, yi, sx, sy, t, xs, ys, order, pick_d2, pick_j, c):
+    """Append the particles of sorted rows lo..hi−1 with d² ≤ t to (pick_d2, pick_j) from slot c
+    on (branch-free: every row is written, the slot advances only for a candidate); d² is the
     minimum-image distance computed as the oracle does, (x_j − x_i) + s. Unsigned indices:
     no negative-index wraparound in the hot loop."""
     for r in range(lo, hi):
@@ -344,18 +343,18 @@ def _compact_rows(lo, hi, xi, yi, sx, sy, t, xs, ys, pick_d2, pick_r, c):
         d2 = dx * dx + dy * dy
         uc = _U(c)
         pick_d2[uc] = d2
-        pick_r[uc] = r
+        pick_j[uc] = order[ur]
         c += 1 if d2 <= t else 0
     return c
 
 
 @njit(cache=True, inline="always")
-def _compact(lo, hi, me, xi, yi, sx, sy, t, xs, ys, pick_d2, pick_r, c):
+def _compact(lo, hi, me, xi, yi, sx, sy, t, xs, ys, order, pick_d2, pick_j, c):
     """:func:`_compact_rows` of rows lo..hi−1 but row ``me`` (the particle itself)."""
     if lo <= me < hi:
-        c = _compact_rows(lo, me, xi, yi, sx, sy, t, xs, ys, pick_d2, pick_r, c)
+        c = _compact_rows(lo, me, xi, yi, sx, sy, t, xs, ys, order, pick_d2, pick_j, c)
         lo = me + 1
-    return _compact_rows(lo, hi, xi, yi, sx, sy, t, xs, ys, pick_d2, pick_r, c)
+    return _compact_rows(lo, hi, xi, yi, sx, sy, t, xs, ys, order, pick_d2, pick_j, c)
 
 
 @njit(cache=True, inline="always")
@@ -433,7 +432,7 @@ def _sort_keys(c, k, d, j):
 
 @njit(cache=True, inline="always")
 def _query_block(row, xi, yi, fx, fy, k, side, margin, wrap, lo, hi, col_sx, col_ok, cell_sy,
-                 xs, ys, order, pick_d2, pick_r, pick_j, t, floor):
+                 xs, ys, order, pick_d2, pick_j, t, floor):
     """The fast path of the particle of sorted row ``row`` at (fx, fy) inside its cell: the
     k nearest among the other particles of the 3 x 3 block around its cell
     (:func:`_block_cells`, shared by all particles of the cell).
@@ -465,24 +464,22 @@ def _query_block(row, xi, yi, fx, fy, k, side, margin, wrap, lo, hi, col_sx, col
             qb = 2 if gx2 + gt * gt <= tt else 1
             sx = col_sx[a]
             if not wrap:
-                c = _compact(lo[a, qa], hi[a, qb], row, xi, yi, sx, 0.0, t, xs, ys, pick_d2,
-                             pick_r, c)
+                c = _compact(lo[a, qa], hi[a, qb], row, xi, yi, sx, 0.0, t, xs, ys, order,
+                             pick_d2, pick_j, c)
             else:
                 for q in range(qa, qb + 1):
                     c = _compact(lo[a, q], hi[a, q], row, xi, yi, sx, cell_sy[q], t, xs, ys,
-                                 pick_d2, pick_r, c)
+                                 order, pick_d2, pick_j, c)
         if c >= k:
             break
         t *= 1.5
-    for a in range(c):
-        pick_j[a] = order[pick_r[a]]
     _sort_keys(c, k, pick_d2, pick_j)
     return pick_d2[k - 1]
 
 
 @njit(cache=True)
 def _knn(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy, neighbours,
-         last_d2, hinted, hint_factor, best_d2, pick_d2, pick_r, pick_j):
+         last_d2, hinted, hint_factor, best_d2, pick_d2, pick_j):
     """neighbours[i] = the k nearest of every particle i, last_d2[i] its k-th d²; queries taken
     cell by cell (the particles of a cell share their 3 x 3 block).
 
@@ -526,7 +523,7 @@ def _knn(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy, neighb
                     t = hint_factor * last_d2[i] if hinted else 1.3 * guess
                     kth = _query_block(row, xi, yi, fx, fy, k, side, margin, wrap, lo, hi,
                                        col_sx, col_ok, cell_sy, xs, ys, order, pick_d2,
-                                       pick_r, pick_j, t, floor)
+                                       pick_j, t, floor)
                     reach = (side + edge) * (1.0 - 1e-12)   # margin: cell-index rounding
                     if kth < reach * reach:
                         for a in range(k):
@@ -543,11 +540,11 @@ def _knn(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy, neighb
 @njit(cache=True)
 def _neighbours_kernel(pos, k, box, periodic, max_cells, occupancy, cell, start, order,
                        sorted_xy, neighbours, last_d2, hint, hint_factor, best_d2, pick_d2,
-                       pick_r, pick_j):
+                       pick_j):
     x0, y0, side, nx, ny = topological_grid(pos, box, periodic, max_cells, occupancy)
     _sort(pos, x0, y0, side, nx, ny, cell, start, order, sorted_xy)
     _knn(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy, neighbours, last_d2,
-         hint[0] != 0, hint_factor, best_d2, pick_d2, pick_r, pick_j)
+         hint[0] != 0, hint_factor, best_d2, pick_d2, pick_j)
     hint[0] = 1
 
 
@@ -568,11 +565,11 @@ def _sum_over(neighbours, vectors, sums):
 
 @njit(cache=True)
 def _sums_kernel(pos, vectors, k, box, periodic, max_cells, occupancy, cell, start, order,
-                 sorted_xy, neighbours, last_d2, hint, hint_factor, best_d2, pick_d2, pick_r,
-                 pick_j, sums):
+                 sorted_xy, neighbours, last_d2, hint, hint_factor, best_d2, pick_d2, pick_j,
+                 sums):
     _neighbours_kernel(pos, k, box, periodic, max_cells, occupancy, cell, start, order,
                        sorted_xy, neighbours, last_d2, hint, hint_factor, best_d2, pick_d2,
-                       pick_r, pick_j)
+                       pick_j)
     _sum_over(neighbours, vectors, sums)
 
 
@@ -591,7 +588,7 @@ def _check(pos, k, box, periodic):
 def _kernel_args(work: TopologicalWorkspace):
     return (work.max_cells, OCCUPANCY, work.cell, work.start, work.order, work.sorted_xy,
             work.neighbours, work.last_d2, work.hint, float(work.hint_factor), work.best_d2,
-            work.pick_d2, work.pick_r, work.pick_j)
+            work.pick_d2, work.pick_j)
 
 
 def topological_sums_into(pos, vectors, k, box, periodic, work: TopologicalWorkspace, sums):
