@@ -13,8 +13,8 @@ survives load).
 
     python benchmarks/bench_topological.py [--rev main] [--rounds 200] [--noise 0.1] [--quick]
 
-Writes benchmarks/results/topological.json (not with --quick, nor with a --noise other than
-the default, which goes to topological_noise<η>.json).
+Writes benchmarks/results/topological.json (with --noise η other than 0.1:
+topological_noise<η>.json; nothing with --quick). Exits with status 1 if any round differs.
 """
 from __future__ import annotations
 
