@@ -9,10 +9,12 @@ re-sorted run pays its re-sorts). Prints best and median ns per particle-step, t
 per-round ratios, the growth from N = 10⁴ to 10⁶, and the peak RSS (and virtual size) of a fresh
 process
 building and stepping each N (and N = 10⁷, re-sort on, a few steps), with the workspace sized from
-the grid and, at N <= 10⁶, sized for the worst grid as before (``--full-workspace``). Records the
-load average. Writes benchmarks/results/large.json.
+the grid and, at N <= 10⁶, sized for the worst grid as before (``--full-workspace``), and where a
+step's time goes at N = 10⁴ and 10⁶ (:func:`phases`). Records the load average. Writes
+benchmarks/results/large.json.
 
     python benchmarks/bench_large.py [--quick] [--no-1e7]
+    python benchmarks/bench_large.py --phases        (only the per-phase breakdown, printed)
     python benchmarks/bench_large.py --memory N [--full-workspace]   (one child: prints RSS)
 """
 from __future__ import annotations
@@ -72,6 +74,80 @@ def compare(sizes, rounds: int) -> dict:
     return out, times
 
 
+#: (N, re-sort every, steps) of the per-phase breakdown
+PHASE_RUNS = ((10_000, 0, 400), (10_000, EVERY, 400), (1_000_000, EVERY, 100))
+PHASES = ("noise draw", "noise to storage", "re-sort (amortised)", "cell sort", "pair sums",
+          "rotations", "gather", "update")
+
+
+def phases(n: int, every: int, steps: int) -> dict:
+    """Where a step's time goes: the fast path's steps replayed phase by phase from Python (the
+    package's own compiled parts, each timed on its own; the pair sums redo the cell sort, whose
+    time measured just before on the same data is subtracted), on the real ring progression of a
+    Simulation (re-sorted every ``every`` steps, or not if 0). Checked: the replayed ring equals
+    that of a Simulation advanced by the same steps, bit for bit. Returns ns per particle-step
+    per phase (the median over the steps: other processes' bursts; the re-sort, once every
+    ``every`` steps, as its mean) and their total."""
+    from delay_vicsek_ros import Simulation
+    from delay_vicsek_ros.engine import cell_order as co
+    from delay_vicsek_ros.engine.dynamics.vicsek_kernel import _rotations, _update
+    from delay_vicsek_ros.engine.kernel import cell_grid
+    from delay_vicsek_ros.engine.neighbours.metric_simd import (_gather, _pair_sums_host,
+                                                                _sort_into_cells)
+
+    p = _params(n)
+    sim, ref = Simulation(p, resort_every=every), Simulation(p, resort_every=every)
+    for s in (sim, ref):
+        s.advance(EVERY)
+    st, ws, o = sim.state, sim._work, sim._order
+    rp, rh, depth = st.positions_history, st.headings_history, st.depth
+    ctl = sim.controls
+    driven, rotation = (ctl.driven, ctl.rotation) if o is None else (o.driven, o.rotation)
+    u, us = np.empty(n), np.empty(n)
+    spent = {k: [] for k in PHASES}
+
+    def timed(name, fn, *args):
+        t0 = time.perf_counter()
+        fn(*args)
+        dt = time.perf_counter() - t0
+        spent[name].append(dt)
+        return dt
+
+    t0, warm = st.step, 10          # (the first calls load the compiled parts: not timed)
+    for t in range(t0, t0 + warm + steps):
+        if t == t0 + warm:
+            spent = {k: [] for k in PHASES}
+        c, d = t % depth, (t + 1) % depth
+        timed("noise draw", sim._noise_rng.random, None, np.float64, u)
+        if o is not None:
+            if t % every == 0:
+                timed("re-sort (amortised)", co._resort, rp, rh, c, ws, o.order, o.perm, o.tmp)
+                co._to_storage(o.order, ctl.driven, ctl.rotation, o.driven, o.rotation)
+            timed("noise to storage", co.noise_to_storage, u, o.order, us)
+        else:
+            us[:] = u
+        dp, dh = rp[d], rh[d]
+        x0, y0, side, nx, ny = cell_grid(dp, ws.radius, ws.box, ws.periodic, ws.cap)
+        sort = timed("cell sort", _sort_into_cells, dp, dh, x0, y0, side, nx, ny, ws.periodic,
+                     ws.box, ws.slot, ws.cur, ws.start, ws.P)
+        timed("pair sums", _pair_sums_host, dp, dh, ws.radius, ws.box, ws.periodic, ws.cap,
+              ws.slot, ws.cur, ws.start, ws.P, ws.Q)
+        spent["pair sums"][-1] -= sort
+        timed("rotations", _rotations, us, sim.noise_amplitude, driven, rotation, ws.C, ws.S)
+        timed("gather", _gather, ws.slot, ws.Q, ws.G)
+        timed("update", _update, rp[c], rh[c], driven, p.speed, ws.box, ws.periodic, dp, dh,
+              ws.G, ws.C, ws.S)
+    ref.advance(warm + steps)
+    if not (np.array_equal(ref.state.positions_history, rp)
+            and np.array_equal(ref.state.headings_history, rh)):
+        raise RuntimeError(f"phase replay at N = {n} differs from Simulation.advance")
+    per = {k: (sum(v) / steps if k.startswith("re-sort") else float(np.median(v)) if v else 0.0)
+           / n * 1e9 for k, v in spent.items()}
+    out = {k: round(v, 2) for k, v in per.items()}
+    out["total"] = round(sum(per.values()), 2)
+    return out
+
+
 def _status_mib(key: str) -> float:
     """VmHWM (peak resident) or VmPeak (peak virtual) of this process, MiB (ru_maxrss would
     include the parent's peak, inherited by fork)."""
@@ -116,12 +192,18 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer rounds, no N = 10^6, no record")
     ap.add_argument("--no-1e7", action="store_true", help="skip the N = 10^7 memory run")
+    ap.add_argument("--phases", action="store_true",
+                    help="only the per-phase breakdown at N = 10^4 and 10^6 (printed, no record)")
     ap.add_argument("--memory", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--full-workspace", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--steps", type=int, default=3, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.memory:
         memory_child(args.memory, args.full_workspace, args.steps)
+        return
+    if args.phases:
+        for n, every, steps in PHASE_RUNS:
+            print(n, "on" if every else "off", json.dumps(phases(n, every, steps)), flush=True)
         return
     sizes = (1_000, 10_000, 100_000) if args.quick else (1_000, 10_000, 100_000, 1_000_000)
     out = {"benchmark": "periodic, rho0=4, tau=5, eta=0.1, v0=0.5, polarized start, 1 thread; "
@@ -146,6 +228,12 @@ def main() -> None:
                                              "median_of_round_ratios": round(gr, 2)}
             print(f"growth per particle 10^4 -> 10^6, re-sort {k}: {g:.2f}x (medians), "
                   f"{gb:.2f}x (bests), {gr:.2f}x (median of the per-round ratios)")
+    if not args.quick:
+        out["phases"] = {}
+        for n, every, steps in PHASE_RUNS:
+            ph = out["phases"][f"{n} {'on' if every else 'off'}"] = phases(n, every, steps)
+            print(f"phases N = {n:>8} re-sort {'on ' if every else 'off'}: "
+                  + ", ".join(f"{k} {v}" for k, v in ph.items()), flush=True)
     for n in sizes + (() if args.no_1e7 or args.quick else (10_000_000,)):
         m = memory(n)
         out["memory"][str(n)] = m

@@ -422,3 +422,35 @@ def test_advance_equals_single_steps(delay, rule):
     assert [s for s, _ in got] == [s for s, _ in want]
     for (_, x), (_, y) in zip(got, want):
         assert np.array_equal(x, y)
+
+
+@pytest.mark.parametrize("kind", ["paper", "resorted", "variant"])
+def test_stepping_builds_the_frozen_state(kind):
+    """The stepping loops build each step's State without the dataclass's ``__init__`` (the
+    per-call cost of small flocks): it must still be the frozen State, every field of the
+    dataclass set (a field added to State but not to the fast constructor fails here), equal to
+    the one the constructor gives, and immutable."""
+    import dataclasses
+
+    from delay_vicsek_ros.engine.simulation import State
+
+    extra = {"variant": dict(delay=0, delay_distribution="uniform", delay_min=0, delay_max=4)
+             }.get(kind, dict(delay=3))
+    p = make_params(n_particles=40, noise=0.2, seed=4, **extra)
+    sim = Simulation(p, resort_every=2 if kind == "resorted" else None)
+    assert (sim.model is not None) == (kind == "variant")
+    assert (sim.resort_every > 0) == (kind == "resorted")
+    names = {f.name for f in dataclasses.fields(State)}
+    for move in (sim.step, lambda: sim.advance(1), lambda: sim.advance(9)):
+        before = sim.state.step
+        move()
+        st = sim.state
+        assert type(st) is State and set(vars(st)) == names
+        assert st.step > before
+        ref = State(st.step, st.positions_history, st.headings_history, st.order)
+        assert all(getattr(st, k) is getattr(ref, k) for k in names)
+        assert st == ref and repr(st) == repr(ref)
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            st.step = 0
+        np.testing.assert_array_equal(st.positions, ref.positions)
+        np.testing.assert_array_equal(st.headings, ref.headings)

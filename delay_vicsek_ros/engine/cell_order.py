@@ -23,7 +23,7 @@ from .kernel import step_cells
 from .neighbours.metric_simd import ROW_SPLIT, _cell_of, cell_grid, grid_cells
 
 __all__ = ["RESORT_EVERY", "RESORT_MIN_PARTICLES", "default_resort_every", "CellOrder",
-           "run_cells_ordered"]
+           "run_cells_ordered", "noise_to_storage"]
 
 #: default steps between two re-sorts (when engaged)
 RESORT_EVERY = 50
@@ -108,6 +108,14 @@ def _to_storage(order, driven, rotation, driven_s, rotation_s):
         rotation_s[q] = rotation[i]
 
 
+@njit(cache=True)
+def noise_to_storage(noise_u, order, noise_s):
+    """noise_s[q] = noise_u[order[q]]: one step's public-order draws (N,) in storage order (a
+    random read per particle: ≈ 5 ns at N = 10⁶, benchmarks/bench_large.py --phases)."""
+    for q in range(order.shape[0]):
+        noise_s[q] = noise_u[order[q]]
+
+
 @njit(cache=True, nogil=True)   # releases the GIL: batch.record_run stays interruptible
 def run_cells_ordered(pos_ring, head_ring, t0, noise_u, eta, driven, rotation, speed, spare_pos,
                       spare_head, ws, every, order, perm, tmp, noise_s, driven_s, rotation_s,
@@ -120,7 +128,6 @@ def run_cells_ordered(pos_ring, head_ring, t0, noise_u, eta, driven, rotation, s
     Returns (steps done, 0) or (k, cells needed) as run_cells does (a re-sort repeated at step k
     on the next call is the identity: the storage is already in that order)."""
     depth = pos_ring.shape[0]
-    n = order.shape[0]
     if stale:
         _to_storage(order, driven, rotation, driven_s, rotation_s)
     for k in range(noise_u.shape[0]):
@@ -132,8 +139,7 @@ def run_cells_ordered(pos_ring, head_ring, t0, noise_u, eta, driven, rotation, s
             if need:
                 return k, need
             _to_storage(order, driven, rotation, driven_s, rotation_s)
-        for q in range(n):
-            noise_s[q] = noise_u[k, order[q]]
+        noise_to_storage(noise_u[k], order, noise_s)
         if depth == 1:
             need = step_cells(pos_ring[c], head_ring[c], pos_ring[o], head_ring[o], noise_s,
                               eta, driven_s, rotation_s, speed, spare_pos, spare_head, ws)

@@ -80,13 +80,17 @@ class State:
     @property
     def positions(self) -> np.ndarray:
         """r(t), (N,2) — a view into the ring buffer (a copy in cell-order storage)."""
-        return self.public(self.positions_history[self.slot(0)])
+        ring = self.positions_history       # (read once a step by the nodes: no extra calls)
+        now = ring[self.step % ring.shape[0]]
+        return now if self.order is None else self.public(now)
 
     @property
     def headings(self) -> np.ndarray:
         """h(t) = v(t)/v0, (N,2) unit vectors — a view into the ring buffer (a copy in
         cell-order storage)."""
-        return self.public(self.headings_history[self.slot(0)])
+        ring = self.headings_history
+        now = ring[self.step % ring.shape[0]]
+        return now if self.order is None else self.public(now)
 
     def delayed(self, lag: int) -> tuple[np.ndarray, np.ndarray]:
         """(r(t-lag), h(t-lag)) views (copies in cell-order storage)."""
@@ -96,6 +100,23 @@ class State:
     def copy(self) -> "State":
         return State(self.step, self.positions_history.copy(), self.headings_history.copy(),
                      None if self.order is None else self.order.copy())
+
+
+_new = object.__new__
+
+
+def _at_step(step: int, positions_history: np.ndarray, headings_history: np.ndarray,
+             order: np.ndarray | None = None) -> State:
+    """``State(step, positions_history, headings_history, order)``, built without the frozen
+    dataclass's ``__init__`` (one ``object.__setattr__`` per field: ≈ 0.3 µs, a tenth of a whole
+    step of a 30-particle flock, paid once per step by the stepping loops). The same object."""
+    st = _new(State)
+    d = st.__dict__
+    d["step"] = step
+    d["positions_history"] = positions_history
+    d["headings_history"] = headings_history
+    d["order"] = order
+    return st
 
 
 class Trajectory(NamedTuple):
@@ -336,7 +357,7 @@ class Simulation:
             done += n_done
             if need:
                 self._grow(need)
-        self.state = State(t + k, rp, rh, st.order)
+        self.state = _at_step(t + k, rp, rh, st.order)
 
     @property
     def step_index(self) -> int:
@@ -432,7 +453,7 @@ class Simulation:
                                       self.controls.driven, self.controls.rotation, p.speed,
                                       p.radius, self._work.box, p.periodic)
             rp[old], rh[old] = new_p, new_h
-        self.state = State(t + 1, rp, rh)
+        self.state = _at_step(t + 1, rp, rh)
         return done
 
     def _step_composed(self) -> None:
@@ -454,7 +475,7 @@ class Simulation:
                         self.controls.rotation, out_p, out_h)
         if depth == 1:
             self._spare_ring = (rp, rh)
-        self.state = State(t + 1, new_p, new_h)
+        self.state = _at_step(t + 1, new_p, new_h)
 
     #: most particle-steps of noise drawn at once by :meth:`advance` (8 MB)
     _BATCH = 1 << 20
@@ -488,7 +509,7 @@ class Simulation:
                                               self._noise_amplitude, self.controls.driven,
                                               self.controls.rotation, p.speed, self._spare[0],
                                               self._spare[1], *self._work)
-                self.state = State(t + n_done, st.positions_history, st.headings_history)
+                self.state = _at_step(t + n_done, st.positions_history, st.headings_history)
                 if not need:
                     continue
                 self._grow(need)      # an open flock outgrew the grid: the rest as below
