@@ -220,10 +220,11 @@ def main() -> None:
               f"{r['steps']} steps {r['max_heading_difference_on_vs_off']:.1e}", flush=True)
     res = out["results"]
     if "1000000" in res:
-        for k in ("off", "on"):
-            g = res["1000000"][f"{k}_median"] / res["10000"][f"{k}_median"]
-            gb = res["1000000"][f"{k}_best"] / res["10000"][f"{k}_best"]
-            gr = float(np.median(np.array(times[1_000_000, k]) / np.array(times[10_000, k])))
+        # off / on: both sizes so; default: as a Simulation chooses (off at 10^4, on at 10^6)
+        for k, lo, hi in (("off", "off", "off"), ("on", "on", "on"), ("default", "off", "on")):
+            g = res["1000000"][f"{hi}_median"] / res["10000"][f"{lo}_median"]
+            gb = res["1000000"][f"{hi}_best"] / res["10000"][f"{lo}_best"]
+            gr = float(np.median(np.array(times[1_000_000, hi]) / np.array(times[10_000, lo])))
             out[f"growth_1e4_to_1e6_{k}"] = {"of_medians": round(g, 2), "of_bests": round(gb, 2),
                                              "median_of_round_ratios": round(gr, 2)}
             print(f"growth per particle 10^4 -> 10^6, re-sort {k}: {g:.2f}x (medians), "

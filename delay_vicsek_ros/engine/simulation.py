@@ -31,7 +31,7 @@ from .brute import step_brute
 from .cell_order import CellOrder, default_resort_every, run_cells_ordered
 from .composed import ComposedModel, is_paper_path
 from .initial import choose_leaders, initial_configuration, straight_history
-from .kernel import cell_grid, run_cells, run_cells_flat, step_cells
+from .kernel import cell_grid, run_cells, run_cells_flat
 from .neighbours.metric_simd import grid_cells
 from .leaders import LeaderCommand, LeaderControls, scenario_commands
 from .parts import RULES
@@ -261,7 +261,7 @@ class Simulation:
             self.state = replace(self.state, order=self._order.order)
         # at most 4N grid cells (>= 64): the grid's per-step work stays O(N) for small flocks too
         self._cap = max(4 * p.n_particles, 64)
-        self._noise_u = np.empty(p.n_particles)
+        self._noise_u = np.empty((1, p.n_particles))   # step()'s draws
         self._noise_batch: np.ndarray | None = None    # (k, N) draws of advance(), reused
         self._spare = (np.empty((p.n_particles, 2)), np.empty((p.n_particles, 2)))
         self._spare_ring: tuple[np.ndarray, np.ndarray] | None = None
@@ -427,28 +427,24 @@ class Simulation:
         t = st.step
         cur = t % depth
         old = (t + 1) % depth            # slot of r(t-τ); overwritten by r(t+1)
-        # ξ = η (2u − 1): the same draws as uniform(-1, 1) * η
+        # ξ = η (2u − 1): the same draws as uniform(-1, 1) * η; (1, N): one step's draws
         u = self._noise_rng.random(out=self._noise_u)
         rp, rh = st.positions_history, st.headings_history
         if self._order is not None:
-            self._run_cells(u[None, :])
+            self._run_cells(u)
             return done
         if self.backend == "cells":
-            if depth == 1:   # τ = 0: the output may not alias the current arrays
-                out_p, out_h = self._spare
-            else:
-                out_p, out_h = rp[old], rh[old]
+            # one step_cells through the flat entry point (a Workspace argument costs ≈ 1 µs
+            # a call to type); τ = 0 writes through the spare arrays, as step_cells needs
             while True:
-                need = step_cells(rp[cur], rh[cur], rp[old], rh[old], u, self._noise_amplitude,
-                                  self.controls.driven, self.controls.rotation, p.speed, out_p,
-                                  out_h, self._work)
+                need = run_cells_flat(rp, rh, t, u, self._noise_amplitude,
+                                      self.controls.driven, self.controls.rotation, p.speed,
+                                      self._spare[0], self._spare[1], *self._work)[1]
                 if not need:
                     break
                 self._grow(need)
-            if depth == 1:
-                rp[old], rh[old] = out_p, out_h
         else:
-            noise = (-1.0 + 2.0 * u) * self._noise_amplitude
+            noise = (-1.0 + 2.0 * u[0]) * self._noise_amplitude
             new_p, new_h = step_brute(rp[cur], rh[cur], rp[old], rh[old], noise,
                                       self.controls.driven, self.controls.rotation, p.speed,
                                       p.radius, self._work.box, p.periodic)
