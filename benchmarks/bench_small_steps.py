@@ -6,10 +6,12 @@ API are what shows it: ``iterate(steps)`` (every = 1, the nodes' and recorders' 
 ``advance(1)`` and the ``positions``/``headings`` accessors per step) and ``step()``. Each round
 runs one fresh process per tree (REV's code exported with ``git archive`` into a temporary
 directory), alternating; a process warms up (compiles) and then reports the best of five runs
-of STEPS steps per case. Prints ns per step (best and median over the rounds) and the median of
-the per-round ratios, and writes benchmarks/results/small_steps.json with the load average.
+of min(STEPS, 2·10⁶ / N) steps (at least 200) per case. Prints ns per step (best and median over
+the rounds) and the median of the per-round ratios, and writes benchmarks/results/small_steps.json
+(or ``--out``) with the load average.
 
-    python benchmarks/bench_small_steps.py [--rev 4626fe0] [--rounds 7]
+    python benchmarks/bench_small_steps.py [--rev 4626fe0] [--rounds 7] [--sizes 30,300]
+    python benchmarks/bench_small_steps.py --rev main --sizes 1000,10000 --out small_steps_vs_main.json
 """
 from __future__ import annotations
 
@@ -51,9 +53,13 @@ print(json.dumps(out))
 """
 
 
+def _steps(n: int) -> int:
+    return min(STEPS, max(200, 2_000_000 // n))
+
+
 def _time(tree: str, n: int) -> dict:
     env = dict(os.environ, PYTHONPATH=tree)
-    res = subprocess.run([sys.executable, "-c", CHILD, str(n), str(STEPS)], cwd=tree, env=env,
+    res = subprocess.run([sys.executable, "-c", CHILD, str(n), str(_steps(n))], cwd=tree, env=env,
                          capture_output=True, text=True, check=True, timeout=900)
     return json.loads(res.stdout.strip().splitlines()[-1])
 
@@ -63,11 +69,12 @@ def main() -> None:
     ap.add_argument("--rev", default="4626fe0", help="git revision to compare with")
     ap.add_argument("--rounds", type=int, default=7)
     ap.add_argument("--sizes", default="30,300", help="comma-separated N")
+    ap.add_argument("--out", default="small_steps.json", help="file name in benchmarks/results")
     args = ap.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
     doc = {"benchmark": f"ns per step through Simulation.iterate (every=1) and step(), this tree "
-                        f"vs {args.rev}, fresh process per tree and round (best of 5 x {STEPS} "
-                        "steps), alternating rounds",
+                        f"vs {args.rev}, fresh process per tree and round (best of 5 x "
+                        f"min({STEPS}, 2e6/N) steps), alternating rounds",
            "date": time.strftime("%Y-%m-%d %H:%M"), "rev": args.rev, "rounds": args.rounds,
            "load_average_before": os.getloadavg(), "results": {}}
     with tempfile.TemporaryDirectory() as tmp:
@@ -85,7 +92,7 @@ def main() -> None:
                 a = [r[case] for r in rounds["previous"]]
                 b = [r[case] for r in rounds["current"]]
                 ratio = statistics.median(y / x for x, y in zip(a, b))
-                row = {"previous_best": round(min(a)), "previous_median": round(statistics.median(a)),
+                row = {"steps": _steps(n), "previous_best": round(min(a)), "previous_median": round(statistics.median(a)),
                        "current_best": round(min(b)), "current_median": round(statistics.median(b)),
                        "current_over_previous_median_of_round_ratios": round(ratio, 3),
                        "rounds_previous": [round(x) for x in a],
@@ -96,11 +103,11 @@ def main() -> None:
                       f"{row['current_median']}); this/{args.rev} per round: median {ratio:.3f}",
                       flush=True)
     doc["load_average_after"] = os.getloadavg()
-    with open(os.path.join(HERE, "results", "small_steps.json"), "w") as fh:
+    with open(os.path.join(HERE, "results", args.out), "w") as fh:
         json.dump(doc, fh, indent=2)
         fh.write("\n")
     print(f"load average {doc['load_average_before']} -> {doc['load_average_after']}; "
-          "benchmarks/results/small_steps.json")
+          f"benchmarks/results/{args.out}")
 
 
 if __name__ == "__main__":

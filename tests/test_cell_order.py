@@ -155,3 +155,23 @@ def test_workspace_is_sized_from_the_grid_and_grows_for_an_open_flock():
     assert len(grown._work.start) > first
     np.testing.assert_array_equal(a.positions, b.positions)
     np.testing.assert_array_equal(a.headings, b.headings)
+
+
+@pytest.mark.parametrize("delay", [0, 2])
+def test_step_grows_the_workspace_and_equals_advance(delay):
+    """step() goes through the kernel's flat entry point one step at a time: on a spreading open
+    flock it must grow the workspace when the grid outgrows it (the step is redone, not skipped
+    or half done) and give advance()'s bits, τ = 0 (the spare output arrays) included."""
+    p = make_params(n_particles=300, flock_diameter=4.0, initial_headings="random", noise=0.5,
+                    speed=1.0, delay=delay, seed=4)
+    stepped, advanced = Simulation(p), Simulation(p)
+    first = len(stepped._work.start)
+    for _ in range(150):
+        stepped.step()
+    advanced.advance(150)
+    assert len(stepped._work.start) > first
+    assert stepped.state.step == advanced.state.step == 150
+    np.testing.assert_array_equal(stepped.state.positions_history,
+                                  advanced.state.positions_history)
+    np.testing.assert_array_equal(stepped.state.headings_history,
+                                  advanced.state.headings_history)
