@@ -1,8 +1,8 @@
 """The k-nearest neighbour sums (topological, k = 7) against the previous kernel, same run.
 
 Loads the previous ``engine/neighbours/topological.py`` from git (``git show REV:...``; default
-``main``) as a separate, uncached module, records a trajectory of consecutive states of a
-periodic Vicsek run with topological neighbours (N = 10⁴, ρ0 = 4, v0 = 0.5, τ = 5, η = 0.1,
+``4ca749d``, the code before this kernel) as a separate, uncached module, records a trajectory
+of consecutive states of a periodic Vicsek run with topological neighbours (N = 10⁴, ρ0 = 4, v0 = 0.5, τ = 5, η = 0.1,
 polarized start: the setting of ``bench_variants_b.py``), and computes the neighbour sums of
 every state with both kernels in alternating rounds, each with its own workspace called step
 after step as a run calls it. Checks that both give the same neighbour lists and bit-identical
@@ -11,7 +11,7 @@ the same alternating rounds it times one step of the topological run (the curren
 one step of the paper's fused metric step (the issue's yardstick: ≤ 6 x, a ratio that
 survives load).
 
-    python benchmarks/bench_topological.py [--rev main] [--rounds 200] [--noise 0.1] [--quick]
+    python benchmarks/bench_topological.py [--rev 4ca749d] [--rounds 200] [--noise 0.1] [--quick]
 
 Writes benchmarks/results/topological.json (with --noise η other than 0.1:
 topological_noise<η>.json; nothing with --quick). Exits with status 1 if any round differs.
@@ -60,7 +60,7 @@ def _sim(n, noise, **kw):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--rev", default="main", help="git revision of the previous kernel")
+    ap.add_argument("--rev", default="4ca749d", help="git revision of the previous kernel")
     ap.add_argument("--rounds", type=int, default=200)
     ap.add_argument("--noise", type=float, default=0.1, help="η of the recorded run")
     ap.add_argument("--quick", action="store_true", help="N = 2000, 10 rounds, no JSON")
