@@ -57,7 +57,10 @@ def probe_main(out_path: str, seconds: float) -> None:
     from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
 
     import msg_tools
-    from delay_vicsek_ros.nodes import common as C
+    try:        # the probe runs in the environment of the tree measured (see --compare)
+        from delay_vicsek_ros.nodes.interface import ORDER
+    except ImportError:           # a revision before the interface table
+        ORDER = "/analysis/order"
 
     rclpy.init()
     node = rclpy.create_node("bench_probe")
@@ -76,7 +79,7 @@ def probe_main(out_path: str, seconds: float) -> None:
                    reliability=ReliabilityPolicy.RELIABLE)
     node.create_subscription(Clock, "/clock", on_clock, q, raw=True)
     # this tree's name, and the name before the interface table (for --compare)
-    for topic in {"/" + C.ORDER.lstrip("/"), "/analysis/order"}:
+    for topic in {"/" + ORDER.lstrip("/"), "/analysis/order"}:
         node.create_subscription(Vector3Stamped, topic, on_order, q, raw=True)
     ex = EventsExecutor()   # the C++ executor: the probe should cost the nodes little CPU
     ex.add_node(node)

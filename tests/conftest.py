@@ -44,7 +44,7 @@ def new_domain_id() -> int:
 
 
 def ros_env_for(domain_id: int) -> dict:
-    from delay_vicsek_ros.nodes.common import ros_env
+    from delay_vicsek_ros.nodes.runtime import ros_env
 
     env = ros_env(domain_id)
     env["PYTHONPATH"] = os.pathsep.join(

@@ -32,7 +32,7 @@ from delay_vicsek_ros import Simulation, make_params, observables
 from delay_vicsek_ros.analysis import relaxation_time
 from delay_vicsek_ros.batch import record_run
 from delay_vicsek_ros.engine import LeaderCommand
-from delay_vicsek_ros.nodes import common as C
+from delay_vicsek_ros.nodes import interface as I
 
 from conftest import ROOT, RosProcesses, new_domain_id, ros_env_for, wait_until
 
@@ -60,7 +60,7 @@ def write_params(path: Path, scenario: dict, nodes: dict | None = None) -> list[
 
 def bag_status(bag: Path) -> list[dict]:
     reader = msg_tools.BagReader(bag)
-    return [json.loads(msg_tools.decode_string(m.data)) for m in reader.messages(B(C.STATUS))]
+    return [json.loads(msg_tools.decode_string(m.data)) for m in reader.messages(B(I.STATUS))]
 
 
 def reference_frames(params, commands=None) -> list[bytes]:
@@ -105,8 +105,8 @@ def run_a(tmp_path_factory):
 
 def test_scripted_kick_through_the_nodes_equals_the_batch_run_bit_for_bit(run_a):
     bag, batch = run_a
-    live = [m for m in msg_tools.BagReader(bag).messages(B(C.POSES))]
-    ref = [m for m in msg_tools.BagReader(batch).messages(B(C.POSES))]
+    live = [m for m in msg_tools.BagReader(bag).messages(B(I.POSES))]
+    ref = [m for m in msg_tools.BagReader(batch).messages(B(I.POSES))]
     assert len(live) == len(ref) == KICK["steps"] + 1
     assert [m.log_time_ns for m in live] == [m.log_time_ns for m in ref]
     for k, (a, b) in enumerate(zip(live, ref)):
@@ -137,18 +137,18 @@ def test_analyzer_outputs_equal_the_offline_values_from_the_bag(run_a):
     mean = observables.mean_heading(series.headings)
     phi = observables.polarization(series.headings)
     kappa = observables.curvature(mean)
-    stamps, order = vectors(reader, B(C.ORDER))
+    stamps, order = vectors(reader, B(I.ORDER))
     assert np.array_equal(stamps, series.stamps_ns)
     assert np.array_equal(order[:, :2], mean)          # exactly the same floats
     assert np.array_equal(order[:, 2], phi)
-    stamps, curv = vectors(reader, B(C.CURVATURE))
+    stamps, curv = vectors(reader, B(I.CURVATURE))
     assert np.array_equal(stamps, series.stamps_ns[1:])
     assert np.array_equal(curv[:, 0], kappa)
     # running statistics over every frame (transient = leader_start = 0)
     assert curv[-1, 1] == pytest.approx(kappa.mean(), rel=1e-9, abs=1e-15)
     assert curv[-1, 2] == pytest.approx(kappa.var(), rel=1e-9, abs=1e-18)
     # relaxation time after the kick at step 0, window 150 steps
-    stamps, relax = vectors(reader, B(C.RELAXATION))
+    stamps, relax = vectors(reader, B(I.RELAXATION))
     assert len(relax) == 1 and stamps[0] == 150 * 10**9
     steps = series.stamps_ns // 10**9
     keep = steps <= 150
@@ -162,15 +162,15 @@ def test_bag_reads_back_with_rosbags_and_mcap_ros2_counts_equal_metadata(run_a):
     assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
     expected = {t["topic_metadata"]["name"]: t["message_count"]
                 for t in meta["topics_with_message_count"]}
-    assert expected[B(C.POSES)] == expected[B(C.CLOCK)] == expected[B(C.ORDER)] == KICK["steps"] + 1
-    assert expected[B(C.CURVATURE)] == KICK["steps"]
+    assert expected[B(I.POSES)] == expected[B(I.CLOCK)] == expected[B(I.ORDER)] == KICK["steps"] + 1
+    assert expected[B(I.CURVATURE)] == KICK["steps"]
     assert sum(expected.values()) == meta["message_count"]
     for t in meta["topics_with_message_count"]:
         assert t["topic_metadata"]["type_description_hash"].startswith("RIHS01_")
         assert t["topic_metadata"]["offered_qos_profiles"], t
     latched = {t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"][0]
                ["durability"] for t in meta["topics_with_message_count"]}
-    assert latched[B(C.PROVENANCE)] == "transient_local" and latched[B(C.POSES)] == "volatile"
+    assert latched[B(I.PROVENANCE)] == "transient_local" and latched[B(I.POSES)] == "volatile"
     assert msg_tools.BagReader(bag).check_counts() == expected
 
     from rosbags.rosbag2 import Reader
@@ -182,7 +182,7 @@ def test_bag_reads_back_with_rosbags_and_mcap_ros2_counts_equal_metadata(run_a):
         for conn, t, raw in reader.messages():
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
             msg = store.deserialize_cdr(raw, conn.msgtype)
-            if conn.topic == B(C.POSES):
+            if conn.topic == B(I.POSES):
                 assert len(msg.poses) == KICK["n_particles"]
                 assert msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == t
     assert counts == expected
@@ -198,7 +198,7 @@ def test_bag_reads_back_with_rosbags_and_mcap_ros2_counts_equal_metadata(run_a):
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
             # sim time, never wall time: every stamp lies within [0, steps] s
             assert 0 <= message.log_time <= KICK["steps"] * 10**9
-            if channel.topic == B(C.CLOCK):
+            if channel.topic == B(I.CLOCK):
                 clock.append(decoded.clock.sec)
     assert counts == expected
     assert clock == list(range(KICK["steps"] + 1))
@@ -214,7 +214,7 @@ PROBE_B = textwrap.dedent('''
     from std_msgs.msg import Float64, String
     from std_srvs.srv import Trigger
     import msg_tools
-    from delay_vicsek_ros.nodes import common as C
+    from delay_vicsek_ros.nodes import interface as I
 
     out_path = sys.argv[1]
     rclpy.init()
@@ -225,11 +225,11 @@ PROBE_B = textwrap.dedent('''
         state["step"] = msg_tools.decode_clock(data) // 10**9
     def on_status(msg):
         state["events"].append(json.loads(msg.data))
-    node.create_subscription(String, C.STATUS, on_status, C.qos("events"))
+    node.create_subscription(String, I.STATUS, on_status, I.qos("events"))
     from rosgraph_msgs.msg import Clock
-    node.create_subscription(Clock, C.CLOCK, on_clock, C.qos("frames"), raw=True)
-    kick = node.create_publisher(Float64, C.LEADER_KICK, C.qos("input"))
-    cmds = node.create_publisher(String, C.COMMANDS, C.qos("commands"))
+    node.create_subscription(Clock, I.CLOCK, on_clock, I.qos("frames"), raw=True)
+    kick = node.create_publisher(Float64, I.LEADER_KICK, I.qos("input"))
+    cmds = node.create_publisher(String, I.COMMANDS, I.qos("commands"))
     result = {}
 
     def spin_until(pred, timeout, what):
@@ -353,13 +353,13 @@ def test_live_commands_take_effect_at_the_step_they_name(run_b):
     ref = reference_frames(p, commands)
     ref_none = reference_frames(p, [])
     by_stamp: dict[int, list[bytes]] = {}
-    for m in msg_tools.BagReader(bag).messages(B(C.POSES)):
+    for m in msg_tools.BagReader(bag).messages(B(I.POSES)):
         by_stamp.setdefault(m.log_time_ns, []).append(m.data)
     assert sorted(by_stamp) == [p.stamp_ns(s) for s in range(p.steps + 1)]
     s1 = kick["applied_step"]
     # after ~/reset two ~/step calls published steps 0 and 1 again, identical: one run per bag,
     # so they are in the second bag
-    second = [m for m in msg_tools.BagReader(str(bag) + "_run2").messages(B(C.POSES))]
+    second = [m for m in msg_tools.BagReader(str(bag) + "_run2").messages(B(I.POSES))]
     assert [m.log_time_ns for m in second] == [p.stamp_ns(0), p.stamp_ns(1)]
     assert [m.data for m in second] == ref[:2]
     for step in range(p.steps + 1):
@@ -415,20 +415,20 @@ PROBE_C = textwrap.dedent('''
     from geometry_msgs.msg import PoseArray
     from std_msgs.msg import String
     import msg_tools
-    from delay_vicsek_ros.nodes import common as C
+    from delay_vicsek_ros.nodes import interface as I
 
     out_path = sys.argv[1]
     rclpy.init()
     node = rclpy.create_node("probe_c")
     ex = SingleThreadedExecutor(); ex.add_node(node)
     events, acks = [], {}
-    node.create_subscription(String, C.STATUS, lambda m: events.append(json.loads(m.data)),
-                             C.qos("events"))
+    node.create_subscription(String, I.STATUS, lambda m: events.append(json.loads(m.data)),
+                             I.qos("events"))
     def on_ack(m):
         a = json.loads(m.data)
         acks[a["node"].lstrip("/")] = a["frames"]
-    node.create_subscription(String, C.ACK, on_ack, C.qos("ack", 10))
-    pub = node.create_publisher(PoseArray, C.POSES, C.qos("frames"))
+    node.create_subscription(String, I.ACK, on_ack, I.qos("ack", 10))
+    pub = node.create_publisher(PoseArray, I.POSES, I.qos("frames"))
     def spin_until(pred, timeout, what):
         end = time.monotonic() + timeout
         while time.monotonic() < end:
@@ -465,7 +465,7 @@ def test_missed_frames_are_detected_and_a_killed_recorder_leaves_a_readable_bag(
         ros_procs, tmp_path):
     bag = tmp_path / "bag"
     ros = write_params(tmp_path, {"n_particles": 50}, {
-        "recorder": {"output": str(bag), "flush_period": 0.3, "topics": C.POSES}})
+        "recorder": {"output": str(bag), "flush_period": 0.3, "topics": I.POSES}})
     probe = tmp_path / "probe_c.py"
     probe.write_text(PROBE_C)
     out = tmp_path / "probe_c.json"
@@ -486,7 +486,7 @@ def test_missed_frames_are_detected_and_a_killed_recorder_leaves_a_readable_bag(
         msg_tools.BagReader(bag)
     reader = msg_tools.BagReader(bag, recover=True)
     assert not reader.recovery.complete
-    data = [m.data for m in reader.messages(B(C.POSES))]
+    data = [m.data for m in reader.messages(B(I.POSES))]
     assert len(data) == res["sent"]                  # everything up to the last flush
     # recorded as received (DDS pads the payload to 4 bytes and notes it in the options)
     assert [d[4:11] for d in data if len(d) < 16] == [b"garbage"]
@@ -524,7 +524,7 @@ def test_scenario_file_with_keys_a_node_does_not_declare_loads_everywhere(ros_en
     finally:
         procs.stop_all()
     counts = msg_tools.BagReader(bag).check_counts()   # closed cleanly, counts consistent
-    assert set(counts) <= {B(t) for t in C.RECORDED_BY_DEFAULT}
+    assert set(counts) <= {B(t) for t in I.RECORDED_BY_DEFAULT}
 
 
 # ==================================================================================== demo
@@ -552,11 +552,11 @@ def test_demo_end_to_end(tmp_path):
     steps = series.stamps_ns[1:] // p.time_step_ns
     offline = kappa[steps >= p.leader_start].mean() / p.bias_strength
     reader = msg_tools.BagReader(out)
-    _, resp = vectors(reader, B(C.RESPONSE_STAMPED))
+    _, resp = vectors(reader, B(I.RESPONSE_STAMPED))
     assert resp[-1, 0] == pytest.approx(offline, rel=1e-9)
     assert resp[-1, 1] == p.bias_strength
     assert resp[-1, 2] == pytest.approx(1 / (1 + p.delay * (p.n_particles - 1) / p.n_particles))
-    assert [m.data for m in reader.messages(B(C.POSES))] == reference_frames(p)
+    assert [m.data for m in reader.messages(B(I.POSES))] == reference_frames(p)
 
 
 def test_demo_rejects_bad_input_before_starting_anything(ros_env, tmp_path):

@@ -1,5 +1,5 @@
-"""nodes.common without a ROS graph: the command JSON, descriptors from the schema, the leader
-indices, the environment. (rcl_interfaces message classes are plain Python; no rclpy.init.)"""
+"""The nodes' ROS-free modules (interface, protocol, parameters, runtime) without a ROS graph:
+the command JSON, descriptors from the schema, the leader indices, the environment. (rcl_interfaces message classes are plain Python; no rclpy.init.)"""
 from __future__ import annotations
 
 import json
@@ -11,7 +11,7 @@ import pytest
 from delay_vicsek_ros import make_params
 from delay_vicsek_ros.batch import provenance
 from delay_vicsek_ros.engine import CommandError, LeaderCommand, Simulation
-from delay_vicsek_ros.nodes import common as C
+from delay_vicsek_ros.nodes import interface as I, parameters as PA, protocol as PR, runtime as RT
 from delay_vicsek_ros.params import SCHEMA
 
 
@@ -19,15 +19,15 @@ def test_commands_round_trip_exactly():
     cmds = [LeaderCommand("kick", 1.0, 0, (0,)),
             LeaderCommand("bias", 0.1 + 0.2, 10_000, (3, 17, 999)),
             LeaderCommand("release", 0.0, 5, (3,))]
-    text = C.encode_commands(cmds, "script", "leader_controller")
-    source, back = C.parse_commands(text)
+    text = PR.encode_commands(cmds, "script", "leader_controller")
+    source, back = PR.parse_commands(text)
     assert source == "script" and back == cmds          # floats survive JSON bit for bit
     assert json.loads(text)["node"] == "leader_controller"
     # a bare command object, as a user publishes it by hand
-    assert C.parse_commands('{"rule": "hold", "angle": 0.3, "step": 7, "leaders": [2]}') == \
+    assert PR.parse_commands('{"rule": "hold", "angle": 0.3, "step": 7, "leaders": [2]}') == \
         ("live", [LeaderCommand("hold", 0.3, 7, (2,))])
     # "in" is relative to the current step (leader controller), leaders default
-    assert C.parse_commands('{"rule": "turn", "angle": 1e-3, "in": 20}', default_leaders=(0,),
+    assert PR.parse_commands('{"rule": "turn", "angle": 1e-3, "in": 20}', default_leaders=(0,),
                             current_step=100) == ("live", [LeaderCommand("turn", 1e-3, 120, (0,))])
 
 
@@ -50,14 +50,14 @@ def test_commands_round_trip_exactly():
 ])
 def test_malformed_commands_raise_command_error_naming_the_problem(text, match):
     with pytest.raises(CommandError, match=match):
-        C.parse_commands(text)
+        PR.parse_commands(text)
 
 
 def test_out_of_range_values_are_left_to_the_engine_validation():
-    _, [cmd] = C.parse_commands('{"rule": "kick", "angle": 7.0, "step": 0, "leaders": [50]}')
+    _, [cmd] = PR.parse_commands('{"rule": "kick", "angle": 7.0, "step": 0, "leaders": [50]}')
     with pytest.raises(CommandError, match=r"angle 7.0 must be finite, in \[-pi, pi\]"):
         cmd.validate(100)
-    _, [cmd] = C.parse_commands('{"rule": "kick", "angle": 1.0, "step": 0, "leaders": [50]}')
+    _, [cmd] = PR.parse_commands('{"rule": "kick", "angle": 1.0, "step": 0, "leaders": [50]}')
     with pytest.raises(CommandError, match=r"\[50\] out of range \[0, 29\]"):
         cmd.validate(30)
 
@@ -65,19 +65,19 @@ def test_out_of_range_values_are_left_to_the_engine_validation():
 def test_scenario_leaders_are_the_batch_runs_leaders():
     p = make_params(n_particles=500, boundary="periodic", init="uniform", leader_rule="bias",
                     n_leaders=25, turn_angle=0.1, seed=11)
-    leaders = C.scenario_leaders(p)
+    leaders = PA.scenario_leaders(p)
     sim = Simulation(p)
     assert leaders == tuple(int(i) for i in sim.leaders) and len(set(leaders)) == 25
     assert provenance(p, sim.leaders, list(sim.pending))["leaders"] == list(leaders)
-    assert C.scenario_leaders(make_params(leader_rule="kick", turn_angle=1.0)) == (0,)
-    assert C.scenario_leaders(make_params()) == ()
+    assert PA.scenario_leaders(make_params(leader_rule="kick", turn_angle=1.0)) == (0,)
+    assert PA.scenario_leaders(make_params()) == ()
 
 
 def test_descriptors_come_from_the_schema():
     from rcl_interfaces.msg import ParameterType
 
     for key, spec in SCHEMA.items():
-        d = C._descriptor(key)
+        d = PA._descriptor(key)
         assert d.read_only == (not spec.live)
         assert spec.description in d.description and spec.range_text() in d.description
         if spec.symbol:
@@ -90,44 +90,44 @@ def test_descriptors_come_from_the_schema():
             assert (r.from_value, r.to_value) == (spec.low, spec.high)
         else:
             assert d.type == ParameterType.PARAMETER_STRING
-    assert not C._descriptor("noise").read_only and C._descriptor("delay").read_only
-    assert C._descriptor("noise").floating_point_range[0].to_value == math.pi
+    assert not PA._descriptor("noise").read_only and PA._descriptor("delay").read_only
+    assert PA._descriptor("noise").floating_point_range[0].to_value == math.pi
 
 
 def test_integral_values_in_params_files_are_coerced_as_make_params_does():
-    assert C._coerce("noise", 0) == 0.0 and isinstance(C._coerce("noise", 0), float)
-    assert C._coerce("steps", 300.0) == 300 and isinstance(C._coerce("steps", 300.0), int)
-    assert C._coerce("steps", 300.5) == 300.5          # left for make_params to reject
+    assert PA._coerce("noise", 0) == 0.0 and isinstance(PA._coerce("noise", 0), float)
+    assert PA._coerce("steps", 300.0) == 300 and isinstance(PA._coerce("steps", 300.0), int)
+    assert PA._coerce("steps", 300.5) == 300.5          # left for make_params to reject
 
 
 def test_ros_env_is_loopback_only_on_its_own_domain():
-    env = C.ros_env(17, {"PATH": "/bin", "ROS_LOCALHOST_ONLY": "1", "ROS_DOMAIN_ID": "0"})
+    env = RT.ros_env(17, {"PATH": "/bin", "ROS_LOCALHOST_ONLY": "1", "ROS_DOMAIN_ID": "0"})
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert env["ROS_DOMAIN_ID"] == "17" and "ROS_LOCALHOST_ONLY" not in env
     for bad in (-1, 233, True, "3"):
-        with pytest.raises(C.NodeError, match=r"\[0, 232\]"):
-            C.ros_env(bad)
+        with pytest.raises(I.NodeError, match=r"\[0, 232\]"):
+            RT.ros_env(bad)
 
 
 def test_every_project_topic_has_a_type_known_to_msg_tools_and_a_qos():
     import msg_tools
 
-    for topic, (msgtype, kind) in C.PROJECT_TOPICS.items():
+    for topic, (msgtype, kind) in I.PROJECT_TOPICS.items():
         assert msg_tools.get_definition(msgtype) is not None, msgtype
-        assert C.qos(kind).depth >= 1
-    assert C.ACK not in C.RECORDED_BY_DEFAULT and C.POSES in C.RECORDED_BY_DEFAULT
-    assert C.split_names(" analyzer, recorder ,,") == ["analyzer", "recorder"]
+        assert I.qos(kind).depth >= 1
+    assert I.ACK not in I.RECORDED_BY_DEFAULT and I.POSES in I.RECORDED_BY_DEFAULT
+    assert PR.split_names(" analyzer, recorder ,,") == ["analyzer", "recorder"]
 
 
 def test_ack_messages_parse_and_reject_garbage():
     import msg_tools
 
     data = msg_tools.encode_string('{"frames": 12, "node": "recorder", "stamp_ns": 11000}')
-    assert C.parse_ack(data) == C.Ack("recorder", "", 12, 11000)
+    assert PR.parse_ack(data) == PR.Ack("recorder", "", 12, 11000)
     with pytest.raises(CommandError, match="malformed flock/ack"):
-        C.parse_ack(msg_tools.encode_string('{"node": "x"}'))
+        PR.parse_ack(msg_tools.encode_string('{"node": "x"}'))
     with pytest.raises(CommandError, match="flock/ack: not a std_msgs/String"):
-        C.parse_ack(b"\x00\x01\x00\x00")
+        PR.parse_ack(b"\x00\x01\x00\x00")
 
 
 def test_demo_analysis_of_a_batch_bag(tmp_path):

@@ -9,7 +9,7 @@ import json
 import msg_tools
 from delay_vicsek_ros import make_params
 from delay_vicsek_ros.batch import POSES_TOPIC, record_run
-from delay_vicsek_ros.nodes import common as C
+from delay_vicsek_ros.nodes import interface as I
 
 from conftest import RosProcesses, new_domain_id, ros_env_for
 from test_nodes import write_params
@@ -51,6 +51,6 @@ def test_variant_through_the_nodes_equals_the_batch_run(tmp_path):
     assert prov["variant"] == want["variant"] and not prov["variant"]["paper_path"]
     assert len(prov["variant"]["particle_delays"]) == 60
     status = [json.loads(msg_tools.decode_string(m.data))
-              for m in msg_tools.BagReader(bag).messages("/" + C.STATUS)]
+              for m in msg_tools.BagReader(bag).messages("/" + I.STATUS)]
     applied = [e["applied_step"] for e in status if e["event"] == "command_applied"]
     assert applied == [5, 30, 55, 80, 105]       # the pulses the simulator scheduled itself

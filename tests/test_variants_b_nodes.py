@@ -13,7 +13,7 @@ import numpy as np
 import msg_tools
 from delay_vicsek_ros import Simulation
 from delay_vicsek_ros.batch import PROVENANCE_KEY
-from delay_vicsek_ros.nodes import common as C
+from delay_vicsek_ros.nodes import interface as I
 from delay_vicsek_ros.params import load_config
 
 from test_parts_nodes import nodes_and_batch_bags
@@ -60,5 +60,5 @@ def test_topological_inertial_spin_through_the_nodes_equals_the_batch_run(tmp_pa
     assert prov["variant"]["neighbours"] == "topological"
     assert prov["variant"]["dynamics"] == "inertial_spin"
     status = [json.loads(msg_tools.decode_string(m.data))
-              for m in msg_tools.BagReader(bag).messages("/" + C.STATUS)]
+              for m in msg_tools.BagReader(bag).messages("/" + I.STATUS)]
     assert [e["applied_step"] for e in status if e["event"] == "command_applied"] == [5]
