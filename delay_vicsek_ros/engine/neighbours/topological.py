@@ -192,6 +192,18 @@ def _min_image(d, box, half, periodic):
 
 
 @njit(cache=True, inline="always")
+def _insert(d, j, p, da, ja):
+    """Put the key (da, ja) into the (d², index)-sorted d[:p+1], j[:p+1] whose slot p is free:
+    larger keys move one place down (ties broken by index)."""
+    while p > 0 and (d[p - 1] > da or (d[p - 1] == da and j[p - 1] > ja)):
+        d[p] = d[p - 1]
+        j[p] = j[p - 1]
+        p -= 1
+    d[p] = da
+    j[p] = ja
+
+
+@njit(cache=True, inline="always")
 def _scan_cell(i, xi, yi, c, start, order, sorted_xy, box, periodic, nb, best_d2, count, k):
     """Offer the particles of cell ``c`` to the sorted candidate list of particle i (row ``nb``
     of the neighbours array); returns the new candidate count."""
@@ -211,13 +223,7 @@ def _scan_cell(i, xi, yi, c, start, order, sorted_xy, box, periodic, nb, best_d2
         else:
             pos = count
             count += 1
-        # insertion: move larger (d², j) one place down
-        while pos > 0 and (best_d2[pos - 1] > d2 or (best_d2[pos - 1] == d2 and nb[pos - 1] > j)):
-            best_d2[pos] = best_d2[pos - 1]
-            nb[pos] = nb[pos - 1]
-            pos -= 1
-        best_d2[pos] = d2
-        nb[pos] = j
+        _insert(best_d2, nb, pos, d2, j)
     return count
 
 
@@ -410,24 +416,10 @@ def _sort_keys(c, k, d, j):
             ja = j[a]
             if da > d[7] or (da == d[7] and ja > j[7]):
                 continue
-            p = 7
-            while p > 0 and (d[p - 1] > da or (d[p - 1] == da and j[p - 1] > ja)):
-                d[p] = d[p - 1]
-                j[p] = j[p - 1]
-                p -= 1
-            d[p] = da
-            j[p] = ja
+            _insert(d, j, 7, da, ja)
         return
     for a in range(1, c):
-        da = d[a]
-        ja = j[a]
-        p = a
-        while p > 0 and (d[p - 1] > da or (d[p - 1] == da and j[p - 1] > ja)):
-            d[p] = d[p - 1]
-            j[p] = j[p - 1]
-            p -= 1
-        d[p] = da
-        j[p] = ja
+        _insert(d, j, a, d[a], j[a])
 
 
 @njit(cache=True, inline="always")
