@@ -56,7 +56,7 @@ from ...spec import Field, ParameterError, Spec
 from ..brute import inertial_spin_update_brute
 from ..normals import standard_normal_into
 from ..parts import DYNAMICS, DynamicsPart
-from .vicsek_kernel import SINCOS_RANGE, fast_sincos
+from .vicsek_kernel import SINCOS_RANGE, _wrap, advance_in_box, fast_sincos
 
 __all__ = ["inertial_spin_update", "InertialSpinDynamics", "InertialSpinOracle",
            "spin_coefficients", "FIELDS"]
@@ -155,14 +155,8 @@ def inertial_spin_update(cur_pos, cur_head, spin, sums, normal, driven, rotation
         ny *= inv
         oh[2 * i] = nx
         oh[2 * i + 1] = ny
-        x = cp[2 * i] + step * nx
-        y = cp[2 * i + 1] + step * ny
-        if periodic:
-            x = x - box if x >= box else x
-            x = x + box if x < 0.0 else x
-            y = y - box if y >= box else y
-            y = y + box if y < 0.0 else y
-            wide += 0 if (0.0 <= x) & (x < box) & (0.0 <= y) & (y < box) else 1
+        x, y, outside = advance_in_box(cp[2 * i], cp[2 * i + 1], step, nx, ny, box, periodic)
+        wide += outside
         op[2 * i] = x
         op[2 * i + 1] = y
     if wide:
@@ -187,11 +181,8 @@ def _second_pass(cur_pos, cur_head, spin, driven, rotation, step, dt, inertia, b
             out_pos[i, 1] = cur_pos[i, 1] + step * out_head[i, 1]
         if periodic:
             for d in range(2):
-                v = out_pos[i, d]
-                if not (0.0 <= v < box):
-                    v -= box * math.floor(v / box)
-                    v = v - box if v >= box else v
-                    out_pos[i, d] = v + box if v < 0.0 else v
+                if not (0.0 <= out_pos[i, d] < box):
+                    out_pos[i, d] = _wrap(out_pos[i, d], box)
 
 
 class InertialSpinDynamics:

@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["fast_sincos", "SINCOS_RANGE", "vicsek_update"]
+__all__ = ["fast_sincos", "SINCOS_RANGE", "vicsek_update", "advance_in_box"]
 
 
 @njit(cache=True, inline="always")
@@ -29,6 +29,23 @@ def _wrap(x, L):
     if x >= L:
         x -= L
     return x
+
+
+@njit(cache=True, inline="always")
+def advance_in_box(x, y, step, hx, hy, box, periodic):
+    """(x, y) + step (hx, hy), wrapped by one box side into [0, L) if periodic (branch-free, so
+    the callers' loops vectorize); returns (x, y, outside), outside = 1 if the position is still
+    outside the box (it moved by more than L: the caller wraps it fully with :func:`_wrap`)."""
+    x = x + step * hx
+    y = y + step * hy
+    outside = 0
+    if periodic:
+        x = x - box if x >= box else x
+        x = x + box if x < 0.0 else x
+        y = y - box if y >= box else y
+        y = y + box if y < 0.0 else y
+        outside = 0 if (0.0 <= x) & (x < box) & (0.0 <= y) & (y < box) else 1
+    return x, y, outside
 
 
 
@@ -126,14 +143,8 @@ def _update(cur_pos, cur_head, driven, speed, box, periodic, out_pos, out_head, 
         nhy = s * hx + c * hy
         oh[2 * i] = nhx
         oh[2 * i + 1] = nhy
-        x = cp[2 * i] + speed * nhx
-        y = cp[2 * i + 1] + speed * nhy
-        if periodic:
-            x = x - box if x >= box else x
-            x = x + box if x < 0.0 else x
-            y = y - box if y >= box else y
-            y = y + box if y < 0.0 else y
-            wide += 0 if (0.0 <= x) & (x < box) & (0.0 <= y) & (y < box) else 1
+        x, y, outside = advance_in_box(cp[2 * i], cp[2 * i + 1], speed, nhx, nhy, box, periodic)
+        wide += outside
         op[2 * i] = x
         op[2 * i + 1] = y
     if wide:
