@@ -12,42 +12,24 @@ only), and writes benchmarks/results/engine_vs_previous.json.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import os
-import subprocess
-import sys
 import tempfile
 import time
 
 import numpy as np
+from _previous import git_source, load_module, straight_ring
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
 KERNEL = "delay_vicsek_ros/engine/kernel.py"
-
-
-def _load(source: str, name: str, tmp: str):
-    path = os.path.join(tmp, name + ".py")
-    with open(path, "w") as fh:
-        fh.write(source.replace("cache=True", "cache=False"))
-    spec = importlib.util.spec_from_file_location(name, path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def compare(old, new, n: int, rounds: int) -> dict:
     tau, depth, L = 5, 6, (n / 4.0) ** 0.5
     cap = max(4 * n, 1024)
-    pos0 = np.random.default_rng(1).random((n, 2)) * L
 
-    def state():
-        rp, rh = np.empty((depth, n, 2)), np.empty((depth, n, 2))
-        for s in range(depth):       # straight motion along +x before t = 0
-            rp[s] = (pos0 + 0.5 * np.array([s - tau, 0.0])) % L
-            rh[s] = (1.0, 0.0)
-        return rp, rh
+    def state():                     # straight motion along +x before t = 0
+        return straight_ring(n, tau, L)
 
     from delay_vicsek_ros.engine.workspace import make_workspace
 
@@ -97,17 +79,13 @@ def main() -> None:
     ap.add_argument("--rev", default="1a87ae5", help="git revision of the previous kernel")
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
-    try:
-        old_src = subprocess.run(["git", "show", f"{args.rev}:{KERNEL}"], cwd=ROOT, check=True,
-                                 capture_output=True, text=True).stdout
-    except (OSError, subprocess.CalledProcessError) as exc:
-        sys.exit(f"cannot read {KERNEL} at {args.rev} from git: {exc}")
+    old_src = git_source(args.rev, KERNEL)
     from delay_vicsek_ros.engine import kernel as new   # (the package's, with its parts)
     out = {"benchmark": "step kernel vs the previous one, ns per particle-step, periodic, "
                         "rho0=4, tau=5, eta=0.1, 1 thread, alternating rounds",
            "previous_rev": args.rev, "date": time.strftime("%Y-%m-%d"), "results": {}}
     with tempfile.TemporaryDirectory() as tmp:
-        old = _load(old_src, "kernel_previous", tmp)
+        old = load_module(old_src, "kernel_previous", tmp)
         for n in (1_000, 10_000):
             r = compare(old, new, n, 4 if args.quick else 16)
             out["results"][str(n)] = r

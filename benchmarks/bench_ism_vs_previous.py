@@ -25,42 +25,27 @@ Writes benchmarks/results/ism_vs_previous.json (not with --quick).
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import os
 import platform
-import subprocess
-import sys
 import tempfile
 import time
 
 import numpy as np
+from _previous import git_source, load_module
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
 MODULE = "delay_vicsek_ros/engine/dynamics/inertial_spin.py"
 
 
 def load_previous(rev: str, tmp: str):
     """The module at ``rev`` as ``delay_vicsek_ros.engine.dynamics._ism_previous`` (its relative
     imports resolve in the package), without the registration and numba's cache."""
-    try:
-        src = subprocess.run(["git", "show", f"{rev}:{MODULE}"], cwd=ROOT, check=True,
-                             capture_output=True, text=True).stdout
-    except (OSError, subprocess.CalledProcessError) as exc:
-        sys.exit(f"cannot read {MODULE} at {rev} from git: {exc}")
-    src = src[:src.index("\nDYNAMICS.register(")].replace("cache=True", "cache=False")
-    path = os.path.join(tmp, "_ism_previous.py")
-    with open(path, "w") as fh:
-        fh.write(src)
+    src = git_source(rev, MODULE)
     import delay_vicsek_ros.engine.dynamics  # noqa: F401  (the parent package)
 
-    name = "delay_vicsek_ros.engine.dynamics._ism_previous"
-    spec = importlib.util.spec_from_file_location(name, path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return load_module(src[:src.index("\nDYNAMICS.register(")],
+                       "delay_vicsek_ros.engine.dynamics._ism_previous", tmp)
 
 
 def _params(n, **kw):

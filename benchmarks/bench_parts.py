@@ -24,30 +24,17 @@ Writes benchmarks/results/parts.json (not with --quick).
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import os
 import platform
-import subprocess
-import sys
 import tempfile
 import time
 
 import numpy as np
+from _previous import git_source, load_module, short_rev, straight_ring
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
 KERNEL = "delay_vicsek_ros/engine/kernel.py"
-
-
-def _load(source: str, name: str, tmp: str):
-    path = os.path.join(tmp, name + ".py")
-    with open(path, "w") as fh:
-        fh.write(source.replace("cache=True", "cache=False"))
-    spec = importlib.util.spec_from_file_location(name, path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def paper_vs_main(old, n: int, rounds: int, steps: int) -> dict:
@@ -56,14 +43,9 @@ def paper_vs_main(old, n: int, rounds: int, steps: int) -> dict:
 
     tau, depth, L = 5, 6, (n / 4.0) ** 0.5
     cap = max(4 * n, 64)
-    pos0 = np.random.default_rng(1).random((n, 2)) * L
 
-    def state():
-        rp, rh = np.empty((depth, n, 2)), np.empty((depth, n, 2))
-        for s in range(depth):       # straight motion along +x before t = 0
-            rp[s] = (pos0 + 0.5 * np.array([s - tau, 0.0])) % L
-            rh[s] = (1.0, 0.0)
-        return rp, rh
+    def state():                     # straight motion along +x before t = 0
+        return straight_ring(n, tau, L)
 
     runs = {"main": dict(st=state(), t=tau, rng=np.random.default_rng(2), w=old.workspace(n, cap)),
             "current": dict(st=state(), t=tau, rng=np.random.default_rng(2),
@@ -163,18 +145,12 @@ def main() -> None:
     ap.add_argument("--rev", default="main", help="git revision of main's kernel")
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
-    try:
-        old_src = subprocess.run(["git", "show", f"{args.rev}:{KERNEL}"], cwd=ROOT, check=True,
-                                 capture_output=True, text=True).stdout
-        rev = subprocess.run(["git", "rev-parse", "--short", args.rev], cwd=ROOT, check=True,
-                             capture_output=True, text=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError) as exc:
-        sys.exit(f"cannot read {KERNEL} at {args.rev} from git: {exc}")
+    old_src, rev = git_source(args.rev, KERNEL), short_rev(args.rev)
     n = 10_000
     rounds = 20 if args.quick else 300
     load0 = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
-        old = _load(old_src, "kernel_main", tmp)
+        old = load_module(old_src, "kernel_main", tmp)
         paper = paper_vs_main(old, n, rounds, 1)
     print(f"paper path at N = 1e4: main {paper['main_best_ns']} ns (median "
           f"{paper['main_median_ns']}), current {paper['current_best_ns']} ns (median "

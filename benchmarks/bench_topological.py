@@ -19,36 +19,24 @@ topological_noise<η>.json; nothing with --quick). Exits with status 1 if any ro
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import os
 import platform
-import subprocess
-import sys
 import tempfile
 import time
 
 import numpy as np
+from _previous import git_source, load_module
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
 MODULE = "delay_vicsek_ros/engine/neighbours/topological.py"
 
 
 def load_previous(rev: str, tmp: str):
     """The kernel part of ``MODULE`` at ``rev`` (its registration and package imports cut)."""
-    src = subprocess.run(["git", "-C", ROOT, "show", f"{rev}:{MODULE}"], check=True,
-                         capture_output=True, text=True).stdout
-    src = src.split("# " + "-" * 75 + " registration")[0]
+    src = git_source(rev, MODULE).split("# " + "-" * 75 + " registration")[0]
     lines = [ln for ln in src.splitlines() if not ln.startswith("from ..")]
-    path = os.path.join(tmp, "topological_previous.py")
-    with open(path, "w") as fh:
-        fh.write("\n".join(lines).replace("cache=True", "cache=False"))
-    spec = importlib.util.spec_from_file_location("topological_previous", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return load_module("\n".join(lines), "topological_previous", tmp)
 
 
 def _sim(n, noise, **kw):
