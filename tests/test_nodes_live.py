@@ -174,8 +174,10 @@ def test_two_namespaced_flocks_share_a_domain_one_on_sim_time(tmp_path):
 
 # ============================================= user inputs, reset during recording, analyze
 ONCE = textwrap.dedent('''
-    # what `ros2 topic pub --once TOPIC std_msgs/msg/Float64 "{data: X}"` does: default QoS
-    # (reliable, volatile, depth 10), publish as soon as one subscription matches, linger 0.1 s
+    # what `ros2 topic pub --once --keep-alive 1 TOPIC std_msgs/msg/Float64 "{data: X}"` does:
+    # default QoS (reliable, volatile, depth 10), publish as soon as one subscription matches,
+    # linger 1 s (the CLI's default 0.1 s can end the process before the writer delivered on a
+    # loaded machine: docs/ros-interface.md)
     import sys, time
     import rclpy
     from std_msgs.msg import Float64
@@ -186,7 +188,7 @@ ONCE = textwrap.dedent('''
     while pub.get_subscription_count() < 1 and time.monotonic() < end:
         time.sleep(0.01)
     pub.publish(Float64(data=float(sys.argv[2])))
-    time.sleep(0.1)
+    time.sleep(1.0)
     node.destroy_node()
     rclpy.try_shutdown()
 ''')
@@ -516,8 +518,17 @@ def test_fuzz_every_subscribed_topic_of_every_node(tmp_path):
     assert last.stamp_ns == p.stamp_ns(p.steps)
     assert last.xyz[1] == pytest.approx(p.bias_strength, rel=1e-12)
     assert last.xyz[0] == pytest.approx(offline, rel=1e-9)
-    assert any(e["event"] == "message_rejected" for e in ev if e["node"] == "analyzer")
-    assert any(e["event"] == "command_rejected" for e in ev if e["node"] == "simulator")
+    # the rejections: flock/status is keep-last, so a recorder behind the flood may drop some
+    # of them (on a loaded machine all); the closing events count every one, as the logs do
+    finished = [e for e in ev if e["node"] == "simulator" and e["event"] == "finished"][-1]
+    for node, event, closing in (("analyzer", "message_rejected", summary),
+                                 ("simulator", "command_rejected", finished)):
+        counted = closing["warnings"].get(event, 0)
+        recorded = sum(e["event"] == event for e in ev if e["node"] == node)
+        assert counted >= 1 and recorded <= counted, (node, event, counted, recorded)
+    log = (tmp_path / "logs" / "analyzer.log").read_text(errors="replace")
+    logged = log.count('"event": "message_rejected"')
+    assert summary["warnings"]["message_rejected"] == logged
 
 
 # ========================================================================= recorder failure

@@ -236,6 +236,7 @@ class AnalyzerNode(FlockNode):
 
         self.ack.flush()
         self.status.event("summary", frames=self.frames, missed=self.stream.missed_total,
+                          warnings=self.status.warnings(),
                           **{k: (None if isinstance(x, float) and math.isnan(x) else x)
                              for k, x in self.last_values().items()})
         t_end = time.monotonic() + 2.0     # at most 2 s in all

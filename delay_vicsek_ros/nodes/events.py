@@ -3,6 +3,7 @@ acks of the frame consumers on ``flock/ack`` (formats in :mod:`.protocol`)."""
 from __future__ import annotations
 
 import json
+from collections import Counter
 from typing import Any
 
 from .interface import ACK, STATUS, qos
@@ -40,7 +41,13 @@ def _short(obj: Any) -> Any:
 class Status:
     """Publishes JSON events on flock/status: {"node": ..., "event": ..., "run_id": ...,
     ...fields}; also logged (warnings for rejections). ``run_id`` is the run the node follows
-    ("" before it knows one); set :attr:`run_id` to change it."""
+    ("" before it knows one); set :attr:`run_id` to change it.
+
+    Every event is also counted: :meth:`warnings` gives the counts of the warning events since
+    the node started, which the nodes' closing events (the simulator's ``finished``, the
+    analyzer's ``summary``) carry. flock/status is keep-last: a subscriber flooded with events
+    (a recorder behind a hostile publisher) may drop some, but the closing event's counts
+    are complete, and every event is in the node's log."""
 
     WARN = {"command_rejected", "command_late", "missed_frames", "consumer_lost", "error",
             "frame_rejected", "dropped", "message_rejected", "ignored", "recording_failed"}
@@ -50,6 +57,7 @@ class Status:
 
         self._node = node
         self.run_id = ""
+        self.counts: Counter[str] = Counter()
         self._pub = node.create_publisher(String, STATUS, _node_qos(node, "events"))
 
     @property
@@ -59,6 +67,7 @@ class Status:
     def event(self, event: str, **fields: Any) -> dict:
         import msg_tools
 
+        self.counts[event] += 1
         body = {"node": self._node.get_name(), "event": event, "run_id": self.run_id, **fields}
         text = json.dumps(body, sort_keys=True, default=_json_default)
         try:
@@ -73,6 +82,10 @@ class Status:
         else:
             log.info(text)
         return body
+
+    def warnings(self) -> dict[str, int]:
+        """{warning event: how many times this node published it} (sorted by name)."""
+        return {e: n for e, n in sorted(self.counts.items()) if e in self.WARN}
 
 
 class FrameAck:

@@ -362,7 +362,8 @@ class SimulatorNode(FlockNode):
         self._state = "finished"
         self._t_finished = time.monotonic()
         self.status.event("finished", step=self._published_through, frames=self._run_frames,
-                          wall_s=round(wall, 4), fps=round(self._fps(), 2))
+                          wall_s=round(wall, 4), fps=round(self._fps(), 2),
+                          warnings=self.status.warnings())
 
     # ------------------------------------------------------------------ services
     def _srv_start(self, request, response):
