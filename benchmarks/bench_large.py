@@ -76,8 +76,8 @@ def compare(sizes, rounds: int) -> dict:
 
 #: (N, re-sort every, steps) of the per-phase breakdown
 PHASE_RUNS = ((10_000, 0, 400), (10_000, EVERY, 400), (1_000_000, EVERY, 100))
-PHASES = ("noise draw", "noise to storage", "re-sort (amortised)", "cell sort", "pair sums",
-          "rotations", "gather", "update")
+PHASES = ("noise draw", "re-sort (amortised)", "cell sort", "pair sums", "rotations", "gather",
+          "update")
 
 
 def phases(n: int, every: int, steps: int) -> dict:
@@ -87,10 +87,17 @@ def phases(n: int, every: int, steps: int) -> dict:
     Simulation (re-sorted every ``every`` steps, or not if 0). Checked: the replayed ring equals
     that of a Simulation advanced by the same steps, bit for bit. Returns ns per particle-step
     per phase (the median over the steps: other processes' bursts; the re-sort, once every
-    ``every`` steps, as its mean) and their total."""
+    ``every`` steps, as its mean) and their total.
+
+    The two pipelines: storage = public order (``every`` = 0): numpy's draws, the pair sums into
+    ``Q``, the rotations, the gather, the update (:func:`..kernel.step_cells`). Cell order: the
+    draws computed in storage order (:mod:`..engine.pcg64`), the sorted rows written with
+    streaming stores and the rotations inside the update (:func:`..cell_order._step`):
+    "rotations" is 0 there, "update" is the fused pass."""
     from delay_vicsek_ros import Simulation
     from delay_vicsek_ros.engine import cell_order as co
-    from delay_vicsek_ros.engine.dynamics.vicsek_kernel import _rotations, _update
+    from delay_vicsek_ros.engine import pcg64
+    from delay_vicsek_ros.engine.dynamics.vicsek_kernel import _rotations, _update, rotate_update
     from delay_vicsek_ros.engine.kernel import cell_grid
     from delay_vicsek_ros.engine.neighbours.metric_simd import (_gather, _pair_sums_host,
                                                                 _sort_into_cells)
@@ -102,8 +109,8 @@ def phases(n: int, every: int, steps: int) -> dict:
     st, ws, o = sim.state, sim._work, sim._order
     rp, rh, depth = st.positions_history, st.headings_history, st.depth
     ctl = sim.controls
-    driven, rotation = (ctl.driven, ctl.rotation) if o is None else (o.driven, o.rotation)
-    u, us = np.empty(n), np.empty(n)
+    u = np.empty(n)
+    stream = n >= co.STREAM_MIN_PARTICLES
     spent = {k: [] for k in PHASES}
 
     def timed(name, fn, *args):
@@ -118,25 +125,38 @@ def phases(n: int, every: int, steps: int) -> dict:
         if t == t0 + warm:
             spent = {k: [] for k in PHASES}
         c, d = t % depth, (t + 1) % depth
-        timed("noise draw", sim._noise_rng.random, None, np.float64, u)
-        if o is not None:
-            if t % every == 0:
-                timed("re-sort (amortised)", co._resort, rp, rh, c, ws, o.order, o.perm, o.tmp)
-                co._to_storage(o.order, ctl.driven, ctl.rotation, o.driven, o.rotation)
-            timed("noise to storage", co.noise_to_storage, u, o.order, us)
-        else:
-            us[:] = u
         dp, dh = rp[d], rh[d]
         x0, y0, side, nx, ny = cell_grid(dp, ws.radius, ws.box, ws.periodic, ws.cap)
+        if o is None:
+            timed("noise draw", sim._noise_rng.random, None, np.float64, u)
+            sort = timed("cell sort", _sort_into_cells, dp, dh, x0, y0, side, nx, ny,
+                         ws.periodic, ws.box, ws.slot, ws.cur, ws.start, ws.P)
+            timed("pair sums", _pair_sums_host, dp, dh, ws.radius, ws.box, ws.periodic,
+                  ws.cap, ws.slot, ws.cur, ws.start, ws.P, ws.Q)
+            spent["pair sums"][-1] -= sort
+            timed("rotations", _rotations, u, sim.noise_amplitude, ctl.driven, ctl.rotation,
+                  ws.C, ws.S)
+            timed("gather", _gather, ws.slot, ws.Q, ws.G)
+            timed("update", _update, rp[c], rh[c], ctl.driven, p.speed, ws.box, ws.periodic,
+                  dp, dh, ws.G, ws.C, ws.S)
+            continue
+        if t % every == 0:
+            timed("re-sort (amortised)", co._resort, rp, rh, c, ws, o.order, o.perm, o.tmp)
+            co._to_storage(o.order, ctl.driven, ctl.rotation, o.driven, o.rotation)
+            x0, y0, side, nx, ny = cell_grid(dp, ws.radius, ws.box, ws.periodic, ws.cap)
+        s_int, j = pcg64.state_of(sim._noise_rng)[0], o.jumps
+        timed("noise draw", pcg64.draws, o.order, j.low, j.high, j.bases,
+              np.uint64(s_int & 0xFFFFFFFFFFFFFFFF), np.uint64(s_int >> 64), o.noise)
+        sim._noise_rng.bit_generator.advance(n)
         sort = timed("cell sort", _sort_into_cells, dp, dh, x0, y0, side, nx, ny, ws.periodic,
-                     ws.box, ws.slot, ws.cur, ws.start, ws.P)
+                     ws.box, ws.slot, ws.cur, ws.start, ws.P, stream)
         timed("pair sums", _pair_sums_host, dp, dh, ws.radius, ws.box, ws.periodic, ws.cap,
-              ws.slot, ws.cur, ws.start, ws.P, ws.Q)
+              ws.slot, ws.cur, ws.start, ws.P, ws.Q, stream)
         spent["pair sums"][-1] -= sort
-        timed("rotations", _rotations, us, sim.noise_amplitude, driven, rotation, ws.C, ws.S)
+        spent["rotations"].append(0.0)
         timed("gather", _gather, ws.slot, ws.Q, ws.G)
-        timed("update", _update, rp[c], rh[c], driven, p.speed, ws.box, ws.periodic, dp, dh,
-              ws.G, ws.C, ws.S)
+        timed("update", rotate_update, rp[c], rh[c], o.noise, sim.noise_amplitude, o.driven,
+              o.rotation, p.speed, ws.box, ws.periodic, dp, dh, ws.G)
     ref.advance(warm + steps)
     if not (np.array_equal(ref.state.positions_history, rp)
             and np.array_equal(ref.state.headings_history, rh)):

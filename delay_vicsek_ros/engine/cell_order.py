@@ -9,8 +9,10 @@ schedule depends on t only, not on how the steps are batched — the particles a
 counting-sorted by the kernel's cell (column x-major, row y-minor, ROW_SPLIT rows per cell) of
 r(t), and every slot of the ring buffer is permuted alike. ``order[q]`` is the public index of the
 particle stored in row q; the public order (positions, headings, leader indices, commands,
-trajectories, bags, the noise stream: drawn in public order and permuted, u_s[q] = u[order[q]])
-is unchanged. The dynamics is elementwise and the grid depends only on the set of positions, so
+trajectories, bags, the noise stream) is unchanged. The noise stream is numpy's, drawn in public
+order: particle i gets the i-th ``Generator.random()`` of the step. Row q gets that number
+computed out of order from the generator's state (:mod:`.pcg64`), so no step reads the N draws
+at random. The dynamics is elementwise and the grid depends only on the set of positions, so
 the one thing the storage order changes is the order in which a particle's neighbours are summed
 (increasing storage index within a cell): the bits move, within rounding (docs/large-flocks.md).
 """
@@ -19,17 +21,24 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .kernel import step_cells
-from .neighbours.metric_simd import ROW_SPLIT, _cell_of, cell_grid, grid_cells
+from . import pcg64
+from .dynamics.vicsek_kernel import rotate_update
+from .neighbours.metric_simd import (LANES, _gather, _pair_sums, cell_grid, cell_key,
+                                     cell_key_grid, grid_cells)
 
-__all__ = ["RESORT_EVERY", "RESORT_MIN_PARTICLES", "default_resort_every", "CellOrder",
-           "run_cells_ordered", "noise_to_storage"]
+__all__ = ["RESORT_EVERY", "RESORT_MIN_PARTICLES", "STREAM_MIN_PARTICLES",
+           "default_resort_every", "CellOrder", "run_cells_ordered"]
 
 #: default steps between two re-sorts (when engaged)
 RESORT_EVERY = 50
 #: the re-sort engages by default from this many particles on (smaller flocks fit the caches;
 #: every scenario and figure of the paper, N <= 10³, keeps its bits)
 RESORT_MIN_PARTICLES = 100_000
+
+
+#: the cell sort writes its rows with streaming stores from this many particles on (its rows
+#: then outgrow the caches: 32 bytes a particle)
+STREAM_MIN_PARTICLES = 100_000
 
 
 def default_resort_every(n_particles: int) -> int:
@@ -40,10 +49,14 @@ def default_resort_every(n_particles: int) -> int:
 
 class CellOrder:
     """The storage order of one run and its scratch: ``order`` (N,) int32 (storage row -> public
-    index), the storage-order control arrays and noise, and a (N,2) buffer for the permutation."""
+    index), the storage-order control arrays and noise, a (N,2) buffer for the permutation, and
+    the jump tables that draw the noise of particle ``order[q]`` in row q
+    (:class:`.pcg64.JumpTables` of the generator with increment ``inc``,
+    :func:`.pcg64.state_of`)."""
 
-    def __init__(self, n: int, every: int):
+    def __init__(self, n: int, every: int, inc: int):
         self.every = int(every)
+        self.inc = int(inc)
         self.order = np.arange(n, dtype=np.int32)
         self.perm = np.empty(n, np.int32)
         self.tmp = np.empty((n, 2))
@@ -51,10 +64,15 @@ class CellOrder:
         self.driven = np.zeros(n, np.bool_)
         self.rotation = np.zeros(n)
         self.stale = True    # driven/rotation must be permuted anew (commands, new copy)
+        self.jumps = pcg64.JumpTables(n, self.inc)
 
     def copy(self) -> "CellOrder":
-        new = CellOrder(len(self.order), self.every)
-        new.order[:] = self.order
+        new = object.__new__(CellOrder)
+        new.__dict__.update({k: (v.copy() if isinstance(v, np.ndarray) else v)
+                             for k, v in self.__dict__.items()})
+        new.jumps = pcg64.JumpTables.__new__(pcg64.JumpTables)
+        new.jumps.__dict__.update(self.jumps.__dict__, bases=self.jumps.bases.copy())
+        new.stale = True
         return new
 
 
@@ -69,17 +87,13 @@ def _resort(pos_ring, head_ring, c, ws, order, perm, tmp):
     need = grid_cells(nx, ny)
     if need > ws.start.shape[0]:
         return need
-    g = ROW_SPLIT
-    nyr = ny * g
-    ey = nyr + 2 * g
-    ncell = (nx + 2) * ey
-    invx = 1.0 / side
-    invy = g / side
+    grid = cell_key_grid(x0, y0, side, nx, ny)
+    ncell = (nx + 2) * grid[6]
     key, start = ws.slot, ws.start
     for k in range(ncell + 1):
         start[k] = 0
     for q in range(n):
-        key[q] = _cell_of(pos[q, 0], pos[q, 1], x0, y0, invx, invy, nx, nyr, ey, g)
+        key[q] = cell_key(pos[q, 0], pos[q, 1], grid)
         start[key[q] + 1] += 1
     for k in range(ncell):
         start[k + 1] += start[k]
@@ -109,28 +123,46 @@ def _to_storage(order, driven, rotation, driven_s, rotation_s):
 
 
 @njit(cache=True)
-def noise_to_storage(noise_u, order, noise_s):
-    """noise_s[q] = noise_u[order[q]]: one step's public-order draws (N,) in storage order (a
-    random read per particle: ≈ 5 ns at N = 10⁶, benchmarks/bench_large.py --phases)."""
-    for q in range(order.shape[0]):
-        noise_s[q] = noise_u[order[q]]
+def _step(cur_pos, cur_head, del_pos, del_head, noise_s, eta, driven_s, rotation_s, speed,
+          out_pos, out_head, ws):
+    """:func:`..kernel.step_cells` with the same numbers and less memory traffic, for the large
+    flocks: the sorted rows are written with streaming stores from STREAM_MIN_PARTICLES on (no
+    read of their cache lines first: ``streaming``,
+    :func:`..neighbours.metric_simd._sort_into_cells`) and the rotations
+    are made in the update's loop (:func:`..dynamics.vicsek_kernel.rotate_update`: no ``C``,
+    ``S`` arrays). Same contract and return value as step_cells."""
+    need = _pair_sums(del_pos, del_head, ws.radius, ws.box, ws.periodic, ws.cap, ws.slot,
+                      ws.cur, ws.start, ws.P, ws.Q, LANES,
+                      del_pos.shape[0] >= STREAM_MIN_PARTICLES)
+    if need:
+        return need
+    _gather(ws.slot, ws.Q, ws.G)
+    rotate_update(cur_pos, cur_head, noise_s, eta, driven_s, rotation_s, speed, ws.box,
+                  ws.periodic, out_pos, out_head, ws.G)
+    return 0
 
 
 @njit(cache=True, nogil=True)   # releases the GIL: batch.record_run stays interruptible
-def run_cells_ordered(pos_ring, head_ring, t0, noise_u, eta, driven, rotation, speed, spare_pos,
-                      spare_head, ws, every, order, perm, tmp, noise_s, driven_s, rotation_s,
-                      stale):
+def run_cells_ordered(pos_ring, head_ring, t0, steps, noise_state, eta, driven, rotation, speed,
+                      spare_pos, spare_head, ws, every, order, perm, tmp, noise_s, driven_s,
+                      rotation_s, stale, low, high, bases, step_jump):
     """:func:`..kernel.run_cells` on a ring stored in cell order, re-sorted at the steps t with
-    t % every == 0 (every >= 1). ``noise_u`` (K, N), ``driven``, ``rotation`` (N,) are in public
-    order; ``order`` (N,) int32 is updated by the re-sorts; ``perm``, ``tmp``, ``noise_s`` are
-    scratch and ``driven_s``, ``rotation_s`` the storage-order controls (:class:`CellOrder`),
-    permuted anew here if ``stale`` (the public ones changed) and after every re-sort.
-    Returns (steps done, 0) or (k, cells needed) as run_cells does (a re-sort repeated at step k
-    on the next call is the identity: the storage is already in that order)."""
+    t % every == 0 (every >= 1), for ``steps`` steps from t0. The noise: each step's N draws of
+    the PCG64 generator whose state is ``noise_state`` ((2,) uint64, lo and hi; advanced by N
+    draws after every step done), computed in storage order from the jump tables ``low``,
+    ``high`` (scratch ``bases``; ``step_jump``: the jump of N draws; :class:`.pcg64.JumpTables`);
+    each step by :func:`_step`.
+    ``driven``, ``rotation`` (N,)
+    are in public order; ``order`` (N,) int32 is updated by the re-sorts; ``perm``, ``tmp``,
+    ``noise_s`` are scratch and ``driven_s``, ``rotation_s`` the storage-order controls
+    (:class:`CellOrder`), permuted anew here if ``stale`` (the public ones changed) and after
+    every re-sort. Returns (steps done, 0) or (k, cells needed) as run_cells does (a re-sort
+    repeated at step k on the next call is the identity: the storage is already in that
+    order)."""
     depth = pos_ring.shape[0]
     if stale:
         _to_storage(order, driven, rotation, driven_s, rotation_s)
-    for k in range(noise_u.shape[0]):
+    for k in range(steps):
         t = t0 + k
         c = t % depth
         o = (t + 1) % depth
@@ -139,17 +171,20 @@ def run_cells_ordered(pos_ring, head_ring, t0, noise_u, eta, driven, rotation, s
             if need:
                 return k, need
             _to_storage(order, driven, rotation, driven_s, rotation_s)
-        noise_to_storage(noise_u[k], order, noise_s)
+        pcg64.draws(order, low, high, bases, noise_state[0], noise_state[1], noise_s)
         if depth == 1:
-            need = step_cells(pos_ring[c], head_ring[c], pos_ring[o], head_ring[o], noise_s,
-                              eta, driven_s, rotation_s, speed, spare_pos, spare_head, ws)
+            need = _step(pos_ring[c], head_ring[c], pos_ring[o], head_ring[o], noise_s, eta,
+                         driven_s, rotation_s, speed, spare_pos, spare_head, ws)
             if need:
                 return k, need
             pos_ring[o, :, :] = spare_pos
             head_ring[o, :, :] = spare_head
         else:
-            need = step_cells(pos_ring[c], head_ring[c], pos_ring[o], head_ring[o], noise_s,
-                              eta, driven_s, rotation_s, speed, pos_ring[o], head_ring[o], ws)
+            need = _step(pos_ring[c], head_ring[c], pos_ring[o], head_ring[o], noise_s, eta,
+                         driven_s, rotation_s, speed, pos_ring[o], head_ring[o], ws)
             if need:
                 return k, need
-    return noise_u.shape[0], 0
+        noise_state[0], noise_state[1] = pcg64.advance_state(
+            noise_state[0], noise_state[1], step_jump[0], step_jump[1], step_jump[2],
+            step_jump[3])
+    return steps, 0

@@ -28,6 +28,7 @@ import numpy as np
 
 from ..params import SimParams
 from .brute import step_brute
+from . import pcg64
 from .cell_order import CellOrder, default_resort_every, run_cells_ordered
 from .composed import ComposedModel, is_paper_path
 from .initial import choose_leaders, initial_configuration, straight_history
@@ -255,7 +256,7 @@ class Simulation:
         self._noise_amplitude = p.noise
         every = (default_resort_every(p.n_particles) if self._resort_request is None
                  else int(self._resort_request))
-        self._order = (CellOrder(p.n_particles, every)
+        self._order = (CellOrder(p.n_particles, every, pcg64.state_of(self._noise_rng)[1])
                        if every > 0 and self.backend == "cells" and self.model is None else None)
         if self._order is not None:
             self.state = replace(self.state, order=self._order.order)
@@ -343,20 +344,34 @@ class Simulation:
         t, done, k = st.step, 0, u.shape[0]
         rp, rh = st.positions_history, st.headings_history
         while done < k:
-            if self._order is None:
-                n_done, need = run_cells(rp, rh, t + done, u[done:], self._noise_amplitude,
-                                         self.controls.driven, self.controls.rotation, p.speed,
-                                         self._spare[0], self._spare[1], self._work)
-            else:
-                o = self._order
-                n_done, need = run_cells_ordered(
-                    rp, rh, t + done, u[done:], self._noise_amplitude, self.controls.driven,
-                    self.controls.rotation, p.speed, self._spare[0], self._spare[1], self._work,
-                    o.every, o.order, o.perm, o.tmp, o.noise, o.driven, o.rotation, o.stale)
-                o.stale = False
+            n_done, need = run_cells(rp, rh, t + done, u[done:], self._noise_amplitude,
+                                     self.controls.driven, self.controls.rotation, p.speed,
+                                     self._spare[0], self._spare[1], self._work)
             done += n_done
             if need:
                 self._grow(need)
+        self.state = _at_step(t + k, rp, rh)
+
+    def _run_ordered(self, k: int) -> None:
+        """The steps t .. t+k-1 of the fast path on the cell-order storage: the noise computed in
+        storage order from the generator's state, which then moves on by k N draws, as drawing
+        them would leave it."""
+        p, st, o = self.params, self.state, self._order
+        t, done = st.step, 0
+        rp, rh = st.positions_history, st.headings_history
+        state = pcg64.state_of(self._noise_rng)[0]
+        noise_state = np.array([state & 0xFFFFFFFFFFFFFFFF, state >> 64], np.uint64)
+        while done < k:
+            n_done, need = run_cells_ordered(
+                rp, rh, t + done, k - done, noise_state, self._noise_amplitude,
+                self.controls.driven, self.controls.rotation, p.speed, self._spare[0],
+                self._spare[1], self._work, o.every, o.order, o.perm, o.tmp, o.noise, o.driven,
+                o.rotation, o.stale, o.jumps.low, o.jumps.high, o.jumps.bases, o.jumps.step)
+            o.stale = False
+            done += n_done
+            if need:
+                self._grow(need)
+        pcg64.set_state(self._noise_rng, int(noise_state[1]) << 64 | int(noise_state[0]))
         self.state = _at_step(t + k, rp, rh, st.order)
 
     @property
@@ -427,12 +442,12 @@ class Simulation:
         t = st.step
         cur = t % depth
         old = (t + 1) % depth            # slot of r(t-τ); overwritten by r(t+1)
+        if self._order is not None:
+            self._run_ordered(1)
+            return done
         # ξ = η (2u − 1): the same draws as uniform(-1, 1) * η; (1, N): one step's draws
         u = self._noise_rng.random(out=self._noise_u)
         rp, rh = st.positions_history, st.headings_history
-        if self._order is not None:
-            self._run_cells(u)
-            return done
         if self.backend == "cells":
             # one step_cells through the flat entry point (a Workspace argument costs ≈ 1 µs
             # a call to type); τ = 0 writes through the spare arrays, as step_cells needs
@@ -495,22 +510,24 @@ class Simulation:
             k = min(steps, max(1, self._BATCH // n))
             if self._pending:                       # stop where the next command is due
                 k = min(k, self._pending[0].step - t)
+            if self._order is not None:    # the noise computed in storage order (no draws)
+                steps -= k
+                self._run_ordered(k)
+                continue
             if self._noise_batch is None:   # (drawing into fresh pages costs ~7 ns a number)
                 self._noise_batch = np.empty((max(1, self._BATCH // n), n))
             u = self._noise_rng.random(out=self._noise_batch[:k])
             steps -= k
-            if self._order is None:   # the common case in one call (small flocks: per-call cost)
-                st = self.state
-                n_done, need = run_cells_flat(st.positions_history, st.headings_history, t, u,
-                                              self._noise_amplitude, self.controls.driven,
-                                              self.controls.rotation, p.speed, self._spare[0],
-                                              self._spare[1], *self._work)
-                self.state = _at_step(t + n_done, st.positions_history, st.headings_history)
-                if not need:
-                    continue
-                self._grow(need)      # an open flock outgrew the grid: the rest as below
-                u = u[n_done:]
-            self._run_cells(u)
+            st = self.state   # in one call (small flocks: the per-call cost dominates)
+            n_done, need = run_cells_flat(st.positions_history, st.headings_history, t, u,
+                                          self._noise_amplitude, self.controls.driven,
+                                          self.controls.rotation, p.speed, self._spare[0],
+                                          self._spare[1], *self._work)
+            self.state = _at_step(t + n_done, st.positions_history, st.headings_history)
+            if not need:
+                continue
+            self._grow(need)      # an open flock outgrew the grid: the rest as below
+            self._run_cells(u[n_done:])
 
     def iterate(self, steps: int, every: int = 1, *, include_initial: bool = True
                 ) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:

@@ -12,7 +12,7 @@ import numpy as np
 
 from .neighbours.metric_simd import MAX_LANES, ROW_SPLIT
 
-__all__ = ["Workspace", "make_workspace", "cells_bound", "grow_cells"]
+__all__ = ["Workspace", "make_workspace", "cells_bound", "grow_cells", "aligned_zeros"]
 
 
 class Workspace(NamedTuple):
@@ -25,7 +25,7 @@ class Workspace(NamedTuple):
     times, ghost layer included); the simulation sizes them from its actual grid (a periodic
     box's grid is fixed, an open flock's grows: :func:`grow_cells`), not for the worst grid.
     P (rows, 4) : sorted (x, y, vx, vy) rows; rows = 4N (each particle and at most three periodic
-    copies) + padding for the SIMD lanes.      Q (rows, 2) : pair sums per row of ``P``.
+    copies) + padding for the SIMD lanes; 64-byte aligned.      Q (rows, 2) : pair sums per row of ``P``.
     G (N, 2) : the neighbour term per particle.      C, S (N,) : cos, sin of the rotations.
     """
 
@@ -63,8 +63,17 @@ def make_workspace(n: int, cap: int, radius: float = 1.0, box: float = 1.0,
     rows = 4 * n + 2 * MAX_LANES
     return Workspace(float(radius), float(box), bool(periodic), cap,
                      np.zeros(n, np.int32), np.zeros(cells, np.int32), np.zeros(cells, np.int32),
-                     np.zeros((rows, 4)), np.zeros((rows, 2)), np.zeros((n, 2)), np.zeros(n),
-                     np.zeros(n))
+                     aligned_zeros((rows, 4)), np.zeros((rows, 2)), np.zeros((n, 2)),
+                     np.zeros(n), np.zeros(n))
+
+
+def aligned_zeros(shape: tuple[int, int], align: int = 64) -> np.ndarray:
+    """A zero-filled float64 array whose data starts at a multiple of ``align`` bytes (rows of
+    ``P`` are then whole halves of cache lines: the streaming stores of large flocks)."""
+    size = shape[0] * shape[1]
+    buf = np.zeros(size + align // 8, np.float64)
+    skip = (-buf.ctypes.data % align) // 8
+    return buf[skip:skip + size].reshape(shape)
 
 
 def grow_cells(ws: Workspace, need: int) -> Workspace:

@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["fast_sincos", "SINCOS_RANGE", "vicsek_update", "advance_in_box"]
+__all__ = ["fast_sincos", "SINCOS_RANGE", "vicsek_update", "advance_in_box", "rotate_update"]
 
 
 @njit(cache=True, inline="always")
@@ -89,29 +89,46 @@ def fast_sincos(x):
     return cq, sq
 
 
+@njit(cache=True, inline="always")
+def _angle(u, eta, driven, rotation):
+    """The step's rotation angle: b_i for a driven leader, ξ_i + b_i otherwise, with
+    ξ_i = η (2 u_i − 1) (bit-for-bit numpy's ``uniform(-1, 1) * η``)."""
+    return rotation + (0.0 if driven else (-1.0 + 2.0 * u) * eta)
+
+
+@njit(cache=True, inline="always")
+def _turn(h0, h1, gx, gy, driven, c, s):
+    """h(t+1) = R(c, s)[normalised h(t) + g] (free) or R(c, s) h(t) (driven or s_i = 0
+    exactly), branch-free."""
+    sx = h0 + gx                       # s_i = h_i(t) + Σ_j h_j(t-τ)
+    sy = h1 + gy
+    n2 = sx * sx + sy * sy
+    free = (n2 > 0.0) & (driven == 0)  # s_i = 0 exactly: keep h_i(t)
+    inv = 1.0 / math.sqrt(n2 if free else 1.0)
+    hx = sx * inv if free else h0
+    hy = sy * inv if free else h1
+    return c * hx - s * hy, s * hx + c * hy
+
+
 @njit(cache=True)
 def _rotations(noise_u, eta, driven, rotation, C, S):
-    """C[i], S[i] = cos, sin of the step's rotation angle of particle i: b_i for driven leaders,
-    ξ_i + b_i otherwise, with ξ_i = η (2 u_i − 1) (bit-for-bit numpy's ``uniform(-1, 1) * η``).
+    """C[i], S[i] = cos, sin of the step's rotation angle of particle i (:func:`_angle`).
     A vectorized loop; angles beyond SINCOS_RANGE (not reachable from the parameter schema) are
     redone with libm."""
     n = noise_u.shape[0]
     wide = 0
     for i in range(n):
-        xi = (-1.0 + 2.0 * noise_u[i]) * eta
-        ang = rotation[i] + (0.0 if driven[i] else xi)
+        ang = _angle(noise_u[i], eta, driven[i], rotation[i])
         c, s = fast_sincos(ang)
         C[i] = c
         S[i] = s
         wide += 0 if abs(ang) < SINCOS_RANGE else 1
     if wide:
         for i in range(n):
-            ang = rotation[i] + (0.0 if driven[i] else (-1.0 + 2.0 * noise_u[i]) * eta)
+            ang = _angle(noise_u[i], eta, driven[i], rotation[i])
             if not abs(ang) < SINCOS_RANGE:
                 C[i] = math.cos(ang)
                 S[i] = math.sin(ang)
-
-
 
 
 @njit(cache=True)
@@ -128,19 +145,7 @@ def _update(cur_pos, cur_head, driven, speed, box, periodic, out_pos, out_head, 
     dr = driven.view(np.uint8)
     wide = 0
     for i in range(n):
-        h0 = ch[2 * i]
-        h1 = ch[2 * i + 1]
-        sx = h0 + g[2 * i]                 # s_i = h_i(t) + Σ_j h_j(t-τ)
-        sy = h1 + g[2 * i + 1]
-        n2 = sx * sx + sy * sy
-        free = (n2 > 0.0) & (dr[i] == 0)   # s_i = 0 exactly: keep h_i(t)
-        inv = 1.0 / math.sqrt(n2 if free else 1.0)
-        hx = sx * inv if free else h0
-        hy = sy * inv if free else h1
-        c = C[i]
-        s = S[i]
-        nhx = c * hx - s * hy
-        nhy = s * hx + c * hy
+        nhx, nhy = _turn(ch[2 * i], ch[2 * i + 1], g[2 * i], g[2 * i + 1], dr[i], C[i], S[i])
         oh[2 * i] = nhx
         oh[2 * i + 1] = nhy
         x, y, outside = advance_in_box(cp[2 * i], cp[2 * i + 1], speed, nhx, nhy, box, periodic)
@@ -148,11 +153,57 @@ def _update(cur_pos, cur_head, driven, speed, box, periodic, out_pos, out_head, 
         op[2 * i] = x
         op[2 * i + 1] = y
     if wide:
-        for k in range(2 * n):
-            if not (0.0 <= op[k] < box):
-                op[k] = _wrap(op[k], box)
+        _wrap_all(op, box)
 
 
+@njit(cache=True)
+def _wrap_all(flat, box):
+    for k in range(flat.shape[0]):
+        if not (0.0 <= flat[k] < box):
+            flat[k] = _wrap(flat[k], box)
+
+
+@njit(cache=True)
+def rotate_update(cur_pos, cur_head, noise_u, eta, driven, rotation, speed, box, periodic,
+                  out_pos, out_head, G):
+    """:func:`_rotations` and :func:`_update` in one pass, bit for bit (no C, S arrays: 48
+    bytes less memory traffic per particle, which counts once the flock outgrows the caches;
+    large flocks, :mod:`..cell_order`). Angles beyond SINCOS_RANGE are redone with libm."""
+    n = cur_pos.shape[0]
+    cp = cur_pos.reshape(2 * n)
+    ch = cur_head.reshape(2 * n)
+    op = out_pos.reshape(2 * n)
+    oh = out_head.reshape(2 * n)
+    g = G.reshape(2 * n)
+    dr = driven.view(np.uint8)
+    wide = 0
+    far = 0
+    for i in range(n):
+        ang = _angle(noise_u[i], eta, dr[i] != 0, rotation[i])
+        c, s = fast_sincos(ang)
+        far += 0 if abs(ang) < SINCOS_RANGE else 1
+        nhx, nhy = _turn(ch[2 * i], ch[2 * i + 1], g[2 * i], g[2 * i + 1], dr[i], c, s)
+        oh[2 * i] = nhx
+        oh[2 * i + 1] = nhy
+        x, y, outside = advance_in_box(cp[2 * i], cp[2 * i + 1], speed, nhx, nhy, box, periodic)
+        wide += outside
+        op[2 * i] = x
+        op[2 * i + 1] = y
+    if far:   # (not reachable from the schema) redo those particles from h(t) with libm
+        for i in range(n):
+            ang = _angle(noise_u[i], eta, dr[i] != 0, rotation[i])
+            if not abs(ang) < SINCOS_RANGE:
+                nhx, nhy = _turn(ch[2 * i], ch[2 * i + 1], g[2 * i], g[2 * i + 1], dr[i],
+                                 math.cos(ang), math.sin(ang))
+                oh[2 * i] = nhx
+                oh[2 * i + 1] = nhy
+                x, y, outside = advance_in_box(cp[2 * i], cp[2 * i + 1], speed, nhx, nhy, box,
+                                               periodic)
+                wide += outside
+                op[2 * i] = x
+                op[2 * i + 1] = y
+    if wide:
+        _wrap_all(op, box)
 
 
 @njit(cache=True)

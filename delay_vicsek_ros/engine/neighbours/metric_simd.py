@@ -32,7 +32,7 @@ from numba import literally, njit, types
 from numba.core.errors import TypingError
 from numba.extending import intrinsic
 
-__all__ = ["cell_grid", "grid_cells", "neighbour_sums", "neighbour_counts_cells", "LANES",
+__all__ = ["cell_grid", "cell_key_grid", "cell_key", "grid_cells", "neighbour_sums", "neighbour_counts_cells", "LANES",
            "MAX_LANES", "ROW_SPLIT", "CELL_MARGIN", "metric_sums_simd"]
 
 
@@ -209,6 +209,43 @@ def _coord_cell(v, v0, inv_side, n):
 ROW_SPLIT = 4
 
 
+@intrinsic
+def _aligned(typingctx, arr, align):
+    """Whether the data of ``arr`` starts at a multiple of ``align`` bytes."""
+    sig = types.boolean(arr, types.int64)
+
+    def codegen(context, builder, signature, args):
+        data = context.make_array(signature.args[0])(context, builder, args[0]).data
+        i64 = ir.IntType(64)
+        rem = builder.urem(builder.ptrtoint(data, i64), args[1])
+        return builder.icmp_unsigned("==", rem, ir.Constant(i64, 0))
+
+    return sig, codegen
+
+
+@intrinsic
+def _store_row_streaming(typingctx, P, k, x, y, hx, hy):
+    """P[k] = (x, y, hx, hy) as one 32-byte non-temporal store (``P`` (M, 4) float64, its data
+    32-byte aligned: :func:`_aligned`): the row goes to memory without first reading its cache
+    line, which a scatter of millions of rows would otherwise do for every line it writes."""
+    f8 = types.float64
+    sig = types.void(P, types.int64, f8, f8, f8, f8)
+
+    def codegen(context, builder, signature, args):
+        data = context.make_array(signature.args[0])(context, builder, args[0]).data
+        f64, i32, i64 = ir.DoubleType(), ir.IntType(32), ir.IntType(64)
+        v4 = ir.VectorType(f64, 4)
+        row = ir.Constant(v4, ir.Undefined)
+        for j in range(4):
+            row = builder.insert_element(row, args[2 + j], ir.Constant(i32, j))
+        ptr = builder.gep(data, [builder.mul(args[1], ir.Constant(i64, 4))])
+        store = builder.store(row, builder.bitcast(ptr, v4.as_pointer()), align=32)
+        store.set_metadata("nontemporal", builder.module.add_metadata([ir.Constant(i32, 1)]))
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
 @njit(cache=True)
 def _block_copy(P, src0, src1, dst, shx, shy):
     """Rows P[src0:src1] copied to P[dst:] shifted by (shx, shy)."""
@@ -226,8 +263,25 @@ def _cell_of(x, y, x0, y0, invx, invy, nx, nyr, ey, g):
     return (_coord_cell(x, x0, invx, nx) + 1) * ey + _coord_cell(y, y0, invy, nyr) + g
 
 
+@njit(cache=True, inline="always")
+def cell_key_grid(x0, y0, side, nx, ny):
+    """The grid arguments (x0, y0, invx, invy, nx, nyr, ey, g) of :func:`cell_key` for a grid
+    of :func:`cell_grid`: the cell key of :func:`_sort_into_cells`."""
+    g = ROW_SPLIT
+    nyr = ny * g
+    return x0, y0, 1.0 / side, g / side, nx, nyr, nyr + 2 * g, g
+
+
+@njit(cache=True, inline="always")
+def cell_key(x, y, grid):
+    """The cell of (x, y) on ``grid`` (:func:`cell_key_grid`)."""
+    return _cell_of(x, y, grid[0], grid[1], grid[2], grid[3], grid[4], grid[5], grid[6],
+                    grid[7])
+
+
 @njit(cache=True)
-def _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur, start, P):
+def _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur, start, P,
+                     streaming=None):
     """Counting sort of the delayed particles into columns of width ``side`` cut into rows of
     height side / ROW_SPLIT, with a ghost layer: one column on each side and g = ROW_SPLIT rows
     at both ends of every column.
@@ -237,19 +291,23 @@ def _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur
     (x, y, hx, hy), and particle i is row ``slot[i]``. A column's cells are contiguous.
     Periodic: the ghost cells hold the opposite border cells shifted by ±L, the corners shifted
     twice; open: they are empty. Returns the number of rows of ``P`` used.
+
+    ``streaming`` (None, or a bool; large flocks): if true, the rows are written with
+    non-temporal stores if ``P`` is 32-byte aligned (the same rows; :func:`_store_row_streaming`). Once ``P`` outgrows the
+    caches that saves reading every line before it is written (≈ 3 ns per particle at
+    N = 10⁶); while it fits, it costs the pair sums their cached rows.
     """
     n = dpos.shape[0]
     g = ROW_SPLIT
     nyr = ny * g
     ey = nyr + 2 * g
     ncell = (nx + 2) * ey
-    invx = 1.0 / side
-    invy = g / side
+    grid = cell_key_grid(x0, y0, side, nx, ny)
     for c in range(ncell + 1):
         start[c] = 0
     flat = dpos.reshape(2 * n)
     for i in range(n):            # vectorized: the cells, kept in slot until pass 2
-        slot[i] = _cell_of(flat[2 * i], flat[2 * i + 1], x0, y0, invx, invy, nx, nyr, ey, g)
+        slot[i] = cell_key(flat[2 * i], flat[2 * i + 1], grid)
     for i in range(n):
         start[slot[i] + 1] += 1
     if periodic:
@@ -265,6 +323,7 @@ def _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur
     for c in range(ncell):
         start[c + 1] += start[c]
         cur[c] = start[c]
+    stream = False if streaming is None else streaming and _aligned(P, 32)
     for i in range(n):
         x = dpos[i, 0]
         y = dpos[i, 1]
@@ -272,10 +331,13 @@ def _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur
         k = cur[c]
         cur[c] = k + 1
         slot[i] = k
-        P[k, 0] = x
-        P[k, 1] = y
-        P[k, 2] = dhead[i, 0]
-        P[k, 3] = dhead[i, 1]
+        if stream:
+            _store_row_streaming(P, k, x, y, dhead[i, 0], dhead[i, 1])
+        else:
+            P[k, 0] = x
+            P[k, 1] = y
+            P[k, 2] = dhead[i, 0]
+            P[k, 3] = dhead[i, 1]
     if periodic:
         for cx in range(1, nx + 1):
             base = cx * ey
@@ -297,23 +359,27 @@ def grid_cells(nx, ny):
 
 
 @njit(cache=True)
-def _pair_sums(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, lanes):
+def _pair_sums(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, lanes,
+               streaming=None):
     """Q[slot[i]] = Σ_{j≠i, |dpos_i − dpos_j| < radius} dhead[j]; O(N). Returns 0, or, if the
     grid needs longer ``cur``/``start`` arrays than given, that length (nothing is written then).
+    ``streaming``: see :func:`_sort_into_cells`.
 
     ``lanes`` (W) must be a compile-time constant (it is made literal here).
     """
     return _pair_sums_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q,
-                        literally(lanes))
+                        literally(lanes), streaming)
 
 
 @njit(cache=True)
-def _pair_sums_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, lanes):
+def _pair_sums_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, lanes,
+                 streaming=None):
     x0, y0, side, nx, ny = cell_grid(dpos, radius, box, periodic, cap)
     need = grid_cells(nx, ny)
     if need > start.shape[0] or need > cur.shape[0]:
         return need
-    _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur, start, P)
+    _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur, start, P,
+                     streaming)
     g = ROW_SPLIT
     nyr = ny * g
     ey = nyr + 2 * g
@@ -350,9 +416,11 @@ def _neighbour_sums(dpos, dhead, radius, box, periodic, cap, sums, slot, cur, st
 
 
 @njit(cache=True)
-def _pair_sums_host(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q):
+def _pair_sums_host(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q,
+                    streaming=None):
     """:func:`_pair_sums` with this machine's lanes (callable from Python: benchmarks)."""
-    _pair_sums(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, LANES)
+    _pair_sums(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, LANES,
+               streaming)
 
 
 @njit(cache=True)
