@@ -91,8 +91,8 @@ def phases(n: int, every: int, steps: int) -> dict:
 
     The two pipelines: storage = public order (``every`` = 0): numpy's draws, the pair sums into
     ``Q``, the rotations, the gather, the update (:func:`..kernel.step_cells`). Cell order: the
-    draws computed in storage order (:mod:`..engine.pcg64`), the sorted rows written with
-    streaming stores and the rotations inside the update (:func:`..cell_order._step`):
+    draws computed in storage order (:mod:`..engine.pcg64`), the sorted rows and the gathered
+    sums written with streaming stores (N >= 10⁵) and the rotations inside the update (:func:`..cell_order._step`):
     "rotations" is 0 there, "update" is the fused pass."""
     from delay_vicsek_ros import Simulation
     from delay_vicsek_ros.engine import cell_order as co
@@ -154,7 +154,7 @@ def phases(n: int, every: int, steps: int) -> dict:
               ws.slot, ws.cur, ws.start, ws.P, ws.Q, stream)
         spent["pair sums"][-1] -= sort
         spent["rotations"].append(0.0)
-        timed("gather", _gather, ws.slot, ws.Q, ws.G)
+        timed("gather", _gather, ws.slot, ws.Q, ws.G, stream)
         timed("update", rotate_update, rp[c], rh[c], o.noise, sim.noise_amplitude, o.driven,
               o.rotation, p.speed, ws.box, ws.periodic, dp, dh, ws.G)
     ref.advance(warm + steps)

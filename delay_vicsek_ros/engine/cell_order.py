@@ -126,17 +126,17 @@ def _to_storage(order, driven, rotation, driven_s, rotation_s):
 def _step(cur_pos, cur_head, del_pos, del_head, noise_s, eta, driven_s, rotation_s, speed,
           out_pos, out_head, ws):
     """:func:`..kernel.step_cells` with the same numbers and less memory traffic, for the large
-    flocks: the sorted rows are written with streaming stores from STREAM_MIN_PARTICLES on (no
-    read of their cache lines first: ``streaming``,
+    flocks: the sorted rows and the gathered sums are written with streaming stores from
+    STREAM_MIN_PARTICLES on (no read of their cache lines first: ``streaming``,
     :func:`..neighbours.metric_simd._sort_into_cells`) and the rotations
     are made in the update's loop (:func:`..dynamics.vicsek_kernel.rotate_update`: no ``C``,
     ``S`` arrays). Same contract and return value as step_cells."""
+    stream = del_pos.shape[0] >= STREAM_MIN_PARTICLES
     need = _pair_sums(del_pos, del_head, ws.radius, ws.box, ws.periodic, ws.cap, ws.slot,
-                      ws.cur, ws.start, ws.P, ws.Q, LANES,
-                      del_pos.shape[0] >= STREAM_MIN_PARTICLES)
+                      ws.cur, ws.start, ws.P, ws.Q, LANES, stream)
     if need:
         return need
-    _gather(ws.slot, ws.Q, ws.G)
+    _gather(ws.slot, ws.Q, ws.G, stream)
     rotate_update(cur_pos, cur_head, noise_s, eta, driven_s, rotation_s, speed, ws.box,
                   ws.periodic, out_pos, out_head, ws.G)
     return 0

@@ -63,7 +63,7 @@ def make_workspace(n: int, cap: int, radius: float = 1.0, box: float = 1.0,
     rows = 4 * n + 2 * MAX_LANES
     return Workspace(float(radius), float(box), bool(periodic), cap,
                      np.zeros(n, np.int32), np.zeros(cells, np.int32), np.zeros(cells, np.int32),
-                     aligned_zeros((rows, 4)), np.zeros((rows, 2)), np.zeros((n, 2)),
+                     aligned_zeros((rows, 4)), np.zeros((rows, 2)), aligned_zeros((n, 2)),
                      np.zeros(n), np.zeros(n))
 
 

@@ -246,6 +246,27 @@ def _store_row_streaming(typingctx, P, k, x, y, hx, hy):
     return sig, codegen
 
 
+@intrinsic
+def _store_pair_streaming(typingctx, G, i, x, y):
+    """G[i] = (x, y) as one 16-byte non-temporal store (``G`` (M, 2) float64, 16-byte
+    aligned)."""
+    f8 = types.float64
+    sig = types.void(G, types.int64, f8, f8)
+
+    def codegen(context, builder, signature, args):
+        data = context.make_array(signature.args[0])(context, builder, args[0]).data
+        f64, i32, i64 = ir.DoubleType(), ir.IntType(32), ir.IntType(64)
+        v2 = ir.VectorType(f64, 2)
+        pair = builder.insert_element(ir.Constant(v2, ir.Undefined), args[2], ir.Constant(i32, 0))
+        pair = builder.insert_element(pair, args[3], ir.Constant(i32, 1))
+        ptr = builder.gep(data, [builder.mul(args[1], ir.Constant(i64, 2))])
+        store = builder.store(pair, builder.bitcast(ptr, v2.as_pointer()), align=16)
+        store.set_metadata("nontemporal", builder.module.add_metadata([ir.Constant(i32, 1)]))
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
 @njit(cache=True)
 def _block_copy(P, src0, src1, dst, shx, shy):
     """Rows P[src0:src1] copied to P[dst:] shifted by (shx, shy)."""
@@ -465,8 +486,14 @@ def neighbour_counts_cells(pos, radius, box, periodic, cap):
 
 
 @njit(cache=True)
-def _gather(slot, Q, G):
-    """G[i] = Q[slot[i]]: the neighbour sums back in particle order."""
+def _gather(slot, Q, G, streaming=None):
+    """G[i] = Q[slot[i]]: the neighbour sums back in particle order (``streaming`` true and
+    ``G`` 16-byte aligned: with non-temporal stores, as :func:`_sort_into_cells`)."""
+    if streaming is not None and streaming and _aligned(G, 16):
+        for i in range(slot.shape[0]):
+            k = slot[i]
+            _store_pair_streaming(G, i, Q[k, 0], Q[k, 1])
+        return
     for i in range(slot.shape[0]):
         k = slot[i]
         G[i, 0] = Q[k, 0]
