@@ -31,6 +31,19 @@ def short_rev(rev: str) -> str:
         sys.exit(f"cannot resolve git revision {rev}: {exc}")
 
 
+def export_tree(rev: str, dest: str) -> str:
+    """The whole tree of revision ``rev`` written into the new directory ``dest`` (``git
+    archive``): a package another process can import with PYTHONPATH=dest. Returns ``dest``."""
+    os.mkdir(dest)
+    try:
+        archive = subprocess.run(["git", "-C", ROOT, "archive", rev], capture_output=True,
+                                 check=True).stdout
+        subprocess.run(["tar", "-x", "-C", dest], input=archive, check=True)
+    except (OSError, subprocess.CalledProcessError) as exc:
+        sys.exit(f"cannot export revision {rev} from git: {exc}")
+    return dest
+
+
 def load_module(source: str, name: str, tmp: str):
     """Import ``source`` as module ``name`` (a dotted name inside the package lets its relative
     imports resolve there) from a file in ``tmp``, with ``cache=True`` turned off."""

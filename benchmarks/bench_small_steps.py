@@ -24,6 +24,8 @@ import sys
 import tempfile
 import time
 
+from _previous import export_tree
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 STEPS = 20_000
@@ -78,11 +80,7 @@ def main() -> None:
            "date": time.strftime("%Y-%m-%d %H:%M"), "rev": args.rev, "rounds": args.rounds,
            "load_average_before": os.getloadavg(), "results": {}}
     with tempfile.TemporaryDirectory() as tmp:
-        old = os.path.join(tmp, "old")
-        os.mkdir(old)
-        archive = subprocess.run(["git", "archive", args.rev], cwd=ROOT, capture_output=True,
-                                 check=True).stdout
-        subprocess.run(["tar", "-x", "-C", old], input=archive, check=True)
+        old = export_tree(args.rev, os.path.join(tmp, "old"))
         for n in sizes:
             rounds = {"previous": [], "current": []}
             for _ in range(args.rounds):

@@ -1,0 +1,103 @@
+"""Growth of the cost per particle from N = 10⁴ to 10⁶, this tree against a revision, same rounds.
+
+The setup of benchmarks/bench_large.py (periodic, ρ0 = 4, τ = 5, η = 0.1, v0 = 0.5, uniform
+positions, polarized start, as a ``Simulation`` chooses: storage in public order at 10⁴, cell
+order at 10⁶), in fresh processes (REV's code exported with ``git archive``): a process builds
+one flock, advances it by 50 steps (compiles, first re-sort), then times ``ROUNDS`` advances of
+200 (10⁴) or 50 (10⁶) steps and reports their median; each round runs, per tree, a process at 10⁴ then one at 10⁶ (one size per process: a
+flock of 10⁶ stepped in the same process slows the small one's next steps), and its growth is
+their ratio. The shared machine's speed changes by the minute, more than the change measured, so
+what counts are the ratios inside a round (growth; this tree / REV).
+Prints them and writes benchmarks/results/large_vs_previous.json (or ``--out``).
+
+    python benchmarks/bench_large_vs_previous.py [--rev 8b4b13b] [--rounds 5]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+from _previous import export_tree, short_rev
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+ROUNDS = 5
+
+CHILD = r"""
+import json, sys, time
+import numpy as np
+from delay_vicsek_ros import Simulation, make_params
+n, rounds = int(sys.argv[1]), int(sys.argv[2])
+p = make_params(n_particles=n, delay=5, noise=0.1, speed=0.5, boundary="periodic", density=4.0,
+                init="uniform", initial_headings="aligned", seed=1)
+sim = Simulation(p)
+sim.advance(50)
+steps = 200 if n <= 10_000 else 50
+times = []
+for _ in range(rounds):
+    t0 = time.perf_counter()
+    sim.advance(steps)
+    times.append((time.perf_counter() - t0) / (steps * n) * 1e9)
+print(json.dumps({"ns": float(np.median(times)), "resort_every": sim.resort_every}))
+"""
+
+
+def _run(tree: str, n: int) -> float:
+    env = dict(os.environ, PYTHONPATH=tree)
+    res = subprocess.run([sys.executable, "-c", CHILD, str(n), str(ROUNDS)], cwd=tree, env=env,
+                         capture_output=True, text=True, check=True, timeout=1800)
+    return json.loads(res.stdout.strip().splitlines()[-1])["ns"]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rev", default="8b4b13b", help="git revision to compare with")
+    ap.add_argument("--rounds", type=int, default=5, help="process pairs")
+    ap.add_argument("--out", default="large_vs_previous.json", help="file in benchmarks/results")
+    args = ap.parse_args()
+    rev = short_rev(args.rev)
+    doc = {"benchmark": "ns per particle-step at N = 1e4 and 1e6 (periodic, rho0=4, tau=5, "
+                        "eta=0.1, v0=0.5, polarized start, as a Simulation chooses), this tree "
+                        f"vs {rev}: per round and tree a fresh process at 1e4 then one at 1e6 "
+                        "(median of 5 advances each); growth = their ratio",
+           "date": time.strftime("%Y-%m-%d %H:%M"), "rev": rev, "rounds": args.rounds,
+           "load_average_before": os.getloadavg()}
+    rows = {"previous": [], "current": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        old = export_tree(args.rev, os.path.join(tmp, "old"))
+        for k in range(args.rounds):
+            for name, tree in (("previous", old), ("current", ROOT)):
+                r = {"1e4": _run(tree, 10_000), "1e6": _run(tree, 1_000_000)}
+                r["growth"] = r["1e6"] / r["1e4"]
+                rows[name].append(r)
+                print(f"round {k + 1} {name:8s}: 1e4 {r['1e4']:.1f} ns, 1e6 {r['1e6']:.1f} ns, "
+                      f"growth {r['growth']:.3f}x", flush=True)
+    for name, rs in rows.items():
+        doc[name] = {"growth_median": round(statistics.median(r["growth"] for r in rs), 3),
+                     "growth_rounds": [round(r["growth"], 3) for r in rs],
+                     "ns_1e4_rounds": [round(r["1e4"], 1) for r in rs],
+                     "ns_1e6_rounds": [round(r["1e6"], 1) for r in rs]}
+    ratio = statistics.median(c["1e6"] / p["1e6"] for p, c in zip(rows["previous"],
+                                                                 rows["current"]))
+    ratio4 = statistics.median(c["1e4"] / p["1e4"] for p, c in zip(rows["previous"],
+                                                                  rows["current"]))
+    doc["current_over_previous_1e6_median"] = round(ratio, 3)
+    doc["current_over_previous_1e4_median"] = round(ratio4, 3)
+    doc["load_average_after"] = os.getloadavg()
+    print(f"growth 1e4 -> 1e6: {rev} {doc['previous']['growth_median']}x, this tree "
+          f"{doc['current']['growth_median']}x (medians over {args.rounds} processes each); "
+          f"this tree / {rev}: 1e6 {ratio:.3f}x, 1e4 {ratio4:.3f}x (medians of the round pairs); load "
+          f"{doc['load_average_before']} -> {doc['load_average_after']}")
+    with open(os.path.join(HERE, "results", args.out), "w") as fh:
+        json.dump(doc, fh, indent=2)
+        fh.write("\n")
+
+
+if __name__ == "__main__":
+    main()
