@@ -92,8 +92,8 @@ def phases(n: int, every: int, steps: int) -> dict:
     The two pipelines: storage = public order (``every`` = 0): numpy's draws, the pair sums into
     ``Q``, the rotations, the gather, the update (:func:`..kernel.step_cells`). Cell order: the
     draws computed in storage order (:mod:`..engine.pcg64`), the sorted rows and the gathered
-    sums written with streaming stores (N >= 10⁵) and the rotations inside the update (:func:`..cell_order._step`):
-    "rotations" is 0 there, "update" is the fused pass."""
+    sums written with streaming stores (N >= 10⁵) and the rotations inside the update
+    (:func:`..cell_order._step`): "rotations" is 0 there, "update" is the fused pass."""
     from delay_vicsek_ros import Simulation
     from delay_vicsek_ros.engine import cell_order as co
     from delay_vicsek_ros.engine import pcg64

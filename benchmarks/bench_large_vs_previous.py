@@ -1,14 +1,15 @@
-"""Growth of the cost per particle from N = 10⁴ to 10⁶, this tree against a revision, same rounds.
+"""Growth of the cost per particle from N = 10⁴ to 10⁶: this tree against a revision, same rounds.
 
 The setup of benchmarks/bench_large.py (periodic, ρ0 = 4, τ = 5, η = 0.1, v0 = 0.5, uniform
 positions, polarized start, as a ``Simulation`` chooses: storage in public order at 10⁴, cell
 order at 10⁶), in fresh processes (REV's code exported with ``git archive``): a process builds
 one flock, advances it by 50 steps (compiles, first re-sort), then times ``ROUNDS`` advances of
-200 (10⁴) or 50 (10⁶) steps and reports their median; each round runs, per tree, a process at 10⁴ then one at 10⁶ (one size per process: a
-flock of 10⁶ stepped in the same process slows the small one's next steps), and its growth is
-their ratio. The shared machine's speed changes by the minute, more than the change measured, so
-what counts are the ratios inside a round (growth; this tree / REV).
-Prints them and writes benchmarks/results/large_vs_previous.json (or ``--out``).
+200 (10⁴) or 50 (10⁶) steps and reports their median; each round runs, per tree, a process at
+10⁴ then one at 10⁶ (one size per process: a flock of 10⁶ stepped in the same process slows the
+small one's next steps), and its growth is their ratio. The shared machine's speed changes by
+the minute, more than the change measured, so what counts are the ratios inside a round (growth;
+this tree / REV). Prints them and writes benchmarks/results/large_vs_previous.json (or
+``--out``).
 
     python benchmarks/bench_large_vs_previous.py [--rev 8b4b13b] [--rounds 5]
 """
@@ -92,7 +93,8 @@ def main() -> None:
     doc["load_average_after"] = os.getloadavg()
     print(f"growth 1e4 -> 1e6: {rev} {doc['previous']['growth_median']}x, this tree "
           f"{doc['current']['growth_median']}x (medians over {args.rounds} processes each); "
-          f"this tree / {rev}: 1e6 {ratio:.3f}x, 1e4 {ratio4:.3f}x (medians of the round pairs); load "
+          f"this tree / {rev}: 1e6 {ratio:.3f}x, 1e4 {ratio4:.3f}x (medians of the round pairs); "
+          f"load "
           f"{doc['load_average_before']} -> {doc['load_average_after']}")
     with open(os.path.join(HERE, "results", args.out), "w") as fh:
         json.dump(doc, fh, indent=2)

@@ -67,11 +67,12 @@ class CellOrder:
         self.jumps = pcg64.JumpTables(n, self.inc)
 
     def copy(self) -> "CellOrder":
+        """An independent copy (the same order; scratch of its own; the jump tables, which
+        depend only on N and the generator's increment, shared)."""
         new = object.__new__(CellOrder)
         new.__dict__.update({k: (v.copy() if isinstance(v, np.ndarray) else v)
                              for k, v in self.__dict__.items()})
-        new.jumps = pcg64.JumpTables.__new__(pcg64.JumpTables)
-        new.jumps.__dict__.update(self.jumps.__dict__, bases=self.jumps.bases.copy())
+        new.jumps = self.jumps.copy()
         new.stale = True
         return new
 
@@ -128,9 +129,9 @@ def _step(cur_pos, cur_head, del_pos, del_head, noise_s, eta, driven_s, rotation
     """:func:`..kernel.step_cells` with the same numbers and less memory traffic, for the large
     flocks: the sorted rows and the gathered sums are written with streaming stores from
     STREAM_MIN_PARTICLES on (no read of their cache lines first: ``streaming``,
-    :func:`..neighbours.metric_simd._sort_into_cells`) and the rotations
-    are made in the update's loop (:func:`..dynamics.vicsek_kernel.rotate_update`: no ``C``,
-    ``S`` arrays). Same contract and return value as step_cells."""
+    :func:`..neighbours.metric_simd._sort_into_cells`), and the rotations are made in the
+    update's loop (:func:`..dynamics.vicsek_kernel.rotate_update`: no ``C``, ``S`` arrays).
+    Same contract and return value as step_cells."""
     stream = del_pos.shape[0] >= STREAM_MIN_PARTICLES
     need = _pair_sums(del_pos, del_head, ws.radius, ws.box, ws.periodic, ws.cap, ws.slot,
                       ws.cur, ws.start, ws.P, ws.Q, LANES, stream)
@@ -151,14 +152,13 @@ def run_cells_ordered(pos_ring, head_ring, t0, steps, noise_state, eta, driven, 
     the PCG64 generator whose state is ``noise_state`` ((2,) uint64, lo and hi; advanced by N
     draws after every step done), computed in storage order from the jump tables ``low``,
     ``high`` (scratch ``bases``; ``step_jump``: the jump of N draws; :class:`.pcg64.JumpTables`);
-    each step by :func:`_step`.
-    ``driven``, ``rotation`` (N,)
-    are in public order; ``order`` (N,) int32 is updated by the re-sorts; ``perm``, ``tmp``,
-    ``noise_s`` are scratch and ``driven_s``, ``rotation_s`` the storage-order controls
-    (:class:`CellOrder`), permuted anew here if ``stale`` (the public ones changed) and after
-    every re-sort. Returns (steps done, 0) or (k, cells needed) as run_cells does (a re-sort
-    repeated at step k on the next call is the identity: the storage is already in that
-    order)."""
+    each step by :func:`_step`. ``driven``, ``rotation`` (N,) are in public order; ``order``
+    (N,) int32 is updated by the re-sorts; ``perm``, ``tmp``, ``noise_s`` are scratch and
+    ``driven_s``, ``rotation_s`` the storage-order controls (:class:`CellOrder`), permuted anew
+    here if ``stale`` (the public ones changed) and after every re-sort. Returns (steps done, 0)
+    or (k, cells needed) as run_cells does (a re-sort repeated at step k on the next call is the
+    identity: the storage is already in that order; the noise state is not advanced for a step
+    not done)."""
     depth = pos_ring.shape[0]
     if stale:
         _to_storage(order, driven, rotation, driven_s, rotation_s)

@@ -11,11 +11,11 @@ congruential generator with an output permutation (O'Neill 2014; numpy's ``pcg64
     Generator.random() = (out >> 11) · 2⁻⁵³,
 
 so the state after k draws from s is s_k = A_k s + C_k with A_k = M^k and
-C_k = inc (M^{k−1} + … + M + 1). Writing k = h·B + l (B = 1024), s_k = A_l (A_{hB} s + C_{hB}) + C_l:
-with the N/B block states of a step computed first, the draw of particle ``order[q]`` is one
-128-bit multiply-add (from two small tables that stay in the caches) and the output function:
-the same numbers, bit for bit, as drawing them, for ≈ 2 ns a number and 4 bytes read
-(``order``) instead of a random read of 8.
+C_k = inc (M^{k−1} + … + M + 1). Writing k = h·B + l (B = 1024),
+s_k = A_l (A_{hB} s + C_{hB}) + C_l: with the N/B block states of a step computed first, the
+draw of particle ``order[q]`` is one 128-bit multiply-add (from two small tables that stay in
+the caches) and the output function: the same numbers, bit for bit, as drawing them, for
+≈ 2.4 ns a number and 4 bytes read (``order``) instead of a random read of 8.
 """
 from __future__ import annotations
 
@@ -24,7 +24,8 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-__all__ = ["MULTIPLIER", "BLOCK_BITS", "BLOCK", "JumpTables", "state_of", "set_state", "draws", "advance_state"]
+__all__ = ["MULTIPLIER", "BLOCK_BITS", "BLOCK", "JumpTables", "state_of", "set_state", "draws",
+           "advance_state"]
 
 #: PCG64's multiplier (PCG_DEFAULT_MULTIPLIER_128 of numpy's pcg64.h)
 MULTIPLIER = 0x2360ED051FC65DA44385DF649FCCF645
@@ -143,6 +144,12 @@ class JumpTables:
         self.high = self._table(BLOCK, self.n // BLOCK + 1)
         self.step = _halves_of(*_jump(self.n, self.inc)).reshape(4)
         self.bases = np.empty((len(self.high), 2), np.uint64)    # scratch of draws()
+
+    def copy(self) -> "JumpTables":
+        """The same (read-only) tables with scratch ``bases`` of its own."""
+        new = object.__new__(JumpTables)
+        new.__dict__.update(self.__dict__, bases=np.empty_like(self.bases))
+        return new
 
     def _table(self, step: int, rows: int) -> np.ndarray:
         table = np.empty((rows, 4), np.uint64)

@@ -25,8 +25,9 @@ class Workspace(NamedTuple):
     times, ghost layer included); the simulation sizes them from its actual grid (a periodic
     box's grid is fixed, an open flock's grows: :func:`grow_cells`), not for the worst grid.
     P (rows, 4) : sorted (x, y, vx, vy) rows; rows = 4N (each particle and at most three periodic
-    copies) + padding for the SIMD lanes; 64-byte aligned.      Q (rows, 2) : pair sums per row of ``P``.
-    G (N, 2) : the neighbour term per particle.      C, S (N,) : cos, sin of the rotations.
+    copies) + padding for the SIMD lanes; 64-byte aligned.
+    Q (rows, 2) : pair sums per row of ``P``.      G (N, 2) : the neighbour term per particle
+    (64-byte aligned).      C, S (N,) : cos, sin of the rotations.
     """
 
     radius: float

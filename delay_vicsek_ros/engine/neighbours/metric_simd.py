@@ -32,7 +32,8 @@ from numba import literally, njit, types
 from numba.core.errors import TypingError
 from numba.extending import intrinsic
 
-__all__ = ["cell_grid", "cell_key_grid", "cell_key", "grid_cells", "neighbour_sums", "neighbour_counts_cells", "LANES",
+__all__ = ["cell_grid", "cell_key_grid", "cell_key", "grid_cells", "neighbour_sums",
+           "neighbour_counts_cells", "LANES",
            "MAX_LANES", "ROW_SPLIT", "CELL_MARGIN", "metric_sums_simd"]
 
 
@@ -314,9 +315,9 @@ def _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur
     twice; open: they are empty. Returns the number of rows of ``P`` used.
 
     ``streaming`` (None, or a bool; large flocks): if true, the rows are written with
-    non-temporal stores if ``P`` is 32-byte aligned (the same rows; :func:`_store_row_streaming`). Once ``P`` outgrows the
-    caches that saves reading every line before it is written (≈ 3 ns per particle at
-    N = 10⁶); while it fits, it costs the pair sums their cached rows.
+    non-temporal stores if ``P`` is 32-byte aligned (the same rows; :func:`_store_row_streaming`).
+    Once ``P`` outgrows the caches that saves reading every line before it is written (≈ 3 ns
+    per particle at N = 10⁶); while it fits, it costs the pair sums their cached rows.
     """
     n = dpos.shape[0]
     g = ROW_SPLIT
