@@ -32,9 +32,10 @@ from delay_vicsek_ros.experiments.tasks import Task, make_units  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PREFIX = "delay-vicsek-"
-# ~0.5 s per realization on this machine: long enough to be caught running by a SIGKILL
+# ~0.8 s per realization on this machine (2·10⁷ particle-steps): long enough to be caught
+# running by a SIGKILL 0.1 s after it starts (at 6000 steps, 0.2 s, it could finish first)
 SLOW = dict(n_particles=1000, boundary="periodic", density=4.0, init="uniform", noise=0.1,
-            delay=2, steps=6000, record_every=50)
+            delay=2, steps=20000, record_every=200)
 BIAS = dict(n_particles=100, boundary="periodic", density=4.0, speed=0.5, noise=0.1, delay=3,
             init="uniform", leader_rule="bias", n_leaders=5, leader_start=151, steps=400,
             record_every=2)
@@ -133,8 +134,11 @@ def test_a_worker_killed_mid_sweep_loses_no_result(cluster, slow_reference):
         while not stop.is_set():
             busy = {w: ks for w, ks in client.processing().items() if ks}
             if busy:
-                time.sleep(0.2)                            # let it start computing
-                w, keys = next(iter(busy.items()))
+                time.sleep(0.1)                            # let it start computing
+                w = next(iter(busy))
+                keys = client.processing().get(w)          # what it runs now
+                if not keys:
+                    continue
                 killed.update(worker=w, keys=list(keys), pid=pids[w])
                 os.kill(pids[w], signal.SIGKILL)
                 return
@@ -211,12 +215,13 @@ def test_sweep_table_on_dask_is_identical_to_local(cluster, tmp_path, capsys, mo
 
 def test_sigint_of_a_dask_sweep_exits_130_and_cancels(cluster, tmp_path):
     """A real Ctrl-C (SIGINT) of ``delay-vicsek sweep --executor dask``: exit status 130 within
-    seconds, no task left on the cluster, every cache entry whole."""
+    seconds, no task left on the cluster, every cache entry whole. (Realizations of ~0.8 s, as
+    SLOW: the signal must land before the fourth is done.)"""
     cl, client = cluster
     cache = tmp_path / "cache"
     args = ["sweep", "noise_decay", "--grid", "delay=1,2", "--realizations", "2",
             "--set", "n_particles=1000", "--set", "boundary=periodic", "--set", "init=uniform",
-            "--steps", "6000", "--every", "50", "--out", str(tmp_path / "s.csv"),
+            "--steps", "20000", "--every", "200", "--out", str(tmp_path / "s.csv"),
             "--cache", str(cache), "--executor", "dask", "--scheduler", cl.scheduler_address,
             "--quiet"]
     proc = subprocess.Popen([sys.executable, "-m", "delay_vicsek_ros.cli", *args], cwd=ROOT,
