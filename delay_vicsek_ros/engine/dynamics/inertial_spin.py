@@ -56,7 +56,7 @@ from ...spec import Field, ParameterError, Spec
 from ..brute import inertial_spin_update_brute
 from ..normals import standard_normal_into
 from ..parts import DYNAMICS, DynamicsPart
-from .vicsek_kernel import SINCOS_RANGE, _wrap, advance_in_box, fast_sincos
+from .vicsek_kernel import SINCOS_RANGE, _wrap, fast_sincos, store_moved
 
 __all__ = ["inertial_spin_update", "InertialSpinDynamics", "InertialSpinOracle",
            "spin_coefficients", "FIELDS"]
@@ -153,12 +153,7 @@ def inertial_spin_update(cur_pos, cur_head, spin, sums, normal, driven, rotation
         inv = 1.0 / math.sqrt(nx * nx + ny * ny)              # keep |h| = 1 against rounding
         nx *= inv
         ny *= inv
-        oh[2 * i] = nx
-        oh[2 * i + 1] = ny
-        x, y, outside = advance_in_box(cp[2 * i], cp[2 * i + 1], step, nx, ny, box, periodic)
-        wide += outside
-        op[2 * i] = x
-        op[2 * i + 1] = y
+        wide += store_moved(op, oh, cp, i, nx, ny, step, box, periodic)
     if wide:
         _second_pass(cur_pos, cur_head, spin, driven, rotation, step, dt, inertia, box,
                      periodic, out_pos, out_head)

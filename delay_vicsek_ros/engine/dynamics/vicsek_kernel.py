@@ -17,7 +17,8 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["fast_sincos", "SINCOS_RANGE", "vicsek_update", "advance_in_box", "rotate_update"]
+__all__ = ["fast_sincos", "SINCOS_RANGE", "vicsek_update", "advance_in_box", "store_moved",
+           "rotate_update"]
 
 
 @njit(cache=True, inline="always")
@@ -48,6 +49,17 @@ def advance_in_box(x, y, step, hx, hy, box, periodic):
     return x, y, outside
 
 
+@njit(cache=True, inline="always")
+def store_moved(op, oh, cp, i, hx, hy, step, box, periodic):
+    """Particle i's new heading (hx, hy) and its position r_i + step (hx, hy)
+    (:func:`advance_in_box`) written into the flat (2N,) views ``oh``, ``op`` (``cp``: the
+    current positions); returns 1 if the position is still outside the box, else 0."""
+    oh[2 * i] = hx
+    oh[2 * i + 1] = hy
+    x, y, outside = advance_in_box(cp[2 * i], cp[2 * i + 1], step, hx, hy, box, periodic)
+    op[2 * i] = x
+    op[2 * i + 1] = y
+    return outside
 
 
 # --------------------------------------------------------------------------- sin and cos
@@ -146,12 +158,7 @@ def _update(cur_pos, cur_head, driven, speed, box, periodic, out_pos, out_head, 
     wide = 0
     for i in range(n):
         nhx, nhy = _turn(ch[2 * i], ch[2 * i + 1], g[2 * i], g[2 * i + 1], dr[i], C[i], S[i])
-        oh[2 * i] = nhx
-        oh[2 * i + 1] = nhy
-        x, y, outside = advance_in_box(cp[2 * i], cp[2 * i + 1], speed, nhx, nhy, box, periodic)
-        wide += outside
-        op[2 * i] = x
-        op[2 * i + 1] = y
+        wide += store_moved(op, oh, cp, i, nhx, nhy, speed, box, periodic)
     if wide:
         _wrap_all(op, box)
 
@@ -183,25 +190,14 @@ def rotate_update(cur_pos, cur_head, noise_u, eta, driven, rotation, speed, box,
         c, s = fast_sincos(ang)
         far += 0 if abs(ang) < SINCOS_RANGE else 1
         nhx, nhy = _turn(ch[2 * i], ch[2 * i + 1], g[2 * i], g[2 * i + 1], dr[i], c, s)
-        oh[2 * i] = nhx
-        oh[2 * i + 1] = nhy
-        x, y, outside = advance_in_box(cp[2 * i], cp[2 * i + 1], speed, nhx, nhy, box, periodic)
-        wide += outside
-        op[2 * i] = x
-        op[2 * i + 1] = y
+        wide += store_moved(op, oh, cp, i, nhx, nhy, speed, box, periodic)
     if far:   # (not reachable from the schema) redo those particles from h(t) with libm
         for i in range(n):
             ang = _angle(noise_u[i], eta, dr[i] != 0, rotation[i])
             if not abs(ang) < SINCOS_RANGE:
                 nhx, nhy = _turn(ch[2 * i], ch[2 * i + 1], g[2 * i], g[2 * i + 1], dr[i],
                                  math.cos(ang), math.sin(ang))
-                oh[2 * i] = nhx
-                oh[2 * i + 1] = nhy
-                x, y, outside = advance_in_box(cp[2 * i], cp[2 * i + 1], speed, nhx, nhy, box,
-                                               periodic)
-                wide += outside
-                op[2 * i] = x
-                op[2 * i + 1] = y
+                wide += store_moved(op, oh, cp, i, nhx, nhy, speed, box, periodic)
     if wide:
         _wrap_all(op, box)
 
