@@ -56,7 +56,6 @@ class CellOrder:
 
     def __init__(self, n: int, every: int, inc: int):
         self.every = int(every)
-        self.inc = int(inc)
         self.order = np.arange(n, dtype=np.int32)
         self.perm = np.empty(n, np.int32)
         self.tmp = np.empty((n, 2))
@@ -64,7 +63,7 @@ class CellOrder:
         self.driven = np.zeros(n, np.bool_)
         self.rotation = np.zeros(n)
         self.stale = True    # driven/rotation must be permuted anew (commands, new copy)
-        self.jumps = pcg64.JumpTables(n, self.inc)
+        self.jumps = pcg64.JumpTables(n, inc)
 
     def copy(self) -> "CellOrder":
         """An independent copy (the same order; scratch of its own; the jump tables, which
