@@ -454,3 +454,56 @@ def test_stepping_builds_the_frozen_state(kind):
             st.step = 0
         np.testing.assert_array_equal(st.positions, ref.positions)
         np.testing.assert_array_equal(st.headings, ref.headings)
+
+
+def test_vector_width_does_not_change_a_bit():
+    """The Vicsek update's loops are compiled with 512-bit vectors where the CPU has them
+    (engine.simd.prefer_wide_vectors); recompiled without the hint they give the same bits, on
+    free and driven particles, s_i = 0 exactly, angles beyond SINCOS_RANGE (libm) and
+    positions outside the box; and the hint reaches LLVM."""
+    import types as pytypes
+
+    from numba import njit, types
+    from numba.extending import intrinsic
+
+    from delay_vicsek_ros.engine import simd
+    from delay_vicsek_ros.engine.dynamics import vicsek_kernel as vk
+
+    @intrinsic
+    def no_hint(typingctx):
+        return types.void(), lambda context, builder, sig, args: context.get_dummy_value()
+
+    def compiled(fn, hint):
+        f = fn.py_func
+        glob = dict(f.__globals__, prefer_wide_vectors=hint)
+        return njit(pytypes.FunctionType(f.__code__, glob, f.__name__, f.__defaults__))
+
+    rng = np.random.default_rng(11)
+    n, L = 4099, 30.0
+    pos = rng.random((n, 2)) * L
+    pos[:7] += 1.7 * L                       # more than one box away after the step
+    head = rng.normal(size=(n, 2))
+    head /= np.linalg.norm(head, axis=1)[:, None]
+    G = rng.normal(size=(n, 2)) * 3
+    G[10:20] = -head[10:20]                  # s_i = 0 exactly: keeps h_i(t)
+    u = rng.random(n)
+    driven = rng.random(n) < 0.05
+    rotation = np.where(rng.random(n) < 0.1, rng.normal(size=n), 0.0)
+    rotation[30:33] = 3e5                    # beyond SINCOS_RANGE: libm
+    for periodic in (True, False):
+        outs = []
+        for hint in (simd.prefer_wide_vectors, no_hint):
+            rot, upd, fused = (compiled(f, hint) for f in (vk._rotations, vk._update,
+                                                             vk.rotate_update))
+            C, S = np.empty(n), np.empty(n)
+            rot(u, 0.4, driven, rotation, C, S)
+            op, oh = np.empty((n, 2)), np.empty((n, 2))
+            upd(pos, head, driven, 0.5, L, periodic, op, oh, G, C, S)
+            fp, fh = np.empty((n, 2)), np.empty((n, 2))
+            fused(pos, head, u, 0.4, driven, rotation, 0.5, L, periodic, fp, fh, G)
+            outs.append((C, S, op, oh, fp, fh))
+            ir = next(iter(fused.inspect_llvm().values()))
+            assert (simd.WIDE_VECTORS in ir) == (hint is simd.prefer_wide_vectors)
+        for a, b in zip(*outs):
+            assert np.array_equal(a, b)
+        assert np.array_equal(outs[0][2], outs[0][4])   # fused = rotations + update

@@ -8,7 +8,7 @@ with S̃_i the (delayed) neighbour term, ξ_i = η (2 u_i − 1) uniform on [-η
 leader rotation; if s_i = 0 exactly the particle keeps its own heading before noise. Positions in a
 periodic box are wrapped into [0, L). The rotation uses a branch-free, vectorized sin/cos
 (:func:`fast_sincos`, < 1 ulp) and the update is branch-free over flat views so that it
-vectorizes too.
+vectorizes too; both with 512-bit vectors where the CPU has them (:mod:`..simd`).
 """
 from __future__ import annotations
 
@@ -16,6 +16,8 @@ import math
 
 import numpy as np
 from numba import njit
+
+from ..simd import prefer_wide_vectors
 
 __all__ = ["fast_sincos", "SINCOS_RANGE", "vicsek_update", "advance_in_box", "store_moved",
            "rotate_update"]
@@ -127,6 +129,7 @@ def _rotations(noise_u, eta, driven, rotation, C, S):
     """C[i], S[i] = cos, sin of the step's rotation angle of particle i (:func:`_angle`).
     A vectorized loop; angles beyond SINCOS_RANGE (not reachable from the parameter schema) are
     redone with libm."""
+    prefer_wide_vectors()
     n = noise_u.shape[0]
     wide = 0
     for i in range(n):
@@ -148,6 +151,7 @@ def _update(cur_pos, cur_head, driven, speed, box, periodic, out_pos, out_head, 
     """h(t+1) = R(C, S)[normalised h(t) + G] (free) or R(C, S) h(t) (driven); r(t+1) = r(t) +
     v0 h(t+1), wrapped into [0, L) if periodic. Branch-free over flat views, so that LLVM
     vectorizes it; positions more than one box away (v0 > L) are wrapped in a second pass."""
+    prefer_wide_vectors()
     n = cur_pos.shape[0]
     cp = cur_pos.reshape(2 * n)
     ch = cur_head.reshape(2 * n)
@@ -176,6 +180,7 @@ def rotate_update(cur_pos, cur_head, noise_u, eta, driven, rotation, speed, box,
     """:func:`_rotations` and :func:`_update` in one pass, bit for bit (no C, S arrays: 48
     bytes less memory traffic per particle, which counts once the flock outgrows the caches;
     large flocks, :mod:`..cell_order`). Angles beyond SINCOS_RANGE are redone with libm."""
+    prefer_wide_vectors()
     n = cur_pos.shape[0]
     cp = cur_pos.reshape(2 * n)
     ch = cur_head.reshape(2 * n)

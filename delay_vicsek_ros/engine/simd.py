@@ -1,0 +1,39 @@
+"""Compile-time SIMD hints for the compiled parts (numba + LLVM).
+
+On CPUs with AVX-512 LLVM's loop vectorizer still prefers 256-bit vectors (the tuning of
+Skylake-SP and later: wide vectors used to lower the clock). For the Vicsek update's loops —
+sin/cos, a square root and a division per particle, branch-free — 512-bit vectors halve the
+instructions: measured on this project's machine, ``rotate_update`` at N = 10⁴ takes 3.7 instead
+of 7.1 ns per particle (docs/performance.md). Other loops (the cell sort's keys, the gather, the
+out-of-order draws, the inertial spin update) were measured no faster or slower, so the hint is
+given per function, not for the whole process.
+
+The vector width changes no number: each lane performs the same IEEE-754 operations in the same
+order (numba compiles without fast-math, so nothing is contracted or reassociated), and the
+tests compare trajectories and bags bit for bit.
+"""
+from __future__ import annotations
+
+from numba import types
+from numba.extending import intrinsic
+
+__all__ = ["prefer_wide_vectors"]
+
+#: the LLVM function attribute set by :func:`prefer_wide_vectors`
+WIDE_VECTORS = '"prefer-vector-width"="512"'
+
+
+@intrinsic
+def prefer_wide_vectors(typingctx):
+    """Called at the top of an ``@njit`` function: LLVM may vectorize its loops with 512-bit
+    vectors (function attribute ``prefer-vector-width=512``; without AVX-512 the widest legal
+    vectors are used, as before). Generates no code."""
+    sig = types.void()
+
+    def codegen(context, builder, signature, args):
+        # llvmlite's FunctionAttributes only admits the attributes it knows by name; a string
+        # attribute is printed as given (its items are emitted in sorted order)
+        set.add(builder.function.attributes, WIDE_VECTORS)
+        return context.get_dummy_value()
+
+    return sig, codegen
