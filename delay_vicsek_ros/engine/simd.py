@@ -1,12 +1,13 @@
 """Compile-time SIMD hints for the compiled parts (numba + LLVM).
 
 On CPUs with AVX-512 LLVM's loop vectorizer still prefers 256-bit vectors (the tuning of
-Skylake-SP and later: wide vectors used to lower the clock). For the Vicsek update's loops —
-sin/cos, a square root and a division per particle, branch-free — 512-bit vectors halve the
-instructions: measured on this project's machine, ``rotate_update`` at N = 10⁴ takes 3.7 instead
-of 7.1 ns per particle (docs/performance.md). Other loops (the cell sort's keys, the gather, the
-out-of-order draws, the inertial spin update) were measured no faster or slower, so the hint is
-given per function, not for the whole process.
+Skylake-SP and later: wide vectors used to lower the clock). The update loops of the dynamics —
+sin/cos, a square root and a division per particle, branch-free — are arithmetic, and 512-bit
+vectors halve their instructions. Measured on this project's machine (N = 10⁴, in the caches):
+the fused Vicsek rotation + update (``rotate_update``) 3.7 instead of 7.1 ns per particle, the
+inertial spin update 5.5 instead of 8.0. Loops that mostly move data (the cell sort, the
+gather, the out-of-order draws) were no faster or a little slower, so the hint is given per
+function, not for the whole process.
 
 The vector width changes no number: each lane performs the same IEEE-754 operations in the same
 order (numba compiles without fast-math, so nothing is contracted or reassociated), and the

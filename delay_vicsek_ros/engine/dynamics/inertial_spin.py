@@ -56,6 +56,7 @@ from ...spec import Field, ParameterError, Spec
 from ..brute import inertial_spin_update_brute
 from ..normals import standard_normal_into
 from ..parts import DYNAMICS, DynamicsPart
+from ..simd import prefer_wide_vectors
 from .vicsek_kernel import SINCOS_RANGE, _wrap, fast_sincos, store_moved
 
 __all__ = ["inertial_spin_update", "InertialSpinDynamics", "InertialSpinOracle",
@@ -119,8 +120,10 @@ def inertial_spin_update(cur_pos, cur_head, spin, sums, normal, driven, rotation
     SINCOS_RANGE and positions more than a box away are redone in a second pass. Compiled with
     numpy's error model: Python's check for a division by zero (a branch to an exception per
     element, e.g. in 1/|h|) keeps LLVM from vectorizing either loop (3x slower); no divisor
-    here can be 0 (χ, dt > 0 by the schema, |R h| = 1) and the arithmetic is the same.
+    here can be 0 (χ, dt > 0 by the schema, |R h| = 1) and the arithmetic is the same. Both
+    loops with 512-bit vectors where the CPU has them (:mod:`..simd`).
     """
+    prefer_wide_vectors()
     n = cur_pos.shape[0]
     ch = cur_head.reshape(2 * n)
     g = sums.reshape(2 * n)
