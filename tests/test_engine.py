@@ -461,24 +461,9 @@ def test_vector_width_does_not_change_a_bit():
     vectors where the CPU has them (engine.simd.prefer_wide_vectors); recompiled without the
     hint they give the same bits, on free and driven particles, s_i = 0 exactly, angles beyond
     SINCOS_RANGE (libm) and positions outside the box; and the hint reaches LLVM."""
-    import types as pytypes
-
-    from numba import njit, types
-    from numba.extending import intrinsic
-
     from delay_vicsek_ros.engine import simd
     from delay_vicsek_ros.engine.dynamics import inertial_spin as ism
     from delay_vicsek_ros.engine.dynamics import vicsek_kernel as vk
-
-    @intrinsic
-    def no_hint(typingctx):
-        return types.void(), lambda context, builder, sig, args: context.get_dummy_value()
-
-    def compiled(fn, hint):
-        f = fn.py_func
-        glob = dict(f.__globals__, prefer_wide_vectors=hint)
-        return njit(pytypes.FunctionType(f.__code__, glob, f.__name__, f.__defaults__),
-                    error_model="numpy")
 
     rng = np.random.default_rng(11)
     n, L = 4099, 30.0
@@ -492,26 +477,27 @@ def test_vector_width_does_not_change_a_bit():
     driven = rng.random(n) < 0.05
     rotation = np.where(rng.random(n) < 0.1, rng.normal(size=n), 0.0)
     rotation[30:33] = 3e5                    # beyond SINCOS_RANGE: libm
+    parts = (vk._rotations, vk._update, vk.rotate_update, ism.inertial_spin_update)
+    builds = {wide: [simd.compiled_copy(f, wide) for f in parts] for wide in (True, False)}
+    spin0 = rng.normal(size=n)
     for periodic in (True, False):
         outs = []
-        for hint in (simd.prefer_wide_vectors, no_hint):
-            rot, upd, fused, spin_update = (
-                compiled(f, hint) for f in (vk._rotations, vk._update, vk.rotate_update,
-                                            ism.inertial_spin_update))
+        for wide in (True, False):
+            rot, upd, fused, spin_update = builds[wide]
             C, S = np.empty(n), np.empty(n)
             rot(u, 0.4, driven, rotation, C, S)
             op, oh = np.empty((n, 2)), np.empty((n, 2))
             upd(pos, head, driven, 0.5, L, periodic, op, oh, G, C, S)
             fp, fh = np.empty((n, 2)), np.empty((n, 2))
             fused(pos, head, u, 0.4, driven, rotation, 0.5, L, periodic, fp, fh, G)
-            spin = rng.normal(size=n) if not outs else outs[0][6].copy()
-            start = spin.copy()
+            spin = spin0.copy()
             sp, sh = np.empty((n, 2)), np.empty((n, 2))
             spin_update(pos, head, spin, G, u - 0.5, driven, rotation, 0.5, 0.1, 1.0, 1.0,
                         0.9, 0.1, 0.01, L, periodic, np.empty(n), np.empty(n), sp, sh)
-            outs.append((C, S, op, oh, fp, fh, start, spin, sp, sh))
-            ir = next(iter(fused.inspect_llvm().values()))
-            assert (simd.WIDE_VECTORS in ir) == (hint is simd.prefer_wide_vectors)
+            outs.append((C, S, op, oh, fp, fh, spin, sp, sh))
         for a, b in zip(*outs):
             assert np.array_equal(a, b)
         assert np.array_equal(outs[0][2], outs[0][4])   # fused = rotations + update
+    for wide, fns in builds.items():                     # the hint reaches LLVM (or not)
+        for f in fns:
+            assert all((simd.WIDE_VECTORS in ir) == wide for ir in f.inspect_llvm().values())

@@ -18,7 +18,7 @@ from __future__ import annotations
 from numba import types
 from numba.extending import intrinsic
 
-__all__ = ["prefer_wide_vectors"]
+__all__ = ["prefer_wide_vectors", "compiled_copy"]
 
 #: the LLVM function attribute set by :func:`prefer_wide_vectors`
 WIDE_VECTORS = '"prefer-vector-width"="512"'
@@ -38,3 +38,25 @@ def prefer_wide_vectors(typingctx):
         return context.get_dummy_value()
 
     return sig, codegen
+
+
+def compiled_copy(dispatcher, wide: bool = True):
+    """A fresh, uncached compilation of the ``@njit`` function ``dispatcher`` (same options);
+    with ``wide=False`` its calls to :func:`prefer_wide_vectors` generate nothing: the function
+    as it was before the hint. For the tests (the same bits, the attribute in the IR) and
+    benchmarks/bench_wide_vectors.py (the speed-up)."""
+    import types as pytypes
+
+    from numba import njit
+
+    f = dispatcher.py_func
+    glob = dict(f.__globals__, prefer_wide_vectors=prefer_wide_vectors if wide else _no_hint)
+    copy = pytypes.FunctionType(f.__code__, glob, f.__name__, f.__defaults__, f.__closure__)
+    options = {k: v for k, v in dispatcher.targetoptions.items()
+               if k not in ("cache", "nopython")}
+    return njit(**options)(copy)
+
+
+@intrinsic
+def _no_hint(typingctx):
+    return types.void(), lambda context, builder, signature, args: context.get_dummy_value()
