@@ -9,9 +9,15 @@ Python API (no ROS needed)::
 """
 __version__ = "0.1.0"
 
-from . import observables
-from .engine import LeaderCommand, Simulation, State, Trajectory, initial_state, run
-from .params import ParameterError, SimParams, load_config, make_params
+import os as _os
+
+from . import _numba_cache
+
+_numba_cache.refresh(_os.path.dirname(_os.path.abspath(__file__)))   # before any compiled code
+
+from . import observables  # noqa: E402
+from .engine import LeaderCommand, Simulation, State, Trajectory, initial_state, run  # noqa: E402
+from .params import ParameterError, SimParams, load_config, make_params  # noqa: E402
 
 __all__ = ["__version__", "observables", "LeaderCommand", "Simulation", "State", "Trajectory",
            "initial_state", "run", "ParameterError", "SimParams", "load_config", "make_params"]
