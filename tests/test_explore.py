@@ -227,6 +227,7 @@ def test_explore_all_smoke(tmp_path, capsys):
         if name in runnable:
             doc = json.loads((out / f"{name}.json").read_text())
             assert doc["size"] == "smoke" and doc["claims"]
+            assert doc["executor"] == {"executor": "local", "jobs": 1}   # as reproduce's JSON
             assert all(c["criterion"] for c in doc["claims"] if c["verdict"] != "info")
             assert all(c["verdict"] in ("supported", "not supported", "inconclusive", "info")
                        for c in doc["claims"])

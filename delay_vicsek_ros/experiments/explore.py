@@ -6,20 +6,19 @@ machine-readable, with the configuration, run counts, timings and code version).
 is rebuilt from every ``<study>.json`` in ``<out>`` after each call; a study that has not run (or
 cannot run: its model variants are not in the schema) is listed with the reason.
 
-The driver is the one ``reproduce`` uses (:func:`~.reproduce.run_definition`): same cache, same
-process pool, same resumability.
+The driver and the writer are the ones ``reproduce`` uses (:func:`~.reproduce.run_definition`,
+:func:`~.reproduce.write_outputs`): same cache, same process pool, same resumability, the same
+fields in the JSON (the executor included).
 """
 from __future__ import annotations
 
 import json
 import os
-import platform
 import sys
 import time
 from typing import Iterable
 
-from .cache import code_version, current_code_version
-from .claims import Claim, dumps, render_markdown, to_jsonable
+from .claims import Claim, render_markdown
 from .studies import NAMES, SIZES, get, missing_keys
 
 __all__ = ["explore", "explore_study", "write_outlook", "ExploreError", "StudyOutput",
@@ -63,39 +62,18 @@ def explore_study(label: str, size: str = "quick", *, jobs: int = 1, out: str | 
     if reason is not None:
         return StudyOutput(label=label, status="skipped", reason=reason, claims=[], paths={},
                            seconds=0.0, stats={})
-    from .reproduce import run_definition
+    from .reproduce import run_definition, write_outputs
 
     done = run_definition(study, size, jobs=jobs, cache=cache, quiet=quiet,
                           overrides=overrides, desc=label, executor=executor)
+    paths = {} if out is None else write_outputs(
+        study, label, size, done, out, plot=plot, jobs=jobs, executor=executor,
+        identity={"number": study.number, "question": study.question, "source": study.source,
+                  "expectation": study.expectation, "method": study.method},
+        markdown=_study_markdown)
     cfg, result, claims, stats = done["config"], done["result"], done["claims"], done["stats"]
-    t0 = done["t0"]
-    t2 = t0 + done["simulate"] + done["analyse"]
-    paths = {}
-    if out is not None:
-        os.makedirs(out, exist_ok=True)
-        if plot:
-            paths["png"] = study.plot(cfg, result, os.path.join(out, f"{label}.png"))
-        t3 = time.perf_counter()
-        doc = to_jsonable({
-            "label": label, "number": study.number, "question": study.question,
-            "source": study.source, "expectation": study.expectation, "method": study.method,
-            "readings": list(study.readings), "size": size,
-            "config": {k: v for k, v in cfg.items() if not k.startswith("_")},
-            "claims": claims, "runs": stats.as_dict(),
-            "seconds": {"simulate": round(done["simulate"], 2),
-                        "analyse": round(done["analyse"], 2), "plot": round(t3 - t2, 2),
-                        "total": round(t3 - t0, 2)},
-            "jobs": jobs, "code_version": code_version(),
-            "code_version_now": current_code_version(),
-            "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
-        })
-        for ext, text in (("json", dumps(doc)),
-                          ("md", _study_markdown(doc, f"{label}.png" if plot else None))):
-            paths[ext] = os.path.join(out, f"{label}.{ext}")
-            with open(paths[ext], "w", encoding="utf-8") as fh:
-                fh.write(text)
     return StudyOutput(label=label, status="ran", config=cfg, result=result, claims=claims,
-                       paths=paths, stats=stats.as_dict(), seconds=time.perf_counter() - t0)
+                       paths=paths, stats=stats.as_dict(), seconds=time.perf_counter() - done["t0"])
 
 
 def explore(labels: Iterable[str] | str, size: str = "quick", *, jobs: int = 1,

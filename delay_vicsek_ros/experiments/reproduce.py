@@ -20,8 +20,8 @@ from .figures import LABELS, SIZES, get
 from .executors import Executor
 from .runner import RunStats, run_tasks
 
-__all__ = ["reproduce", "reproduce_figure", "run_definition", "write_report", "ReproduceError",
-           "FigureOutput"]
+__all__ = ["reproduce", "reproduce_figure", "run_definition", "write_outputs", "write_report",
+           "ReproduceError", "FigureOutput"]
 
 
 class ReproduceError(ValueError):
@@ -114,37 +114,47 @@ def reproduce_figure(label: str, size: str = "quick", *, jobs: int = 1, out: str
     fig = get(label)
     done = run_definition(fig, size, jobs=jobs, cache=cache, quiet=quiet, overrides=overrides,
                           desc=label, executor=executor)
+    paths = {} if out is None else write_outputs(
+        fig, label, size, done, out, plot=plot, jobs=jobs, executor=executor,
+        identity={"paper": fig.paper, "title": fig.title}, markdown=_figure_markdown)
+    cfg, result, claims, stats = done["config"], done["result"], done["claims"], done["stats"]
+    return FigureOutput(label=label, config=cfg, result=result, claims=claims, paths=paths,
+                        stats=stats.as_dict(), seconds=time.perf_counter() - done["t0"])
+
+
+def write_outputs(defn, label: str, size: str, done: Mapping, out: str, *, plot: bool, jobs: int,
+                  executor: Executor | None, identity: Mapping, markdown) -> dict:
+    """The files of a finished :func:`run_definition` (a figure or a study) in ``out``:
+    ``<label>.png`` (``defn.plot``, if ``plot``), ``<label>.json`` (``identity`` — what the
+    definition is — then the size, configuration, readings, claims, run counts, timings, code
+    version, executor and machine) and ``<label>.md`` (``markdown(doc, image)``). Returns
+    their paths by extension."""
     cfg, result, claims, stats = done["config"], done["result"], done["claims"], done["stats"]
     t0 = done["t0"]
     t2 = t0 + done["simulate"] + done["analyse"]
+    os.makedirs(out, exist_ok=True)
     paths = {}
-    if out is not None:
-        os.makedirs(out, exist_ok=True)
-        if plot:
-            paths["png"] = fig.plot(cfg, result, os.path.join(out, f"{label}.png"))
-        t3 = time.perf_counter()
-        doc = {
-            "label": label, "paper": fig.paper, "title": fig.title, "size": size,
-            "config": {k: v for k, v in cfg.items() if not k.startswith("_")}, "readings": list(fig.readings), "claims": claims,
-            "runs": stats.as_dict(),
-            "seconds": {"simulate": round(done["simulate"], 2),
-                        "analyse": round(done["analyse"], 2),
-                        "plot": round(t3 - t2, 2), "total": round(t3 - t0, 2)},
-            "jobs": jobs, "code_version": code_version(),
-            "executor": (executor.describe() if executor is not None
-                         else {"executor": "local", "jobs": jobs}),
-            "code_version_now": current_code_version(),
-            "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
-        }
-        doc = to_jsonable(doc)
-        with open(os.path.join(out, f"{label}.json"), "w", encoding="utf-8") as fh:
-            fh.write(dumps(doc))
-        with open(os.path.join(out, f"{label}.md"), "w", encoding="utf-8") as fh:
-            fh.write(_figure_markdown(doc, image=f"{label}.png" if plot else None))
-        paths["json"] = os.path.join(out, f"{label}.json")
-        paths["md"] = os.path.join(out, f"{label}.md")
-    return FigureOutput(label=label, config=cfg, result=result, claims=claims, paths=paths,
-                        stats=stats.as_dict(), seconds=time.perf_counter() - t0)
+    if plot:
+        paths["png"] = defn.plot(cfg, result, os.path.join(out, f"{label}.png"))
+    t3 = time.perf_counter()
+    doc = to_jsonable({
+        "label": label, **identity, "size": size,
+        "config": {k: v for k, v in cfg.items() if not k.startswith("_")},
+        "readings": list(defn.readings), "claims": claims, "runs": stats.as_dict(),
+        "seconds": {"simulate": round(done["simulate"], 2), "analyse": round(done["analyse"], 2),
+                    "plot": round(t3 - t2, 2), "total": round(t3 - t0, 2)},
+        "jobs": jobs, "code_version": code_version(),
+        "executor": (executor.describe() if executor is not None
+                     else {"executor": "local", "jobs": jobs}),
+        "code_version_now": current_code_version(),
+        "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
+    })
+    for ext, text in (("json", dumps(doc)),
+                      ("md", markdown(doc, f"{label}.png" if plot else None))):
+        paths[ext] = os.path.join(out, f"{label}.{ext}")
+        with open(paths[ext], "w", encoding="utf-8") as fh:
+            fh.write(text)
+    return paths
 
 
 def reproduce(labels: Iterable[str] | str, size: str = "quick", *, jobs: int = 1,
