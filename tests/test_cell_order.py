@@ -175,3 +175,49 @@ def test_step_grows_the_workspace_and_equals_advance(delay):
                                   advanced.state.positions_history)
     np.testing.assert_array_equal(stepped.state.headings_history,
                                   advanced.state.headings_history)
+
+
+def _anon_huge_kib(lo: int, hi: int) -> int:
+    """AnonHugePages (KiB) of this process's mappings overlapping [lo, hi)."""
+    total, overlaps = 0, False
+    with open("/proc/self/smaps") as fh:
+        for line in fh:
+            head = line.split()[0]
+            if "-" in head and len(line.split()) >= 5:
+                a, b = (int(x, 16) for x in head.split("-"))
+                overlaps = a < hi and b > lo
+            elif overlaps and line.startswith("AnonHugePages:"):
+                total += int(line.split()[1])
+    return total
+
+
+def test_large_scratch_arrays_are_zeroed_and_on_huge_pages():
+    """workspace.hugepage_zeros: np.zeros below HUGEPAGE_MIN_BYTES; above, a zero-filled,
+    writeable, 2 MiB-aligned array that the kernel backs with transparent huge pages (where it
+    offers them: checked on Linux with THP in 'madvise' or 'always' mode)."""
+    import mmap
+
+    from delay_vicsek_ros.engine.workspace import HUGEPAGE_MIN_BYTES, hugepage_zeros
+
+    small = hugepage_zeros(10, np.int32)
+    assert small.dtype == np.int32 and small.shape == (10,) and not small.any()
+    a = hugepage_zeros(3_000_000, np.int32)
+    assert a.nbytes >= HUGEPAGE_MIN_BYTES
+    assert a.dtype == np.int32 and a.shape == (3_000_000,) and a.flags.writeable
+    assert a.flags.c_contiguous and not a.any()
+    a[:] = np.arange(a.size, dtype=np.int32)         # the kernel's writes land in it
+    assert a[-1] == a.size - 1
+    try:
+        with open("/sys/kernel/mm/transparent_hugepage/enabled") as fh:
+            mode = fh.read()
+    except OSError:
+        pytest.skip("no transparent huge pages here")
+    if not hasattr(mmap, "MADV_HUGEPAGE") or "[never]" in mode:
+        pytest.skip(f"transparent huge pages off: {mode.strip()}")
+    assert a.ctypes.data % (2 << 20) == 0
+    assert _anon_huge_kib(a.ctypes.data, a.ctypes.data + a.nbytes) >= 2048
+    sim = Simulation(make_params(n_particles=300_000, boundary="periodic", init="uniform",
+                                 density=4.0, delay=1, seed=2))
+    sim.advance(2)
+    for arr in (sim._work.slot, sim._work.start, sim._order.order):
+        assert _anon_huge_kib(arr.ctypes.data, arr.ctypes.data + arr.nbytes) >= 2048

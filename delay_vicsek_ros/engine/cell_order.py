@@ -25,6 +25,7 @@ from . import pcg64
 from .dynamics.vicsek_kernel import rotate_update
 from .neighbours.metric_simd import (LANES, _gather, _pair_sums, cell_grid, cell_key,
                                      cell_key_grid, grid_cells)
+from .workspace import hugepage_zeros
 
 __all__ = ["RESORT_EVERY", "RESORT_MIN_PARTICLES", "STREAM_MIN_PARTICLES",
            "default_resort_every", "CellOrder", "run_cells_ordered"]
@@ -56,8 +57,9 @@ class CellOrder:
 
     def __init__(self, n: int, every: int, inc: int):
         self.every = int(every)
-        self.order = np.arange(n, dtype=np.int32)
-        self.perm = np.empty(n, np.int32)
+        self.order = hugepage_zeros(n, np.int32)
+        self.order[:] = np.arange(n, dtype=np.int32)
+        self.perm = hugepage_zeros(n, np.int32)
         self.tmp = np.empty((n, 2))
         self.noise = np.empty(n)
         self.driven = np.zeros(n, np.bool_)

@@ -6,13 +6,15 @@ settings the kernels took positionally before.
 """
 from __future__ import annotations
 
+import mmap
 from typing import NamedTuple
 
 import numpy as np
 
 from .neighbours.metric_simd import MAX_LANES, ROW_SPLIT
 
-__all__ = ["Workspace", "make_workspace", "cells_bound", "grow_cells", "aligned_zeros"]
+__all__ = ["Workspace", "make_workspace", "cells_bound", "grow_cells", "aligned_zeros",
+           "hugepage_zeros", "HUGEPAGE_MIN_BYTES"]
 
 
 class Workspace(NamedTuple):
@@ -63,7 +65,8 @@ def make_workspace(n: int, cap: int, radius: float = 1.0, box: float = 1.0,
     cells = cells_bound(cap) if cells is None else min(max(int(cells), 1), cells_bound(cap))
     rows = 4 * n + 2 * MAX_LANES
     return Workspace(float(radius), float(box), bool(periodic), cap,
-                     np.zeros(n, np.int32), np.zeros(cells, np.int32), np.zeros(cells, np.int32),
+                     hugepage_zeros(n, np.int32), hugepage_zeros(cells, np.int32),
+                     hugepage_zeros(cells, np.int32),
                      aligned_zeros((rows, 4)), np.zeros((rows, 2)), aligned_zeros((n, 2)),
                      np.zeros(n), np.zeros(n))
 
@@ -77,10 +80,38 @@ def aligned_zeros(shape: tuple[int, int], align: int = 64) -> np.ndarray:
     return buf[skip:skip + size].reshape(shape)
 
 
+#: arrays from this size on are given transparent huge pages by :func:`hugepage_zeros`
+HUGEPAGE_MIN_BYTES = 1 << 20
+_HUGEPAGE = 2 << 20
+
+
+def hugepage_zeros(n: int, dtype) -> np.ndarray:
+    """A zero-filled (n,) array on transparent huge pages (2 MiB; Linux ``MADV_HUGEPAGE``) if it
+    takes at least HUGEPAGE_MIN_BYTES, else ``np.zeros``.
+
+    numpy asks for huge pages itself only from 4 MiB on, so at N = 10⁶ the int32 scratch of the
+    cell sort (``slot``, ``cur``, ``start``: 4 MB each, read and written every step) sat on 4 KiB
+    pages: 3000 pages, more than the second-level TLB holds. On huge pages the large-flock step
+    is 3–4 % faster (docs/large-flocks.md). Where the kernel or Python offers no
+    ``MADV_HUGEPAGE``, the array is the same, on ordinary pages."""
+    dtype = np.dtype(dtype)
+    nbytes = int(n) * dtype.itemsize
+    if nbytes < HUGEPAGE_MIN_BYTES or not hasattr(mmap, "MADV_HUGEPAGE"):
+        return np.zeros(n, dtype)
+    region = mmap.mmap(-1, nbytes + _HUGEPAGE, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
+    try:
+        region.madvise(mmap.MADV_HUGEPAGE)
+    except OSError:            # THP disabled or unsupported: ordinary pages
+        pass
+    raw = np.frombuffer(region, np.uint8)      # keeps the mapping alive; zero-filled
+    skip = -raw.ctypes.data % _HUGEPAGE
+    return raw[skip:skip + nbytes].view(dtype)
+
+
 def grow_cells(ws: Workspace, need: int) -> Workspace:
     """``ws`` with ``cur``/``start`` of length >= ``need`` (at least doubled: amortised O(1) per
     step for a spreading open flock; at most :func:`cells_bound`). The other arrays are kept."""
     size = min(max(int(need), 2 * len(ws.start)), cells_bound(ws.cap))
     if size < need:
         raise ValueError(f"grid of {need} cell entries exceeds the bound {cells_bound(ws.cap)}")
-    return ws._replace(cur=np.zeros(size, np.int32), start=np.zeros(size, np.int32))
+    return ws._replace(cur=hugepage_zeros(size, np.int32), start=hugepage_zeros(size, np.int32))
