@@ -327,7 +327,7 @@ FUZZ = textwrap.dedent(r'''
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64, String
     import msg_tools
-    count, out_path = int(sys.argv[1]), sys.argv[2]
+    count, out_path, expect = int(sys.argv[1]), sys.argv[2], json.loads(sys.argv[3])
     rng = random.Random(8)
     rclpy.init()
     node = rclpy.create_node("fuzz")
@@ -415,6 +415,21 @@ FUZZ = textwrap.dedent(r'''
         while (run["id"] is None or not applied) and time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.05)
     wait_run()
+    def wait_matched():
+        # the nodes' subscriptions to each fuzzed topic matched (a volatile message published
+        # before its subscriber discovered this process is lost to it); our own subscriptions
+        # to flock/status and flock/provenance count too
+        own = {"/flock/status": 1, "/flock/provenance": 1}
+        writers = {**pubs, **raw, **floats}
+        end = time.monotonic() + 30
+        while time.monotonic() < end:
+            short = {t: writers[t].get_subscription_count() for t, n in expect.items()
+                     if writers[t].get_subscription_count() < n + own.get(t, 0)}
+            if not short:
+                return {}
+            rclpy.spin_once(node, timeout_sec=0.05)
+        return short
+    unmatched = wait_matched()
     sent = 0
     garbage = {"poses": 0}
     named = [  # the cases of issue 9, at the topics that died of them
@@ -462,12 +477,18 @@ FUZZ = textwrap.dedent(r'''
         sent += 1
         if sent % 50 == 0:
             rclpy.spin_once(node, timeout_sec=0.001)
-    json.dump({"sent": sent, "seconds": time.monotonic() - t0, "run_id": run["id"]},
-              open(out_path, "w"))
+    json.dump({"sent": sent, "seconds": time.monotonic() - t0, "run_id": run["id"],
+               "unmatched": unmatched}, open(out_path, "w"))
     time.sleep(0.5)
     node.destroy_node()
     rclpy.try_shutdown()
 ''')
+
+
+#: the topics FUZZ publishes to (relative names)
+FUZZED = ("flock/commands", "flock/script", "flock/ack", "flock/status", "flock/provenance",
+          "leader/command", "flock/poses", "clock", "leader/kick", "leader/turn_rate",
+          "leader/hold", "leader/bias")
 
 
 def test_fuzz_every_subscribed_topic_of_every_node(tmp_path):
@@ -488,7 +509,11 @@ def test_fuzz_every_subscribed_topic_of_every_node(tmp_path):
     try:
         for name in nodes:
             procs.node(name, *ros)
-        procs.script("fuzz", fuzz, 2500, tmp_path / "fuzz.json")
+        recorded = set(t for t in I.RECORDED_BY_DEFAULT if t != I.POSES) | {I.POSES}
+        expect = {f"/{t.name}": len(set(t.subscribers) - {"user"}
+                                    | ({"recorder"} if t.name in recorded else set()))
+                  for t in I.INTERFACE if t.name in FUZZED}
+        procs.script("fuzz", fuzz, 2500, tmp_path / "fuzz.json", json.dumps(expect))
         assert procs.wait("fuzz", 120) == 0, procs.log("fuzz")[-3000:]
         for name in nodes[:3]:
             assert procs.running(name), f"{name} died:\n{procs.log(name)[-3000:]}"
@@ -499,6 +524,7 @@ def test_fuzz_every_subscribed_topic_of_every_node(tmp_path):
         procs.stop_all()
     fz = json.loads((tmp_path / "fuzz.json").read_text())
     assert fz["sent"] >= 2500
+    assert fz["unmatched"] == {}, fz["unmatched"]    # every node heard the flood
     reader = msg_tools.BagReader(bag)
     ref = reference_frames(p)
     frames = [m.data for m in reader.messages(B(I.POSES))]

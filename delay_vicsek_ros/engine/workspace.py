@@ -98,7 +98,10 @@ def hugepage_zeros(n: int, dtype) -> np.ndarray:
     nbytes = int(n) * dtype.itemsize
     if nbytes < HUGEPAGE_MIN_BYTES or not hasattr(mmap, "MADV_HUGEPAGE"):
         return np.zeros(n, dtype)
-    region = mmap.mmap(-1, nbytes + _HUGEPAGE, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
+    # whole huge pages from a 2 MiB boundary: the kernel backs only aligned 2 MiB ranges that
+    # lie inside the mapping
+    span = -(-nbytes // _HUGEPAGE) * _HUGEPAGE
+    region = mmap.mmap(-1, span + _HUGEPAGE, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
     try:
         region.madvise(mmap.MADV_HUGEPAGE)
     except OSError:            # THP disabled or unsupported: ordinary pages
