@@ -501,3 +501,30 @@ def test_vector_width_does_not_change_a_bit():
     for wide, fns in builds.items():                     # the hint reaches LLVM (or not)
         for f in fns:
             assert all((simd.WIDE_VECTORS in ir) == wide for ir in f.inspect_llvm().values())
+
+
+def test_initial_state_holds_the_ring_once():
+    """The straight-motion history is written into the ring slot by slot: building the initial
+    state allocates little more than the ring itself (it used to hold a second copy, twice the
+    ring at the peak), and the ring equals engine.initial.straight_history bit for bit."""
+    import tracemalloc
+
+    from delay_vicsek_ros.engine.initial import straight_history
+    from delay_vicsek_ros.engine.simulation import initial_state
+
+    for boundary in ("periodic", "open"):
+        p = make_params(n_particles=20_000, delay=50, boundary=boundary, speed=0.7, seed=4,
+                        init="uniform" if boundary == "periodic" else "disc")
+        ring = 2 * (p.delay + 1) * p.n_particles * 2 * 8
+        tracemalloc.start()
+        state, _ = initial_state(p)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        assert ring <= peak < 1.2 * ring, (peak / ring, boundary)
+        depth = p.delay + 1
+        pos, head = state.delayed(0)
+        hp, hh = straight_history(pos, head, p.speed, p.delay,
+                                  p.box_length if p.periodic else None)
+        for lag in range(depth):
+            assert np.array_equal(state.positions_history[(-lag) % depth], hp[lag])
+            assert np.array_equal(state.headings_history[(-lag) % depth], hh[lag])

@@ -26,7 +26,7 @@ from .brute import delayed_sums_brute
 from .delays.distributions import particle_delays
 from .delays.kernels import history_lags, kernel_recursion, kernel_weights
 from .delays.ring import convolve, gather_by_delay, recurse, store_by_delay
-from .initial import straight_history
+from .initial import straight_lag
 from .parts import DYNAMICS, NEIGHBOURS
 from .weights import influence_weights
 from .workspace import make_workspace
@@ -106,18 +106,21 @@ class ComposedModel:
         lags = history_lags(self.decay, self.stages) if self.decay is not None else depth - 1
         if lags < 1:
             return
-        hist_p, hist_h = straight_history(positions, headings, p.speed, lags, box)
-        vec = self._vectors(np.ascontiguousarray(hist_h[1]))   # h(−k) = h(0)
+
+        def past(k):                                           # r(−k), N-sized
+            return np.ascontiguousarray(straight_lag(positions, headings, p.speed, k, box))
+
+        vec = self._vectors(np.ascontiguousarray(headings))    # h(−k) = h(0)
         s = np.empty_like(self.term)
         if self.decay is None:
             for k in range(1, lags + 1):
-                self._sums(np.ascontiguousarray(hist_p[k]), vec, s)
+                self._sums(past(k), vec, s)
                 self._store(self.ring[(-k) % depth], s)
         else:      # the filters run over the history, oldest first, from E_s = S(−H)
-            self._sums(np.ascontiguousarray(hist_p[lags]), vec, s)
+            self._sums(past(lags), vec, s)
             self.memory[...] = s
             for k in range(lags - 1, 0, -1):
-                self._sums(np.ascontiguousarray(hist_p[k]), vec, s)
+                self._sums(past(k), vec, s)
                 recurse(self.memory, s, self.decay)
 
     def _store(self, slab: np.ndarray, sums: np.ndarray) -> None:

@@ -10,7 +10,7 @@ from ..params import SimParams
 from .brute import wrap_positions
 from .parts import RULES
 
-__all__ = ["initial_configuration", "choose_leaders", "straight_history"]
+__all__ = ["initial_configuration", "choose_leaders", "straight_history", "straight_lag"]
 
 
 def _disc(n: int, diameter: float, rng: np.random.Generator) -> np.ndarray:
@@ -77,16 +77,24 @@ def choose_leaders(params: SimParams, positions: np.ndarray, rng: np.random.Gene
     return np.zeros(1, np.int64), pos
 
 
+def straight_lag(positions: np.ndarray, headings: np.ndarray, speed: float, lag: int,
+                 box: float | None) -> np.ndarray:
+    """r(-lag) = r(0) - lag v0 h(0) of straight motion along the initial headings (wrapped into
+    the box if ``box``): one slot of :func:`straight_history`, with N-sized temporaries only."""
+    r = positions - (np.float64(lag) * speed) * headings
+    return wrap_positions(r, box) if box is not None else r
+
+
 def straight_history(positions: np.ndarray, headings: np.ndarray, speed: float, lags: int,
                      box: float | None) -> tuple[np.ndarray, np.ndarray]:
     """History for t = 0, -1, ..., -lags of straight motion along the initial headings.
 
     The paper: "we assume that the whole flock had evolved along the x-axis for t < 0". Returns
-    arrays (lags+1, N, 2) indexed by lag k: r(-k) = r(0) - k v0 h(0), h(-k) = h(0).
+    arrays (lags+1, N, 2) indexed by lag k: r(-k) = r(0) - k v0 h(0), h(-k) = h(0)
+    (:func:`straight_lag`; the simulation fills its ring from that, slot by slot).
     """
-    k = np.arange(lags + 1, dtype=np.float64)[:, None, None]
-    hist_pos = positions[None] - k * speed * headings[None]
-    if box is not None:
-        hist_pos = wrap_positions(hist_pos, box)
+    hist_pos = np.empty((lags + 1,) + positions.shape)
+    for k in range(lags + 1):
+        hist_pos[k] = straight_lag(positions, headings, speed, k, box)
     hist_head = np.broadcast_to(headings, (lags + 1,) + headings.shape).copy()
     return hist_pos, hist_head

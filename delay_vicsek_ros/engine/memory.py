@@ -3,8 +3,8 @@
 A run's memory is dominated by arrays whose sizes follow from N and τ alone:
 
 * the delay ring buffer: positions and headings of the last τ+1 steps, 2 × (τ+1, N, 2) float64
-  = (τ+1)·N·4 doubles; :func:`~.simulation.initial_state` builds the straight-motion history
-  first and copies it into the ring, so about 2.1 times that is held for a moment;
+  = (τ+1)·N·4 doubles; :func:`~.simulation.initial_state` writes the straight-motion history
+  into it slot by slot (a few (N, 2) temporaries);
 * the kernel's workspace (:func:`~.kernel.workspace`) for a grid of at most ``cap`` = max(4N, 64)
   cells, the noise draws of one compiled call (at most ``Simulation._BATCH`` particle-steps, at
   least one step) and the per-step arrays (noise, spare output, leader controls);
@@ -123,9 +123,9 @@ def estimate_run_memory(params: SimParams, *, record: bool = True) -> MemoryEsti
     per_step = 8 * n + 2 * n * 2 * 8 + 9 * n      # noise draws, spare output, leader controls
     work = workspace_bytes(n, cap) + 8 * noise_steps * n + per_step
     frames = FRAME_COPIES * POSE_BYTES * n if record else 0
-    # the history arrays and the ring they are copied into, plus the temporaries of the
-    # straight-motion history (its wrap-around masks: measured 2.07 x the ring at N = 10^5)
-    initial = history + history // 8
+    # the straight-motion history is written into the ring slot by slot: the temporaries of
+    # one slot (the position and its wrap-around masks: a few (N, 2) arrays)
+    initial = 8 * n * 2 * 8
     return MemoryEstimate(history, initial, work, frames, BASE_BYTES, variant_bytes(params))
 
 

@@ -31,7 +31,7 @@ from .brute import step_brute
 from . import pcg64
 from .cell_order import CellOrder, default_resort_every, run_cells_ordered
 from .composed import ComposedModel, is_paper_path
-from .initial import choose_leaders, initial_configuration, straight_history
+from .initial import choose_leaders, initial_configuration, straight_lag
 from .kernel import cell_grid, run_cells, run_cells_flat
 from .neighbours.metric_simd import grid_cells
 from .leaders import LeaderCommand, LeaderControls, scenario_commands
@@ -151,13 +151,14 @@ def initial_state(params: SimParams, init_rng: np.random.Generator | None = None
         pos, head = _check_initial(params, *initial)
         leaders, _ = choose_leaders(params, pos, leader_rng)
     depth = params.delay + 1
-    hp, hh = straight_history(pos, head, params.speed, params.delay,
-                              params.box_length if params.periodic else None)
-    ring_p = np.empty_like(hp)
-    ring_h = np.empty_like(hh)
+    box = params.box_length if params.periodic else None
+    # the straight-motion history (Sec. III) written slot by slot into the ring: no second
+    # (τ+1, N, 2) copy is ever held (it doubled the peak memory of a large run)
+    ring_p = np.empty((depth,) + pos.shape)
+    ring_h = np.empty((depth,) + head.shape)
     for lag in range(depth):
-        ring_p[(-lag) % depth] = hp[lag]
-        ring_h[(-lag) % depth] = hh[lag]
+        ring_p[(-lag) % depth] = straight_lag(pos, head, params.speed, lag, box)
+        ring_h[(-lag) % depth] = head
     return State(0, ring_p, ring_h), leaders
 
 
