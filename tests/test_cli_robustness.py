@@ -121,14 +121,16 @@ def test_memory_estimate_matches_the_arrays_the_engine_allocates():
 
 
 def test_memory_estimate_bounds_the_measured_peak(tmp_path):
-    """A batch run's resident peak lies below the estimate and above half of it."""
-    code = ("import resource, sys; from delay_vicsek_ros import load_config; "
+    """A batch run's resident peak lies below the estimate and above half of it. The peak is
+    the process's own VmHWM: ``ru_maxrss`` keeps, across fork and exec, the resident size of
+    the parent it was forked from (here pytest, ~700 MB late in the suite)."""
+    code = ("import sys; from delay_vicsek_ros import load_config; "
             "from delay_vicsek_ros.batch import record_run; "
             "from delay_vicsek_ros.engine.memory import estimate_run_memory; "
             "p = load_config('linear_response', {'n_particles': 200000, 'delay': 30, "
             "'steps': 3, 'leader_start': 0}); record_run(p, sys.argv[1]); "
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024, "
-            "estimate_run_memory(p).total)")
+            "hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM:')]; "
+            "print(int(hwm[0].split()[1]) * 1024, estimate_run_memory(p).total)")
     proc = subprocess.run([sys.executable, "-c", code, str(tmp_path / "bag")], cwd=ROOT,
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
