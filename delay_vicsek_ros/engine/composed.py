@@ -107,8 +107,8 @@ class ComposedModel:
         if lags < 1:
             return
 
-        def past(k):                                           # r(−k), N-sized
-            return np.ascontiguousarray(straight_lag(positions, headings, p.speed, k, box))
+        def past(k):                                           # r(−k): a new (N, 2) array
+            return straight_lag(positions, headings, p.speed, k, box)
 
         vec = self._vectors(np.ascontiguousarray(headings))    # h(−k) = h(0)
         s = np.empty_like(self.term)
