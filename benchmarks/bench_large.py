@@ -77,7 +77,7 @@ def compare(sizes, rounds: int) -> dict:
 #: (N, re-sort every, steps) of the per-phase breakdown
 PHASE_RUNS = ((10_000, 0, 400), (10_000, EVERY, 400), (1_000_000, EVERY, 100))
 PHASES = ("noise draw", "re-sort (amortised)", "cell sort", "pair sums", "rotations", "gather",
-          "update")
+          "window (sort + pair sums + gather)", "update")
 
 
 def phases(n: int, every: int, steps: int) -> dict:
@@ -91,9 +91,10 @@ def phases(n: int, every: int, steps: int) -> dict:
 
     The two pipelines: storage = public order (``every`` = 0): numpy's draws, the pair sums into
     ``Q``, the rotations, the gather, the update (:func:`..kernel.step_cells`). Cell order: the
-    draws computed in storage order (:mod:`..engine.pcg64`), the sorted rows and the gathered
-    sums written with streaming stores (N >= 10⁵) and the rotations inside the update
-    (:func:`..cell_order._step`): "rotations" is 0 there, "update" is the fused pass."""
+    draws computed in storage order (:mod:`..engine.pcg64`), from N = 10⁵ on the sort, pair sums
+    and gather fused over a window of columns (:mod:`..neighbours.metric_window`: one phase,
+    "window"), and the rotations inside the update (:func:`..cell_order._step`): "rotations" is
+    0 there, "update" is the fused pass."""
     from delay_vicsek_ros import Simulation
     from delay_vicsek_ros.engine import cell_order as co
     from delay_vicsek_ros.engine import pcg64
@@ -101,6 +102,7 @@ def phases(n: int, every: int, steps: int) -> dict:
     from delay_vicsek_ros.engine.kernel import cell_grid
     from delay_vicsek_ros.engine.neighbours.metric_simd import (_gather, _pair_sums_host,
                                                                 _sort_into_cells)
+    from delay_vicsek_ros.engine.neighbours.metric_window import neighbour_sums_window_host
 
     p = _params(n)
     sim, ref = Simulation(p, resort_every=every), Simulation(p, resort_every=every)
@@ -110,7 +112,7 @@ def phases(n: int, every: int, steps: int) -> dict:
     rp, rh, depth = st.positions_history, st.headings_history, st.depth
     ctl = sim.controls
     u = np.empty(n)
-    stream = n >= co.STREAM_MIN_PARTICLES
+    window = n >= co.WINDOW_MIN_PARTICLES
     spent = {k: [] for k in PHASES}
 
     def timed(name, fn, *args):
@@ -148,13 +150,18 @@ def phases(n: int, every: int, steps: int) -> dict:
         timed("noise draw", pcg64.draws, o.order, j.low, j.high, j.bases,
               np.uint64(s_int & 0xFFFFFFFFFFFFFFFF), np.uint64(s_int >> 64), o.noise)
         sim._noise_rng.bit_generator.advance(n)
-        sort = timed("cell sort", _sort_into_cells, dp, dh, x0, y0, side, nx, ny, ws.periodic,
-                     ws.box, ws.slot, ws.cur, ws.start, ws.P, stream)
-        timed("pair sums", _pair_sums_host, dp, dh, ws.radius, ws.box, ws.periodic, ws.cap,
-              ws.slot, ws.cur, ws.start, ws.P, ws.Q, stream)
-        spent["pair sums"][-1] -= sort
         spent["rotations"].append(0.0)
-        timed("gather", _gather, ws.slot, ws.Q, ws.G, stream)
+        if window:
+            timed("window (sort + pair sums + gather)", neighbour_sums_window_host, dp, dh,
+                  ws.radius, ws.box, ws.periodic, ws.cap, ws.slot, ws.cur, ws.start, ws.P, ws.Q,
+                  ws.G, o.perm)
+        else:
+            sort = timed("cell sort", _sort_into_cells, dp, dh, x0, y0, side, nx, ny,
+                         ws.periodic, ws.box, ws.slot, ws.cur, ws.start, ws.P)
+            timed("pair sums", _pair_sums_host, dp, dh, ws.radius, ws.box, ws.periodic, ws.cap,
+                  ws.slot, ws.cur, ws.start, ws.P, ws.Q)
+            spent["pair sums"][-1] -= sort
+            timed("gather", _gather, ws.slot, ws.Q, ws.G)
         timed("update", rotate_update, rp[c], rh[c], o.noise, sim.noise_amplitude, o.driven,
               o.rotation, p.speed, ws.box, ws.periodic, dp, dh, ws.G)
     ref.advance(warm + steps)

@@ -221,3 +221,62 @@ def test_large_scratch_arrays_are_zeroed_and_on_huge_pages():
     sim.advance(2)
     for arr in (sim._work.slot, sim._work.start, sim._order.order):
         assert _anon_huge_kib(arr.ctypes.data, arr.ctypes.data + arr.nbytes) >= 2048
+
+
+@pytest.mark.parametrize("case", ["periodic", "open", "open, one column", "periodic, 3 x 3"])
+def test_the_window_neighbour_sums_are_the_sorted_pair_sums_bit_for_bit(case):
+    """neighbours.metric_window (large flocks: the rows pulled column by column into a window,
+    the sums written straight to G) against the plain sort + pair sums + gather: the same sums,
+    bit for bit, on a storage in cell order (as the large flocks') and on a random one, and the
+    same row starts; a flock in one column of an open grid; the smallest periodic grid (3 x 3
+    columns: the ghost columns are the columns next to them); and, with no room for the
+    indices of the rows, the plain path."""
+    from delay_vicsek_ros.engine.neighbours.metric_simd import _gather, _pair_sums_host
+    from delay_vicsek_ros.engine.neighbours.metric_window import neighbour_sums_window_host
+
+    n, rng = 5000, np.random.default_rng(8)
+    periodic = case.startswith("periodic")
+    side = 3.2 if "3 x 3" in case else math.sqrt(n / 4.0)
+    pos = rng.random((n, 2)) * side
+    if case == "open, one column":
+        pos[:, 0] *= 0.5 / side
+    head = rng.normal(size=(n, 2))
+    for storage in (np.lexsort((pos[:, 1], pos[:, 0])), rng.permutation(n)):
+        dp, dh = np.ascontiguousarray(pos[storage]), np.ascontiguousarray(head[storage])
+        ref = make_workspace(n, 4 * n, 1.0, side, periodic)
+        assert _pair_sums_host(dp, dh, 1.0, side, periodic, ref.cap, ref.slot, ref.cur,
+                               ref.start, ref.P, ref.Q) is None
+        _gather(ref.slot, ref.Q, ref.G)
+        ws = make_workspace(n, 4 * n, 1.0, side, periodic)
+        perm = np.full(ws.P.shape[0], -1, np.int32)
+        assert neighbour_sums_window_host(dp, dh, 1.0, side, periodic, ws.cap, ws.slot, ws.cur,
+                                          ws.start, ws.P, ws.Q, ws.G, perm) == 0
+        assert ws.G.tobytes() == ref.G.tobytes()
+        assert ws.start.tobytes() == ref.start.tobytes()
+        pulled = perm[perm >= 0]                              # every particle's row, once
+        assert np.array_equal(np.sort(pulled), np.arange(n))
+        assert np.abs(ref.G).sum() > 0
+        short = np.full(n - 1, -1, np.int32)                  # no room for the rows' indices:
+        ws.G[:] = 0.0                                         # the plain path
+        assert neighbour_sums_window_host(dp, dh, 1.0, side, periodic, ws.cap, ws.slot, ws.cur,
+                                          ws.start, ws.P, ws.Q, ws.G, short) == 0
+        assert ws.G.tobytes() == ref.G.tobytes() and (short == -1).all()
+
+
+def test_a_large_flock_step_stays_within_rounding_of_the_plain_storage():
+    """N = 10⁵ (the size from which the large-flock step sums over a window of columns): 20 steps
+    re-sorted every 5 against the storage in public order, which shares none of that code; only
+    the summation order of the neighbours differs."""
+    from delay_vicsek_ros.engine.cell_order import WINDOW_MIN_PARTICLES
+
+    n = WINDOW_MIN_PARTICLES
+    p = make_params(n_particles=n, boundary="periodic", init="uniform", density=4.0,
+                    initial_headings="random", delay=3, noise=0.2, speed=0.5, seed=5,
+                    leader_rule="bias", n_leaders=50, turn_angle=0.3, leader_start=0)
+    on = Simulation(p, resort_every=5)
+    off = Simulation(p, resort_every=0)
+    a, b = on.run(20, 10), off.run(20, 10)
+    assert not np.array_equal(on.state.order, np.arange(n))
+    np.testing.assert_allclose(a.headings, b.headings, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(a.positions, b.positions, rtol=0, atol=1e-10)
+    assert np.abs(a.headings[-1] - a.headings[0]).max() > 0.1

@@ -25,9 +25,10 @@ from . import pcg64
 from .dynamics.vicsek_kernel import rotate_update
 from .neighbours.metric_simd import (LANES, _gather, _pair_sums, cell_grid, cell_key,
                                      cell_key_grid, grid_cells)
-from .workspace import hugepage_zeros
+from .neighbours.metric_window import neighbour_sums_window
+from .workspace import hugepage_zeros, rows_bound
 
-__all__ = ["RESORT_EVERY", "RESORT_MIN_PARTICLES", "STREAM_MIN_PARTICLES",
+__all__ = ["RESORT_EVERY", "RESORT_MIN_PARTICLES", "WINDOW_MIN_PARTICLES",
            "default_resort_every", "CellOrder", "run_cells_ordered"]
 
 #: default steps between two re-sorts (when engaged)
@@ -37,9 +38,10 @@ RESORT_EVERY = 50
 RESORT_MIN_PARTICLES = 100_000
 
 
-#: the cell sort writes its rows with streaming stores from this many particles on (its rows
-#: then outgrow the caches: 32 bytes a particle)
-STREAM_MIN_PARTICLES = 100_000
+#: the neighbour sums pull the sorted rows into a window of columns
+#: (:mod:`.neighbours.metric_window`) from this many particles on (32 bytes a particle: the
+#: sorted rows outgrow the caches)
+WINDOW_MIN_PARTICLES = 100_000
 
 
 def default_resort_every(n_particles: int) -> int:
@@ -59,7 +61,8 @@ class CellOrder:
         self.every = int(every)
         self.order = hugepage_zeros(n, np.int32)
         self.order[:] = np.arange(n, dtype=np.int32)
-        self.perm = hugepage_zeros(n, np.int32)
+        # the re-sort's permutation (n rows), and the window's particle of every row of P
+        self.perm = hugepage_zeros(rows_bound(n), np.int32)
         self.tmp = np.empty((n, 2))
         self.noise = np.empty(n)
         self.driven = np.zeros(n, np.bool_)
@@ -126,19 +129,26 @@ def _to_storage(order, driven, rotation, driven_s, rotation_s):
 
 @njit(cache=True)
 def _step(cur_pos, cur_head, del_pos, del_head, noise_s, eta, driven_s, rotation_s, speed,
-          out_pos, out_head, ws):
+          out_pos, out_head, ws, perm):
     """:func:`..kernel.step_cells` with the same numbers and less memory traffic, for the large
-    flocks: the sorted rows and the gathered sums are written with streaming stores from
-    STREAM_MIN_PARTICLES on (no read of their cache lines first: ``streaming``,
-    :func:`..neighbours.metric_simd._sort_into_cells`), and the rotations are made in the
-    update's loop (:func:`..dynamics.vicsek_kernel.rotate_update`: no ``C``, ``S`` arrays).
-    Same contract and return value as step_cells."""
-    stream = del_pos.shape[0] >= STREAM_MIN_PARTICLES
-    need = _pair_sums(del_pos, del_head, ws.radius, ws.box, ws.periodic, ws.cap, ws.slot,
-                      ws.cur, ws.start, ws.P, ws.Q, LANES, stream)
-    if need:
-        return need
-    _gather(ws.slot, ws.Q, ws.G, stream)
+    flocks: from WINDOW_MIN_PARTICLES on the neighbour sums are sorted and summed over a window
+    of three columns and written straight to ``ws.G``, with ``perm`` (int32, as long as
+    ``ws.P``) as scratch (:func:`..neighbours.metric_window.neighbour_sums_window`: the sorted
+    rows never go to memory, and the rows they are pulled from are prefetched while the pair sums
+    compute); the rotations are made in the update's loop
+    (:func:`..dynamics.vicsek_kernel.rotate_update`: no ``C``, ``S`` arrays). Same contract and
+    return value as step_cells."""
+    if del_pos.shape[0] >= WINDOW_MIN_PARTICLES:
+        need = neighbour_sums_window(del_pos, del_head, ws.radius, ws.box, ws.periodic, ws.cap,
+                                     ws.slot, ws.cur, ws.start, ws.P, ws.Q, ws.G, perm, LANES)
+        if need:
+            return need
+    else:
+        need = _pair_sums(del_pos, del_head, ws.radius, ws.box, ws.periodic, ws.cap, ws.slot,
+                          ws.cur, ws.start, ws.P, ws.Q, LANES)
+        if need:
+            return need
+        _gather(ws.slot, ws.Q, ws.G)
     rotate_update(cur_pos, cur_head, noise_s, eta, driven_s, rotation_s, speed, ws.box,
                   ws.periodic, out_pos, out_head, ws.G)
     return 0
@@ -175,14 +185,14 @@ def run_cells_ordered(pos_ring, head_ring, t0, steps, noise_state, eta, driven, 
         pcg64.draws(order, low, high, bases, noise_state[0], noise_state[1], noise_s)
         if depth == 1:
             need = _step(pos_ring[c], head_ring[c], pos_ring[o], head_ring[o], noise_s, eta,
-                         driven_s, rotation_s, speed, spare_pos, spare_head, ws)
+                         driven_s, rotation_s, speed, spare_pos, spare_head, ws, perm)
             if need:
                 return k, need
             pos_ring[o, :, :] = spare_pos
             head_ring[o, :, :] = spare_head
         else:
             need = _step(pos_ring[c], head_ring[c], pos_ring[o], head_ring[o], noise_s, eta,
-                         driven_s, rotation_s, speed, pos_ring[o], head_ring[o], ws)
+                         driven_s, rotation_s, speed, pos_ring[o], head_ring[o], ws, perm)
             if need:
                 return k, need
         noise_state[0], noise_state[1] = pcg64.advance_state(

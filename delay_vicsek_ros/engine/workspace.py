@@ -13,7 +13,7 @@ import numpy as np
 
 from .neighbours.metric_simd import MAX_LANES, ROW_SPLIT
 
-__all__ = ["Workspace", "make_workspace", "cells_bound", "grow_cells", "aligned_zeros",
+__all__ = ["Workspace", "make_workspace", "cells_bound", "rows_bound", "grow_cells", "aligned_zeros",
            "hugepage_zeros", "HUGEPAGE_MIN_BYTES"]
 
 
@@ -63,12 +63,18 @@ def make_workspace(n: int, cap: int, radius: float = 1.0, box: float = 1.0,
     """
     cap = max(int(cap), 9)
     cells = cells_bound(cap) if cells is None else min(max(int(cells), 1), cells_bound(cap))
-    rows = 4 * n + 2 * MAX_LANES
+    rows = rows_bound(n)
     return Workspace(float(radius), float(box), bool(periodic), cap,
                      hugepage_zeros(n, np.int32), hugepage_zeros(cells, np.int32),
                      hugepage_zeros(cells, np.int32),
                      aligned_zeros((rows, 4)), np.zeros((rows, 2)), aligned_zeros((n, 2)),
                      np.zeros(n), np.zeros(n))
+
+
+def rows_bound(n: int) -> int:
+    """Rows of ``P`` and ``Q`` for n particles: each particle and at most three periodic copies,
+    and the padding of the SIMD lanes."""
+    return 4 * int(n) + 2 * MAX_LANES
 
 
 def aligned_zeros(shape: tuple[int, int], align: int = 64) -> np.ndarray:

@@ -53,10 +53,11 @@ MAX_LANES = 16
 
 # --------------------------------------------------------------------------- SIMD chunk kernel
 @intrinsic
-def _chunk_sums(typingctx, P, Q, a0, lo0, hi0, lo1, hi1, lo2, hi2, r2, lanes):
-    """Q[a0+l, :] = Σ_b w(a0+l, b) (P[b,2], P[b,3]) for the lanes l < W, over
+def _chunk_sums(typingctx, P, Q, a0, q0, lo0, hi0, lo1, hi1, lo2, hi2, r2, lanes):
+    """Q[q0+l, :] = Σ_b w(a0+l, b) (P[b,2], P[b,3]) for the lanes l < W, over
     b in [lo0, hi0) ∪ [lo1, hi1) ∪ [lo2, hi2) in that order, where w = 1 if b != a0+l and
-    |P[b,:2] − P[a0+l,:2]|² < r2, else 0. ``P`` (M, 4) holds (x, y, hx, hy) rows.
+    |P[b,:2] − P[a0+l,:2]|² < r2, else 0. ``P`` (M, 4) holds (x, y, hx, hy) rows; q0 = a0
+    unless ``P`` is a window onto the rows (:mod:`.metric_window`).
 
     All W lanes are computed and stored (the caller pads the arrays by W); one candidate b is
     broadcast against the W particles per iteration, so every lane adds its terms in increasing b
@@ -73,12 +74,12 @@ def _chunk_sums(typingctx, P, Q, a0, lo0, hi0, lo1, hi1, lo2, hi2, r2, lanes):
     if not 1 <= W <= MAX_LANES:
         raise TypingError(f"lanes must be in [1, {MAX_LANES}] (the workspace padding), got {W}")
     i8 = types.int64
-    sig = types.void(P, Q, i8, i8, i8, i8, i8, i8, i8, types.float64, lanes)
+    sig = types.void(P, Q, i8, i8, i8, i8, i8, i8, i8, i8, types.float64, lanes)
 
     def codegen(context, builder, signature, args):
         pP, pQ = (context.make_array(signature.args[k])(context, builder, args[k]).data
                   for k in range(2))
-        a0, lo0, hi0, lo1, hi1, lo2, hi2, r2 = args[2:10]
+        a0, q0, lo0, hi0, lo1, hi1, lo2, hi2, r2 = args[2:11]
         f64, i64, i32 = ir.DoubleType(), ir.IntType(64), ir.IntType(32)
         vd, vi = ir.VectorType(f64, W), ir.VectorType(i64, W)
         undef_d, undef_i = ir.Constant(vd, ir.Undefined), ir.Constant(vi, ir.Undefined)
@@ -131,11 +132,11 @@ def _chunk_sums(typingctx, P, Q, a0, lo0, hi0, lo1, hi1, lo2, hi2, r2, lanes):
             builder.branch(head)
             builder.position_at_end(done)
             ax, ay = px, py
-        # interleave (x0, y0, x1, y1, ...) and store rows a0 .. a0+W-1 of Q at once
+        # interleave (x0, y0, x1, y1, ...) and store rows q0 .. q0+W-1 of Q at once
         both = builder.shuffle_vector(ax, ay, ir.Constant(ir.VectorType(i32, 2 * W),
                                                           [v for l in range(W)
                                                            for v in (l, W + l)]))
-        dst = builder.gep(pQ, [builder.mul(a0, ir.Constant(i64, 2))])
+        dst = builder.gep(pQ, [builder.mul(q0, ir.Constant(i64, 2))])
         builder.store(both, builder.bitcast(dst, ir.VectorType(f64, 2 * W).as_pointer()),
                       align=8)
         return context.get_dummy_value()
@@ -210,64 +211,6 @@ def _coord_cell(v, v0, inv_side, n):
 ROW_SPLIT = 4
 
 
-@intrinsic
-def _aligned(typingctx, arr, align):
-    """Whether the data of ``arr`` starts at a multiple of ``align`` bytes."""
-    sig = types.boolean(arr, types.int64)
-
-    def codegen(context, builder, signature, args):
-        data = context.make_array(signature.args[0])(context, builder, args[0]).data
-        i64 = ir.IntType(64)
-        rem = builder.urem(builder.ptrtoint(data, i64), args[1])
-        return builder.icmp_unsigned("==", rem, ir.Constant(i64, 0))
-
-    return sig, codegen
-
-
-@intrinsic
-def _store_row_streaming(typingctx, P, k, x, y, hx, hy):
-    """P[k] = (x, y, hx, hy) as one 32-byte non-temporal store (``P`` (M, 4) float64, its data
-    32-byte aligned: :func:`_aligned`): the row goes to memory without first reading its cache
-    line, which a scatter of millions of rows would otherwise do for every line it writes."""
-    f8 = types.float64
-    sig = types.void(P, types.int64, f8, f8, f8, f8)
-
-    def codegen(context, builder, signature, args):
-        data = context.make_array(signature.args[0])(context, builder, args[0]).data
-        f64, i32, i64 = ir.DoubleType(), ir.IntType(32), ir.IntType(64)
-        v4 = ir.VectorType(f64, 4)
-        row = ir.Constant(v4, ir.Undefined)
-        for j in range(4):
-            row = builder.insert_element(row, args[2 + j], ir.Constant(i32, j))
-        ptr = builder.gep(data, [builder.mul(args[1], ir.Constant(i64, 4))])
-        store = builder.store(row, builder.bitcast(ptr, v4.as_pointer()), align=32)
-        store.set_metadata("nontemporal", builder.module.add_metadata([ir.Constant(i32, 1)]))
-        return context.get_dummy_value()
-
-    return sig, codegen
-
-
-@intrinsic
-def _store_pair_streaming(typingctx, G, i, x, y):
-    """G[i] = (x, y) as one 16-byte non-temporal store (``G`` (M, 2) float64, 16-byte
-    aligned)."""
-    f8 = types.float64
-    sig = types.void(G, types.int64, f8, f8)
-
-    def codegen(context, builder, signature, args):
-        data = context.make_array(signature.args[0])(context, builder, args[0]).data
-        f64, i32, i64 = ir.DoubleType(), ir.IntType(32), ir.IntType(64)
-        v2 = ir.VectorType(f64, 2)
-        pair = builder.insert_element(ir.Constant(v2, ir.Undefined), args[2], ir.Constant(i32, 0))
-        pair = builder.insert_element(pair, args[3], ir.Constant(i32, 1))
-        ptr = builder.gep(data, [builder.mul(args[1], ir.Constant(i64, 2))])
-        store = builder.store(pair, builder.bitcast(ptr, v2.as_pointer()), align=16)
-        store.set_metadata("nontemporal", builder.module.add_metadata([ir.Constant(i32, 1)]))
-        return context.get_dummy_value()
-
-    return sig, codegen
-
-
 @njit(cache=True)
 def _block_copy(P, src0, src1, dst, shx, shy):
     """Rows P[src0:src1] copied to P[dst:] shifted by (shx, shy)."""
@@ -301,24 +244,11 @@ def cell_key(x, y, grid):
                     grid[7])
 
 
-@njit(cache=True)
-def _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur, start, P,
-                     streaming=None):
-    """Counting sort of the delayed particles into columns of width ``side`` cut into rows of
-    height side / ROW_SPLIT, with a ghost layer: one column on each side and g = ROW_SPLIT rows
-    at both ends of every column.
-
-    With ey = ny·g + 2g rows per extended column, real row ry of real column cx is cell
-    (cx+1)·ey + ry + g; on return its particles are rows ``start[c]:start[c+1]`` of ``P``
-    (x, y, hx, hy), and particle i is row ``slot[i]``. A column's cells are contiguous.
-    Periodic: the ghost cells hold the opposite border cells shifted by ±L, the corners shifted
-    twice; open: they are empty. Returns the number of rows of ``P`` used.
-
-    ``streaming`` (None, or a bool; large flocks): if true, the rows are written with
-    non-temporal stores if ``P`` is 32-byte aligned (the same rows; :func:`_store_row_streaming`).
-    Once ``P`` outgrows the caches that saves reading every line before it is written (≈ 3 ns
-    per particle at N = 10⁶); while it fits, it costs the pair sums their cached rows.
-    """
+@njit(cache=True, inline="always")
+def _cell_starts(dpos, x0, y0, side, nx, ny, periodic, slot, cur, start):
+    """The counting pass of :func:`_sort_into_cells`: slot[i] = the cell of particle i,
+    start[c] = the first row of cell c (ghost cells counted as the cells they copy;
+    start[ncell] = rows in all), cur = start."""
     n = dpos.shape[0]
     g = ROW_SPLIT
     nyr = ny * g
@@ -328,10 +258,14 @@ def _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur
     for c in range(ncell + 1):
         start[c] = 0
     flat = dpos.reshape(2 * n)
-    for i in range(n):            # vectorized: the cells, kept in slot until pass 2
+    for i in range(n):            # vectorized: the cells, kept in slot until the scatter
         slot[i] = cell_key(flat[2 * i], flat[2 * i + 1], grid)
-    for i in range(n):
+    h = n // 2                    # two interleaved streams: consecutive particles often share a
+    for i in range(h):            # cell, whose count one stream would wait for
         start[slot[i] + 1] += 1
+        start[slot[h + i] + 1] += 1
+    if n % 2:
+        start[slot[n - 1] + 1] += 1
     if periodic:
         # ghost rows of every real column, then the two ghost columns (with their ghost rows)
         for cx in range(1, nx + 1):
@@ -345,21 +279,36 @@ def _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur
     for c in range(ncell):
         start[c + 1] += start[c]
         cur[c] = start[c]
-    stream = False if streaming is None else streaming and _aligned(P, 32)
+
+
+@njit(cache=True)
+def _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur, start, P):
+    """Counting sort of the delayed particles into columns of width ``side`` cut into rows of
+    height side / ROW_SPLIT, with a ghost layer: one column on each side and g = ROW_SPLIT rows
+    at both ends of every column.
+
+    With ey = ny·g + 2g rows per extended column, real row ry of real column cx is cell
+    (cx+1)·ey + ry + g; on return its particles are rows ``start[c]:start[c+1]`` of ``P``
+    (x, y, hx, hy), and particle i is row ``slot[i]``. A column's cells are contiguous.
+    Periodic: the ghost cells hold the opposite border cells shifted by ±L, the corners shifted
+    twice; open: they are empty. Returns the number of rows of ``P`` used. (Large flocks do not
+    build ``P``: :mod:`.metric_window`.)
+    """
+    n = dpos.shape[0]
+    g = ROW_SPLIT
+    nyr = ny * g
+    ey = nyr + 2 * g
+    ncell = (nx + 2) * ey
+    _cell_starts(dpos, x0, y0, side, nx, ny, periodic, slot, cur, start)
     for i in range(n):
-        x = dpos[i, 0]
-        y = dpos[i, 1]
         c = slot[i]
         k = cur[c]
         cur[c] = k + 1
         slot[i] = k
-        if stream:
-            _store_row_streaming(P, k, x, y, dhead[i, 0], dhead[i, 1])
-        else:
-            P[k, 0] = x
-            P[k, 1] = y
-            P[k, 2] = dhead[i, 0]
-            P[k, 3] = dhead[i, 1]
+        P[k, 0] = dpos[i, 0]
+        P[k, 1] = dpos[i, 1]
+        P[k, 2] = dhead[i, 0]
+        P[k, 3] = dhead[i, 1]
     if periodic:
         for cx in range(1, nx + 1):
             base = cx * ey
@@ -381,27 +330,23 @@ def grid_cells(nx, ny):
 
 
 @njit(cache=True)
-def _pair_sums(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, lanes,
-               streaming=None):
+def _pair_sums(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, lanes):
     """Q[slot[i]] = Σ_{j≠i, |dpos_i − dpos_j| < radius} dhead[j]; O(N). Returns 0, or, if the
     grid needs longer ``cur``/``start`` arrays than given, that length (nothing is written then).
-    ``streaming``: see :func:`_sort_into_cells`.
 
     ``lanes`` (W) must be a compile-time constant (it is made literal here).
     """
     return _pair_sums_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q,
-                        literally(lanes), streaming)
+                        literally(lanes))
 
 
 @njit(cache=True)
-def _pair_sums_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, lanes,
-                 streaming=None):
+def _pair_sums_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, lanes):
     x0, y0, side, nx, ny = cell_grid(dpos, radius, box, periodic, cap)
     need = grid_cells(nx, ny)
     if need > start.shape[0] or need > cur.shape[0]:
         return need
-    _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur, start, P,
-                     streaming)
+    _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur, start, P)
     g = ROW_SPLIT
     nyr = ny * g
     ey = nyr + 2 * g
@@ -418,7 +363,7 @@ def _pair_sums_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q
             r1 = _coord_cell(P[last, 1], y0, invy, nyr) + 2 * g + 1
             left = col - ey
             right = col + ey
-            _chunk_sums(P, Q, a,
+            _chunk_sums(P, Q, a, a,
                         start[left + r0], start[left + r1],
                         start[col + r0], start[col + r1],
                         start[right + r0], start[right + r1], r2, lanes)
@@ -438,11 +383,9 @@ def _neighbour_sums(dpos, dhead, radius, box, periodic, cap, sums, slot, cur, st
 
 
 @njit(cache=True)
-def _pair_sums_host(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q,
-                    streaming=None):
+def _pair_sums_host(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q):
     """:func:`_pair_sums` with this machine's lanes (callable from Python: benchmarks)."""
-    _pair_sums(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, LANES,
-               streaming)
+    _pair_sums(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, LANES)
 
 
 @njit(cache=True)
@@ -487,19 +430,12 @@ def neighbour_counts_cells(pos, radius, box, periodic, cap):
 
 
 @njit(cache=True)
-def _gather(slot, Q, G, streaming=None):
-    """G[i] = Q[slot[i]]: the neighbour sums back in particle order (``streaming`` true and
-    ``G`` 16-byte aligned: with non-temporal stores, as :func:`_sort_into_cells`)."""
-    if streaming is not None and streaming and _aligned(G, 16):
-        for i in range(slot.shape[0]):
-            k = slot[i]
-            _store_pair_streaming(G, i, Q[k, 0], Q[k, 1])
-        return
+def _gather(slot, Q, G):
+    """G[i] = Q[slot[i]]: the neighbour sums back in particle order."""
     for i in range(slot.shape[0]):
         k = slot[i]
         G[i, 0] = Q[k, 0]
         G[i, 1] = Q[k, 1]
-
 
 
 @njit(cache=True)
