@@ -4,12 +4,14 @@ The setup of benchmarks/bench_large.py (periodic, ρ0 = 4, τ = 5, η = 0.1, v0 
 positions, polarized start, as a ``Simulation`` chooses: storage in public order at 10⁴, cell
 order at 10⁶), in fresh processes (REV's code exported with ``git archive``): a process builds
 one flock, advances it by 50 steps (compiles, first re-sort), then times ``ROUNDS`` advances of
-200 (10⁴) or 50 (10⁶) steps and reports their median; each round runs, per tree, a process at
+200 (10⁴) or 50 (10⁶) steps and reports their median and best; each round runs, per tree, a process at
 10⁴ then one at 10⁶ (one size per process: a flock of 10⁶ stepped in the same process slows the
-small one's next steps), and its growth is their ratio. The shared machine's speed changes by
+small one's next steps), the order of the trees alternating from round to round, and its growth
+is their ratio. The shared machine's speed changes by
 the minute, more than the change measured, so what counts are the ratios inside a round (growth;
-this tree / REV). Prints them and writes benchmarks/results/large_vs_previous.json (or
-``--out``).
+this tree / REV). Also the growth of the best advances (the least disturbed of all processes
+at each size). Prints them and writes benchmarks/results/large_vs_previous.json (or ``--out``,
+a file name in benchmarks/results).
 
     python benchmarks/bench_large_vs_previous.py [--rev 8b4b13b] [--rounds 5]
 """
@@ -28,7 +30,7 @@ from _previous import export_tree, short_rev
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-ROUNDS = 5
+ROUNDS = 9
 
 CHILD = r"""
 import json, sys, time
@@ -45,15 +47,17 @@ for _ in range(rounds):
     t0 = time.perf_counter()
     sim.advance(steps)
     times.append((time.perf_counter() - t0) / (steps * n) * 1e9)
-print(json.dumps({"ns": float(np.median(times)), "resort_every": sim.resort_every}))
+print(json.dumps({"ns": float(np.median(times)), "best": float(np.min(times)),
+                  "resort_every": sim.resort_every}))
 """
 
 
-def _run(tree: str, n: int) -> float:
+def _run(tree: str, n: int) -> dict:
+    """ns per particle-step of one fresh process: the median and the best of its advances."""
     env = dict(os.environ, PYTHONPATH=tree)
     res = subprocess.run([sys.executable, "-c", CHILD, str(n), str(ROUNDS)], cwd=tree, env=env,
                          capture_output=True, text=True, check=True, timeout=1800)
-    return json.loads(res.stdout.strip().splitlines()[-1])["ns"]
+    return json.loads(res.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:
@@ -66,15 +70,20 @@ def main() -> None:
     doc = {"benchmark": "ns per particle-step at N = 1e4 and 1e6 (periodic, rho0=4, tau=5, "
                         "eta=0.1, v0=0.5, polarized start, as a Simulation chooses), this tree "
                         f"vs {rev}: per round and tree a fresh process at 1e4 then one at 1e6 "
-                        "(median of 5 advances each); growth = their ratio",
+                        f"(median of {ROUNDS} advances each); growth = their ratio",
            "date": time.strftime("%Y-%m-%d %H:%M"), "rev": rev, "rounds": args.rounds,
            "load_average_before": os.getloadavg()}
     rows = {"previous": [], "current": []}
     with tempfile.TemporaryDirectory() as tmp:
         old = export_tree(args.rev, os.path.join(tmp, "old"))
+        trees = (("previous", old), ("current", ROOT))
         for k in range(args.rounds):
-            for name, tree in (("previous", old), ("current", ROOT)):
-                r = {"1e4": _run(tree, 10_000), "1e6": _run(tree, 1_000_000)}
+            # the order of the trees alternates: a process right after a flock of 10⁶ exits
+            # can be slowed (the kernel reclaims and compacts its memory)
+            for name, tree in trees[::1 - 2 * (k % 2)]:
+                small, large = _run(tree, 10_000), _run(tree, 1_000_000)
+                r = {"1e4": small["ns"], "1e6": large["ns"], "best_1e4": small["best"],
+                     "best_1e6": large["best"]}
                 r["growth"] = r["1e6"] / r["1e4"]
                 rows[name].append(r)
                 print(f"round {k + 1} {name:8s}: 1e4 {r['1e4']:.1f} ns, 1e6 {r['1e6']:.1f} ns, "
@@ -83,7 +92,12 @@ def main() -> None:
         doc[name] = {"growth_median": round(statistics.median(r["growth"] for r in rs), 3),
                      "growth_rounds": [round(r["growth"], 3) for r in rs],
                      "ns_1e4_rounds": [round(r["1e4"], 1) for r in rs],
-                     "ns_1e6_rounds": [round(r["1e6"], 1) for r in rs]}
+                     "ns_1e6_rounds": [round(r["1e6"], 1) for r in rs],
+                     # the best advance of all processes at each size: the cost with the least
+                     # disturbance from other processes on the shared machine
+                     "best_1e4": round(min(r["best_1e4"] for r in rs), 1),
+                     "best_1e6": round(min(r["best_1e6"] for r in rs), 1)}
+        doc[name]["growth_of_bests"] = round(doc[name]["best_1e6"] / doc[name]["best_1e4"], 3)
     ratio = statistics.median(c["1e6"] / p["1e6"] for p, c in zip(rows["previous"],
                                                                  rows["current"]))
     ratio4 = statistics.median(c["1e4"] / p["1e4"] for p, c in zip(rows["previous"],
@@ -94,6 +108,10 @@ def main() -> None:
     print(f"growth 1e4 -> 1e6: {rev} {doc['previous']['growth_median']}x, this tree "
           f"{doc['current']['growth_median']}x (medians over {args.rounds} processes each); "
           f"this tree / {rev}: 1e6 {ratio:.3f}x, 1e4 {ratio4:.3f}x (medians of the round pairs); "
+          f"growth of the best advances: {rev} {doc['previous']['growth_of_bests']}x "
+          f"({doc['previous']['best_1e4']} -> {doc['previous']['best_1e6']} ns), this tree "
+          f"{doc['current']['growth_of_bests']}x ({doc['current']['best_1e4']} -> "
+          f"{doc['current']['best_1e6']} ns); "
           f"load "
           f"{doc['load_average_before']} -> {doc['load_average_after']}")
     with open(os.path.join(HERE, "results", args.out), "w") as fh:

@@ -27,7 +27,8 @@ class Workspace(NamedTuple):
     times, ghost layer included); the simulation sizes them from its actual grid (a periodic
     box's grid is fixed, an open flock's grows: :func:`grow_cells`), not for the worst grid.
     P (rows, 4) : sorted (x, y, vx, vy) rows; rows = 4N (each particle and at most three periodic
-    copies) + padding for the SIMD lanes; 64-byte aligned.
+    copies) + padding for the SIMD lanes (:func:`rows_bound`); 64-byte aligned. (Large flocks
+    use only its head, as a window of three columns: :mod:`.neighbours.metric_window`.)
     Q (rows, 2) : pair sums per row of ``P``.      G (N, 2) : the neighbour term per particle
     (64-byte aligned).      C, S (N,) : cos, sin of the rotations.
     """
@@ -79,7 +80,7 @@ def rows_bound(n: int) -> int:
 
 def aligned_zeros(shape: tuple[int, int], align: int = 64) -> np.ndarray:
     """A zero-filled float64 array whose data starts at a multiple of ``align`` bytes (rows of
-    ``P`` are then whole halves of cache lines: the streaming stores of large flocks)."""
+    ``P`` are then whole halves of cache lines: a chunk's candidate row is one line's load)."""
     size = shape[0] * shape[1]
     buf = np.zeros(size + align // 8, np.float64)
     skip = (-buf.ctypes.data % align) // 8
