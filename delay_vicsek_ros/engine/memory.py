@@ -76,10 +76,10 @@ def format_bytes(n: float) -> str:
 def workspace_bytes(n: int, cap: int) -> int:
     """Bytes of the arrays of ``workspace.make_workspace(n, cap)`` without allocating them (the same shapes; a test
     compares the two)."""
-    from .kernel import MAX_LANES, ROW_SPLIT
+    from .workspace import cells_bound, rows_bound
 
-    cells = ROW_SPLIT * (3 * cap + 8) + 1
-    rows = 4 * n + 2 * MAX_LANES
+    cells = cells_bound(cap)
+    rows = rows_bound(n)
     return 4 * n + 2 * 4 * cells + rows * 4 * 8 + rows * 2 * 8 + n * 2 * 8 + 2 * 8 * n
 
 

@@ -13,8 +13,8 @@ import numpy as np
 
 from .neighbours.metric_simd import MAX_LANES, ROW_SPLIT
 
-__all__ = ["Workspace", "make_workspace", "cells_bound", "rows_bound", "grow_cells", "aligned_zeros",
-           "hugepage_zeros", "HUGEPAGE_MIN_BYTES"]
+__all__ = ["Workspace", "make_workspace", "cells_bound", "rows_bound", "grow_cells",
+           "aligned_zeros", "hugepage_zeros", "HUGEPAGE_MIN_BYTES"]
 
 
 class Workspace(NamedTuple):

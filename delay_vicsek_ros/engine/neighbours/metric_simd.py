@@ -19,7 +19,8 @@ positions r and summed vectors v of one step (Geiss, Kroy & Holubec, Eq. 1: v = 
   trajectories do not depend on the machine's vector width.
 
 :mod:`.metric` holds the plain-numba twin of this kernel (same sort, one particle at a time,
-no IR), tested bit for bit against it, and registers the metric part.
+no IR), tested bit for bit against it, and registers the metric part; :mod:`.metric_window` the
+large flocks' version (the same sums over a window of columns, without the sorted array).
 """
 from __future__ import annotations
 
@@ -260,12 +261,8 @@ def _cell_starts(dpos, x0, y0, side, nx, ny, periodic, slot, cur, start):
     flat = dpos.reshape(2 * n)
     for i in range(n):            # vectorized: the cells, kept in slot until the scatter
         slot[i] = cell_key(flat[2 * i], flat[2 * i + 1], grid)
-    h = n // 2                    # two interleaved streams: consecutive particles often share a
-    for i in range(h):            # cell, whose count one stream would wait for
+    for i in range(n):
         start[slot[i] + 1] += 1
-        start[slot[h + i] + 1] += 1
-    if n % 2:
-        start[slot[n - 1] + 1] += 1
     if periodic:
         # ghost rows of every real column, then the two ghost columns (with their ghost rows)
         for cx in range(1, nx + 1):

@@ -23,9 +23,8 @@ from __future__ import annotations
 from numba import literally, njit
 
 from ..simd import prefetch_row, prefetch_row_for_write
-
-from .metric_simd import (LANES, MAX_LANES, ROW_SPLIT, _cell_starts, _chunk_sums, _coord_cell, _gather,
-                          _pair_sums_w, cell_grid, grid_cells)
+from .metric_simd import (LANES, MAX_LANES, ROW_SPLIT, _cell_starts, _chunk_sums, _coord_cell,
+                          _gather, _pair_sums_w, cell_grid, grid_cells)
 
 __all__ = ["neighbour_sums_window", "neighbour_sums_window_host"]
 
@@ -94,8 +93,9 @@ def neighbour_sums_window(dpos, dhead, radius, box, periodic, cap, slot, cur, st
     with the rows pulled into a window of three column buffers at the head of ``P`` instead of
     sorted into all of it, and the sums of a column written from a buffer at the head of ``Q``
     straight to its particles' rows of ``G``. ``perm`` (int32, as long as ``P``) is scratch;
-    ``slot`` holds the cells, not the rows. If a column is too long for the buffers (an open
-    flock narrower than about 3 R), the plain sort, sums and gather. ``lanes`` (W) is made a
+    ``slot`` is left holding the cells, not the rows. If a column is too long for the buffers
+    (a flock crowded into one column of a small periodic box), or ``perm`` too short, the plain
+    sort, sums and gather. ``lanes`` (W) is made a
     compile-time constant here (which costs a Python caller milliseconds a call: call it from
     compiled code)."""
     return _window_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, G, perm,
