@@ -23,8 +23,8 @@ from __future__ import annotations
 from numba import literally, njit
 
 from ..simd import prefetch_row, prefetch_row_for_write
-from .metric_simd import (LANES, MAX_LANES, ROW_SPLIT, _cell_starts, _chunk_sums, _coord_cell,
-                          _gather, _pair_sums_w, cell_grid, grid_cells)
+from .metric_simd import (LANES, MAX_LANES, ROW_SPLIT, _block_copy, _cell_starts, _chunk_sums,
+                          _coord_cell, _gather, _pair_sums_w, cell_grid, grid_cells)
 
 __all__ = ["neighbour_sums_window", "neighbour_sums_window_host"]
 
@@ -32,44 +32,25 @@ __all__ = ["neighbour_sums_window", "neighbour_sums_window_host"]
 @njit(cache=True, inline="always")
 def _pull_column(dpos, dhead, perm, start, P, w0, src, ey, shx, periodic, box):
     """Extended column ``src`` (its real rows in the order of ``perm``, then its ghost rows as
-    :func:`.metric_simd._sort_into_cells` makes them) into P[w0:], x shifted by ``shx`` (a
-    ghost column: the same float operations as that sort's copies)."""
+    :func:`.metric_simd._sort_into_cells` makes them) into P[w0:], x shifted by ``shx`` (0, or
+    ±L for a ghost column)."""
     g = ROW_SPLIT
     nyr = ey - 2 * g
     base = src * ey
     s0 = start[base] - w0                    # row k of P is row k - s0 of the buffer
-    if shx == 0.0:
-        for k in range(start[base + g], start[base + g + nyr]):
-            i = perm[k]
-            r = k - s0
-            P[r, 0] = dpos[i, 0]
-            P[r, 1] = dpos[i, 1]
-            P[r, 2] = dhead[i, 0]
-            P[r, 3] = dhead[i, 1]
-    else:
-        for k in range(start[base + g], start[base + g + nyr]):
-            i = perm[k]
-            r = k - s0
-            P[r, 0] = dpos[i, 0] + shx
-            P[r, 1] = dpos[i, 1] + 0.0
-            P[r, 2] = dhead[i, 0]
-            P[r, 3] = dhead[i, 1]
+    for k in range(start[base + g], start[base + g + nyr]):
+        i = perm[k]
+        r = k - s0
+        P[r, 0] = dpos[i, 0] + shx           # (a real column: + 0.0, which changes no sum)
+        P[r, 1] = dpos[i, 1]
+        P[r, 2] = dhead[i, 0]
+        P[r, 3] = dhead[i, 1]
     if periodic:
         # bottom ghosts: the top g real rows, shifted down; top ghosts: the bottom g, up
-        d = start[base] - s0
-        for s in range(start[base + nyr] - s0, start[base + nyr + g] - s0):
-            P[d, 0] = P[s, 0] + 0.0
-            P[d, 1] = P[s, 1] - box
-            P[d, 2] = P[s, 2]
-            P[d, 3] = P[s, 3]
-            d += 1
-        d = start[base + g + nyr] - s0
-        for s in range(start[base + g] - s0, start[base + 2 * g] - s0):
-            P[d, 0] = P[s, 0] + 0.0
-            P[d, 1] = P[s, 1] + box
-            P[d, 2] = P[s, 2]
-            P[d, 3] = P[s, 3]
-            d += 1
+        _block_copy(P, start[base + nyr] - s0, start[base + nyr + g] - s0, start[base] - s0,
+                    0.0, -box)
+        _block_copy(P, start[base + g] - s0, start[base + 2 * g] - s0,
+                    start[base + g + nyr] - s0, 0.0, box)
 
 
 @njit(cache=True, inline="always")
