@@ -74,8 +74,10 @@ class CellOrder:
         """An independent copy (the same order; scratch of its own; the jump tables, which
         depend only on N and the generator's increment, shared)."""
         new = object.__new__(CellOrder)
-        new.__dict__.update({k: (v.copy() if isinstance(v, np.ndarray) else v)
+        new.__dict__.update({k: (v.copy() if isinstance(v, np.ndarray) and k != "perm" else v)
                              for k, v in self.__dict__.items()})
+        # (scratch, 4N entries: a fresh zero-filled one is resident only where it is written)
+        new.perm = hugepage_zeros(len(self.perm), np.int32)
         new.jumps = self.jumps.copy()
         new.stale = True
         return new
