@@ -21,6 +21,7 @@ import math
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import numpy as np
@@ -493,6 +494,74 @@ def test_missed_frames_are_detected_and_a_killed_recorder_leaves_a_readable_bag(
     # the analyzer (still running) summarises on SIGINT
     assert ros_procs.stop("analyzer") == 0
     assert '"missed": 5' in ros_procs.log("analyzer")
+
+
+# ========================================================== exit_on_finish follows the run
+PROBE_D = textwrap.dedent('''
+    import json, sys, time
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from geometry_msgs.msg import PoseArray
+    from std_msgs.msg import String
+    import msg_tools
+    from delay_vicsek_ros.nodes import interface as I
+    from delay_vicsek_ros.nodes.protocol import Ack, encode_ack
+
+    marker, n_frames = sys.argv[1], int(sys.argv[2])
+    rclpy.init()
+    node = rclpy.create_node("probe")
+    ex = SingleThreadedExecutor(); ex.add_node(node)
+    seen = {"frames": 0, "run_id": None}
+    def on_prov(m):
+        seen["run_id"] = json.loads(m.data)["run_id"]
+    def on_frame(data):
+        seen["frames"] += 1
+    node.create_subscription(PoseArray, I.POSES, on_frame, I.qos("frames"), raw=True)
+    node.create_subscription(String, I.STATUS, lambda m: None, I.qos("events"))
+    node.create_subscription(String, I.PROVENANCE, on_prov, I.qos("latched"))
+    pub = node.create_publisher(String, I.ACK, I.qos("ack"))
+    def ack(frames, run_id):
+        pub.publish(String(data=encode_ack(Ack("/probe", run_id, frames, 0))))
+    def spin(seconds, until=lambda: False):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end and not until():
+            ex.spin_once(timeout_sec=0.02)
+    ack(0, "")                                   # hello
+    acked = 0
+    end = time.monotonic() + 60
+    while acked < n_frames and time.monotonic() < end:
+        spin(0.05)
+        if seen["frames"] > acked:               # every frame, but not naming the run
+            acked = seen["frames"]
+            ack(acked, "")
+    open(marker, "w").write(json.dumps(seen))
+    spin(2.0)                                    # the simulator must still be there
+    ack(acked, seen["run_id"])                   # now naming the run
+    spin(3.0)
+    node.destroy_node()
+    rclpy.try_shutdown()
+''')
+
+
+def test_exit_on_finish_waits_until_a_consumer_names_the_run(ros_procs, tmp_path):
+    """A consumer that follows flock/provenance has taken the run's provenance (the recorder:
+    into the bag) once its ack names the run: a simulator with exit_on_finish waits for that,
+    not only for the acks of the frames (it was a race: a recorder whose provenance and status
+    subscriptions matched late lost the bag's provenance to a simulator already gone)."""
+    ros = write_params(tmp_path, {"n_particles": 20, "steps": 30}, {
+        "simulator": {"consumers": "probe", "exit_on_finish": True, "ack_timeout": 60.0}})
+    probe = tmp_path / "probe_d.py"
+    probe.write_text(PROBE_D)
+    marker = tmp_path / "acked_all"
+    ros_procs.script("probe", probe, marker, 31)
+    ros_procs.node("simulator", *ros)
+    wait_until(marker.exists, 60, "the probe's acks of every frame")
+    seen = json.loads(marker.read_text())
+    assert seen["frames"] == 31 and seen["run_id"]
+    time.sleep(1.0)                              # the old rule exited within 0.05 s here
+    assert ros_procs.running("simulator"), ros_procs.log("simulator")[-2000:]
+    assert ros_procs.wait("simulator", 30) == 0, ros_procs.log("simulator")[-2000:]
+    assert "consumer_lost" not in ros_procs.log("simulator")
 
 
 # ============================================================================ bad parameters

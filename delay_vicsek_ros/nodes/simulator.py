@@ -90,7 +90,9 @@ class SimulatorNode(FlockNode):
                                    "without a leader_controller; do not combine with a scripted "
                                    "leader_controller (the command would be applied twice)")
         self.exit_on_finish = P(self, "exit_on_finish", False, "after the last step, wait until "
-                                "every consumer acknowledged every frame, then exit (status 0)")
+                                "every consumer acknowledged every frame (and, if it follows "
+                                "flock/provenance, names this run in its ack), then exit "
+                                "(status 0)")
         self.progress_period = P(self, "progress_period", 0.0, "log a progress line every so "
                                  "many wall seconds while running; 0 = never", low=0.0, high=1e6)
         if self.max_in_flight > self.queue_depth:
@@ -129,7 +131,8 @@ class SimulatorNode(FlockNode):
             self._script_seen = True
         for cmd in self._script:
             self.sim.schedule(cmd)
-        self._acks: dict[str, tuple[int, float]] = {}   # fq node -> (frames acked, wall time)
+        # fq node -> (frames acked, wall time, the run its ack names)
+        self._acks: dict[str, tuple[int, float, str]] = {}
         self._lost: set[str] = set()
         self._published = 0            # frames published since the node started
         self._run_frames = 0           # frames of the current run
@@ -203,7 +206,7 @@ class SimulatorNode(FlockNode):
         name, frames = ack.node, ack.frames
         if name not in self.consumers or (ack.run_id and ack.run_id not in self._run_ids):
             return      # not a consumer of ours, or one of another simulator's runs
-        self._acks[name] = (frames, time.monotonic())
+        self._acks[name] = (frames, time.monotonic(), ack.run_id)
         if name in self._lost:
             self._lost.discard(name)
             self.status.event("consumer_back", consumer=name)
@@ -216,7 +219,7 @@ class SimulatorNode(FlockNode):
         for name in self.consumers:
             if name in self._lost:
                 continue
-            frames, t = self._acks.get(name, (0, now))
+            frames, t, _ = self._acks.get(name, (0, now, ""))
             if self._published - frames >= self.max_in_flight:
                 if now - t > self.ack_timeout and (self._blocked_since is not None and
                                                    now - self._blocked_since > self.ack_timeout):
@@ -255,6 +258,25 @@ class SimulatorNode(FlockNode):
             missing.append(f"the leader script on {I.SCRIPT}")
         return missing
 
+    def _not_done(self) -> list[str]:
+        """The consumers an exit_on_finish still waits for: those (not lost) that have not
+        acknowledged every frame, and those subscribed to flock/provenance whose ack does not yet
+        name this run. A consumer names the run once it has taken its provenance (the recorder:
+        written into the bag's custom_data); the provenance is latched, but a simulator that is
+        gone cannot deliver it to a subscription that matched late, nor its flock/status events
+        that announce the run."""
+        waiting = [n for n in self.consumers if n not in self._lost]
+        if not waiting:
+            return []
+        follow = {f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                  for i in self.get_subscriptions_info_by_topic(self._pub_prov.topic_name)}
+        pending = []
+        for name in waiting:
+            frames, _, run_id = self._acks.get(name, (0, 0.0, ""))
+            if frames < self._published or (name in follow and run_id != self.run_id):
+                pending.append(name)
+        return pending
+
     # ------------------------------------------------------------------ run control
     def _check(self) -> None:
         """Slow housekeeping timer (20 Hz): start when ready, progress, finish/exit."""
@@ -278,13 +300,14 @@ class SimulatorNode(FlockNode):
             if self._timer is not None and self._timer.is_canceled() and self._may_publish():
                 self._timer.reset()   # an ack timeout dropped a consumer
         elif self._state == "finished" and self.exit_on_finish:
-            pending = [n for n in self.consumers if n not in self._lost
-                       and self._acks.get(n, (0, 0.0))[0] < self._published]
+            pending = self._not_done()
             waited = time.monotonic() - self._t_finished
             if not pending or waited > self.ack_timeout:
                 if pending:
                     self.status.event("consumer_lost", consumer=",".join(pending),
-                                      reason="final frames not acknowledged")
+                                      reason="final frames not acknowledged, or this run's "
+                                             f"provenance not followed, after "
+                                             f"{self.ack_timeout:g} s")
                 request_exit(self, "finished")
 
     def _begin_run(self) -> None:
