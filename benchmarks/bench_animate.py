@@ -24,8 +24,10 @@ import sys
 import tempfile
 import time
 
+from _record import results_path, write_results
+
 HERE = os.path.dirname(os.path.abspath(__file__))
-RESULTS = os.path.join(HERE, "results", "animate.json")
+RESULTS = results_path("animate.json")
 sys.path.insert(0, os.path.dirname(HERE))
 
 VARIANTS = {
@@ -114,11 +116,7 @@ def main() -> int:
         "note": "shared 2-core VM: other sessions' load slows the wall time; see the load "
                 "averages and the CPU time",
     }
-    os.makedirs(os.path.dirname(RESULTS), exist_ok=True)
-    with open(RESULTS, "w", encoding="utf-8") as fh:
-        json.dump(doc, fh, indent=1, ensure_ascii=False)
-        fh.write("\n")
-    print(f"results: {RESULTS}")
+    print(f"results: {write_results(os.path.basename(RESULTS), doc)}")
     return 0
 
 

@@ -20,6 +20,8 @@ import subprocess
 import sys
 import tempfile
 
+from _record import write_results
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 
@@ -93,9 +95,7 @@ def main() -> None:
                         f"{args.rev}", "rounds": args.rounds, "cases": results,
            "loadavg_before": load_before, "loadavg_after": os.getloadavg(),
            "cpus": os.cpu_count()}
-    os.makedirs(os.path.join(HERE, "results"), exist_ok=True)
-    with open(os.path.join(HERE, "results", "batch_signals.json"), "w") as fh:
-        json.dump(doc, fh, indent=1)
+    write_results("batch_signals.json", doc)
     print(f"load average {load_before} -> {doc['loadavg_after']}; "
           "benchmarks/results/batch_signals.json")
 

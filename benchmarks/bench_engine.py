@@ -30,6 +30,7 @@ import numpy as np
 
 from delay_vicsek_ros import Simulation, make_params
 from delay_vicsek_ros.engine import neighbour_counts_cells
+from _record import write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -151,10 +152,7 @@ def main() -> None:
         "steps_per_round": {str(k): v for k, v in plan.items()},
     }
     if not args.quick:
-        os.makedirs(os.path.join(HERE, "results"), exist_ok=True)
-        with open(os.path.join(HERE, "results", "engine.json"), "w") as fh:
-            json.dump(out, fh, indent=2)
-            fh.write("\n")
+        write_results("engine.json", out)
     print(json.dumps(out, indent=2))
 
 

@@ -12,13 +12,13 @@ only), and writes benchmarks/results/engine_vs_previous.json.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import tempfile
 import time
 
 import numpy as np
 from _previous import git_source, load_module, straight_ring
+from _record import write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 KERNEL = "delay_vicsek_ros/engine/kernel.py"
@@ -94,9 +94,7 @@ def main() -> None:
                   f"{r['previous_over_current_median_of_round_ratios']}x; after {r['steps']} "
                   f"steps the headings differ by {r['max_heading_difference']:.1e}", flush=True)
     if not args.quick:
-        with open(os.path.join(HERE, "results", "engine_vs_previous.json"), "w") as fh:
-            json.dump(out, fh, indent=2)
-            fh.write("\n")
+        write_results("engine_vs_previous.json", out)
 
 
 if __name__ == "__main__":

@@ -24,8 +24,10 @@ import sys
 import tempfile
 import time
 
+from _record import results_path, write_results
+
 HERE = os.path.dirname(os.path.abspath(__file__))
-RESULTS = os.path.join(HERE, "results", "explore.json")
+RESULTS = results_path("explore.json")
 
 
 def _cpu_seconds() -> float:
@@ -102,9 +104,7 @@ def main() -> int:
         "jobs": args.jobs, "cpus": os.cpu_count(), "python": platform.python_version(),
         "code_version": code_version(), "cache": "empty at the start",
     }
-    os.makedirs(os.path.dirname(RESULTS), exist_ok=True)
-    with open(RESULTS, "w", encoding="utf-8") as fh:
-        json.dump(doc, fh, indent=1, ensure_ascii=False)
+    write_results(os.path.basename(RESULTS), doc)
     print(json.dumps(doc, indent=1, ensure_ascii=False))
     return 0
 

@@ -33,6 +33,7 @@ import time
 
 import numpy as np
 from _previous import git_source, load_module
+from _record import write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 MODULE = "delay_vicsek_ros/engine/dynamics/inertial_spin.py"
@@ -182,11 +183,7 @@ def main() -> None:
     out["cpus"] = os.cpu_count()
     print(json.dumps(out, indent=1))
     if not args.quick:
-        path = os.path.join(HERE, "results", "ism_vs_previous.json")
-        with open(path, "w") as fh:
-            json.dump(out, fh, indent=2)
-            fh.write("\n")
-        print("wrote", path)
+        print("wrote", write_results("ism_vs_previous.json", out))
 
 
 if __name__ == "__main__":

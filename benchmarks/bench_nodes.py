@@ -41,6 +41,8 @@ import sys
 import tempfile
 import time
 
+from _record import write_results
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 TARGETS = {1000: 500.0, 10000: 100.0}
@@ -387,11 +389,7 @@ def main() -> None:
             "repeats": args.repeats})
         if not args.no_write:
             suffix = f"_{args.compression.replace(',', '_')}" if args.compression else ""
-            path = os.path.join(HERE, "results", f"nodes_vs_{args.compare}{suffix}.json")
-            with open(path, "w") as fh:
-                json.dump(res, fh, indent=2)
-                fh.write("\n")
-            print(f"wrote {path}")
+            print(f"wrote {write_results(f'nodes_vs_{args.compare}{suffix}.json', res)}")
         return
     try:
         for k, (n, frames) in enumerate(plan):
@@ -437,12 +435,7 @@ def main() -> None:
         "results": rows,
     }
     if not args.no_write:
-        path = os.path.join(HERE, "results", "nodes.json")
-        os.makedirs(os.path.dirname(path), exist_ok=True)
-        with open(path, "w") as fh:
-            json.dump(out, fh, indent=2)
-            fh.write("\n")
-        print(f"wrote {path}")
+        print(f"wrote {write_results('nodes.json', out)}")
 
 
 if __name__ == "__main__":

@@ -24,7 +24,6 @@ Writes benchmarks/results/parts.json (not with --quick).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import tempfile
@@ -32,6 +31,7 @@ import time
 
 import numpy as np
 from _previous import git_source, load_module, short_rev, straight_ring
+from _record import write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 KERNEL = "delay_vicsek_ros/engine/kernel.py"
@@ -173,10 +173,7 @@ def main() -> None:
            "targets": {"paper path no slower than main": "current/main <= 1",
                        "per-particle delays": "<= 1.5x the uniform-delay step"}}
     if not args.quick:
-        os.makedirs(os.path.join(HERE, "results"), exist_ok=True)
-        with open(os.path.join(HERE, "results", "parts.json"), "w") as fh:
-            json.dump(out, fh, indent=2)
-            fh.write("\n")
+        write_results("parts.json", out)
 
 
 if __name__ == "__main__":

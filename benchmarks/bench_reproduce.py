@@ -24,8 +24,10 @@ import sys
 import tempfile
 import time
 
+from _record import results_path, write_results
+
 HERE = os.path.dirname(os.path.abspath(__file__))
-RESULTS = os.path.join(HERE, "results", "reproduce.json")
+RESULTS = results_path("reproduce.json")
 
 
 def _cpu_seconds() -> float:
@@ -120,10 +122,7 @@ def main(argv=None) -> int:
               f"{entry['target_seconds']} s: {'met' if entry['meets_target'] else 'NOT met'}; "
               f"load {entry['load_average_before']} -> {entry['load_average_after']}",
               flush=True)
-        os.makedirs(os.path.dirname(RESULTS), exist_ok=True)
-        with open(RESULTS, "w", encoding="utf-8") as fh:
-            json.dump(results, fh, indent=1)
-            fh.write("\n")
+        write_results(os.path.basename(RESULTS), results)
     return 0
 
 

@@ -25,6 +25,7 @@ import tempfile
 import time
 
 from _previous import export_tree
+from _record import write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -101,9 +102,7 @@ def main() -> None:
                       f"{row['current_median']}); this/{args.rev} per round: median {ratio:.3f}",
                       flush=True)
     doc["load_average_after"] = os.getloadavg()
-    with open(os.path.join(HERE, "results", args.out), "w") as fh:
-        json.dump(doc, fh, indent=2)
-        fh.write("\n")
+    write_results(args.out, doc)
     print(f"load average {doc['load_average_before']} -> {doc['load_average_after']}; "
           f"benchmarks/results/{args.out}")
 

@@ -32,9 +32,11 @@ import sys
 import tempfile
 import time
 
+from _record import results_path, write_results
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-RESULTS = os.path.join(HERE, "results", "sweep.json")
+RESULTS = results_path("sweep.json")
 
 SWEEP = ["sweep", "linear_response", "--set", "n_particles=1000", "--set", "n_leaders=50",
          "--set", "leader_start=2000", "--steps", "5000", "--grid", "delay=0,5",
@@ -137,10 +139,7 @@ def main(argv=None) -> int:
         "cpus": os.cpu_count(), "python": platform.python_version(),
         "code_version": code_version(),
     }
-    os.makedirs(os.path.dirname(RESULTS), exist_ok=True)
-    with open(RESULTS, "w", encoding="utf-8") as fh:
-        json.dump(doc, fh, indent=1)
-        fh.write("\n")
+    write_results(os.path.basename(RESULTS), doc)
     print(f"tables identical across executors and rounds: {identical}")
     print(f"run time best: local {summary['local']['run_s_best']} s, dask "
           f"{summary['dask']['run_s_best']} s; median ratio dask/local "

@@ -27,6 +27,7 @@ import time
 
 import numpy as np
 from _previous import git_source, load_module
+from _record import write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 MODULE = "delay_vicsek_ros/engine/neighbours/topological.py"
@@ -121,10 +122,7 @@ def main() -> None:
         raise SystemExit(f"{mismatches} rounds gave different neighbours or sums")
     if not args.quick:
         name = "topological.json" if args.noise == 0.1 else f"topological_noise{args.noise}.json"
-        path = os.path.join(HERE, "results", name)
-        with open(path, "w") as fh:
-            json.dump(res, fh, indent=1)
-        print("wrote", path)
+        print("wrote", write_results(name, res))
 
 
 if __name__ == "__main__":

@@ -31,6 +31,8 @@ import time
 
 import numpy as np
 
+from _record import write_results
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
@@ -125,10 +127,7 @@ def main() -> None:
     }
     print(json.dumps(res, indent=1))
     if not args.quick:
-        path = os.path.join(HERE, "results", "variants_b.json")
-        with open(path, "w") as fh:
-            json.dump(res, fh, indent=1)
-        print("wrote", path)
+        print("wrote", write_results("variants_b.json", res))
 
 
 if __name__ == "__main__":

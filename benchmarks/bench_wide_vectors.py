@@ -14,12 +14,13 @@ benchmarks/results/wide_vectors.json (not with --quick) with the load average.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import time
 
 import numpy as np
+
+from _record import write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -96,9 +97,7 @@ def main() -> None:
                   f"{row['narrow_median']:6.2f} ns per particle, {ratio:.3f}x", flush=True)
     doc["load_average_after"] = os.getloadavg()
     if not args.quick:
-        with open(os.path.join(HERE, "results", "wide_vectors.json"), "w") as fh:
-            json.dump(doc, fh, indent=2)
-            fh.write("\n")
+        write_results("wide_vectors.json", doc)
 
 
 if __name__ == "__main__":

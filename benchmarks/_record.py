@@ -1,0 +1,30 @@
+"""Where a benchmark records its figures: ``benchmarks/results/NAME`` (JSON, one key per line,
+a newline at the end), and the machine's load around a measurement (the machine is shared: a
+figure comes with the load it was taken under)."""
+from __future__ import annotations
+
+import json
+import os
+
+RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
+
+
+def results_path(name: str) -> str:
+    """The path of ``benchmarks/results/NAME``."""
+    return os.path.join(RESULTS, name)
+
+
+def write_results(name: str, doc) -> str:
+    """Write ``doc`` to ``benchmarks/results/NAME`` (the directory made if needed); returns the
+    path."""
+    path = results_path(name)
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path, "w", encoding="utf-8") as fh:
+        json.dump(doc, fh, indent=1, ensure_ascii=False)
+        fh.write("\n")
+    return path
+
+
+def load_average() -> list[float]:
+    """The 1, 5 and 15 minute load averages, rounded to 0.01."""
+    return [round(x, 2) for x in os.getloadavg()]
