@@ -4,8 +4,9 @@ The paper's fast path on a periodic box (ρ0 = 4, τ = 5, η = 0.1, v0 = 0.5, un
 polarized start) at N = 10³ … 10⁶: two Simulations of the same seed, one with
 ``resort_every = 0`` (storage = public order, as before) and one with ``resort_every = 50``, are
 advanced in alternating rounds (every size and both modes in each round, so that ratios between
-sizes are also measured under the same load) of a multiple of 50 steps (every round of the
-re-sorted run pays its re-sorts). Prints best and median ns per particle-step, the median of the
+sizes are also measured under the same load) of 50 steps, the same steps at every size (every
+round of the re-sorted run pays its re-sort; below 10⁶ a round's steps are repeated from forks of
+the flock, :func:`compare`). Prints best and median ns per particle-step, the median of the
 per-round ratios, the growth from N = 10⁴ to 10⁶, and the peak RSS (and virtual size) of a fresh
 process
 building and stepping each N (and N = 10⁷, re-sort on, a few steps), with the workspace sized from
@@ -29,6 +30,8 @@ import time
 
 import numpy as np
 
+from _record import write_results
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 EVERY = 50
@@ -44,22 +47,36 @@ def _params(n: int, steps: int = 1):
 
 def compare(sizes, rounds: int) -> dict:
     """Every (N, off/on) pair advanced once per round, all in the same rounds (the load of the
-    machine changes by the minute: the growth ratios are taken per round too)."""
+    machine changes by the minute: the growth ratios are taken per round too).
+
+    Every size is timed over the same steps: round k steps the flock from step 50 + 50k to
+    100 + 50k. (The cost of a step depends on the state: from the uniform start the flock
+    clusters, and at the same step the mean number of neighbours is the same at every N —
+    12.8 at step 50, 14.5 at step 250 — while 1850 steps of a small flock take it to 18.) Below
+    10⁶ particles the round's stretch is stepped ``reps`` = min(100, 10⁶/N) times, each from a
+    fork of the flock at the stretch's start, and timed as one (5·10⁶ particle-steps at 10³,
+    5·10⁷ from 10⁴ on: about as long as the stretch of 10⁶)."""
     from delay_vicsek_ros import Simulation
 
-    sims, steps = {}, {}
+    sims, reps = {}, {}
     for n in sizes:
         p = _params(n)
-        steps[n] = max(EVERY, (2_000_000 // n) // EVERY * EVERY)      # steps per round
+        reps[n] = min(100, max(1, 1_000_000 // n))
         for mode, every in (("off", 0), ("on", EVERY)):
             sims[n, mode] = sim = Simulation(p, resort_every=every)
             sim.advance(EVERY)                                       # compile, first re-sort
     times = {key: [] for key in sims}
+    steps = {n: EVERY for n in sizes}
     for _ in range(rounds):
         for (n, mode), sim in sims.items():
-            t0 = time.perf_counter()
-            sim.advance(steps[n])
-            times[n, mode].append((time.perf_counter() - t0) / (steps[n] * n) * 1e9)
+            total = 0.0
+            for _ in range(reps[n]):
+                run = sim.fork() if reps[n] > 1 else sim
+                t0 = time.perf_counter()
+                run.advance(EVERY)
+                total += time.perf_counter() - t0
+            sims[n, mode] = run                  # (every fork steps alike) the next stretch
+            times[n, mode].append(total / (reps[n] * EVERY * n) * 1e9)
     out = {}
     for n in sizes:
         a, b = np.array(times[n, "off"]), np.array(times[n, "on"])
@@ -69,13 +86,15 @@ def compare(sizes, rounds: int) -> dict:
             "on_best": round(float(b.min()), 1), "on_median": round(float(np.median(b)), 1),
             "off_over_on_median_of_round_ratios": round(float(np.median(a / b)), 2),
             "steps": EVERY + rounds * steps[n], "steps_per_round": steps[n],
+            "repetitions_per_round": reps[n],
             "max_heading_difference_on_vs_off": dh, "rounds_off": [round(x, 1) for x in a],
             "rounds_on": [round(x, 1) for x in b]}
     return out, times
 
 
-#: (N, re-sort every, steps) of the per-phase breakdown
-PHASE_RUNS = ((10_000, 0, 400), (10_000, EVERY, 400), (1_000_000, EVERY, 100))
+#: (N, re-sort every, steps) of the per-phase breakdown (the same steps at both sizes: the cost
+#: of a step depends on how far the flock has clustered, :func:`compare`)
+PHASE_RUNS = ((10_000, 0, 100), (10_000, EVERY, 100), (1_000_000, EVERY, 100))
 PHASES = ("noise draw", "re-sort (amortised)", "cell sort", "pair sums", "rotations", "gather",
           "window (sort + pair sums + gather)", "update")
 
@@ -275,9 +294,7 @@ def main() -> None:
         print(line, flush=True)
     out["load_average_after"] = os.getloadavg()
     if not args.quick:
-        with open(os.path.join(HERE, "results", "large.json"), "w") as fh:
-            json.dump(out, fh, indent=2)
-            fh.write("\n")
+        write_results("large.json", out)
 
 
 if __name__ == "__main__":

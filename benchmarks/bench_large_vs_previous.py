@@ -3,8 +3,15 @@
 The setup of benchmarks/bench_large.py (periodic, ρ0 = 4, τ = 5, η = 0.1, v0 = 0.5, uniform
 positions, polarized start, as a ``Simulation`` chooses: storage in public order at 10⁴, cell
 order at 10⁶), in fresh processes (REV's code exported with ``git archive``): a process builds
-one flock, advances it by 50 steps (compiles, first re-sort), then times ``ROUNDS`` advances of
-200 (10⁴) or 50 (10⁶) steps and reports their median and best; each round runs, per tree, a process at
+one flock, advances it by 50 steps (compiles, first re-sort), then times ``ROUNDS`` stretches
+of 50 steps, from step 50 to 50 + 50·ROUNDS, at both sizes. The cost of a step depends on the
+state: from the uniform start the flock clusters (at 10⁴ the mean number of neighbours grows from
+12.8 at step 50 to 14.5 at step 250 and 18 at step 1850; at 10⁶ it is the same at the same step),
+so both sizes are timed over the same steps. At 10⁴ each stretch is stepped 100 times from a
+fork of the flock at its start (the same 5·10⁷ particle-steps, ≈ 1.5–2 s, as one stretch at
+10⁶: the same statistic; advances of 60 ms against 2 s would fall into the machine's quiet
+moments more often). Each process reports the median and the best of its stretches; each round
+runs, per tree, a process at
 10⁴ then one at 10⁶ (one size per process: a flock of 10⁶ stepped in the same process slows the
 small one's next steps), the order of the trees alternating from round to round, and its growth
 is their ratio. The shared machine's speed changes by
@@ -27,6 +34,7 @@ import tempfile
 import time
 
 from _previous import export_tree, short_rev
+from _record import write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -41,12 +49,17 @@ p = make_params(n_particles=n, delay=5, noise=0.1, speed=0.5, boundary="periodic
                 init="uniform", initial_headings="aligned", seed=1)
 sim = Simulation(p)
 sim.advance(50)
-steps = 200 if n <= 10_000 else 50
+steps, reps = 50, max(1, 1_000_000 // n)   # each stretch 5e7 particle-steps at every size
 times = []
 for _ in range(rounds):
-    t0 = time.perf_counter()
-    sim.advance(steps)
-    times.append((time.perf_counter() - t0) / (steps * n) * 1e9)
+    total = 0.0
+    for _ in range(reps):
+        run = sim.fork() if reps > 1 else sim
+        t0 = time.perf_counter()
+        run.advance(steps)
+        total += time.perf_counter() - t0
+    sim = run                               # (every fork steps alike) on to the next stretch
+    times.append(total / (reps * steps * n) * 1e9)
 print(json.dumps({"ns": float(np.median(times)), "best": float(np.min(times)),
                   "resort_every": sim.resort_every}))
 """
@@ -70,7 +83,8 @@ def main() -> None:
     doc = {"benchmark": "ns per particle-step at N = 1e4 and 1e6 (periodic, rho0=4, tau=5, "
                         "eta=0.1, v0=0.5, polarized start, as a Simulation chooses), this tree "
                         f"vs {rev}: per round and tree a fresh process at 1e4 then one at 1e6 "
-                        f"(median of {ROUNDS} advances each); growth = their ratio",
+                        f"(median of {ROUNDS} stretches of 50 steps from step 50 on, 5e7 "
+                        "particle-steps each); growth = their ratio",
            "date": time.strftime("%Y-%m-%d %H:%M"), "rev": rev, "rounds": args.rounds,
            "load_average_before": os.getloadavg()}
     rows = {"previous": [], "current": []}
@@ -114,9 +128,7 @@ def main() -> None:
           f"{doc['current']['best_1e6']} ns); "
           f"load "
           f"{doc['load_average_before']} -> {doc['load_average_after']}")
-    with open(os.path.join(HERE, "results", args.out), "w") as fh:
-        json.dump(doc, fh, indent=2)
-        fh.write("\n")
+    write_results(args.out, doc)
 
 
 if __name__ == "__main__":
