@@ -24,7 +24,7 @@ import sys
 import tempfile
 import time
 
-from _record import results_path, write_results
+from _record import load_average, results_path, write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RESULTS = results_path("animate.json")
@@ -70,7 +70,7 @@ def main() -> int:
         for name in names:
             extra, suffix = VARIANTS[name]
             walls, cpus = [], []
-            load_before = os.getloadavg()
+            load_before = load_average()
             for _ in range(args.rounds):
                 out = os.path.join(tmp, f"{name}{suffix}")
                 c0 = _cpu()
@@ -90,7 +90,7 @@ def main() -> int:
                 "cpu_seconds_best": round(min(cpus), 1),
                 "movie_megabytes": round(size / 1e6, 1),
                 "load_average_before": [round(x, 2) for x in load_before],
-                "load_average_after": [round(x, 2) for x in os.getloadavg()],
+                "load_average_after": load_average(),
             }
     # keep the entries of variants not measured in this call
     if os.path.exists(RESULTS):

@@ -20,7 +20,7 @@ import subprocess
 import sys
 import tempfile
 
-from _record import write_results
+from _record import load_average, write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -65,7 +65,7 @@ def main() -> None:
     ap.add_argument("--rev", default="4626fe0", help="git revision to compare with")
     ap.add_argument("--rounds", type=int, default=5)
     args = ap.parse_args()
-    load_before = os.getloadavg()
+    load_before = load_average()
     results = []
     with tempfile.TemporaryDirectory() as tmp:
         old = os.path.join(tmp, "old")
@@ -93,7 +93,7 @@ def main() -> None:
                   f"{row['ratio_max']:.3f}), of the bests {row['best_ratio']:.3f}", flush=True)
     doc = {"benchmark": "record_run with interrupt-safe writes and a worker thread vs "
                         f"{args.rev}", "rounds": args.rounds, "cases": results,
-           "loadavg_before": load_before, "loadavg_after": os.getloadavg(),
+           "loadavg_before": load_before, "loadavg_after": load_average(),
            "cpus": os.cpu_count()}
     write_results("batch_signals.json", doc)
     print(f"load average {load_before} -> {doc['loadavg_after']}; "

@@ -24,7 +24,7 @@ import sys
 import tempfile
 import time
 
-from _record import results_path, write_results
+from _record import load_average, results_path, write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RESULTS = results_path("explore.json")
@@ -61,13 +61,13 @@ def main() -> int:
     from delay_vicsek_ros.experiments.explore import explore, skip_reason
     from delay_vicsek_ros.experiments.studies import NAMES, get
 
-    load0 = os.getloadavg()
+    load0 = load_average()
     c0, t0 = _cpu_seconds(), time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="bench_explore_") as tmp:
         outs = explore("all", "quick", jobs=args.jobs, out=os.path.join(tmp, "f", "outlook"),
                        cache=ResultCache(os.path.join(tmp, "cache")), quiet=True)
     wall, cpu = time.perf_counter() - t0, _cpu_seconds() - c0
-    load1 = os.getloadavg()
+    load1 = load_average()
     ran = {o["label"]: o for o in outs if o["status"] == "ran"}
     costs = {name: _cost(get(name), "quick") for name in NAMES}
     small_cost = sum(costs[n]["cost_small"] for n in ran)

@@ -33,7 +33,7 @@ import time
 
 import numpy as np
 from _previous import git_source, load_module
-from _record import write_results
+from _record import load_average, write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 MODULE = "delay_vicsek_ros/engine/dynamics/inertial_spin.py"
@@ -163,7 +163,7 @@ def main() -> None:
                         "particle, periodic, rho0=4, tau=5, T=0.01, dt=0.1, 1 thread, "
                         "alternating rounds",
            "previous_rev": args.rev, "date": time.strftime("%Y-%m-%d"), "rounds": rounds,
-           "load_average_before": os.getloadavg(), "results": {}}
+           "load_average_before": load_average(), "results": {}}
     with tempfile.TemporaryDirectory() as tmp:
         old = load_previous(args.rev, tmp)
         for n in (1_000, 10_000):
@@ -178,7 +178,7 @@ def main() -> None:
                   f"{u['vicsek']['best']}); draw {d['previous']['best']} -> "
                   f"{d['current']['best']} ns (uniforms {d['vicsek']['best']}); "
                   f"bit for bit: {r['trajectories_bit_for_bit']}", flush=True)
-    out["load_average_after"] = os.getloadavg()
+    out["load_average_after"] = load_average()
     out["machine"] = platform.processor() or platform.machine()
     out["cpus"] = os.cpu_count()
     print(json.dumps(out, indent=1))

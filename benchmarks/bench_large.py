@@ -30,7 +30,7 @@ import time
 
 import numpy as np
 
-from _record import write_results
+from _record import load_average, write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -255,7 +255,7 @@ def main() -> None:
     out = {"benchmark": "periodic, rho0=4, tau=5, eta=0.1, v0=0.5, polarized start, 1 thread; "
                         "ns per particle-step, cell-order re-sort off vs on (every "
                         f"{EVERY} steps), alternating rounds; peak RSS of a fresh process",
-           "date": time.strftime("%Y-%m-%d %H:%M"), "load_average_before": os.getloadavg(),
+           "date": time.strftime("%Y-%m-%d %H:%M"), "load_average_before": load_average(),
            "results": {}, "memory": {}}
     out["results"], times = compare(sizes, 3 if args.quick else 7)
     for n in sizes:
@@ -292,7 +292,7 @@ def main() -> None:
             line += (f"; worst-grid workspace as before: {f.get('peak_rss_mib')} MiB (virtual "
                      f"{f.get('peak_virtual_mib')} MiB)")
         print(line, flush=True)
-    out["load_average_after"] = os.getloadavg()
+    out["load_average_after"] = load_average()
     if not args.quick:
         write_results("large.json", out)
 

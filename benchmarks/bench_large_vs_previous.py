@@ -34,7 +34,7 @@ import tempfile
 import time
 
 from _previous import export_tree, short_rev
-from _record import write_results
+from _record import load_average, write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -86,7 +86,7 @@ def main() -> None:
                         f"(median of {ROUNDS} stretches of 50 steps from step 50 on, 5e7 "
                         "particle-steps each); growth = their ratio",
            "date": time.strftime("%Y-%m-%d %H:%M"), "rev": rev, "rounds": args.rounds,
-           "load_average_before": os.getloadavg()}
+           "load_average_before": load_average()}
     rows = {"previous": [], "current": []}
     with tempfile.TemporaryDirectory() as tmp:
         old = export_tree(args.rev, os.path.join(tmp, "old"))
@@ -118,7 +118,7 @@ def main() -> None:
                                                                   rows["current"]))
     doc["current_over_previous_1e6_median"] = round(ratio, 3)
     doc["current_over_previous_1e4_median"] = round(ratio4, 3)
-    doc["load_average_after"] = os.getloadavg()
+    doc["load_average_after"] = load_average()
     print(f"growth 1e4 -> 1e6: {rev} {doc['previous']['growth_median']}x, this tree "
           f"{doc['current']['growth_median']}x (medians over {args.rounds} processes each); "
           f"this tree / {rev}: 1e6 {ratio:.3f}x, 1e4 {ratio4:.3f}x (medians of the round pairs); "

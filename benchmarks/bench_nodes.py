@@ -41,7 +41,7 @@ import sys
 import tempfile
 import time
 
-from _record import write_results
+from _record import load_average, write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -307,7 +307,7 @@ def compare(args, plan, work) -> dict:
                     domain = _domain(37 * k + 11 * r + 5 * v)
                     row = run_case(n, frames, args.window, args.ack_every, domain, work,
                                    f"_{r}_{v}", args.headings, root, comp)
-                    row["load_average_1min_after"] = round(os.getloadavg()[0], 2)
+                    row["load_average_1min_after"] = load_average()[0]
                     runs[name].append(row)
                     print(f"N={n:>6} round {r} {name}: {row['fps']:7.1f} frames/s, recorder "
                           f"{row['recorder_frames']} (missing {row['recorder_missing_steps']}),"
@@ -369,7 +369,7 @@ def main() -> None:
     work = tempfile.mkdtemp(prefix="bench_nodes_")
     ok = False
     rows = []
-    load_start = os.getloadavg()[0]
+    load_start = load_average()[0]
     if args.compare:
         try:
             res = compare(args, plan, work)
@@ -384,7 +384,7 @@ def main() -> None:
             "machine": f"{platform.machine()} {os.cpu_count()} cores, "
                        f"{platform.python_version()}",
             "load_average_1min_at_start": round(load_start, 2),
-            "load_average_1min_at_end": round(os.getloadavg()[0], 2),
+            "load_average_1min_at_end": load_average()[0],
             "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "quick": args.quick,
             "repeats": args.repeats})
         if not args.no_write:
@@ -398,7 +398,7 @@ def main() -> None:
                 domain = _domain(37 * k + 11 * r)
                 row = run_case(n, frames, args.window, args.ack_every, domain, work, f"_{r}",
                                args.headings)
-                row["load_average_1min_after"] = round(os.getloadavg()[0], 2)
+                row["load_average_1min_after"] = load_average()[0]
                 runs.append(row)
                 lag = row["analyzer_lag_frames"]
                 print(f"N={n:>6}: {row['fps']:7.1f} frames/s (target {row['target_fps']:.0f}) "

@@ -15,7 +15,7 @@ the uniform-delay step, at N = 10⁴, periodic, ρ0 = 4, η = 0.1, v0 = 0.5, one
    is the composed step's overhead alone; the others move differently, and the cost of a step
    grows with the mean number of neighbours (printed), which is physics, not the kernel.
 
-Load is recorded (os.getloadavg) since the machine is shared.
+Load is recorded (load_average) since the machine is shared.
 
     python benchmarks/bench_parts.py [--rev main] [--quick]
 
@@ -31,7 +31,7 @@ import time
 
 import numpy as np
 from _previous import git_source, load_module, short_rev, straight_ring
-from _record import write_results
+from _record import load_average, write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 KERNEL = "delay_vicsek_ros/engine/kernel.py"
@@ -148,7 +148,7 @@ def main() -> None:
     old_src, rev = git_source(args.rev, KERNEL), short_rev(args.rev)
     n = 10_000
     rounds = 20 if args.quick else 300
-    load0 = os.getloadavg()
+    load0 = load_average()
     with tempfile.TemporaryDirectory() as tmp:
         old = load_module(old_src, "kernel_main", tmp)
         paper = paper_vs_main(old, n, rounds, 1)
@@ -168,7 +168,7 @@ def main() -> None:
            "machine": f"{platform.machine()} {os.cpu_count()} cores, {platform.python_version()}",
            "date": time.strftime("%Y-%m-%d %H:%M"), "main_rev": rev, "rounds": rounds,
            "load_average_before": [round(x, 2) for x in load0],
-           "load_average_after": [round(x, 2) for x in os.getloadavg()],
+           "load_average_after": load_average(),
            "paper_path_vs_main": paper, "variants": var,
            "targets": {"paper path no slower than main": "current/main <= 1",
                        "per-particle delays": "<= 1.5x the uniform-delay step"}}

@@ -24,7 +24,7 @@ import sys
 import tempfile
 import time
 
-from _record import results_path, write_results
+from _record import load_average, results_path, write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RESULTS = results_path("reproduce.json")
@@ -53,7 +53,7 @@ def bench(label: str, size: str, jobs: int, out: str | None, cache_dir: str | No
     from delay_vicsek_ros.experiments.cache import ResultCache, code_version
     from delay_vicsek_ros.experiments.reproduce import reproduce
 
-    load0 = os.getloadavg()
+    load0 = load_average()
     with tempfile.TemporaryDirectory(prefix="bench_reproduce_") as tmp:
         if cache_dir is not None and os.path.exists(cache_dir) and os.listdir(cache_dir):
             raise SystemExit(f"--cache {cache_dir} is not empty: the benchmark needs an empty "
@@ -76,7 +76,7 @@ def bench(label: str, size: str, jobs: int, out: str | None, cache_dir: str | No
                                  "realizations": o["stats"]["realizations"],
                                  "computed": o["stats"]["computed"]} for o in outs},
         "load_average_before": [round(x, 2) for x in load0],
-        "load_average_after": [round(x, 2) for x in os.getloadavg()],
+        "load_average_after": load_average(),
         "cpus": os.cpu_count(), "python": platform.python_version(),
         "code_version": code_version(), "cache": "empty at the start",
     }

@@ -25,7 +25,7 @@ import tempfile
 import time
 
 from _previous import export_tree
-from _record import write_results
+from _record import load_average, write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -79,7 +79,7 @@ def main() -> None:
                         f"vs {args.rev}, fresh process per tree and round (best of 5 x "
                         f"min({STEPS}, 2e6/N) steps), alternating rounds",
            "date": time.strftime("%Y-%m-%d %H:%M"), "rev": args.rev, "rounds": args.rounds,
-           "load_average_before": os.getloadavg(), "results": {}}
+           "load_average_before": load_average(), "results": {}}
     with tempfile.TemporaryDirectory() as tmp:
         old = export_tree(args.rev, os.path.join(tmp, "old"))
         for n in sizes:
@@ -101,7 +101,7 @@ def main() -> None:
                       f"{row['previous_median']}), this tree {row['current_best']} (median "
                       f"{row['current_median']}); this/{args.rev} per round: median {ratio:.3f}",
                       flush=True)
-    doc["load_average_after"] = os.getloadavg()
+    doc["load_average_after"] = load_average()
     write_results(args.out, doc)
     print(f"load average {doc['load_average_before']} -> {doc['load_average_after']}; "
           f"benchmarks/results/{args.out}")

@@ -32,7 +32,7 @@ import sys
 import tempfile
 import time
 
-from _record import results_path, write_results
+from _record import load_average, results_path, write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -49,7 +49,7 @@ WARMUP = ["sweep", "linear_response", "--set", "n_particles=100", "--set", "n_le
 
 
 def _sweep(args: list[str], out: str, executor: list[str]) -> dict:
-    load = os.getloadavg()
+    load = load_average()
     t0 = time.perf_counter()
     p = subprocess.run([sys.executable, "-m", "delay_vicsek_ros.cli", *args, "--out", out,
                         *executor], cwd=ROOT, capture_output=True, text=True)
@@ -76,7 +76,7 @@ def main(argv=None) -> int:
 
     from delay_vicsek_ros.experiments.cache import code_version
 
-    load0 = os.getloadavg()
+    load0 = load_average()
     t0 = time.perf_counter()
     cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                            dashboard_address=None)
@@ -135,7 +135,7 @@ def main(argv=None) -> int:
             r["ratio_wall_dask_over_local"] for r in rounds),
         "rounds": rounds,
         "load_average_before": [round(x, 2) for x in load0],
-        "load_average_after": [round(x, 2) for x in os.getloadavg()],
+        "load_average_after": load_average(),
         "cpus": os.cpu_count(), "python": platform.python_version(),
         "code_version": code_version(),
     }

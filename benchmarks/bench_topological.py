@@ -27,7 +27,7 @@ import time
 
 import numpy as np
 from _previous import git_source, load_module
-from _record import write_results
+from _record import load_average, write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 MODULE = "delay_vicsek_ros/engine/neighbours/topological.py"
@@ -56,7 +56,7 @@ def main() -> None:
     args = ap.parse_args()
     n, rounds = (2000, 10) if args.quick else (10_000, args.rounds)
     k = 7
-    load0 = os.getloadavg()
+    load0 = load_average()
     from delay_vicsek_ros.engine.neighbours import topological as new
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -114,7 +114,7 @@ def main() -> None:
         "targets": {"topological k=7 ns per particle-step": 300,
                     "quiet-machine aim ns per particle-step": 200,
                     "topological step / paper fused step": 6.0},
-        "load_average_before": load0, "load_average_after": os.getloadavg(),
+        "load_average_before": load0, "load_average_after": load_average(),
         "machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
     }
     print(json.dumps(res, indent=1))

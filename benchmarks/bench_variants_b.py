@@ -31,7 +31,7 @@ import time
 
 import numpy as np
 
-from _record import write_results
+from _record import load_average, write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -71,7 +71,7 @@ def main() -> None:
     args = ap.parse_args()
     n = 2000 if args.quick else 10_000
     rounds, steps = (5, 2) if args.quick else (300, 1)
-    load0 = os.getloadavg()
+    load0 = load_average()
 
     sims = {
         "paper_fused": _sim(n),
@@ -122,7 +122,7 @@ def main() -> None:
         "mean_metric_neighbours_at_end": {k: _neighbours(s) for k, s in sims.items()},
         "targets": {"topological k=7 ns per particle-step": 300,
                     "ism / vicsek same neighbour search": 1.5},
-        "load_average_before": load0, "load_average_after": os.getloadavg(),
+        "load_average_before": load0, "load_average_after": load_average(),
         "machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
     }
     print(json.dumps(res, indent=1))

@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from _record import write_results
+from _record import load_average, write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -68,7 +68,7 @@ def main() -> None:
     cases = {wide: _cases([simd.compiled_copy(f, wide) for f in parts]) for wide in (True, False)}
     doc = {"benchmark": "update loops, 512-bit vectors (engine.simd hint) vs without, same "
                         "process, alternating rounds; ns per particle",
-           "date": time.strftime("%Y-%m-%d %H:%M"), "load_average_before": os.getloadavg(),
+           "date": time.strftime("%Y-%m-%d %H:%M"), "load_average_before": load_average(),
            "results": {}}
     sizes = (1_000, 10_000) if args.quick else (1_000, 10_000, 1_000_000)
     for n in sizes:
@@ -95,7 +95,7 @@ def main() -> None:
             doc["results"].setdefault(str(n), {})[name] = row
             print(f"N = {n:>7} {name:32s}: {row['wide_median']:6.2f} vs "
                   f"{row['narrow_median']:6.2f} ns per particle, {ratio:.3f}x", flush=True)
-    doc["load_average_after"] = os.getloadavg()
+    doc["load_average_after"] = load_average()
     if not args.quick:
         write_results("wide_vectors.json", doc)
 
