@@ -535,7 +535,7 @@ PROBE_D = textwrap.dedent('''
             acked = seen["frames"]
             ack(acked, "")
     open(marker, "w").write(json.dumps(seen))
-    spin(2.0)                                    # the simulator must still be there
+    spin(5.0)                                    # the simulator must still be there
     ack(acked, seen["run_id"])                   # now naming the run
     spin(3.0)
     node.destroy_node()
@@ -558,7 +558,7 @@ def test_exit_on_finish_waits_until_a_consumer_names_the_run(ros_procs, tmp_path
     wait_until(marker.exists, 60, "the probe's acks of every frame")
     seen = json.loads(marker.read_text())
     assert seen["frames"] == 31 and seen["run_id"]
-    time.sleep(1.0)                              # the old rule exited within 0.05 s here
+    time.sleep(1.0)               # the old rule exited within 0.05 s here; the ack comes at 5 s
     assert ros_procs.running("simulator"), ros_procs.log("simulator")[-2000:]
     assert ros_procs.wait("simulator", 30) == 0, ros_procs.log("simulator")[-2000:]
     assert "consumer_lost" not in ros_procs.log("simulator")
