@@ -131,6 +131,11 @@ SCRIPT = textwrap.dedent(r'''
     out["stray_accepted"] = rec._provenance(stray)
     out["real_accepted"] = rec._provenance(real)
     out["custom_run"] = json.loads(rec.writer._custom_data["delay_vicsek_ros.provenance"])["run_id"]
+    # a run whose only announcement the recorder heard is its "finished" (matched late)
+    out["late_accepted_early"] = rec._provenance(S(json.dumps(dict(prov, run_id="late"))))
+    rec._learn_runs({"node": "simulator", "event": "finished", "run_id": "late"})
+    out["late_custom_run"] = json.loads(
+        rec.writer._custom_data["delay_vicsek_ros.provenance"])["run_id"]
     out["rec_events"] = sorted({e["event"] for e in events})
     rec.close()
     for node in (sim, an, lc, rec):
@@ -182,3 +187,4 @@ def test_recorder_keeps_the_announced_runs_provenance_not_a_strays(results):
     r = results
     assert r["stray_accepted"] is False and r["real_accepted"] is True
     assert r["custom_run"] == "real" and "ignored" in r["rec_events"]
+    assert r["late_accepted_early"] is False and r["late_custom_run"] == "late"

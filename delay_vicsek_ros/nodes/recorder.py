@@ -274,9 +274,12 @@ class RecorderNode(FlockNode):
             pass
 
     def _learn_runs(self, ev: dict) -> None:
-        """Run ids a simulator announces ("ready", "started": its run; "reset": the next)."""
+        """Run ids a simulator announces ("ready", "started", "finished": its run; "reset": the
+        next). ("finished" too: flock/status keeps the last 100 events of each node, so a
+        recorder whose subscription matched late in a long run may have missed the others; the
+        simulator's exit waits for its ack to name the run.)"""
         ids = []
-        if ev["event"] in ("ready", "started"):
+        if ev["event"] in ("ready", "started", "finished"):
             ids.append(ev.get("run_id"))
         elif ev["event"] == "reset" and ev.get("run_id") in (self._bag_run, None):
             # (only the simulator of the run being recorded can announce its successor)
