@@ -31,6 +31,7 @@ import time
 import numpy as np
 
 from _record import load_average, write_results
+from _stretch import timed_stretch
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -69,13 +70,7 @@ def compare(sizes, rounds: int) -> dict:
     steps = {n: EVERY for n in sizes}
     for _ in range(rounds):
         for (n, mode), sim in sims.items():
-            total = 0.0
-            for _ in range(reps[n]):
-                run = sim.fork() if reps[n] > 1 else sim
-                t0 = time.perf_counter()
-                run.advance(EVERY)
-                total += time.perf_counter() - t0
-            sims[n, mode] = run                  # (every fork steps alike) the next stretch
+            total, sims[n, mode] = timed_stretch(sim, EVERY, reps[n])
             times[n, mode].append(total / (reps[n] * EVERY * n) * 1e9)
     out = {}
     for n in sizes:

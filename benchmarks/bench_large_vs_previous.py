@@ -41,10 +41,12 @@ ROOT = os.path.dirname(HERE)
 ROUNDS = 9
 
 CHILD = r"""
-import json, sys, time
+import json, sys
 import numpy as np
 from delay_vicsek_ros import Simulation, make_params
 n, rounds = int(sys.argv[1]), int(sys.argv[2])
+sys.path.insert(0, sys.argv[3])             # this tree's benchmarks/, whatever the tree timed
+from _stretch import timed_stretch
 p = make_params(n_particles=n, delay=5, noise=0.1, speed=0.5, boundary="periodic", density=4.0,
                 init="uniform", initial_headings="aligned", seed=1)
 sim = Simulation(p)
@@ -52,13 +54,7 @@ sim.advance(50)
 steps, reps = 50, max(1, 1_000_000 // n)   # each stretch 5e7 particle-steps at every size
 times = []
 for _ in range(rounds):
-    total = 0.0
-    for _ in range(reps):
-        run = sim.fork() if reps > 1 else sim
-        t0 = time.perf_counter()
-        run.advance(steps)
-        total += time.perf_counter() - t0
-    sim = run                               # (every fork steps alike) on to the next stretch
+    total, sim = timed_stretch(sim, steps, reps)
     times.append(total / (reps * steps * n) * 1e9)
 print(json.dumps({"ns": float(np.median(times)), "best": float(np.min(times)),
                   "resort_every": sim.resort_every}))
@@ -68,7 +64,7 @@ print(json.dumps({"ns": float(np.median(times)), "best": float(np.min(times)),
 def _run(tree: str, n: int) -> dict:
     """ns per particle-step of one fresh process: the median and the best of its advances."""
     env = dict(os.environ, PYTHONPATH=tree)
-    res = subprocess.run([sys.executable, "-c", CHILD, str(n), str(ROUNDS)], cwd=tree, env=env,
+    res = subprocess.run([sys.executable, "-c", CHILD, str(n), str(ROUNDS), HERE], cwd=tree, env=env,
                          capture_output=True, text=True, check=True, timeout=1800)
     return json.loads(res.stdout.strip().splitlines()[-1])
 
