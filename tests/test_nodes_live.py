@@ -221,8 +221,9 @@ PROBE_K = textwrap.dedent('''
         raise SystemExit(f"probe: timed out waiting for {what}")
     def ev(name):
         return [e for e in st["events"] if e.get("event") == name]
-    spin_until(lambda: ev("clock_received") and cmds.get_subscription_count() >= 1, 60,
-               "the controller's clock and the simulator")
+    # (and a clock of its own: "now" below is the probe's latest step)
+    spin_until(lambda: ev("clock_received") and cmds.get_subscription_count() >= 1
+               and st["step"] >= 0, 60, "the controller's clock, the simulator and a clock")
     def call(name):
         cli = node.create_client(Trigger, name)
         cli.wait_for_service(timeout_sec=10)
