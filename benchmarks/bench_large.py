@@ -14,7 +14,7 @@ the grid and, at N <= 10⁶, sized for the worst grid as before (``--full-worksp
 step's time goes at N = 10⁴ and 10⁶ (:func:`phases`). Records the load average. Writes
 benchmarks/results/large.json.
 
-    python benchmarks/bench_large.py [--quick] [--no-1e7]
+    python benchmarks/bench_large.py [--quick] [--no-1e7] [--rounds 7]
     python benchmarks/bench_large.py --phases        (only the per-phase breakdown, printed)
     python benchmarks/bench_large.py --memory N [--full-workspace]   (one child: prints RSS)
 """
@@ -233,6 +233,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer rounds, no N = 10^6, no record")
     ap.add_argument("--no-1e7", action="store_true", help="skip the N = 10^7 memory run")
+    ap.add_argument("--rounds", type=int, default=7,
+                    help="rounds of the comparison (default 7; --quick: 3)")
     ap.add_argument("--phases", action="store_true",
                     help="only the per-phase breakdown at N = 10^4 and 10^6 (printed, no record)")
     ap.add_argument("--memory", type=int, help=argparse.SUPPRESS)
@@ -252,7 +254,9 @@ def main() -> None:
                         f"{EVERY} steps), alternating rounds; peak RSS of a fresh process",
            "date": time.strftime("%Y-%m-%d %H:%M"), "load_average_before": load_average(),
            "results": {}, "memory": {}}
-    out["results"], times = compare(sizes, 3 if args.quick else 7)
+    if args.rounds < 1:
+        ap.error(f"--rounds {args.rounds}: must be at least 1")
+    out["results"], times = compare(sizes, 3 if args.quick else args.rounds)
     for n in sizes:
         r = out["results"][str(n)]
         print(f"N = {n:>8}: off {r['off_best']} ns (median {r['off_median']}), on "
