@@ -14,7 +14,7 @@ the grid and, at N <= 10⁶, sized for the worst grid as before (``--full-worksp
 step's time goes at N = 10⁴ and 10⁶ (:func:`phases`). Records the load average. Writes
 benchmarks/results/large.json.
 
-    python benchmarks/bench_large.py [--quick] [--no-1e7] [--rounds 7]
+    python benchmarks/bench_large.py [--quick] [--no-1e7] [--rounds 7] [--out large.json]
     python benchmarks/bench_large.py --phases        (only the per-phase breakdown, printed)
     python benchmarks/bench_large.py --memory N [--full-workspace]   (one child: prints RSS)
 """
@@ -235,6 +235,7 @@ def main() -> None:
     ap.add_argument("--no-1e7", action="store_true", help="skip the N = 10^7 memory run")
     ap.add_argument("--rounds", type=int, default=7,
                     help="rounds of the comparison (default 7; --quick: 3)")
+    ap.add_argument("--out", default="large.json", help="file in benchmarks/results")
     ap.add_argument("--phases", action="store_true",
                     help="only the per-phase breakdown at N = 10^4 and 10^6 (printed, no record)")
     ap.add_argument("--memory", type=int, help=argparse.SUPPRESS)
@@ -293,7 +294,7 @@ def main() -> None:
         print(line, flush=True)
     out["load_average_after"] = load_average()
     if not args.quick:
-        write_results("large.json", out)
+        write_results(args.out, out)
 
 
 if __name__ == "__main__":
