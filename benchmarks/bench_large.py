@@ -157,8 +157,11 @@ def phases(n: int, every: int, steps: int) -> dict:
                   dp, dh, ws.G, ws.C, ws.S)
             continue
         if t % every == 0:
-            timed("re-sort (amortised)", co._resort, rp, rh, c, ws, o.order, o.perm, o.tmp)
-            co._to_storage(o.order, ctl.driven, ctl.rotation, o.driven, o.rotation)
+            done = []
+            timed("re-sort (amortised)", lambda: done.append(
+                co._resort(rp, rh, c, ws, o.order, o.perm, o.tmp, o.far)))
+            if done[0] == 0:             # (-1: skipped, the storage kept the columns' order)
+                co._to_storage(o.order, ctl.driven, ctl.rotation, o.driven, o.rotation)
             x0, y0, side, nx, ny = cell_grid(dp, ws.radius, ws.box, ws.periodic, ws.cap)
         s_int, j = pcg64.state_of(sim._noise_rng)[0], o.jumps
         timed("noise draw", pcg64.draws, o.order, j.low, j.high, j.bases,

@@ -139,6 +139,49 @@ def test_default_engagement_and_bad_values():
             Simulation(_periodic(), resort_every=bad)
 
 
+def _resorts(sim, stretches, steps):
+    """How many of ``stretches`` stretches of ``steps`` steps changed the storage order."""
+    count = 0
+    for _ in range(stretches):
+        before = sim.state.order.copy()
+        sim.advance(steps)
+        count += not np.array_equal(before, sim.state.order)
+    return count
+
+
+def test_the_default_resort_is_skipped_while_the_storage_keeps_the_columns_order(monkeypatch):
+    """A coherent flock (η = 0, aligned: every particle moves alike, so each storage row keeps
+    its neighbours) is sorted once, at t = 0, and never again; a disordered one (random
+    headings, η = 0.5: particles cross many columns in 50 steps) at every check, as with an
+    explicit ``resort_every``. Either way the run is byte-identical from call to call and over
+    any batching (the decision depends only on the state at the check), and within rounding of
+    the plain storage."""
+    from delay_vicsek_ros.engine import cell_order
+
+    monkeypatch.setattr(cell_order, "RESORT_MIN_PARTICLES", 500)
+    coherent = _periodic(n=3000, density=4.0, initial_headings="aligned", noise=0.0, speed=0.5)
+    sim = Simulation(coherent)
+    assert sim.resort_every == RESORT_EVERY and sim._order.far == cell_order.RESORT_FAR_FRACTION
+    sim.advance(1)                                       # the sort at t = 0
+    assert not np.array_equal(sim.state.order, np.arange(3000))
+    assert _resorts(sim, 6, RESORT_EVERY) == 0
+    assert _resorts(Simulation(coherent, resort_every=RESORT_EVERY), 6, RESORT_EVERY) == 6
+
+    disordered = _periodic(n=3000, density=4.0, initial_headings="random", noise=0.5, speed=0.5)
+    dis = Simulation(disordered)
+    dis.advance(1)
+    assert _resorts(dis, 6, RESORT_EVERY) == 6
+    for p in (coherent, disordered):
+        a = Simulation(p).run(160)
+        stepped = Simulation(p)
+        for k in (1, 49, 50, 60):                        # batches across the checks
+            stepped.advance(k)
+        assert a.headings[-1].tobytes() == Simulation(p).run(160).headings[-1].tobytes()
+        assert stepped.state.headings.tobytes() == a.headings[-1].tobytes()
+        off = Simulation(p, resort_every=0).run(160)
+        assert np.abs(a.headings - off.headings).max() < 1e-12
+
+
 def test_workspace_is_sized_from_the_grid_and_grows_for_an_open_flock():
     """Periodic: cur/start hold exactly the fixed grid (>= 10× less than the worst-grid bound);
     open: a spreading flock outgrows its first workspace, which grows, and the run equals one

@@ -28,7 +28,7 @@ from .neighbours.metric_simd import (LANES, _gather, _pair_sums, cell_grid, cell
 from .neighbours.metric_window import neighbour_sums_window
 from .workspace import hugepage_zeros, rows_bound
 
-__all__ = ["RESORT_EVERY", "RESORT_MIN_PARTICLES", "WINDOW_MIN_PARTICLES",
+__all__ = ["RESORT_EVERY", "RESORT_MIN_PARTICLES", "RESORT_FAR_FRACTION", "WINDOW_MIN_PARTICLES",
            "default_resort_every", "CellOrder", "run_cells_ordered"]
 
 #: default steps between two re-sorts (when engaged)
@@ -37,6 +37,14 @@ RESORT_EVERY = 50
 #: every scenario and figure of the paper, N <= 10³, keeps its bits)
 RESORT_MIN_PARTICLES = 100_000
 
+
+#: the default re-sort is skipped while fewer than this fraction of the rows q have a
+#: particle more than one cell column away from that of row q − 1: the storage has kept the
+#: order of the columns (a coherent flock keeps it for thousands of steps — the pulls of the
+#: window of columns then read nearby rows, and a re-sort would cost ≈ 2 ns per particle-step
+#: for nothing), while a disordered or clustering one loses it within 50 steps
+#: (docs/large-flocks.md). An explicit ``resort_every`` re-sorts at every check.
+RESORT_FAR_FRACTION = 0.01
 
 #: the neighbour sums pull the sorted rows into a window of columns
 #: (:mod:`.neighbours.metric_window`) from this many particles on (32 bytes a particle: the
@@ -57,8 +65,11 @@ class CellOrder:
     (:class:`.pcg64.JumpTables` of the generator with increment ``inc``,
     :func:`.pcg64.state_of`)."""
 
-    def __init__(self, n: int, every: int, inc: int):
+    def __init__(self, n: int, every: int, inc: int, far: float = 0.0):
         self.every = int(every)
+        # re-sort at a check only if at least this fraction of rows is far from the row before
+        # (0: at every check; RESORT_FAR_FRACTION by default)
+        self.far = float(far)
         self.order = hugepage_zeros(n, np.int32)
         self.order[:] = np.arange(n, dtype=np.int32)
         # the re-sort's permutation (n rows), and the window's particle of every row of P
@@ -84,10 +95,13 @@ class CellOrder:
 
 
 @njit(cache=True)
-def _resort(pos_ring, head_ring, c, ws, order, perm, tmp):
+def _resort(pos_ring, head_ring, c, ws, order, perm, tmp, far):
     """Stable counting sort of the storage by the cell of ``pos_ring[c]`` (r(t)); every ring slot
     and ``order`` are permuted alike. Uses ``ws.slot`` and ``ws.start`` as scratch. Returns 0, or
-    the ``cur``/``start`` length the grid needs (nothing is changed then)."""
+    the ``cur``/``start`` length the grid needs (nothing is changed then), or −1 if ``far`` > 0
+    and fewer than ``far`` · N rows hold a particle more than one cell column away from that of
+    the row before (periodic: across the box's edge too; nothing is changed: the storage still
+    has the order of the columns)."""
     pos = pos_ring[c]
     n = pos.shape[0]
     x0, y0, side, nx, ny = cell_grid(pos, ws.radius, ws.box, ws.periodic, ws.cap)
@@ -95,13 +109,24 @@ def _resort(pos_ring, head_ring, c, ws, order, perm, tmp):
     if need > ws.start.shape[0]:
         return need
     grid = cell_key_grid(x0, y0, side, nx, ny)
-    ncell = (nx + 2) * grid[6]
+    ey = grid[6]
+    ncell = (nx + 2) * ey
     key, start = ws.slot, ws.start
     for k in range(ncell + 1):
         start[k] = 0
+    jumps = 0
+    before = -2
     for q in range(n):
         key[q] = cell_key(pos[q, 0], pos[q, 1], grid)
         start[key[q] + 1] += 1
+        col = key[q] // ey
+        d = abs(col - before)
+        if ws.periodic:
+            d = min(d, nx - d)           # (columns 1 and nx are neighbours)
+        jumps += 1 if d > 1 else 0
+        before = col
+    if far > 0.0 and jumps < far * n:
+        return -1
     for k in range(ncell):
         start[k + 1] += start[k]
     for q in range(n):          # new row start[key]++ receives old row q (stable)
@@ -158,10 +183,12 @@ def _step(cur_pos, cur_head, del_pos, del_head, noise_s, eta, driven_s, rotation
 
 @njit(cache=True, nogil=True)   # releases the GIL: batch.record_run stays interruptible
 def run_cells_ordered(pos_ring, head_ring, t0, steps, noise_state, eta, driven, rotation, speed,
-                      spare_pos, spare_head, ws, every, order, perm, tmp, noise_s, driven_s,
+                      spare_pos, spare_head, ws, every, far, order, perm, tmp, noise_s, driven_s,
                       rotation_s, stale, low, high, bases, step_jump):
     """:func:`..kernel.run_cells` on a ring stored in cell order, re-sorted at the steps t with
-    t % every == 0 (every >= 1), for ``steps`` steps from t0. The noise: each step's N draws of
+    t % every == 0 (every >= 1) — if ``far`` > 0, only at those where the storage has lost the
+    order of the columns (:func:`_resort`) — for ``steps`` steps from t0. The noise: each
+    step's N draws of
     the PCG64 generator whose state is ``noise_state`` ((2,) uint64, lo and hi; advanced by N
     draws after every step done), computed in storage order from the jump tables ``low``,
     ``high`` (scratch ``bases``; ``step_jump``: the jump of N draws; :class:`.pcg64.JumpTables`);
@@ -180,10 +207,11 @@ def run_cells_ordered(pos_ring, head_ring, t0, steps, noise_state, eta, driven, 
         c = t % depth
         o = (t + 1) % depth
         if t % every == 0:
-            need = _resort(pos_ring, head_ring, c, ws, order, perm, tmp)
-            if need:
+            need = _resort(pos_ring, head_ring, c, ws, order, perm, tmp, far)
+            if need > 0:
                 return k, need
-            _to_storage(order, driven, rotation, driven_s, rotation_s)
+            if need == 0:
+                _to_storage(order, driven, rotation, driven_s, rotation_s)
         pcg64.draws(order, low, high, bases, noise_state[0], noise_state[1], noise_s)
         if depth == 1:
             need = _step(pos_ring[c], head_ring[c], pos_ring[o], head_ring[o], noise_s, eta,

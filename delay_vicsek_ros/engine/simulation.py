@@ -29,7 +29,7 @@ import numpy as np
 from ..params import SimParams
 from .brute import step_brute
 from . import pcg64
-from .cell_order import CellOrder, default_resort_every, run_cells_ordered
+from .cell_order import RESORT_FAR_FRACTION, CellOrder, default_resort_every, run_cells_ordered
 from .composed import ComposedModel, is_paper_path
 from .initial import choose_leaders, initial_configuration, straight_lag
 from .kernel import cell_grid, run_cells, run_cells_flat
@@ -217,8 +217,10 @@ class Simulation:
     ``initial``: optional (positions, headings) at t = 0 instead of the drawn configuration.
     ``resort_every``: steps between two re-sorts of the storage by cell (:mod:`.cell_order`;
     the paper's path on the cells backend only); 0 = off; default (None):
-    :func:`.cell_order.default_resort_every` (50 for N >= 10⁵, else off). It changes the
-    neighbour summation order, hence the last bits, and nothing else.
+    :func:`.cell_order.default_resort_every` (checks every 50 steps for N >= 10⁵, else off),
+    re-sorting only where the storage has lost the order of the cell columns
+    (:data:`.cell_order.RESORT_FAR_FRACTION`); an explicit value re-sorts at every check. It
+    changes the neighbour summation order, hence the last bits, and nothing else.
     """
 
     def __init__(self, params: SimParams, *, backend: str = "cells",
@@ -257,7 +259,8 @@ class Simulation:
         self._noise_amplitude = p.noise
         every = (default_resort_every(p.n_particles) if self._resort_request is None
                  else int(self._resort_request))
-        self._order = (CellOrder(p.n_particles, every, pcg64.state_of(self._noise_rng)[1])
+        far = RESORT_FAR_FRACTION if self._resort_request is None else 0.0
+        self._order = (CellOrder(p.n_particles, every, pcg64.state_of(self._noise_rng)[1], far)
                        if every > 0 and self.backend == "cells" and self.model is None else None)
         if self._order is not None:
             self.state = replace(self.state, order=self._order.order)
@@ -366,8 +369,9 @@ class Simulation:
             n_done, need = run_cells_ordered(
                 rp, rh, t + done, k - done, noise_state, self._noise_amplitude,
                 self.controls.driven, self.controls.rotation, p.speed, self._spare[0],
-                self._spare[1], self._work, o.every, o.order, o.perm, o.tmp, o.noise, o.driven,
-                o.rotation, o.stale, o.jumps.low, o.jumps.high, o.jumps.bases, o.jumps.step)
+                self._spare[1], self._work, o.every, o.far, o.order, o.perm, o.tmp, o.noise,
+                o.driven, o.rotation, o.stale, o.jumps.low, o.jumps.high, o.jumps.bases,
+                o.jumps.step)
             o.stale = False
             done += n_done
             if need:
