@@ -1,8 +1,10 @@
 """Large flocks: ns per particle-step with the cell-order re-sort on vs off, and peak memory.
 
 The paper's fast path on a periodic box (ρ0 = 4, τ = 5, η = 0.1, v0 = 0.5, uniform positions,
-polarized start) at N = 10³ … 10⁶: two Simulations of the same seed, one with
-``resort_every = 0`` (storage = public order, as before) and one with ``resort_every = 50``, are
+polarized start) at N = 10³ … 10⁶: Simulations of the same seed, one with
+``resort_every = 0`` (storage = public order, as before), one with ``resort_every = 50`` (a
+re-sort at every check) and, from N = 10⁵ on, one as a ``Simulation`` chooses (checks every 50
+steps, re-sorting only where the storage lost the order of the columns), are
 advanced in alternating rounds (every size and both modes in each round, so that ratios between
 sizes are also measured under the same load) of 50 steps, the same steps at every size (every
 round of the re-sorted run pays its re-sort; below 10⁶ a round's steps are repeated from forks of
@@ -58,12 +60,15 @@ def compare(sizes, rounds: int) -> dict:
     fork of the flock at the stretch's start, and timed as one (5·10⁶ particle-steps at 10³,
     5·10⁷ from 10⁴ on: about as long as the stretch of 10⁶)."""
     from delay_vicsek_ros import Simulation
+    from delay_vicsek_ros.engine.cell_order import RESORT_MIN_PARTICLES
 
     sims, reps = {}, {}
     for n in sizes:
         p = _params(n)
         reps[n] = min(100, max(1, 1_000_000 // n))
-        for mode, every in (("off", 0), ("on", EVERY)):
+        modes = (("off", 0), ("on", EVERY)) + ((("default", None),)
+                                               if n >= RESORT_MIN_PARTICLES else ())
+        for mode, every in modes:
             sims[n, mode] = sim = Simulation(p, resort_every=every)
             sim.advance(EVERY)                                       # compile, first re-sort
     times = {key: [] for key in sims}
@@ -84,17 +89,28 @@ def compare(sizes, rounds: int) -> dict:
             "repetitions_per_round": reps[n],
             "max_heading_difference_on_vs_off": dh, "rounds_off": [round(x, 1) for x in a],
             "rounds_on": [round(x, 1) for x in b]}
+        if (n, "default") in times:       # the re-sort skipped where the storage kept its order
+            d = np.array(times[n, "default"])
+            out[str(n)].update({
+                "default_best": round(float(d.min()), 1),
+                "default_median": round(float(np.median(d)), 1),
+                "default_over_on_median_of_round_ratios": round(float(np.median(d / b)), 3),
+                "rounds_default": [round(x, 1) for x in d]})
     return out, times
 
 
 #: (N, re-sort every, steps) of the per-phase breakdown (the same steps at both sizes: the cost
 #: of a step depends on how far the flock has clustered, :func:`compare`)
-PHASE_RUNS = ((10_000, 0, 100), (10_000, EVERY, 100), (1_000_000, EVERY, 100))
+PHASE_RUNS = ((10_000, 0, 100), (10_000, EVERY, 100), (1_000_000, None, 100))
 PHASES = ("noise draw", "re-sort (amortised)", "cell sort", "pair sums", "rotations", "gather",
           "window (sort + pair sums + gather)", "update")
 
 
-def phases(n: int, every: int, steps: int) -> dict:
+def _mode(every) -> str:
+    return "default" if every is None else ("on" if every else "off")
+
+
+def phases(n: int, every: int | None, steps: int) -> dict:
     """Where a step's time goes: the fast path's steps replayed phase by phase from Python (the
     package's own compiled parts, each timed on its own; the pair sums redo the cell sort, whose
     time measured just before on the same data is subtracted), on the real ring progression of a
@@ -120,6 +136,7 @@ def phases(n: int, every: int, steps: int) -> dict:
 
     p = _params(n)
     sim, ref = Simulation(p, resort_every=every), Simulation(p, resort_every=every)
+    every = sim.resort_every          # (None: the default's checks)
     for s in (sim, ref):
         s.advance(EVERY)
     st, ws, o = sim.state, sim._work, sim._order
@@ -250,7 +267,7 @@ def main() -> None:
         return
     if args.phases:
         for n, every, steps in PHASE_RUNS:
-            print(n, "on" if every else "off", json.dumps(phases(n, every, steps)), flush=True)
+            print(n, _mode(every), json.dumps(phases(n, every, steps)), flush=True)
         return
     sizes = (1_000, 10_000, 100_000) if args.quick else (1_000, 10_000, 100_000, 1_000_000)
     out = {"benchmark": "periodic, rho0=4, tau=5, eta=0.1, v0=0.5, polarized start, 1 thread; "
@@ -269,8 +286,10 @@ def main() -> None:
               f"{r['steps']} steps {r['max_heading_difference_on_vs_off']:.1e}", flush=True)
     res = out["results"]
     if "1000000" in res:
-        # off / on: both sizes so; default: as a Simulation chooses (off at 10^4, on at 10^6)
-        for k, lo, hi in (("off", "off", "off"), ("on", "on", "on"), ("default", "off", "on")):
+        # off / on: both sizes so (on: a re-sort at every check); default: as a Simulation
+        # chooses (off at 10^4; at 10^6 checks every 50 steps, re-sorting where needed)
+        for k, lo, hi in (("off", "off", "off"), ("on", "on", "on"),
+                          ("default", "off", "default")):
             g = res["1000000"][f"{hi}_median"] / res["10000"][f"{lo}_median"]
             gb = res["1000000"][f"{hi}_best"] / res["10000"][f"{lo}_best"]
             gr = float(np.median(np.array(times[1_000_000, hi]) / np.array(times[10_000, lo])))
@@ -281,8 +300,8 @@ def main() -> None:
     if not args.quick:
         out["phases"] = {}
         for n, every, steps in PHASE_RUNS:
-            ph = out["phases"][f"{n} {'on' if every else 'off'}"] = phases(n, every, steps)
-            print(f"phases N = {n:>8} re-sort {'on ' if every else 'off'}: "
+            ph = out["phases"][f"{n} {_mode(every)}"] = phases(n, every, steps)
+            print(f"phases N = {n:>8} re-sort {_mode(every)}: "
                   + ", ".join(f"{k} {v}" for k, v in ph.items()), flush=True)
     for n in sizes + (() if args.no_1e7 or args.quick else (10_000_000,)):
         m = memory(n)
