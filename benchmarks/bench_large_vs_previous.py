@@ -64,8 +64,8 @@ print(json.dumps({"ns": float(np.median(times)), "best": float(np.min(times)),
 def _run(tree: str, n: int) -> dict:
     """ns per particle-step of one fresh process: the median and the best of its advances."""
     env = dict(os.environ, PYTHONPATH=tree)
-    res = subprocess.run([sys.executable, "-c", CHILD, str(n), str(ROUNDS), HERE], cwd=tree, env=env,
-                         capture_output=True, text=True, check=True, timeout=1800)
+    res = subprocess.run([sys.executable, "-c", CHILD, str(n), str(ROUNDS), HERE], cwd=tree,
+                         env=env, capture_output=True, text=True, check=True, timeout=1800)
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 

@@ -5,12 +5,14 @@ scatters into ``P`` and the gather reads ``Q`` at random. Keeping the particles'
 (approximately) the kernel's cell order (HOOMD-blue, LAMMPS) makes both nearly sequential.
 
 Every ``every`` steps — at the steps t with t % every == 0, before stepping t -> t+1, so the
-schedule depends on t only, not on how the steps are batched — the particles are stably
-counting-sorted by the kernel's cell (column x-major, row y-minor, ROW_SPLIT rows per cell) of
-r(t), and every slot of the ring buffer is permuted alike. ``order[q]`` is the public index of the
-particle stored in row q; the public order (positions, headings, leader indices, commands,
-trajectories, bags, the noise stream) is unchanged. The noise stream is numpy's, drawn in public
-order: particle i gets the i-th ``Generator.random()`` of the step. Row q gets that number
+schedule depends on t and the state at t only, not on how the steps are batched; by default
+only where the storage has lost the order of the cell columns (RESORT_FAR_FRACTION) — the
+particles are stably counting-sorted by the kernel's cell (column x-major, row y-minor,
+ROW_SPLIT rows per cell) of r(t), and every slot of the ring buffer is permuted alike.
+``order[q]`` is the public index of the particle stored in row q; the public order
+(positions, headings, leader indices, commands, trajectories, bags, the noise stream) is
+unchanged. The noise stream is numpy's, drawn in public order: particle i gets the i-th
+``Generator.random()`` of the step. Row q gets that number
 computed out of order from the generator's state (:mod:`.pcg64`), so no step reads the N draws
 at random. The dynamics is elementwise and the grid depends only on the set of positions, so
 the one thing the storage order changes is the order in which a particle's neighbours are summed
@@ -28,8 +30,8 @@ from .neighbours.metric_simd import (LANES, _gather, _pair_sums, cell_grid, cell
 from .neighbours.metric_window import neighbour_sums_window
 from .workspace import hugepage_zeros, rows_bound
 
-__all__ = ["RESORT_EVERY", "RESORT_MIN_PARTICLES", "RESORT_FAR_FRACTION", "WINDOW_MIN_PARTICLES",
-           "default_resort_every", "CellOrder", "run_cells_ordered"]
+__all__ = ["RESORT_EVERY", "RESORT_MIN_PARTICLES", "RESORT_FAR_FRACTION",
+           "WINDOW_MIN_PARTICLES", "default_resort_every", "CellOrder", "run_cells_ordered"]
 
 #: default steps between two re-sorts (when engaged)
 RESORT_EVERY = 50
@@ -188,10 +190,9 @@ def run_cells_ordered(pos_ring, head_ring, t0, steps, noise_state, eta, driven, 
     """:func:`..kernel.run_cells` on a ring stored in cell order, re-sorted at the steps t with
     t % every == 0 (every >= 1) — if ``far`` > 0, only at those where the storage has lost the
     order of the columns (:func:`_resort`) — for ``steps`` steps from t0. The noise: each
-    step's N draws of
-    the PCG64 generator whose state is ``noise_state`` ((2,) uint64, lo and hi; advanced by N
-    draws after every step done), computed in storage order from the jump tables ``low``,
-    ``high`` (scratch ``bases``; ``step_jump``: the jump of N draws; :class:`.pcg64.JumpTables`);
+    step's N draws of the PCG64 generator whose state is ``noise_state`` ((2,) uint64, lo and
+    hi; advanced by N draws after every step done), computed in storage order from the jump
+    tables ``low``, ``high`` (scratch ``bases``; ``step_jump``: the jump of N draws; :class:`.pcg64.JumpTables`);
     each step by :func:`_step`. ``driven``, ``rotation`` (N,) are in public order; ``order``
     (N,) int32 is updated by the re-sorts; ``perm``, ``tmp``, ``noise_s`` are scratch and
     ``driven_s``, ``rotation_s`` the storage-order controls (:class:`CellOrder`), permuted anew
