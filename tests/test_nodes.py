@@ -503,7 +503,6 @@ PROBE_D = textwrap.dedent('''
     from rclpy.executors import SingleThreadedExecutor
     from geometry_msgs.msg import PoseArray
     from std_msgs.msg import String
-    import msg_tools
     from delay_vicsek_ros.nodes import interface as I
     from delay_vicsek_ros.nodes.protocol import Ack, encode_ack
 
@@ -522,9 +521,9 @@ PROBE_D = textwrap.dedent('''
     pub = node.create_publisher(String, I.ACK, I.qos("ack"))
     def ack(frames, run_id):
         pub.publish(String(data=encode_ack(Ack("/probe", run_id, frames, 0))))
-    def spin(seconds, until=lambda: False):
+    def spin(seconds):
         end = time.monotonic() + seconds
-        while time.monotonic() < end and not until():
+        while time.monotonic() < end:
             ex.spin_once(timeout_sec=0.02)
     ack(0, "")                                   # hello
     acked = 0
