@@ -114,13 +114,10 @@ def _resort(pos_ring, head_ring, c, ws, order, perm, tmp, far):
     ey = grid[6]
     ncell = (nx + 2) * ey
     key, start = ws.slot, ws.start
-    for k in range(ncell + 1):
-        start[k] = 0
     jumps = 0
     before = -2
     for q in range(n):
         key[q] = cell_key(pos[q, 0], pos[q, 1], grid)
-        start[key[q] + 1] += 1
         col = key[q] // ey
         d = abs(col - before)
         if ws.periodic:
@@ -129,6 +126,10 @@ def _resort(pos_ring, head_ring, c, ws, order, perm, tmp, far):
         before = col
     if far > 0.0 and jumps < far * n:
         return -1
+    for k in range(ncell + 1):
+        start[k] = 0
+    for q in range(n):
+        start[key[q] + 1] += 1
     for k in range(ncell):
         start[k + 1] += start[k]
     for q in range(n):          # new row start[key]++ receives old row q (stable)

@@ -243,8 +243,7 @@ class SimulatorNode(FlockNode):
             # took effect (transient local, but only a matched subscriber gets them before a
             # simulator with exit_on_finish is gone)
             topics = (self._pub_poses.topic_name, self.status.publisher.topic_name)
-            subs = {t: {f"{i.node_namespace.rstrip('/')}/{i.node_name}"
-                        for i in self.get_subscriptions_info_by_topic(t)} for t in topics}
+            subs = {t: self._subscriber_nodes(t) for t in topics}
             for name in self.consumers:
                 if name not in self._acks:
                     missing.append(f"{name} (no hello on {I.ACK})")
@@ -258,6 +257,11 @@ class SimulatorNode(FlockNode):
             missing.append(f"the leader script on {I.SCRIPT}")
         return missing
 
+    def _subscriber_nodes(self, topic: str) -> set[str]:
+        """The fully qualified names of the nodes subscribed to ``topic`` (the graph's view)."""
+        return {f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                for i in self.get_subscriptions_info_by_topic(topic)}
+
     def _not_done(self) -> list[str]:
         """The consumers an exit_on_finish still waits for: those (not lost) that have not
         acknowledged every frame, and those subscribed to flock/provenance whose ack does not yet
@@ -268,8 +272,7 @@ class SimulatorNode(FlockNode):
         waiting = [n for n in self.consumers if n not in self._lost]
         if not waiting:
             return []
-        follow = {f"{i.node_namespace.rstrip('/')}/{i.node_name}"
-                  for i in self.get_subscriptions_info_by_topic(self._pub_prov.topic_name)}
+        follow = self._subscriber_nodes(self._pub_prov.topic_name)
         pending = []
         for name in waiting:
             frames, _, run_id = self._acks.get(name, (0, 0.0, ""))
