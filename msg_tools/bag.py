@@ -847,6 +847,22 @@ class BagReader:
             return {str(k): str(v) for k, v in self.metadata["custom_data"].items()}
         return dict(self._mcap_custom)
 
+    def check_custom_data(self) -> None:
+        """metadata.yaml's custom_data must equal the copy in the MCAP file's rosbag2 metadata
+        record (both are written from one dict when the bag is closed); BagError naming the
+        first key that differs. A bag with only one of the two records passes."""
+        if self.metadata is None or not self._mcap_custom:
+            return
+        meta = self.metadata.get("custom_data")
+        meta = {str(k): str(v) for k, v in meta.items()} if isinstance(meta, dict) else {}
+        mcap = {str(k): str(v) for k, v in self._mcap_custom.items()}
+        for key in sorted(set(meta) | set(mcap)):
+            if meta.get(key) != mcap.get(key):
+                raise BagError(f"bag '{self.path}': custom_data[{key!r}] in metadata.yaml "
+                               f"differs from the copy in the MCAP file "
+                               f"('{self.files[0].name}', rosbag2 metadata record): one of the "
+                               "two was altered")
+
     def messages(self, topics: Iterable[str] | str | None = None) -> Iterator[BagMessage]:
         """Messages of ``topics`` (all if None) in log-time order (ties: file order)."""
         wanted = None if topics is None else ({topics} if isinstance(topics, str)

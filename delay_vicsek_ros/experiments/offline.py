@@ -25,7 +25,8 @@ from .claims import dumps, pm
 from .ensemble import EnsembleError, decay_analysis, polarization_curve
 from .rule_analyses import (GroupContext, analysis_for, cross_tables, describe_generic,
                             generic_analysis, write_csv)
-from .summaries import bag_frames, read_bag_run, summarize
+from .summaries import (BagRun, RunSummarizer, Segment, bag_frames, read_bag_run,
+                        run_segments, summarize)
 
 __all__ = ["analyze", "AnalyzeError", "group_key"]
 
@@ -66,27 +67,67 @@ def analyze(bags: Sequence[str], out: str | None = None, *, window: int | None =
     try:
         return _analyze(bags, out, window, plots, log)
     except OSError as exc:
-        target = os.path.abspath(os.fspath(exc.filename)) if exc.filename else ""
-        if out is None or not target.startswith(os.path.abspath(out)):
+        if out is None:
             raise
-        raise AnalyzeError(f"cannot write the analysis into --out {out!r}: {exc.strerror} "
-                           f"({exc.filename}); the bags are unchanged") from None
+        where = f" ({exc.filename})" if exc.filename else ""
+        raise AnalyzeError(f"cannot write the analysis into --out {out!r}: "
+                           f"{exc.strerror or exc}{where}; the bags are unchanged") from None
+
+
+def _change_text(seg: Segment, previous: Segment) -> str:
+    return ", ".join(f"{c.key} {getattr(previous.params, c.key):g} -> {c.value:g}"
+                     for c in seg.changes)
+
+
+def _bag_segments(path: str, log) -> tuple[BagRun, list[tuple[Segment, dict]]]:
+    """The bag's segments of constant parameters with their summaries (a run without live
+    changes: one segment, the whole run). Every frame goes to the segment holding its step."""
+    import bisect
+
+    run = read_bag_run(path)
+    segments = run_segments(run)
+    if len(segments) == 1:
+        return run, [(segments[0], summarize(run.params, run.leaders, bag_frames(run)))]
+    starts = [s.first_step for s in segments]
+    parts = [RunSummarizer(s.params, run.leaders) for s in segments]
+    fed = [0] * len(segments)
+    for step, pos, head in bag_frames(run):
+        k = bisect.bisect_right(starts, step) - 1
+        parts[k].add(step, pos, head)
+        fed[k] += 1
+    texts = [f"{_change_text(s, segments[s.index - 1])} from step {s.first_step}"
+             for s in segments[1:]]
+    log(f"note: bag '{path}' records live parameter changes ({'; '.join(texts)}; flock/status "
+        f"events): analysed as {len(segments)} segments of constant parameters, each labelled "
+        "by its own values; no statistic pools across a change")
+    out = []
+    for seg, summ, n in zip(segments, parts, fed):
+        if n == 0:
+            log(f"note: bag '{path}': no frame after the change at step {seg.first_step} "
+                f"({_change_text(seg, segments[seg.index - 1])}): nothing to analyse there")
+            continue
+        out.append((seg, summ.result()))
+    return run, out
 
 
 def _analyze(bags, out, window, plots, log) -> dict:
     groups: dict[tuple, dict] = {}
     for path in bags:
-        run = read_bag_run(path)
-        summ = summarize(run.params, run.leaders, bag_frames(run))
-        g = groups.setdefault(group_key(run.params), {"params": run.params, "runs": [],
-                                                      "bags": [], "seeds": []})
-        if run.params.seed in g["seeds"]:
-            raise AnalyzeError(f"bag '{path}' repeats seed {run.params.seed} of bag "
-                               f"'{g['bags'][g['seeds'].index(run.params.seed)]}': the runs "
-                               "of an ensemble must be independent realizations")
-        g["runs"].append(summ)
-        g["bags"].append(os.fspath(path))
-        g["seeds"].append(run.params.seed)
+        run, pieces = _bag_segments(path, log)
+        segmented = len(pieces) > 1 or pieces[0][0].changes
+        for seg, summ in pieces:
+            first, last = seg.first_step, int(summ["steps"][-1])
+            span = (first, last) if segmented else None
+            g = groups.setdefault(group_key(seg.params) + (("segment", span),),
+                                  {"params": seg.params, "runs": [], "bags": [], "seeds": [],
+                                   "segment": span})
+            if seg.params.seed in g["seeds"]:
+                raise AnalyzeError(f"bag '{path}' repeats seed {seg.params.seed} of bag "
+                                   f"'{g['bags'][g['seeds'].index(seg.params.seed)]}': the "
+                                   "runs of an ensemble must be independent realizations")
+            g["runs"].append(summ)
+            g["bags"].append(os.fspath(path))
+            g["seeds"].append(seg.params.seed)
         if run.provenance.get("interrupted_at_step") is not None:
             log(f"note: bag '{path}' was interrupted at step "
                 f"{run.provenance['interrupted_at_step']}")
@@ -94,6 +135,8 @@ def _analyze(bags, out, window, plots, log) -> dict:
     report: dict[str, Any] = {"groups": []}
     for g in groups.values():
         name = _group_name(g["params"])
+        if g["segment"] is not None:
+            name += f"_steps{g['segment'][0]}-{g['segment'][1]}"
         names[name] = names.get(name, 0) + 1
         if names[name] > 1:
             name += f"_{names[name]}"
@@ -106,7 +149,7 @@ def _analyze(bags, out, window, plots, log) -> dict:
         log(_describe(res))
     tables = cross_tables()
     for t in tables:
-        report[t.name] = t.collect(report["groups"])
+        report[t.name] = t.collect([g for g in report["groups"] if g.get("not_analysed") is None])
     if out is not None:
         os.makedirs(out, exist_ok=True)
         for t in tables:
@@ -118,10 +161,22 @@ def _analyze(bags, out, window, plots, log) -> dict:
     return report
 
 
+def _too_short(p, runs: list) -> str | None:
+    """Why the leader rule's analysis cannot run on these runs (None: it can): a bias run
+    needs at least 2 κ samples after t_I."""
+    if p.leader_rule == "bias" and min(len(r["kappa"]) for r in runs) < 2:
+        last = min(int(r["steps"][-1]) for r in runs)
+        return (f"κ statistics: fewer than 2 frames after t_I = {p.leader_start} (the run ends "
+                f"at step {last})")
+    return None
+
+
 def _analyze_group(g: dict, gdir: str | None, window: int | None, plots: bool) -> dict:
     p, runs = g["params"], g["runs"]
     res: dict[str, Any] = {"params": p.to_dict(), "seeds": g["seeds"], "bags": g["bags"],
                            "runs": len(runs), "rule": p.leader_rule}
+    if g["segment"] is not None:
+        res["segment"] = {"first_step": g["segment"][0], "last_step": g["segment"][1]}
     try:
         curve = polarization_curve(runs)
     except EnsembleError as exc:
@@ -137,6 +192,10 @@ def _analyze_group(g: dict, gdir: str | None, window: int | None, plots: bool) -
         if plots:
             _plot_phi(curve, os.path.join(gdir, "polarization.png"), p)
     if p.leader_rule != "none":
+        why = _too_short(p, runs)
+        if why is not None:
+            res["not_analysed"] = why
+            return res
         ctx = GroupContext(runs, p, window, gdir, plots)
         entry = analysis_for(p.leader_rule)
         if entry is not None:
@@ -152,7 +211,9 @@ def _describe(res: dict) -> str:
             f"{'...' if len(res['seeds']) > 5 else ''}; Φ(end) = "
             f"{pm(res['phi_final'], res['phi_final_err'])}")
     entry = analysis_for(res["rule"])
-    if entry is not None:
+    if res.get("not_analysed"):
+        head += f"; {res['not_analysed']}: Φ and the decay time only"
+    elif entry is not None:
         head += entry.describe(res[entry.key], p)
     elif "generic" in res:
         head += describe_generic(res["generic"], p)

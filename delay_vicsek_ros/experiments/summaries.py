@@ -49,7 +49,8 @@ from ..params import SimParams, make_params
 _TWO_PI = 2.0 * math.pi
 
 __all__ = ["RunSummarizer", "summarize", "BagRun", "read_bag_run", "bag_frames",
-           "PROBE_OFFSETS", "DEFAULT_SNAPSHOTS", "SummaryError"]
+           "LiveChange", "Segment", "run_segments", "PROBE_OFFSETS", "DEFAULT_SNAPSHOTS",
+           "SummaryError"]
 
 PROBE_OFFSETS = ((0.0, 2.0), (0.0, 5.0))      # Fig. 6 a-c: two particles, d ≈ 2 R and 5 R
 DEFAULT_SNAPSHOTS = (1, 2, 3, 4, 5, 6, 8, 10, 15, 20, 30, 50)
@@ -281,14 +282,37 @@ def summarize(params: SimParams, leaders: Iterable[int],
 
 
 # --------------------------------------------------------------------------- bags
+class LiveChange(NamedTuple):
+    """A parameter changed while the run went on, as the simulator recorded it on flock/status
+    (event ``<key>_changed`` with the new value under ``key`` and ``from_step``: the first step
+    h(t) the new value shapes, the update t − 1 → t)."""
+
+    step: int
+    key: str
+    value: Any
+
+
 class BagRun(NamedTuple):
-    """A bag opened for analysis: parameters and leaders from its provenance, counts checked."""
+    """A bag opened for analysis: parameters and leaders from its provenance, counts checked;
+    ``changes``: the live parameter changes of the run, in step order."""
 
     path: str
     params: SimParams
     leaders: np.ndarray
     provenance: dict
     counts: dict
+    changes: tuple = ()
+
+
+class Segment(NamedTuple):
+    """Steps ``first_step`` <= t < ``end_step`` (None: to the end of the run) of one run, with
+    the parameters that held there; ``changes`` are the live changes that start it."""
+
+    index: int
+    first_step: int
+    end_step: int | None
+    params: SimParams
+    changes: tuple
 
 
 def _provenance_leaders(raw, params: SimParams) -> np.ndarray:
@@ -309,12 +333,119 @@ def _provenance_leaders(raw, params: SimParams) -> np.ndarray:
     return np.asarray(raw, np.int64)
 
 
+def _first_difference(a: Any, b: Any, where: str = "") -> str | None:
+    """The first key path at which the JSON values ``a`` and ``b`` differ (None: equal); a key
+    that only ``b`` has is no difference (``b``: the end-of-run record, which may add some)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        for key in a:
+            if key not in b:
+                return f"{where}{key}"
+            diff = _first_difference(a[key], b[key], f"{where}{key}.")
+            if diff is not None:
+                return diff
+        return None
+    if type(a) is not type(b) or a != b:
+        return where.rstrip(".") or "(the whole record)"
+    return None
+
+
+def _lookup(obj: Any, path: str) -> Any:
+    for key in path.split("."):
+        obj = obj.get(key, "(missing)") if isinstance(obj, dict) else "(missing)"
+    return obj
+
+
+def _check_provenance_records(path, prov: dict, topic_texts: list[str]) -> None:
+    """metadata.yaml's provenance must say what the CRC-checked /flock/provenance message of
+    the same run inside the MCAP file says (every field that message has). SummaryError
+    naming the first field that differs otherwise."""
+    from ..batch import PROVENANCE_KEY, PROVENANCE_TOPIC
+
+    records = []
+    for text in topic_texts:
+        try:
+            rec = json.loads(text)
+        except ValueError:
+            continue
+        if isinstance(rec, dict):
+            records.append(rec)
+    if not records:
+        return
+    rid = prov.get("run_id")
+    same_run = [r for r in records if r.get("run_id") == rid] or records
+    diffs = [_first_difference(r, prov) for r in same_run]
+    if any(d is None for d in diffs):
+        return
+    key = diffs[0]
+    raise SummaryError(
+        f"bag '{path}': the provenance in metadata.yaml (custom_data '{PROVENANCE_KEY}') says "
+        f"{key} = {json.dumps(_lookup(prov, key))[:60]}, the CRC-checked {PROVENANCE_TOPIC} "
+        f"message in the MCAP file says {json.dumps(_lookup(same_run[0], key))[:60]}: one of "
+        "the two records was altered; refusing to analyse the bag")
+
+
+def _live_changes(path, reader, prov: dict, params: SimParams) -> tuple[LiveChange, ...]:
+    """The live parameter changes the bag records: flock/status events ``<key>_changed`` (key
+    a parameter that may change while a simulation runs) of the provenance's run, in step
+    order; each value is checked by the schema (SummaryError for one it refuses)."""
+    from ..nodes import interface as I
+    from ..nodes.protocol import ProtocolError, parse_status
+    from ..params import SCHEMA
+
+    topic = "/" + I.STATUS
+    if topic not in reader.topics():
+        return ()
+    live = {f"{k}_changed": k for k, spec in SCHEMA.items() if spec.live}
+    rid = prov.get("run_id")
+    changes = []
+    for msg in reader.messages(topic):
+        try:
+            event = parse_status(msg.data)
+        except ProtocolError:
+            continue
+        key = live.get(event["event"])
+        if key is None or (rid is not None and event.get("run_id") != rid):
+            continue
+        step, value = event.get("from_step"), event.get(key)
+        if isinstance(step, bool) or not isinstance(step, int) or step < 0:
+            raise SummaryError(f"bag '{path}': a {event['event']} event has from_step = "
+                               f"{step!r:.40}; expected a step (an integer >= 0)")
+        try:
+            value = getattr(params.replace(**{key: value}), key)
+        except (ValueError, TypeError) as exc:
+            raise SummaryError(f"bag '{path}': the {event['event']} event for step {step}: "
+                               f"{exc}") from None
+        changes.append(LiveChange(step, key, value))
+    return tuple(sorted(changes, key=lambda c: c.step))
+
+
+def run_segments(run: BagRun) -> list[Segment]:
+    """The run cut at its live changes into segments of constant parameters (one segment for a
+    run without changes). A change to the value that already holds starts no segment; several
+    changes at one step start one."""
+    segments = [Segment(0, 0, None, run.params, ())]
+    for change in run.changes:
+        last = segments[-1]
+        if getattr(last.params, change.key) == change.value:
+            continue
+        params = last.params.replace(**{change.key: change.value})
+        if change.step <= last.first_step:      # at the same step: one segment
+            segments[-1] = last._replace(params=params, changes=last.changes + (change,))
+            continue
+        segments[-1] = last._replace(end_step=change.step)
+        segments.append(Segment(len(segments), change.step, None, params, (change,)))
+    return segments
+
+
 def read_bag_run(path: str | os.PathLike) -> BagRun:
-    """Open a bag, check its message counts against metadata.yaml (``BagReader.check_counts``),
-    and read the provenance JSON (metadata.yaml custom_data, else the /flock/provenance topic).
+    """Open a bag, check its message counts against metadata.yaml (``BagReader.check_counts``)
+    and its custom_data against the MCAP file's copy (``BagReader.check_custom_data``), read the
+    provenance JSON (metadata.yaml custom_data, else the /flock/provenance topic), check it
+    against the CRC-checked /flock/provenance message in the MCAP file, and collect the run's
+    live parameter changes (flock/status ``<key>_changed`` events).
 
     Raises ``msg_tools.BagError`` for an unreadable or inconsistent bag and :class:`SummaryError`
-    for a bag without provenance.
+    for a bag without provenance or whose records of it disagree.
     """
     import msg_tools
 
@@ -323,10 +454,15 @@ def read_bag_run(path: str | os.PathLike) -> BagRun:
     reader = msg_tools.BagReader(path)
     counts = reader.check_counts()
     text = reader.custom_data.get(PROVENANCE_KEY)
-    if text is None and PROVENANCE_TOPIC in reader.topics():
+    topic_texts = []
+    if PROVENANCE_TOPIC in reader.topics():
         for msg in reader.messages(PROVENANCE_TOPIC):
-            text = msg_tools.decode_string(msg.data)
-            break
+            try:
+                topic_texts.append(msg_tools.decode_string(msg.data))
+            except msg_tools.MsgError:
+                continue
+    if text is None and topic_texts:
+        text = topic_texts[0]
     if text is None:
         raise SummaryError(f"bag '{path}' has no provenance (metadata.yaml custom_data "
                            f"'{PROVENANCE_KEY}' or topic {PROVENANCE_TOPIC}): its parameters "
@@ -337,9 +473,12 @@ def read_bag_run(path: str | os.PathLike) -> BagRun:
         leaders = _provenance_leaders(prov.get("leaders", []), params)
     except (ValueError, KeyError, TypeError, AttributeError) as exc:
         raise SummaryError(f"bag '{path}': provenance is not usable: {exc}") from None
+    _check_provenance_records(path, prov, topic_texts)
+    reader.check_custom_data()
     if POSES_TOPIC not in counts:
         raise SummaryError(f"bag '{path}' has no {POSES_TOPIC} messages")
-    return BagRun(os.fspath(path), params, leaders, prov, counts)
+    changes = _live_changes(path, reader, prov, params)
+    return BagRun(os.fspath(path), params, leaders, prov, counts, changes)
 
 
 def bag_frames(run: BagRun) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
