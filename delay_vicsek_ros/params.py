@@ -307,6 +307,56 @@ def _yaml11_trap(node) -> str | None:
     return None
 
 
+#: deepest nesting of YAML collections a config or a --set value may have (a ROS params file
+#: with a list value needs 4)
+MAX_NESTING = 16
+#: longest integer literal read (the widest valid value, a 64-bit seed, has 20 digits)
+MAX_INT_DIGITS = 100
+_INT_LITERAL = re.compile(r"^[-+]?[0-9][0-9_]*$")
+
+
+def _check_yaml_size(text: str, where: str, key: str | None = None) -> None:
+    """Refuse, naming the parameter, YAML that would break the loader instead of failing a
+    check: collections nested deeper than :data:`MAX_NESTING` (the loader recurses) and
+    integers longer than :data:`MAX_INT_DIGITS` digits (Python refuses to convert more than
+    4300). The text is only tokenized (no recursion); YAML errors are left to the loader."""
+    import yaml
+
+    opening = (yaml.FlowSequenceStartToken, yaml.FlowMappingStartToken,
+               yaml.BlockSequenceStartToken, yaml.BlockMappingStartToken)
+    closing = (yaml.FlowSequenceEndToken, yaml.FlowMappingEndToken, yaml.BlockEndToken)
+    depth, after_key = 0, False
+    try:
+        for tok in yaml.scan(text, Loader=yaml.SafeLoader):
+            if isinstance(tok, opening):
+                depth += 1
+                if depth > MAX_NESTING:
+                    name = f"'{key}'" if key else "a value"
+                    raise ParameterError(
+                        f"{where}, line {tok.start_mark.line + 1}: {name} is nested more than "
+                        f"{MAX_NESTING} levels deep; a parameter is a number, a string or a "
+                        "flat list")
+            elif isinstance(tok, closing):
+                depth -= 1
+            elif isinstance(tok, yaml.KeyToken):
+                after_key = True
+            elif isinstance(tok, yaml.ScalarToken):
+                if after_key:
+                    key, after_key = tok.value, False
+                elif tok.plain and _INT_LITERAL.match(tok.value):
+                    digits = sum(c.isdigit() for c in tok.value)
+                    if digits > MAX_INT_DIGITS:
+                        spec = SCHEMA.get(key) if key else None
+                        rng = (f": valid range {spec.range_text()}" if spec is not None
+                               else f"; at most {MAX_INT_DIGITS} digits")
+                        raise ParameterError(
+                            f"{where}, line {tok.start_mark.line + 1}: "
+                            f"{repr(key) if key else 'a value'} = {tok.value[:12]}... "
+                            f"({digits} digits) is out of range{rng}")
+    except yaml.YAMLError:
+        return
+
+
 #: numbers in scientific notation that YAML 1.1 leaves as strings (``1e-3``, ``5E5``,
 #: ``1.0e3``: PyYAML wants a dot and a signed exponent); read as floats, as YAML 1.2 does
 _SCIENTIFIC = re.compile(r"^[-+]?([0-9]+(\.[0-9]*)?|\.[0-9]+)[eE][-+]?[0-9]+$")
@@ -376,6 +426,7 @@ def load_yaml(path: str | os.PathLike) -> dict[str, Any]:
 
     path = os.fspath(path)
     text = _read_config_text(path)
+    _check_yaml_size(text, f"config file {path!r}")
     try:
         data = yaml.load(text, Loader=_strict_loader())
     except _YamlRuleError as exc:
@@ -403,6 +454,7 @@ def parse_override(text: str) -> tuple[str, Any]:
     if key not in SCHEMA:
         raise ParameterError(f"unknown parameter {key!r} in override {text!r}; "
                              f"valid keys: {', '.join(SCHEMA)}")
+    _check_yaml_size(raw, f"override --set {key}=...", key)
     try:
         node = yaml.compose(raw, Loader=_strict_loader())
         trap = _yaml11_trap(node) if _TYPES[key] is not str else None
