@@ -38,3 +38,20 @@ def test_deep_lists_and_huge_integers_are_one_line_naming_the_parameter(tmp_path
     rc, err = _err(capsys, argv + ["--out", str(tmp_path / "o"), "--quiet", "--no-plot"])
     assert rc == 2 and err.count("\n") == 1 and message in err, err[-300:]
     assert not (tmp_path / "o").exists()
+
+
+def test_a_sweep_of_a_billion_runs_is_refused_with_its_count(tmp_path, capsys):
+    from delay_vicsek_ros.experiments.sweep import MAX_RUNS
+
+    values = ",".join(f"{k / 1000:g}" for k in range(1, 1001))
+    rc, err = _err(capsys, ["sweep", "sudden_turn", "--grid", f"turn_angle={values}",
+                            "--grid", f"noise={values}", "--grid", f"speed={values}",
+                            "--out", str(tmp_path / "s.csv"), "--no-cache"])
+    assert rc == 2 and err.count("\n") == 1, err
+    assert (f"the sweep has 1000000000 runs (1000 (turn_angle) x 1000 (noise) x 1000 (speed) "
+            f"point(s) x 1 realization(s)), more than the limit of {MAX_RUNS} runs") in err
+    rc, err = _err(capsys, ["sweep", "sudden_turn", "--grid", "delay=0,1",
+                            "--realizations", str(MAX_RUNS // 2 + 1),
+                            "--out", str(tmp_path / "s.csv"), "--no-cache"])
+    assert rc == 2 and f"has {MAX_RUNS + 2} runs" in err, err
+    assert not list(tmp_path.iterdir())

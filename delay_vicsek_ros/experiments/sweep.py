@@ -50,6 +50,9 @@ __all__ = ["SweepError", "Axis", "SweepSpec", "SweepResult", "parse_grid", "pars
 
 FORMATS = (".parquet", ".csv")
 MAX_REALIZATIONS = 10 ** 6
+#: most runs (grid points × realizations) one sweep may have: each is a task held in memory
+#: and a cache entry on disk; split a larger study into several sweeps (they share the cache)
+MAX_RUNS = 10 ** 5
 
 
 class SweepError(ValueError):
@@ -158,6 +161,13 @@ def plan(spec: SweepSpec) -> list[Point]:
         if name not in measures_mod.MEASURES:
             raise SweepError(f"unknown measure {name!r}; valid: "
                              f"{', '.join(measures_mod.MEASURES)}")
+    n_points = math.prod(len(a.values) for a in spec.axes)
+    if n_points * r > MAX_RUNS:
+        shape = " x ".join(f"{len(a.values)} ({a.key})" for a in spec.axes)
+        raise SweepError(f"the sweep has {n_points * r} runs ({shape} point(s) x {r} "
+                         f"realization(s)), more than the limit of {MAX_RUNS} runs per sweep; "
+                         "use fewer grid values or realizations, or split it into several "
+                         "sweeps (they share the cache)")
     points = []
     for i, values in enumerate(itertools.product(*(a.values for a in spec.axes))):
         where = _point_text(spec.axes, values)
