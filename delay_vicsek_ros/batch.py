@@ -158,7 +158,8 @@ def record_run(params: SimParams, out: str | os.PathLike, *, overwrite: bool = F
     ``on_frame(step, positions, headings)`` is called for every recorded frame (views: copy what
     you keep). Returns the recorded steps and Φ(t). Bad input (including a run that needs more
     memory than the machine has available, :func:`engine.memory.check_run_memory`) is rejected
-    before the bag is created; an exception while running removes the partial bag. SIGINT
+    before the bag is created; an exception while running (a write error such as a full disk
+    too: BagError saying so) removes the partial bag. SIGINT
     (Ctrl-C) or SIGTERM closes the bag cleanly with every frame recorded so far (``interrupted``
     is then True, ``signal`` says which, and the provenance records the step); one that comes
     before the bag exists raises :class:`RunInterrupted` and leaves nothing behind.
@@ -205,11 +206,19 @@ def record_run(params: SimParams, out: str | os.PathLike, *, overwrite: bool = F
                 if stop.signum != signal.SIGINT:
                     prov["interrupted_by"] = signal.Signals(stop.signum).name
             writer.set_custom_data(PROVENANCE_KEY, json.dumps(prov, sort_keys=True))
+            writer.close()
+        except msg_tools.BagError:
+            writer.abort()
+            if not writer.failed:
+                raise
+            raise msg_tools.BagError(
+                f"cannot write bag '{os.fspath(out)}' ({writer.failure}) after "
+                f"{len(steps)} frame(s); the incomplete bag was removed, nothing of the run "
+                "was kept") from None
         except BaseException:
             writer.abort()
             raise
         finally:
             frames.close()
-        writer.close()
     return RunResult(np.asarray(steps, np.int64), np.asarray(phis), os.fspath(out), sim.leaders,
                      bool(stop.signum), int(stop.signum))

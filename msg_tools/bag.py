@@ -511,13 +511,15 @@ class BagWriter:
     def _io_failed(self, exc: OSError, what: str) -> BagError:
         """The package error for an OSError while writing; the writer is then 'failed'."""
         self._failed = True
+        self.failure = f"{what}: {exc.strerror or exc}"
         return BagError(f"cannot write bag '{self.path}' ({what}): "
                         f"{exc.strerror or exc}; what was flushed before stays readable with "
                         "BagReader(path, recover=True)")
 
     @property
     def failed(self) -> bool:
-        """True after a write error (only :meth:`close_incomplete` is useful then)."""
+        """True after a write error (only :meth:`close_incomplete` is useful then; the error is
+        in :attr:`failure`, e.g. "writing a chunk: No space left on device")."""
         return getattr(self, "_failed", False)
 
     def close_incomplete(self) -> dict[str, int]:

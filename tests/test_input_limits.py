@@ -55,3 +55,39 @@ def test_a_sweep_of_a_billion_runs_is_refused_with_its_count(tmp_path, capsys):
                             "--out", str(tmp_path / "s.csv"), "--no-cache"])
     assert rc == 2 and f"has {MAX_RUNS + 2} runs" in err, err
     assert not list(tmp_path.iterdir())
+
+
+class _FullDisk:
+    """A file on a disk with ``room`` bytes left: a write beyond it raises ENOSPC."""
+
+    def __init__(self, file, room: int):
+        self._file, self._room = file, room
+
+    def write(self, data) -> int:
+        if len(data) > self._room:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        self._room -= len(data)
+        return self._file.write(data)
+
+    def __getattr__(self, name):
+        return getattr(self._file, name)
+
+
+def test_run_onto_a_full_disk_says_truthfully_what_is_left(tmp_path, capsys, monkeypatch):
+    import builtins
+
+    import msg_tools.bag
+
+    def small_disk(path, mode="r", *args, **kw):
+        f = builtins.open(path, mode, *args, **kw)
+        return _FullDisk(f, 60_000) if str(path).endswith(".mcap") and "x" in mode else f
+
+    monkeypatch.setattr(msg_tools.bag, "open", small_disk, raising=False)
+    out = tmp_path / "bag"
+    rc, err = _err(capsys, ["run", "sudden_turn", "--steps", "400", "--out", str(out),
+                            "--quiet", "--no-plot"])
+    assert rc == 2 and err.count("\n") == 1, err
+    assert f"cannot write bag '{out}' (writing the last chunk: No space left on device) after " \
+        "401 frame(s)" in err
+    assert "the incomplete bag was removed, nothing of the run was kept" in err
+    assert "recover" not in err and not out.exists()
