@@ -261,7 +261,14 @@ def test_bad_executor_options_are_one_line_errors(tmp_path, capsys, monkeypatch)
              (["sweep", *base, "--scheduler", "tcp://127.0.0.1:9"], "needs --executor dask"),
              (["reproduce", "AnalyticalModel", "--executor", "dask", "--out",
                str(tmp_path / "f")], "needs a scheduler address"),
-             (["reproduce", "AnalyticalModel", "--executor", "mpi"], "executor 'mpi'")]
+             (["reproduce", "AnalyticalModel", "--executor", "mpi"], "executor 'mpi'"),
+             # refused before a Client exists (a Client given it printed a traceback 60 s on)
+             (["sweep", *base, "--executor", "dask", "--scheduler", "notaurl"],
+              "--scheduler 'notaurl' is not a Dask scheduler address (missing port number"),
+             (["sweep", *base, "--executor", "dask", "--scheduler", "http://h:1"],
+              "unknown address scheme 'http'"),
+             (["sweep", *base, "--executor", "dask", "--scheduler", "tcp://127.0.0.1:9",
+               "--worker-wait", "-1"], "--worker-wait = -1.0 is out of range: valid range")]
     with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
         cases.append((["sweep", *base, "--executor", "dask", "--scheduler",
                        "tcp://127.0.0.1:9"], "cannot reach the Dask scheduler"))
@@ -308,3 +315,44 @@ def test_scheduler_local_starts_and_stops_a_cluster_of_its_own():
     assert info == {"executor": "dask", "scheduler": "local", "workers": 1}
     assert all(_same(ref[t.key], got[t.key]) for t in tasks)
     assert ex._cluster is None and cluster.status.name == "closed"
+
+
+# ============================================================================ lost workers
+def test_the_only_worker_killed_without_a_restart_is_reported_and_stops_the_run(tmp_path):
+    """SIGKILL of the only worker, with no nanny to restart it: the run says that the
+    scheduler has no worker left, waits ``worker_wait`` and stops with one line (it hung)."""
+    cl = distributed.LocalCluster(n_workers=0, processes=True, host="127.0.0.1",
+                                  dashboard_address=None)
+    worker = subprocess.Popen([os.path.join(os.path.dirname(sys.executable), "dask"), "worker",
+                               cl.scheduler_address, "--no-nanny", "--nthreads", "1",
+                               "--host", "127.0.0.1", "--no-dashboard"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    client = distributed.Client(cl, set_as_default=False)
+    lines: list[str] = []
+    try:
+        client.wait_for_workers(1, timeout=60)
+        (address,) = client.nthreads()
+
+        def kill_when_busy():
+            while not any(client.processing().values()):
+                time.sleep(0.02)
+            worker.kill()
+
+        th = threading.Thread(target=kill_when_busy, daemon=True)
+        th.start()
+        ex = DaskExecutor(client=client, worker_wait=1.0, log=lines.append)
+        t0 = time.monotonic()
+        with pytest.raises(ExecutorError) as info:
+            run_tasks(_slow_tasks(), executor=ex, cache=MemoryCache())
+        assert time.monotonic() - t0 < 30
+    finally:
+        worker.kill()
+        worker.wait(10)
+        client.close()
+        cl.close()
+    assert len(lines) == 1 and f"has no worker left (lost: {address})" in lines[0], lines
+    assert "waiting up to 1 s for a worker to join" in lines[0]
+    msg = str(info.value)
+    assert f"every Dask worker of the client's scheduler is gone (lost: {address}) and none " \
+           "joined within 1 s; 4 task(s) did not run" in msg, msg
+    assert "\n" not in msg

@@ -28,6 +28,7 @@ every sub-command that runs realizations (``reproduce``, ``sweep``, ...).
 from __future__ import annotations
 
 import hashlib
+import math
 import multiprocessing as mp
 import os
 import queue as queue_mod
@@ -176,6 +177,95 @@ def _unit_key(unit: Unit) -> str:
     return f"delay-vicsek-{h}-{uuid.uuid4().hex[:8]}"
 
 
+#: seconds a Dask run waits for a worker when the scheduler has none left (then it stops)
+WORKER_WAIT_S = 60.0
+
+
+def _stderr(text: str) -> None:
+    import sys
+
+    print(text, file=sys.stderr, flush=True)
+
+
+def _batches(done_iter, idle: Callable[[], None]):
+    """The batches of ``as_completed(...)``; ``idle()`` runs every 0.1 s while none is ready."""
+    while not done_iter.is_empty():
+        if done_iter.has_ready():
+            yield done_iter.next_batch(block=False)
+            continue
+        with done_iter.thread_condition:
+            done_iter.thread_condition.wait(timeout=0.1)
+        if not done_iter.has_ready():
+            idle()
+
+
+class _WorkerWatch:
+    """Looks at the scheduler's workers (once a second) while a Dask run waits for results:
+    says when none is left and when one joins again, and stops the run after ``worker_wait``
+    seconds without a worker."""
+
+    def __init__(self, executor: "DaskExecutor", client, waiting: Callable[[], int]):
+        import time
+
+        self._ex, self._client, self._waiting = executor, client, waiting
+        self._clock = time.monotonic
+        self._next = self._clock()
+        self._gone_since: float | None = None
+        self._last: list[str] = self._workers()
+
+    def _workers(self) -> list[str]:
+        try:
+            return sorted(self._client.nthreads())
+        except Exception:      # noqa: BLE001 - the scheduler unreachable: no worker either
+            return []
+
+    def __call__(self) -> None:
+        now = self._clock()
+        if now < self._next:
+            return
+        self._next = now + 1.0
+        workers = self._workers()
+        if workers:
+            if self._gone_since is not None:
+                self._ex._log(f"delay-vicsek: a Dask worker joined ({workers[0]}); going on")
+                self._gone_since = None
+            self._last = workers
+            return
+        where = self._ex.scheduler or "the client's scheduler"
+        lost = ", ".join(self._last) or "?"
+        if self._gone_since is None:
+            self._gone_since = now
+            self._ex._log(f"delay-vicsek: the Dask scheduler {where} has no worker left (lost: "
+                          f"{lost}); {self._waiting()} task(s) wait; waiting up to "
+                          f"{self._ex.worker_wait:g} s for a worker to join")
+        if now - self._gone_since >= self._ex.worker_wait:
+            raise ExecutorError(f"every Dask worker of {where} is gone (lost: {lost}) and none "
+                                f"joined within {self._ex.worker_wait:g} s; {self._waiting()} "
+                                "task(s) did not run; the finished realizations are cached: "
+                                "start workers and rerun the same command to resume")
+
+
+def _check_address(address: str) -> None:
+    """A scheduler address ``distributed`` can connect to, or ExecutorError. (A ``Client``
+    given a malformed one fails, and then, when it is collected, prints a traceback after a
+    60 s timeout.)"""
+    try:
+        from distributed.comm.addressing import get_address_host_port, parse_address
+    except ImportError:         # pragma: no cover - a dependency of the package
+        return
+    try:
+        scheme, _ = parse_address(address)
+        if scheme in ("tcp", "tls", "ws", "wss"):
+            host, port = get_address_host_port(address)
+            if not host or not 1 <= port <= 65535:
+                raise ValueError(f"host {host!r}, port {port}: need a host and a port in "
+                                 "[1, 65535]")
+    except (ValueError, TypeError) as exc:
+        raise ExecutorError(f"--scheduler {address!r} is not a Dask scheduler address ("
+                            f"{' '.join(str(exc).split())[:120]}): expected tcp://HOST:PORT "
+                            "(or HOST:PORT, tls://HOST:PORT), or 'local'") from None
+
+
 class DaskExecutor(Executor):
     """Every unit one task on the ``dask.distributed`` cluster at ``scheduler``.
 
@@ -185,12 +275,19 @@ class DaskExecutor(Executor):
     instead (not closed by :meth:`close`). ``timeout``: seconds to reach the scheduler
     (default: dask's ``distributed.comm.timeouts.connect``). The client connects at the first
     unit to compute: a run whose realizations are all cached needs no cluster.
+
+    Lost workers: when the scheduler has no worker left while tasks wait (the last one was
+    killed and nothing restarts it), ``log`` (default: stderr) says so and the run waits
+    ``worker_wait`` seconds (default :data:`WORKER_WAIT_S`) for one to join (a nanny's restart,
+    a new ``dask worker``), then stops with :class:`ExecutorError`; the finished realizations
+    are cached.
     """
 
     name = "dask"
 
     def __init__(self, scheduler: str | None = None, *, client=None, jobs: int = 2,
-                 timeout: float | None = None):
+                 timeout: float | None = None, worker_wait: float | None = None,
+                 log: Callable[[str], None] | None = None):
         if client is None and not scheduler:
             raise ExecutorError(f"the dask executor needs a scheduler address: pass --scheduler "
                                 f"ADDRESS (e.g. tcp://host:8786, or 'local' for a cluster on "
@@ -199,9 +296,18 @@ class DaskExecutor(Executor):
             raise ExecutorError(f"jobs = {jobs!r} is out of range: valid range [1, 1024]")
         if timeout is not None and not (isinstance(timeout, (int, float)) and timeout > 0):
             raise ExecutorError(f"timeout = {timeout!r} is out of range: valid range (0, inf) s")
+        if client is None and scheduler != "local":
+            _check_address(scheduler)
+        worker_wait = WORKER_WAIT_S if worker_wait is None else worker_wait
+        if isinstance(worker_wait, bool) or not (isinstance(worker_wait, (int, float))
+                                                 and worker_wait >= 0):
+            raise ExecutorError(f"worker_wait = {worker_wait!r} is out of range: valid range "
+                                "[0, inf) s")
         self.scheduler = scheduler
         self.jobs = jobs
         self.timeout = timeout
+        self.worker_wait = float(worker_wait)
+        self._log = log if log is not None else _stderr
         self._client = client
         self._own_client = client is None
         self._cluster = None
@@ -265,7 +371,8 @@ class DaskExecutor(Executor):
         try:
             done_iter = as_completed(futures, loop=client.loop, with_results=True,
                                      raise_errors=False)
-            for batch in done_iter.batches():
+            watch = _WorkerWatch(self, client, lambda: len(pending))
+            for batch in _batches(done_iter, watch):
                 for fut, value in batch:
                     _, unit = pending.pop(fut.key)
                     if fut.status == "error":
@@ -301,7 +408,7 @@ class DaskExecutor(Executor):
 
 # ================================================================================ selection
 def make_executor(kind: str = "local", *, jobs: int | None = None, scheduler: str | None = None,
-                  timeout: float | None = None) -> Executor:
+                  timeout: float | None = None, worker_wait: float | None = None) -> Executor:
     """``local`` (``jobs`` processes, default all CPUs) or ``dask`` (``scheduler``, default
     ``$DASK_SCHEDULER_ADDRESS``; ``jobs`` = workers of ``scheduler="local"``)."""
     if kind not in EXECUTORS:
@@ -313,7 +420,7 @@ def make_executor(kind: str = "local", *, jobs: int | None = None, scheduler: st
             raise ExecutorError(f"--scheduler {scheduler!r} needs --executor dask")
         return LocalExecutor(n)
     scheduler = scheduler or os.environ.get(SCHEDULER_ENV) or None
-    return DaskExecutor(scheduler, jobs=n, timeout=timeout)
+    return DaskExecutor(scheduler, jobs=n, timeout=timeout, worker_wait=worker_wait)
 
 
 def add_arguments(parser) -> None:
@@ -325,8 +432,23 @@ def add_arguments(parser) -> None:
                         help=f"Dask scheduler address for --executor dask, e.g. "
                              f"tcp://host:8786 (default: ${SCHEDULER_ENV}); 'local' starts "
                              "a cluster of --jobs worker processes on this machine")
+    parser.add_argument("--worker-wait", metavar="SECONDS",
+                        help=f"--executor dask: how long to wait for a worker when the "
+                             f"scheduler has none left, then stop (default: {WORKER_WAIT_S:g})")
 
 
 def from_args(args, jobs: int | None) -> Executor:
     """The executor the parsed options name (raises :class:`ExecutorError` for bad ones)."""
-    return make_executor(args.executor, jobs=jobs, scheduler=args.scheduler)
+    wait = getattr(args, "worker_wait", None)
+    if wait is not None:
+        try:
+            wait = float(wait)
+        except ValueError:
+            raise ExecutorError(f"--worker-wait = {wait!r} is not a number: valid range "
+                                "[0, inf) s") from None
+        if not (math.isfinite(wait) and wait >= 0):
+            raise ExecutorError(f"--worker-wait = {wait!r} is out of range: valid range "
+                                "[0, inf) s")
+        if args.executor != "dask":
+            raise ExecutorError("--worker-wait needs --executor dask")
+    return make_executor(args.executor, jobs=jobs, scheduler=args.scheduler, worker_wait=wait)
