@@ -11,57 +11,11 @@ import os
 import signal
 import sys
 
-from .params import SCHEMA, DEFAULTS, ParameterError, config_path, list_configs, load_config, \
-    parse_override
+from .cli_args import overrides, step_progress
+from .errors import UserError
+from .params import SCHEMA, DEFAULTS, config_path, list_configs, load_config
 
 EXIT_USAGE = 2
-
-
-class UserError(Exception):
-    """A user error the CLI reports in one line (exit status 2). Sub-command modules raise it
-    (or a ValueError subclass of the package) for bad input."""
-
-
-CliError = UserError
-
-
-def _overrides(args) -> dict:
-    """``--set`` values and the shorthand options as one dict. A key given twice (two ``--set``,
-    or ``--seed`` beside ``--set seed=...``) is an error: there is no silent precedence."""
-    values: dict = {}
-    given: dict = {}
-    for text in args.set or []:
-        key, value = parse_override(text)
-        if key in values:
-            raise CliError(f"parameter {key!r} is given twice (--set {given[key]} and --set "
-                           f"{text}); give it once")
-        values[key], given[key] = value, text
-    for option, key in (("seed", "seed"), ("every", "record_every"), ("steps", "steps")):
-        value = getattr(args, option, None)
-        if value is None:
-            continue
-        if key in values:
-            raise CliError(f"parameter {key!r} is given twice (--{option} {value} and --set "
-                           f"{given[key]}); give it once")
-        values[key] = value
-    return values
-
-
-def _progress(total: int, desc: str, quiet: bool):
-    """A tqdm bar on stderr (steps as the unit); a no-op when quiet."""
-    if quiet:
-        return None, lambda: None
-    from tqdm import tqdm
-
-    bar = tqdm(total=total, desc=desc, unit="step", file=sys.stderr, mininterval=0.5,
-               dynamic_ncols=True, leave=False)
-    last = [0]
-
-    def update(step: int) -> None:
-        bar.update(step - last[0])
-        last[0] = step
-
-    return update, bar.close
 
 
 def cmd_run(args) -> int:
@@ -69,14 +23,14 @@ def cmd_run(args) -> int:
     from .engine import leader_indices
     from .engine.memory import check_run_memory
 
-    params = load_config(args.config, _overrides(args))
+    params = load_config(args.config, overrides(args))
     out = os.path.abspath(args.out)
     if os.path.exists(out) and not args.force:
-        raise CliError(f"output bag {out} exists; use --force to overwrite it")
+        raise UserError(f"output bag {out} exists; use --force to overwrite it")
     check_run_memory(params, record=True)
     if args.plot and not args.no_plot:
         _check_image_format(args.plot)
-    update, close = _progress(params.steps, "simulating", args.quiet)
+    update, close = step_progress(params.steps, "simulating", args.quiet)
     # keep the tracks of at most 200 particles (leaders first) at most 2000 times, for the plot
     import numpy as np
 
@@ -120,7 +74,7 @@ def cmd_run(args) -> int:
             plot_run(params, np.asarray(track_steps), np.asarray(tracks), track, res.steps,
                      res.polarization, res.leaders, png)
         except OSError as exc:
-            raise CliError(f"cannot write the plot {png}: {exc.strerror or exc}; the bag {out} "
+            raise UserError(f"cannot write the plot {png}: {exc.strerror or exc}; the bag {out} "
                            f"is complete and fine ({len(res.steps)} frames on {POSES_TOPIC})"
                            ) from None
         print(f"plot: {png}")
@@ -134,7 +88,7 @@ def _check_image_format(path: str) -> None:
     formats = FigureCanvasBase.get_supported_filetypes()
     ext = os.path.splitext(path)[1].lstrip(".").lower()
     if ext not in formats:
-        raise CliError(f"--plot {path!r}: {ext or 'no extension'!r} is not an image format "
+        raise UserError(f"--plot {path!r}: {ext or 'no extension'!r} is not an image format "
                        f"matplotlib writes; use one of {', '.join(sorted(formats))}")
 
 
@@ -186,33 +140,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run)
 
-    # sub-commands owned by other modules register themselves here (each module defines
-    # ``register(subparsers)``; a missing module simply contributes nothing)
-    import importlib
-
-    for mod in ("delay_vicsek_ros.nodes.demo", "delay_vicsek_ros.experiments.commands"):
-        try:
-            module = importlib.import_module(mod)
-        except ModuleNotFoundError as exc:
-            if exc.name is not None and mod.startswith(exc.name):
-                continue
-            raise
-        module.register(sub)
-
-    # delay-vicsek sweep: parameter grids x realizations on an executor (experiments/sweep.py)
-    from .experiments import sweep as sweep_command
-
-    sweep_command.register(sub)
-
-    # explore (issue 13): the paper's open questions as studies -> figures/outlook, OUTLOOK.md
-    from .experiments import explore as explore_module
-
-    explore_module.register(sub)
-
-    # animate (movies from bags) and view (live): delay_vicsek_ros/viz
+    # the sub-commands of the other layers: each module defines ``register(subparsers)``
+    from .experiments import commands as experiment_commands, explore, sweep
+    from .nodes import demo
     from .viz import commands as viz_commands
 
-    viz_commands.register(sub)
+    for module in (demo, experiment_commands, sweep, explore, viz_commands):
+        module.register(sub)
 
     p = sub.add_parser("params", help="print the parameter table")
     p.set_defaults(func=cmd_params)
@@ -224,14 +158,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     import msg_tools
 
-    from .engine import CommandError
-
     ap = build_parser()
     args = ap.parse_args(argv)
     try:
         return args.func(args)
-    except (ParameterError, CliError, CommandError, msg_tools.BagError, msg_tools.MsgError,
-            UserError) as exc:
+    except (UserError, msg_tools.BagError, msg_tools.MsgError) as exc:
         print(f"delay-vicsek: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt as exc:
@@ -240,8 +171,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    # `python -m delay_vicsek_ros.cli` runs this file as __main__: use the package's own module,
-    # whose UserError is the one the sub-command modules raise (else it escapes as a traceback)
-    from delay_vicsek_ros.cli import main as _package_main
-
-    sys.exit(_package_main())
+    sys.exit(main())

@@ -2,8 +2,8 @@
 
 A model part (``engine/neighbours``, ``engine/delays``, ``engine/dynamics``, ``engine/rules``)
 declares its own schema fields as :class:`Field` objects next to its code; ``params.py`` collects
-them into the one frozen :class:`~delay_vicsek_ros.params.SimParams`. This module imports nothing
-of the package, so a part can import it without an import cycle.
+them into the one frozen :class:`~delay_vicsek_ros.params.SimParams`. This module imports only
+the leaf :mod:`.errors`, so a part can import it without an import cycle.
 """
 from __future__ import annotations
 
@@ -11,11 +11,9 @@ import math
 from dataclasses import dataclass
 from typing import Any, Callable
 
+from .errors import ParameterError
+
 __all__ = ["ParameterError", "Spec", "Field", "parse_list", "format_list"]
-
-
-class ParameterError(ValueError):
-    """A parameter value is missing, of the wrong type or out of range."""
 
 
 def _fmt(x: float) -> str:

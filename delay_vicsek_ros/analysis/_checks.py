@@ -11,10 +11,12 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import UserError
+
 __all__ = ["AnalysisError"]
 
 
-class AnalysisError(ValueError):
+class AnalysisError(UserError):
     """An analysis input is malformed: wrong shape, empty, non-finite or out of range."""
 
 

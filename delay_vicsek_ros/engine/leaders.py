@@ -18,19 +18,16 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..errors import CommandError
 from .parts import RULES as _REGISTRY
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..params import SimParams
+    from .schema import SimParams
 
 __all__ = ["RULES", "LeaderCommand", "LeaderControls", "scenario_commands", "CommandError"]
 
 #: names of the registered leader rules (commands may name any of them)
 RULES = _REGISTRY.names()
-
-
-class CommandError(ValueError):
-    """A leader command is malformed (unknown rule, bad indices, non-finite angle...)."""
 
 
 @dataclass(frozen=True)

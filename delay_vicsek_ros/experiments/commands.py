@@ -13,71 +13,46 @@ import os
 import sys
 import time
 
+from ..cli_args import positive_int
+from ..errors import UserError
+
 __all__ = ["register", "cmd_analyze", "cmd_reproduce"]
 
 
-def _user_error(msg: str):
-    from ..cli import UserError
-
-    return UserError(msg)
-
-
-def _positive_int(text: str, name: str, high: int = 1024) -> int:
-    try:
-        value = int(text)
-    except (TypeError, ValueError):
-        raise _user_error(f"{name} = {text!r} is not an integer: valid range [1, {high}]") \
-            from None
-    if not 1 <= value <= high:
-        raise _user_error(f"{name} = {value} is out of range: valid range [1, {high}]")
-    return value
-
-
 def cmd_analyze(args) -> int:
-    from .ensemble import EnsembleError
-    from .offline import AnalyzeError, analyze
-    from .summaries import SummaryError
+    from .offline import analyze
 
-    window = None if args.window is None else _positive_int(args.window, "--window", 10 ** 9)
+    window = None if args.window is None else positive_int(args.window, "--window", 10 ** 9)
     missing = [b for b in args.bags if not os.path.exists(b)]
     if missing:
-        raise _user_error(f"no bag at '{missing[0]}'")
-    try:
-        analyze(args.bags, args.out, window=window, plots=not args.no_plots)
-    except (AnalyzeError, SummaryError, EnsembleError) as exc:
-        raise _user_error(str(exc)) from None
+        raise UserError(f"no bag at '{missing[0]}'")
+    analyze(args.bags, args.out, window=window, plots=not args.no_plots)
     return 0
 
 
 def cmd_reproduce(args) -> int:
     from .cache import DEFAULT_CACHE_DIR, ResultCache
     from .figures import LABELS
-    from .executors import ExecutorError, from_args
-    from .reproduce import ReproduceError, reproduce
+    from .executors import from_args
+    from .reproduce import reproduce
     from .runner import default_jobs
 
     label = args.figure
     if label != "all" and label not in LABELS:
-        raise _user_error(f"unknown figure {label!r}: expected one of {', '.join(LABELS)} or "
+        raise UserError(f"unknown figure {label!r}: expected one of {', '.join(LABELS)} or "
                           "'all'")
     size = "full" if args.full else (args.size or "quick")
-    jobs = default_jobs() if args.jobs is None else _positive_int(args.jobs, "--jobs")
-    try:
-        executor = from_args(args, jobs)
-    except ExecutorError as exc:
-        raise _user_error(str(exc)) from None
+    jobs = default_jobs() if args.jobs is None else positive_int(args.jobs, "--jobs")
+    executor = from_args(args, jobs)
     cache = None if args.no_cache else ResultCache(args.cache or DEFAULT_CACHE_DIR)
     if args.cache_version:
         from .cache import use_code_version
 
         use_code_version(args.cache_version)
     t0 = time.perf_counter()
-    try:
-        with executor:
-            outs = reproduce(label, size, jobs=jobs, out=args.out, cache=cache,
-                             quiet=args.quiet, report=args.report, executor=executor)
-    except (ReproduceError, ExecutorError) as exc:
-        raise _user_error(str(exc)) from None
+    with executor:
+        outs = reproduce(label, size, jobs=jobs, out=args.out, cache=cache,
+                         quiet=args.quiet, report=args.report, executor=executor)
     for o in outs:
         v = [c.verdict for c in o["claims"]]
         print(f"{o['label']:24s} {o['seconds']:7.1f} s  {o['stats']['realizations']:5d} runs "

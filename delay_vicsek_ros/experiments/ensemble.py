@@ -14,6 +14,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from ..errors import UserError
 from ..analysis import (curvature_stats, decay_time, diffusive_exponent, dispersion_relation,
                         dispersion_slope, gaussian_fit, nn_average, relaxation_time,
                         spike_period)
@@ -34,7 +35,7 @@ READINGS = {
 }
 
 
-class EnsembleError(ValueError):
+class EnsembleError(UserError):
     """Summaries that cannot be analysed together (different steps, missing fields...)."""
 
 

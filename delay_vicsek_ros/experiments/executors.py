@@ -35,6 +35,7 @@ import uuid
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any, Callable, Sequence
 
+from ..errors import UserError
 from .cache import MemoryCache, ResultCache, current_code_version
 from .tasks import Task, Unit, execute_unit
 
@@ -48,7 +49,7 @@ Done = Callable[[str, dict], None]          # (task key, summary) -> None, in th
 Progress = Callable[[int], None]            # realizations finished (for the bar)
 
 
-class ExecutorError(ValueError):
+class ExecutorError(UserError):
     """Bad executor settings, an unreachable scheduler, or workers running other code."""
 
 

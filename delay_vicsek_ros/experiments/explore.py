@@ -18,6 +18,7 @@ import sys
 import time
 from typing import Iterable
 
+from ..errors import UserError
 from .claims import Claim, render_markdown
 from .studies import NAMES, SIZES, get, missing_keys
 
@@ -25,7 +26,7 @@ __all__ = ["explore", "explore_study", "write_outlook", "ExploreError", "StudyOu
            "register"]
 
 
-class ExploreError(ValueError):
+class ExploreError(UserError):
     """Bad study name, size or job count."""
 
 
@@ -180,7 +181,7 @@ def write_outlook(out: str, report: str | None = None) -> str:
 
 # ------------------------------------------------------------------------- command line
 def cmd_explore(args) -> int:
-    from ..cli import UserError
+    from ..cli_args import positive_int
     from .cache import DEFAULT_CACHE_DIR, ResultCache
     from .runner import default_jobs
 
@@ -188,30 +189,15 @@ def cmd_explore(args) -> int:
     if label != "all" and label not in NAMES:
         raise UserError(f"unknown study {label!r}: expected one of {', '.join(NAMES)} or 'all'")
     size = "full" if args.full else ("smoke" if args.smoke else "quick")
-    if args.jobs is None:
-        jobs = default_jobs()
-    else:
-        try:
-            jobs = int(args.jobs)
-        except ValueError:
-            raise UserError(f"--jobs = {args.jobs!r} is not an integer: valid range "
-                            "[1, 1024]") from None
-        if not 1 <= jobs <= 1024:
-            raise UserError(f"--jobs = {jobs} is out of range: valid range [1, 1024]")
-    from .executors import ExecutorError, from_args
+    jobs = default_jobs() if args.jobs is None else positive_int(args.jobs, "--jobs")
+    from .executors import from_args
 
-    try:
-        executor = from_args(args, jobs)
-    except ExecutorError as exc:
-        raise UserError(str(exc)) from None
+    executor = from_args(args, jobs)
     cache = None if args.no_cache else ResultCache(args.cache or DEFAULT_CACHE_DIR)
     t0 = time.perf_counter()
-    try:
-        with executor:
-            outs = explore(label, size, jobs=jobs, out=args.out, cache=cache, quiet=args.quiet,
-                           report=args.report, executor=executor)
-    except (ExploreError, ExecutorError) as exc:
-        raise UserError(str(exc)) from None
+    with executor:
+        outs = explore(label, size, jobs=jobs, out=args.out, cache=cache, quiet=args.quiet,
+                       report=args.report, executor=executor)
     for o in outs:
         if o["status"] == "skipped":
             print(f"{o['label']:22s} skipped: {o['reason']}")

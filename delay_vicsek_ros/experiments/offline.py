@@ -21,6 +21,7 @@ import math
 import os
 from typing import Any, Sequence
 
+from ..errors import UserError
 from .claims import dumps, pm
 from .ensemble import EnsembleError, decay_analysis, polarization_curve
 from .rule_analyses import (GroupContext, analysis_for, cross_tables, describe_generic,
@@ -30,7 +31,7 @@ from .summaries import bag_frames, read_bag_run, summarize
 __all__ = ["analyze", "AnalyzeError", "group_key"]
 
 
-class AnalyzeError(ValueError):
+class AnalyzeError(UserError):
     """Bags that cannot be analysed together (e.g. none given, mixed N in one group)."""
 
 

@@ -13,6 +13,7 @@ import platform
 import time
 from typing import Iterable, Mapping
 
+from ..errors import UserError
 from .cache import (DEFAULT_CACHE_DIR, MemoryCache, ResultCache, code_version,
                     current_code_version)
 from .claims import Claim, dumps, render_markdown, to_jsonable
@@ -24,7 +25,7 @@ __all__ = ["reproduce", "reproduce_figure", "run_definition", "write_outputs", "
            "ReproduceError", "FigureOutput"]
 
 
-class ReproduceError(ValueError):
+class ReproduceError(UserError):
     """Bad figure label, size or job count."""
 
 

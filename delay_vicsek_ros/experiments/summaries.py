@@ -43,6 +43,7 @@ from typing import Any, Iterable, Iterator, NamedTuple
 
 import numpy as np
 
+from ..errors import UserError
 from ..analysis import signal_times, smooth_rates
 from ..params import SimParams, make_params
 
@@ -55,7 +56,7 @@ PROBE_OFFSETS = ((0.0, 2.0), (0.0, 5.0))      # Fig. 6 a-c: two particles, d ≈
 DEFAULT_SNAPSHOTS = (1, 2, 3, 4, 5, 6, 8, 10, 15, 20, 30, 50)
 
 
-class SummaryError(ValueError):
+class SummaryError(UserError):
     """Frames that cannot be summarised (wrong shape, no frame at the leader's start step...)."""
 
 

@@ -38,6 +38,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from ..errors import UserError
 from ..params import SCHEMA, ParameterError, SimParams, load_config, parse_override
 from . import measures as measures_mod
 from .cache import MemoryCache, ResultCache, code_version
@@ -52,7 +53,7 @@ FORMATS = (".parquet", ".csv")
 MAX_REALIZATIONS = 10 ** 6
 
 
-class SweepError(ValueError):
+class SweepError(UserError):
     """A sweep that cannot run as given (names the option, the value and what is valid)."""
 
 
@@ -392,41 +393,35 @@ def plot_summary(res: SweepResult, path: str) -> str:
 
 # ------------------------------------------------------------------------------ command line
 def cmd_sweep(args) -> int:
-    from ..cli import UserError, _overrides
+    from ..cli_args import overrides, positive_int
     from .cache import DEFAULT_CACHE_DIR
-    from .commands import _positive_int
-    from .executors import ExecutorError, from_args
+    from .executors import from_args
 
-    try:
-        axes = parse_grid(args.grid or [])
-        names = parse_measures(args.measure or ["polarization"])
-        r = _positive_int(args.realizations, "--realizations", MAX_REALIZATIONS)
-        transient = None
-        if args.transient is not None:
-            try:
-                transient = int(args.transient)
-            except ValueError:
-                raise SweepError(f"--transient = {args.transient!r} is not an integer: valid "
-                                 "range [0, steps]") from None
-        spec = SweepSpec(args.config, axes, r, names, _overrides(args), transient)
-        points = plan(spec)
-        paths = output_paths(args.out)
-        if not args.force:
-            for p in paths.values():
-                if os.path.exists(p):
-                    raise SweepError(f"output {p} exists; use --force to overwrite it")
-        jobs = None if args.jobs is None else _positive_int(args.jobs, "--jobs")
-        executor = from_args(args, jobs)
-    except (SweepError, ExecutorError) as exc:
-        raise UserError(str(exc)) from None
+    axes = parse_grid(args.grid or [])
+    names = parse_measures(args.measure or ["polarization"])
+    r = positive_int(args.realizations, "--realizations", MAX_REALIZATIONS)
+    transient = None
+    if args.transient is not None:
+        try:
+            transient = int(args.transient)
+        except ValueError:
+            raise SweepError(f"--transient = {args.transient!r} is not an integer: valid "
+                             "range [0, steps]") from None
+    spec = SweepSpec(args.config, axes, r, names, overrides(args), transient)
+    points = plan(spec)
+    paths = output_paths(args.out)
+    if not args.force:
+        for p in paths.values():
+            if os.path.exists(p):
+                raise SweepError(f"output {p} exists; use --force to overwrite it")
+    jobs = None if args.jobs is None else positive_int(args.jobs, "--jobs")
+    executor = from_args(args, jobs)
     cache = None if args.no_cache else ResultCache(args.cache or DEFAULT_CACHE_DIR)
     n_runs = len(points) * r
     t0 = time.perf_counter()
     try:
         with executor:
             res = run_sweep(spec, executor=executor, cache=cache, quiet=args.quiet)
-    except ExecutorError as exc:
-        raise UserError(str(exc)) from None
     except KeyboardInterrupt:
         import sys
 

@@ -59,10 +59,10 @@ def register(subparsers) -> None:
 
 # --------------------------------------------------------------------------- set-up
 def _params(args):
-    from ..cli import _overrides
+    from ..cli_args import overrides
     from ..params import load_config
 
-    return load_config(args.config, _overrides(args))
+    return load_config(args.config, overrides(args))
 
 
 def _write_params_files(params, out: str, logdir: str, force: bool, rate: float) -> tuple:
@@ -94,7 +94,7 @@ def default_domain_id(environ=None) -> int:
         except ValueError:
             value = -1
         if not 0 <= value <= 232:
-            from ..cli import UserError
+            from ..errors import UserError
             raise UserError(f"ROS_DOMAIN_ID={text!r} must be an integer in [0, 232]")
         return value
     return 1 + os.getpid() % 100
@@ -149,7 +149,7 @@ def _stop(nodes: dict, names, timeout: float) -> dict:
 
 # --------------------------------------------------------------------------- the run
 def cmd_demo(args) -> int:
-    from ..cli import UserError
+    from ..errors import UserError
     from .runtime import ros_env
 
     params = _params(args)

@@ -18,6 +18,8 @@ from __future__ import annotations
 
 from typing import Any, Mapping, NamedTuple
 
+from ..errors import UserError
+
 __all__ = ["Topic", "INTERFACE", "TOPICS", "POSES", "CLOCK", "PROVENANCE", "STATUS", "COMMANDS",
            "SCRIPT", "ACK", "ORDER", "CURVATURE", "RESPONSE_STAMPED", "RELAXATION",
            "POLARIZATION", "KAPPA", "KAPPA_MEAN", "KAPPA_VAR", "RESPONSE", "RELAXATION_TIME",
@@ -28,7 +30,7 @@ __all__ = ["Topic", "INTERFACE", "TOPICS", "POSES", "CLOCK", "PROVENANCE", "STAT
            "message_class", "FRAME_DEPTH", "METRIC_DEPTH", "EVENT_DEPTH", "NodeError"]
 
 
-class NodeError(ValueError):
+class NodeError(UserError):
     """A node cannot start with its parameters (named in the message with the valid range)."""
 
 

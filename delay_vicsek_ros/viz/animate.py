@@ -17,11 +17,13 @@ from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
 
+from ..errors import UserError
 from .. import observables
 from .movie import MovieError, MovieWriter, check_writable
 from .render import COLOR_MODES, GLYPHS, FlockCanvas, Style
 
 __all__ = ["AnimateError", "AnimateOptions", "AnimateResult", "animate", "parse_window",
+           "style_options",
            "parse_follow", "parse_size", "CAMERAS"]
 
 #: camera modes: ``box`` the periodic box (the only one for periodic runs); ``flock`` centred on
@@ -30,7 +32,7 @@ __all__ = ["AnimateError", "AnimateOptions", "AnimateResult", "animate", "parse_
 CAMERAS = ("box", "flock", "follow", "fixed")
 
 
-class AnimateError(ValueError):
+class AnimateError(UserError):
     """Bad animate options or a bag that cannot be animated (one line for the CLI)."""
 
 
@@ -116,6 +118,18 @@ def parse_size(text: str) -> tuple[float, float]:
         raise AnimateError(f"--size = {text!r} is not valid: expected WIDTHxHEIGHT in inches, "
                            "each in [1, 40] (e.g. 8x4.5)")
     return w, h
+
+
+def style_options(args) -> dict:
+    """The drawing options of ``animate`` and ``view`` from their parsed command line (checked
+    by :class:`AnimateOptions`)."""
+    from ..cli_args import number
+
+    return dict(color=args.color, glyph=args.glyph, trail=number(args.trail, "--trail", int),
+                follow=parse_follow(args.follow), fps=number(args.fps, "--fps"),
+                size=parse_size(args.size), dpi=number(args.dpi, "--dpi"),
+                rate_max=None if args.rate_max is None else number(args.rate_max, "--rate-max"),
+                strip=not args.no_strip)
 
 
 def _check(opts: AnimateOptions) -> None:

@@ -11,79 +11,28 @@ Bad input raises ``UserError`` (one line, exit status 2); no partial movie is le
 from __future__ import annotations
 
 import os
-import sys
+
+from ..cli_args import number, phase_progress
+from ..errors import UserError
 
 __all__ = ["register", "cmd_animate", "cmd_view"]
-
-
-def _user_error(msg: str):
-    from ..cli import UserError
-
-    return UserError(msg)
-
-
-def _number(text, name: str, kind=float):
-    try:
-        return kind(text)
-    except (TypeError, ValueError):
-        raise _user_error(f"{name} = {text!r} is not a{'n integer' if kind is int else ' number'}"
-                          ) from None
-
-
-def _progress(quiet: bool):
-    if quiet:
-        return None, lambda: None
-    from tqdm import tqdm
-
-    bars: dict = {}
-
-    def update(phase: str, done: int, total: int) -> None:
-        bar = bars.get(phase)
-        if bar is None:
-            for b in bars.values():
-                b.close()
-            bar = bars[phase] = tqdm(total=total or None, desc=phase, unit="frame",
-                                     file=sys.stderr, mininterval=0.5, leave=False,
-                                     dynamic_ncols=True)
-        bar.update(done - bar.n)
-
-    def close() -> None:
-        for b in bars.values():
-            b.close()
-
-    return update, close
-
-
-def style_options(args) -> dict:
-    """The drawing options shared by ``animate`` and ``view`` (checked by AnimateOptions)."""
-    from .animate import parse_follow, parse_size
-
-    return dict(color=args.color, glyph=args.glyph, trail=_number(args.trail, "--trail", int),
-                follow=parse_follow(args.follow), fps=_number(args.fps, "--fps"),
-                size=parse_size(args.size), dpi=_number(args.dpi, "--dpi"),
-                rate_max=None if args.rate_max is None else _number(args.rate_max, "--rate-max"),
-                strip=not args.no_strip)
 
 
 def cmd_animate(args) -> int:
     import msg_tools
 
-    from ..experiments.summaries import SummaryError
-    from .animate import AnimateError, AnimateOptions, animate, parse_window
-    from .movie import MovieError
+    from .animate import AnimateOptions, animate, parse_window, style_options
 
     if not os.path.exists(args.bag):
-        raise _user_error(f"no bag at '{args.bag}'")
-    update, close = _progress(args.quiet)
+        raise UserError(f"no bag at '{args.bag}'")
+    update, close = phase_progress(args.quiet)
     try:
-        opts = AnimateOptions(stride=_number(args.stride, "--stride", int),
+        opts = AnimateOptions(stride=number(args.stride, "--stride", int),
                               window=parse_window(args.window), camera=args.camera,
                               **style_options(args))
         res = animate(args.bag, args.out, opts, overwrite=args.force, progress=update)
-    except (AnimateError, MovieError, SummaryError) as exc:
-        raise _user_error(str(exc)) from None
     except msg_tools.MsgError as exc:
-        raise _user_error(f"bag '{args.bag}': {exc}") from None
+        raise UserError(f"bag '{args.bag}': {exc}") from None
     finally:
         close()
     span = f"steps {res.steps[0]}..{res.steps[-1]}" if res.frames else "no frame"
@@ -93,12 +42,9 @@ def cmd_animate(args) -> int:
 
 
 def cmd_view(args) -> int:
-    from .view import ViewError, run_view
+    from .view import run_view
 
-    try:
-        return run_view(args)
-    except ViewError as exc:
-        raise _user_error(str(exc)) from None
+    return run_view(args)
 
 
 def _style_arguments(p) -> None:

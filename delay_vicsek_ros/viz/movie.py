@@ -13,11 +13,13 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..errors import UserError
+
 __all__ = ["MovieError", "MovieWriter", "FORMATS", "movie_format", "check_writable",
            "read_movie"]
 
 
-class MovieError(ValueError):
+class MovieError(UserError):
     """A movie cannot be written (unknown format, unwritable path, bad frame size)."""
 
 

@@ -23,6 +23,7 @@ from collections import deque
 
 import numpy as np
 
+from ..errors import UserError
 from .. import observables
 from ..nodes import interface
 from .render import FlockCanvas, Style
@@ -47,7 +48,7 @@ ANALYSIS_LABELS = {"kappa_mean": "⟨κ⟩", "kappa_var": "Var κ", "response": 
                    "relaxation_time": "t_R"}
 
 
-class ViewError(ValueError):
+class ViewError(UserError):
     """The view cannot start or got nothing to show (one line for the CLI)."""
 
 
@@ -231,8 +232,7 @@ def _parse(text, kind=int) -> float:
 
 def run_view(args) -> int:
     """The ``view`` sub-command (see :mod:`.commands` for the flags)."""
-    from .animate import AnimateError, AnimateOptions, _check
-    from .commands import style_options
+    from .animate import AnimateError, AnimateOptions, _check, style_options
     from .movie import MovieError, MovieWriter, check_writable
 
     try:
