@@ -7,9 +7,9 @@ Python API (no ROS needed)::
     traj = Simulation(params).run(params.steps)
     phi = observables.polarization(traj.headings)
 """
-__version__ = "0.1.0"
-
 import os as _os
+
+from ._version import __version__
 
 from . import _numba_cache
 

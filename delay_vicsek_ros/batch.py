@@ -23,7 +23,7 @@ import numpy as np
 
 import msg_tools
 
-from . import __version__
+from ._version import __version__
 from .engine import LeaderCommand, Simulation
 from .engine.composed import variant_summary
 from .params import SimParams

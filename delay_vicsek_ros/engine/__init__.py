@@ -3,8 +3,8 @@
 No rclpy, messages, YAML, plotting, logging set-up or clocks in this package.
 
 The model is built from parts (:mod:`.parts`: neighbours, delays, weights, dynamics, rules);
-the names below are imported lazily, so that the parameter schema can collect the parts' fields
-(``engine.parts``) without importing the simulation, which needs the schema.
+the parameter schema is :mod:`.schema`. The names below are imported on first use, so that a
+module needing only the schema or a part does not load the simulation and its kernels.
 """
 from importlib import import_module
 

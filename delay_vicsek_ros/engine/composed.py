@@ -196,7 +196,7 @@ def variant_summary(params, leaders: np.ndarray) -> dict:
     elif kern is not None:
         out["kernel_weights"] = [float(v) for v in kern]
     else:
-        from .simulation import variant_stream
+        from .streams import variant_stream
 
         out["particle_delays"] = [int(v) for v in
                                   particle_delays(params, params.n_particles,

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..params import SimParams
+from .schema import SimParams
 from .brute import wrap_positions
 from .parts import RULES
 

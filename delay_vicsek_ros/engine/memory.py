@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from ..params import ParameterError, SimParams
+from .schema import ParameterError, SimParams
 
 __all__ = ["MemoryEstimate", "InsufficientMemory", "estimate_run_memory", "workspace_bytes",
            "available_memory", "check_run_memory", "format_bytes", "variant_bytes"]

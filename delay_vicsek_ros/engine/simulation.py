@@ -26,7 +26,7 @@ from typing import Callable, Iterator, NamedTuple
 
 import numpy as np
 
-from ..params import SimParams
+from .schema import SimParams
 from .brute import step_brute
 from . import pcg64
 from .cell_order import RESORT_FAR_FRACTION, CellOrder, default_resort_every, run_cells_ordered
@@ -36,10 +36,11 @@ from .kernel import cell_grid, run_cells, run_cells_flat
 from .neighbours.metric_simd import grid_cells
 from .leaders import LeaderCommand, LeaderControls, scenario_commands
 from .parts import RULES
+from .streams import streams
 from .workspace import cells_bound, grow_cells, make_workspace
 
 __all__ = ["State", "Trajectory", "Simulation", "AppliedCommand", "initial_state", "leader_indices",
-           "run", "variant_stream"]
+           "run"]
 
 
 @dataclass(frozen=True)
@@ -143,7 +144,7 @@ def initial_state(params: SimParams, init_rng: np.random.Generator | None = None
     normalised; single leaders are then not moved).
     """
     if init_rng is None or leader_rng is None:
-        init_rng, leader_rng, _, _ = _streams(params.seed)
+        init_rng, leader_rng, _, _ = streams(params.seed)
     if initial is None:
         pos, head = initial_configuration(params, init_rng)
         leaders, pos = choose_leaders(params, pos, leader_rng)
@@ -185,17 +186,6 @@ def _check_initial(params: SimParams, positions, headings) -> tuple[np.ndarray, 
         if np.any(pos < 0) or np.any(pos >= L):
             raise ValueError(f"initial positions must lie in the periodic box [0, {L:g})")
     return pos, head
-
-
-def _streams(seed: int) -> tuple[np.random.Generator, ...]:
-    """(initial condition, leaders, noise, variant) Generators; the first three are those of
-    ``SeedSequence(seed).spawn(3)`` (a spawned child depends only on its index)."""
-    return tuple(np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(4))
-
-
-def variant_stream(seed: int) -> np.random.Generator:
-    """The seed's fourth stream, from which the model variants draw (τ_i)."""
-    return _streams(seed)[3]
 
 
 def _variant_keys() -> tuple[str, ...]:
@@ -246,7 +236,7 @@ class Simulation:
         if params is not None:
             self.params = params
         p = self.params
-        init_rng, leader_rng, self._noise_rng, variant_rng = _streams(p.seed)
+        init_rng, leader_rng, self._noise_rng, variant_rng = streams(p.seed)
         self.state, self.leaders = initial_state(p, init_rng, leader_rng, self._initial)
         self.model: ComposedModel | None = None      # None: the paper's fused path
         if not is_paper_path(p):

@@ -11,7 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .neighbours.metric_simd import MAX_LANES, ROW_SPLIT
+from .grid import MAX_LANES, ROW_SPLIT
 
 __all__ = ["Workspace", "make_workspace", "cells_bound", "rows_bound", "grow_cells",
            "aligned_zeros", "hugepage_zeros", "HUGEPAGE_MIN_BYTES"]

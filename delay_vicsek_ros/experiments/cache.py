@@ -52,7 +52,7 @@ def code_version() -> str:
 @lru_cache(maxsize=1)
 def current_code_version() -> str:
     """``<package version>+<12 hex digits>`` of the sources that determine a realization."""
-    from .. import __version__
+    from .._version import __version__
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     h = hashlib.sha256()

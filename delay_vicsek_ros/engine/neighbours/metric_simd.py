@@ -33,6 +33,8 @@ from numba import literally, njit, types
 from numba.core.errors import TypingError
 from numba.extending import intrinsic
 
+from ..grid import MAX_LANES, ROW_SPLIT
+
 __all__ = ["cell_grid", "cell_key_grid", "cell_key", "grid_cells", "neighbour_sums",
            "neighbour_counts_cells", "LANES",
            "MAX_LANES", "ROW_SPLIT", "CELL_MARGIN", "metric_sums_simd"]
@@ -48,8 +50,6 @@ def _host_lanes() -> int:
 
 #: SIMD lanes (particles per chunk) used on this machine; the results do not depend on it.
 LANES = _host_lanes()
-#: The largest lane count :func:`workspace` pads for.
-MAX_LANES = 16
 
 
 # --------------------------------------------------------------------------- SIMD chunk kernel
@@ -207,9 +207,6 @@ def _coord_cell(v, v0, inv_side, n):
     return c
 
 
-#: Rows of a column are ROW_SPLIT times finer than the columns are wide: a chunk's candidates are
-#: then rows r0 - ROW_SPLIT .. r1 + ROW_SPLIT, a band only ~R/ROW_SPLIT taller than needed.
-ROW_SPLIT = 4
 
 
 @njit(cache=True)
