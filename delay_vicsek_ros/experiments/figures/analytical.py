@@ -13,7 +13,7 @@ import numpy as np
 
 from ..claims import Claim, fmt, pm, verdict_bool
 from ..plotting import label_panels, panels, save
-from . import FigureDef, _register
+from .registry import FigureDef, _register
 
 PAPER_A, PAPER_B = 0.17, 0.93
 

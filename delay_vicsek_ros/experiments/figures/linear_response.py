@@ -18,7 +18,7 @@ from ..claims import Claim, close, fmt, pm, verdict_bool, verdict_close
 from ..ensemble import curvature_analysis
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from . import FigureDef, _register
+from .registry import FigureDef, _register
 
 SIGMAS = (0.0, 0.00125, 0.0025, 0.005, 0.01, 0.02)
 PAPER_A, PAPER_B = 5.57, 0.5

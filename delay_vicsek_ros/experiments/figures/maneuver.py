@@ -15,7 +15,7 @@ from ..claims import Claim, fmt, pm, verdict_bool
 from ..ensemble import maneuver_ensemble
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from . import FigureDef, _register
+from .registry import FigureDef, _register
 
 SIZES = {
     "smoke": {"delays": (0, 5, 20), "sweep": (0, 5, 20), "runs": 4, "steps": 1000,

@@ -17,7 +17,7 @@ from ..ensemble import READINGS, decay_analysis, relaxation_analysis
 from ..ensemble import fit_line as _fit_line
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from . import FigureDef, _register
+from .registry import FigureDef, _register
 
 SIZES = {
     "smoke": {"curve": (0, 5), "delays": (0, 1, 3, 5), "runs": 60, "steps": 200,

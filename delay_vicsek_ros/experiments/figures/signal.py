@@ -18,7 +18,7 @@ from ..claims import Claim, close, fmt, pm, verdict_bool
 from ..ensemble import rate_spike_period, signal_ensemble
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from . import FigureDef, _register
+from .registry import FigureDef, _register
 
 PHI, L_F = 0.1, 20.0
 

@@ -18,62 +18,10 @@ parameter keys they use are in one table, :mod:`.variants`.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping
+from .registry import REGISTRY, SIZES, StudyDef
 
 __all__ = ["StudyDef", "REGISTRY", "NAMES", "SIZES", "get", "missing_keys"]
-
-SIZES = ("smoke", "quick", "full")
-
-
-@dataclass(frozen=True)
-class StudyDef:
-    label: str                      # the study's name on the command line
-    number: int                     # its number in issue 13
-    question: str
-    source: str                     # where the expectation is stated ("Conclusion", "Sec. III")
-    expectation: str                # quoted
-    sizes: Mapping[str, Mapping[str, Any]]
-    tasks: Callable[[Mapping[str, Any]], dict]
-    compute: Callable[[Mapping[str, Any], dict], dict]
-    claims: Callable[[Mapping[str, Any], dict], list]
-    plot: Callable[[Mapping[str, Any], dict, str], str]
-    requires: tuple[str, ...] = ()  # parameter keys of model variants it needs
-    method: str = ""                # how it is measured (one paragraph for OUTLOOK.md)
-    readings: tuple[str, ...] = field(default=())
-
-    @property
-    def title(self) -> str:
-        return self.question
-
-    @property
-    def paper(self) -> str:
-        return self.source
-
-
-REGISTRY: dict[str, StudyDef] = {}
-
-
-def _register(study: StudyDef) -> StudyDef:
-    REGISTRY[study.label] = study
-    return study
-
-
-_LOADED = False
-
-
-def _load() -> None:
-    global _LOADED
-    if _LOADED:
-        return
-    from . import (distributed_response, hierarchy, inertia, recovery_law,  # noqa: F401
-                   spikes, topological)
-    _LOADED = True
-
-
-def get(label: str) -> StudyDef:
-    _load()
-    return REGISTRY[label]
+get = REGISTRY.get
 
 
 def missing_keys(study: StudyDef) -> list[str]:

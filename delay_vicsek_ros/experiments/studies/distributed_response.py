@@ -21,7 +21,7 @@ from ..claims import Claim, close, fmt, pm
 from ..ensemble import curvature_analysis
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from . import StudyDef, _register
+from .registry import StudyDef, _register
 from .variants import (DISTRIBUTED_DELAY_KEYS, KERNEL_KEYS, exponential_kernel,
                        geometric_delays, uniform_delays)
 

@@ -17,7 +17,7 @@ from ..claims import Claim, fmt, pm
 from ..ensemble import READINGS, curvature_analysis, relaxation_analysis
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from . import StudyDef, _register
+from .registry import StudyDef, _register
 from .distributed_response import SIGMAS, alpha_of
 from .variants import WEIGHT_KEYS, leader_weights
 

@@ -71,7 +71,7 @@ from ..claims import Claim, fmt, pm
 from ..ensemble import maneuver_ensemble, relaxation_analysis
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from . import StudyDef, _register
+from .registry import StudyDef, _register
 from .variants import SPIN_KEYS, inertial_spin
 
 TAU_COLORS = ("tab:green", "tab:purple", "tab:brown", "tab:gray")

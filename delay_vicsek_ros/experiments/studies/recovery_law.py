@@ -18,7 +18,7 @@ from ...params import load_config
 from ..claims import Claim, fmt, pm
 from ..ensemble import READINGS, polarization_curve, relaxation_analysis
 from ..plotting import COLORS, label_panels, panels, save
-from . import StudyDef, _register
+from .registry import StudyDef, _register
 from .history import HISTORIES, history_task
 from .reductions import FRACTIONS, delay_slope, law_holds, recovery_ensemble
 

@@ -19,7 +19,7 @@ from ..ensemble import signal_ensemble
 from ..figures.signal import SMOKE_STEPS, STEPS, _params
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from . import StudyDef, _register
+from .registry import StudyDef, _register
 from .variants import TOPOLOGICAL_KEYS, topological
 
 SIZES = {
