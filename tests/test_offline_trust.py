@@ -108,6 +108,24 @@ def test_a_change_event_the_schema_refuses_is_one_line(tmp_path, capsys):
     assert "noise_changed event for step 5: parameter 'noise' = 9.0 is out of range" in err
 
 
+def test_a_segment_the_rule_cannot_analyse_gets_phi_and_says_why(tmp_path):
+    """A hold run whose η changes after the turn at t_s: the first segment holds the turn and is
+    analysed; the second starts after it, gets Φ(t) and the decay time, and says why not more."""
+    p = make_params(n_particles=60, flock_diameter=5.0, speed=0.5, delay=1, leader_rule="hold",
+                    leader_position="center", turn_angle=0.1, steps=60, seed=2)
+    frames = _engine_frames(p, 30, 0.3)
+    event = {"node": "simulator", "event": "noise_changed", "noise": 0.3, "from_step": 30}
+    bag = _write_live_bag(tmp_path / "hold", p, frames, [(29, event)])
+    lines: list[str] = []
+    rep = analyze([str(bag)], None, log=lines.append)
+    first, second = rep["groups"]
+    assert "signal" in first and "not_analysed" not in first
+    assert "signal" not in second and second["params"]["noise"] == 0.3
+    assert second["not_analysed"].startswith("hold analysis not possible in this segment: "
+                                             "hold run: no frame at the leader's start step")
+    assert lines[-1].endswith(": Φ and the decay time only") and "eta0.3" in lines[-1]
+
+
 # ------------------------------------------------------------------ two records of one fact
 @pytest.fixture(scope="module")
 def short_bias_bag(tmp_path_factory):

@@ -90,7 +90,7 @@ def _bag_segments(path: str, log) -> tuple[BagRun, list[tuple[Segment, dict]]]:
     if len(segments) == 1:
         return run, [(segments[0], summarize(run.params, run.leaders, bag_frames(run)))]
     starts = [s.first_step for s in segments]
-    parts = [RunSummarizer(s.params, run.leaders) for s in segments]
+    parts = [RunSummarizer(s.params, run.leaders, partial=True) for s in segments]
     fed = [0] * len(segments)
     for step, pos, head in bag_frames(run):
         k = bisect.bisect_right(starts, step) - 1
@@ -163,8 +163,12 @@ def _analyze(bags, out, window, plots, log) -> dict:
 
 
 def _too_short(p, runs: list) -> str | None:
-    """Why the leader rule's analysis cannot run on these runs (None: it can): a bias run
-    needs at least 2 κ samples after t_I."""
+    """Why the leader rule's analysis cannot run on these runs (None: it can): a segment whose
+    summary could not hold the rule's part (:func:`_bag_segments`), a bias run with fewer than
+    2 κ samples after t_I."""
+    for r in runs:
+        if "not_analysed" in r:
+            return r["not_analysed"]
     if p.leader_rule == "bias" and min(len(r["kappa"]) for r in runs) < 2:
         last = min(int(r["steps"][-1]) for r in runs)
         return (f"κ statistics: fewer than 2 frames after t_I = {p.leader_start} (the run ends "

@@ -90,12 +90,17 @@ class RunSummarizer:
     snapshots : steps after t_s at which θ_i and θ̇_i are kept (hold runs).
     keep_tracks : keep all positions (turn runs; for the trajectory plot).
     decimate : keep every k-th Φ(t) of a bias run (its T = 3·10⁴ frames would dominate the cache).
+    partial : the frames are a part of a run (a segment between live changes): when they lack
+        what the leader rule's reduction needs (a hold segment after t_s), keep Φ(t) and the mean
+        heading only and say why in ``not_analysed``, instead of raising SummaryError.
     """
 
     def __init__(self, params: SimParams, leaders: Iterable[int], *,
                  snapshots: Iterable[int] = DEFAULT_SNAPSHOTS, keep_tracks: bool = False,
-                 decimate: int = 10):
+                 decimate: int = 10, partial: bool = False):
         self.params = params
+        self.partial = bool(partial)
+        self.rule_error: str | None = None
         self.leaders = np.asarray(list(leaders), dtype=np.int64)
         self.rule = params.leader_rule
         self.start = int(params.leader_start)
@@ -165,8 +170,10 @@ class RunSummarizer:
             if step >= self.start:
                 if self._initial is None:
                     if step != self.start:
-                        raise SummaryError(f"hold run: no frame at the leader's start step "
-                                           f"t_s = {self.start} (first frame after it: {step})")
+                        self._rule_failed(f"hold run: no frame at the leader's start step "
+                                          f"t_s = {self.start} (first frame after it: {step})")
+                        self._frames += 1
+                        return
                     self._initial = np.array(positions, dtype=np.float64)
                     self._raw = _angles(headings)
                     self._theta = self._raw.copy()
@@ -183,6 +190,15 @@ class RunSummarizer:
             self._last_pos = np.array(positions, dtype=np.float64)
             self._last_head = np.array(headings, dtype=np.float64)
         self._frames += 1
+
+    def _rule_failed(self, reason: str) -> None:
+        """The leader rule's part cannot be reduced: SummaryError, or (``partial``) keep Φ(t)
+        and the mean heading only from now on and say why."""
+        if not self.partial:
+            raise SummaryError(reason)
+        self.rule = "none"
+        self.rule_error = f"{self.params.leader_rule} analysis not possible in this segment: " \
+                          f"{reason}"
 
     def feed(self, frames: Iterable[tuple[int, np.ndarray, np.ndarray]]) -> "RunSummarizer":
         for step, pos, head in frames:
@@ -205,6 +221,8 @@ class RunSummarizer:
             "seed": np.asarray(p.seed, np.int64),
             "start": np.asarray(self.start, np.int64),
         }
+        if self.rule_error is not None:
+            out["not_analysed"] = self.rule_error
         if self.rule == "turn":
             out["leader_contacts"] = np.asarray(self._contacts, np.int64)
             fm = np.asarray(self._follower_mean).reshape(-1, 2)
@@ -222,7 +240,11 @@ class RunSummarizer:
             if self.keep_tracks:
                 out["tracks"] = np.asarray(self._tracks)
         elif self.rule == "hold":
-            out.update(self._hold_result())
+            try:
+                out.update(self._hold_result())
+            except SummaryError as exc:
+                self._rule_failed(str(exc))
+                out["not_analysed"] = self.rule_error
         elif self.rule == "bias":
             ms = out["mean_steps"]
             mh = out["mean_heading"]
