@@ -7,7 +7,6 @@ import errno
 
 import pytest
 
-import msg_tools
 from delay_vicsek_ros.cli import main
 from delay_vicsek_ros.params import MAX_INT_DIGITS, MAX_NESTING
 

@@ -44,7 +44,8 @@ def _engine_frames(params, change_at=None, noise=None):
 
 
 def _write_live_bag(path, params, frames, events):
-    prov = dict(provenance(params, Simulation(params).leaders, [], source="live"),
+    sim = Simulation(params)          # (its scenario commands: what the frames were run with)
+    prov = dict(provenance(params, sim.leaders, list(sim.pending), source="live"),
                 run_id="run-1")
     text = json.dumps(prov, sort_keys=True)
     with msg_tools.BagWriter(path) as w:
@@ -173,7 +174,8 @@ def test_a_bias_bag_shorter_than_t_i_gives_phi_and_one_line_on_kappa(tmp_path, c
     (g,) = summary["groups"]
     assert "kappa" not in g and summary["response"] == {}
     phi = (tmp_path / "a" / g["name"] / "phi.csv").read_text().splitlines()
-    assert [row.split(",")[0] for row in phi[1:]] == ["0", "10", "20", "30", "40"]  # (bias: Φ every 10th)
+    # (a bias run keeps every 10th Φ)
+    assert [row.split(",")[0] for row in phi[1:]] == ["0", "10", "20", "30", "40"]
 
 
 def test_analyze_onto_a_full_disk_is_one_line(tmp_path, capsys, short_bias_bag, monkeypatch):
