@@ -1,4 +1,4 @@
-"""Hostile but fair use of `delay-vicsek run` and `analyze` (issue 9): signals, memory, config
+"""Hostile but fair use of `delay-vicsek run` and `analyze`: signals, memory, config
 files, output paths and bags that lie each end in one line (exit 2) or a clean bag."""
 from __future__ import annotations
 

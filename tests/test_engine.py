@@ -410,7 +410,7 @@ def test_advance_equals_single_steps(delay, rule):
     assert np.array_equal(a.state.headings_history, b.state.headings_history)
     assert [(x.command, x.applied_step) for x in a.applied] == \
         [(x.command, x.applied_step) for x in b.applied]
-    # iterate() records the same frames as before (it advances between records)
+    # iterate() records the same frames as step() (it advances between records)
     c = Simulation(p)
     got = [(s, pos.copy()) for s, pos, _ in c.iterate(40, 7)]
     d = Simulation(p)
@@ -505,8 +505,7 @@ def test_vector_width_does_not_change_a_bit():
 
 def test_initial_state_holds_the_ring_once():
     """The straight-motion history is written into the ring slot by slot: building the initial
-    state allocates little more than the ring itself (it used to hold a second copy, twice the
-    ring at the peak), and the ring equals engine.initial.straight_history bit for bit."""
+    state allocates little more than the ring itself (no second copy of the ring at the peak), and the ring equals engine.initial.straight_history bit for bit."""
     import tracemalloc
 
     from delay_vicsek_ros.engine.initial import straight_history

@@ -1,4 +1,4 @@
-"""Executors (issue #11): realizations on a real ``dask.distributed`` cluster of two worker
+"""Executors: realizations on a real ``dask.distributed`` cluster of two worker
 processes on loopback equal the local executor's bit for bit; the two executors share one cache
 (a sweep resumes on the other and never recomputes); a worker killed with SIGKILL mid-sweep loses
 no result; an interrupt cancels the submitted tasks and leaves only whole cache entries; bad

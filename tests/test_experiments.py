@@ -1,4 +1,4 @@
-"""Reproduction machinery (issue #4): branching transients, cache, parallel runner, and every
+"""Reproduction machinery: branching transients, cache, parallel runner, and every
 figure's pipeline at the "smoke" size, asserting the physics of the result.
 
 The smoke sizes are smaller than --quick (N = 200-300 instead of 10³ where the figure allows,

@@ -1,4 +1,4 @@
-"""``delay-vicsek explore`` (issue 13): the studies' reductions on synthetic inputs with known
+"""``delay-vicsek explore``: the studies' reductions on synthetic inputs with known
 answers, the frozen history of study 6, the skip of studies whose model variants are missing, and
 ``explore all --smoke`` end to end."""
 import json
@@ -260,7 +260,7 @@ def test_bad_size_and_jobs_in_the_api():
 
 
 # the variant studies' pipelines (tasks -> compute -> claims -> plot) on the paper's model with
-# the variant keys dropped: their physics waits for issue 10, their plumbing is tested now
+# the variant keys dropped: the plumbing, apart from the variants' physics
 PLUMBING = {
     "spikes": {"runs": 3, "steps": 120},
     "distributed_response": {"n": 100, "t_i": 200, "steps": 600},

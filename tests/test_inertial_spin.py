@@ -1,10 +1,10 @@
-"""The 2D inertial spin model (issue 10, part B): compiled step = numpy oracle (metric and
+"""The 2D inertial spin model: compiled step = numpy oracle (metric and
 topological, open and periodic, τ ∈ {0, 1, 5}, mixed delays, every leader rule), first-order
 convergence in the time step, conservation of the total spin for η_f = T = 0 with symmetric
 undelayed interactions (and its breaking by delay or topological neighbours), the overdamped
 limit = the linearised Vicsek update, the stationary spin variance χT, the spin-wave frequency
 and speed on a static lattice against theory/inertial_spin.py (NOTES.md §9), leader rules, the
-schema's checks; the trajectories pinned bit for bit to main's code (4ca749d) and the compiled
+schema's checks; the trajectories pinned bit for bit (``PINNED``) and the compiled
 normals (engine/normals.py) = numpy's. No ROS.
 """
 import math
@@ -235,10 +235,8 @@ def test_bad_inertial_spin_parameters_are_rejected(values, match):
 
 
 # --------------------------------------------------------------------------- pinned bits
-#: sha256 (first 16 hex digits) of the trajectories below, computed on main's code at commit
-#: 4ca749d (before the update was vectorized and the normals drawn by numba, issue 10
-#: performance): the compiled inertial spin step must keep producing them bit for bit (the
-#: committed inertia studies of OUTLOOK.md were run on that code).
+#: sha256 (first 16 hex digits) of the trajectories below, those the committed inertia studies of
+#: OUTLOOK.md were run on: the compiled inertial spin step must keep producing them bit for bit.
 PINNED = {
     ("open", 0, 0.05, 0.7): "398314e75e7916fc",
     ("open", 5, 0.05, 0.7): "656176a029e06c15",

@@ -1,6 +1,6 @@
 """The nodes' callbacks fed hostile and stray messages directly, in one child process (the
-pytest process never initialises rclpy): each case below killed a node or fooled it before
-(issue 9); now each ends in a status event and changes nothing it should not."""
+pytest process never initialises rclpy): each case ends in a status event and changes nothing it
+should not."""
 from __future__ import annotations
 
 import json

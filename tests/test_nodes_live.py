@@ -433,7 +433,7 @@ FUZZ = textwrap.dedent(r'''
     unmatched = wait_matched()
     sent = 0
     garbage = {"poses": 0}
-    named = [  # the cases of issue 9, at the topics that died of them
+    named = [  # hostile input, at the topics it once killed
         ("/flock/commands", '{"rule":"kick","angle":%s,"step":5,"leaders":[0]}' % ("9" * 400)),
         ("/flock/commands", '{"rule":"kick","angle":1,"step":%s,"leaders":[0]}' % ("1" * 5000)),
         ("/leader/command", "[" * 100000),

@@ -1,5 +1,5 @@
 """nodes.protocol, nodes.interface and nodes.runtime without a ROS graph: the one defensive
-parser (every case of issue 9 that killed a node), the typed readers, the environment, and the
+parser (every hostile case that once killed a node), the typed readers, the environment, and the
 interface table against docs/ros-interface.md."""
 from __future__ import annotations
 
@@ -33,7 +33,7 @@ NINES = "9" * 400
     ('"1"', "must be a JSON object"),
 ])
 def test_hostile_commands_raise_one_command_error(text, match):
-    """Each of these killed the simulator, the analyzer or the leader_controller (issue 9)."""
+    """Each of these once killed the simulator, the analyzer or the leader_controller."""
     with pytest.raises(CommandError, match=match):
         P.parse_commands(text)
     with pytest.raises(CommandError, match=match):     # the CDR bytes a raw subscription gets

@@ -1,4 +1,4 @@
-"""The model as parts (issue 10, part A): the plain-numba twin of the SIMD kernel, the composed
+"""The model as parts: the plain-numba twin of the SIMD kernel, the composed
 step against the numpy O(N²) oracle, the exact invariances (width-0 distribution = uniform delay,
 kernel δ_kτ = delay τ, weights 1 = plain model), per-particle delays, memory kernels, weights,
 the pulse rule and the schema's checks. No ROS.

@@ -1,6 +1,6 @@
 """A model variant through the ROS nodes (separate processes, real DDS on loopback): the nodes
 declare the variant's parameters by looping over the schema, and the simulator steps it exactly
-as the batch run does (issue 10: "through the nodes, and into bags whose provenance names them").
+as the batch run does (through the nodes, and into bags whose provenance names them).
 """
 from __future__ import annotations
 

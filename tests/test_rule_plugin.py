@@ -1,6 +1,6 @@
 """A leader rule defined in a test module (tests/plugin_rule_zigzag.py), registered at test time
 through ``DELAY_VICSEK_PARTS``, driven end to end with no edit of any module of the package
-(issue 10: "a new variant is one module, its registration and its tests"):
+(a new variant is one module, its registration and its tests):
 
 the schema (``delay-vicsek params`` lists its field and the rule), ``--set`` (and its range
 check), the simulator over DDS on loopback with a live ``leader/zigzag`` message (the

@@ -1,5 +1,5 @@
-"""What the nodes and the analyses take from the registered leader rules (issue 10): the live
-``leader/*`` inputs generated from ``RULES`` (the paper's names and types exactly as before, plus
+"""What the nodes and the analyses take from the registered leader rules: the live
+``leader/*`` inputs generated from ``RULES`` (the paper's names and types, plus
 ``leader/pulse``), the rule's own checks, the stream analysis's relaxation after every impulse
 command (kick and each pulse), and the offline reductions registered per rule
 (``experiments/rule_analyses``): pulse's against the kick reduction and a lone leader, the

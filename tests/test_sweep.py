@@ -1,4 +1,4 @@
-"""``delay-vicsek sweep`` (issue #11): grid validation before anything runs, tidy and summary
+"""``delay-vicsek sweep``: grid validation before anything runs, tidy and summary
 tables checked against independent engine runs and against the linear-response physics, resume
 from the cache, CSV and Parquet round trips. Local executor only (the Dask executor: see
 tests/test_executors.py). Small N, few steps: the whole file takes a few seconds.

@@ -1,4 +1,4 @@
-"""Topological neighbours (issue 10, part B): the k-nearest kernel against the numpy O(N²)
+"""Topological neighbours: the k-nearest kernel against the numpy O(N²)
 oracle (many seeds, ties, coincident points, clusters, points on the box edges, both search
 paths), runs against the brute-force backend (open and periodic, τ ∈ {0, 1, 5}, mixed delays),
 the invariance k = N − 1 in a dense cluster = metric with a large R, and the schema's checks.

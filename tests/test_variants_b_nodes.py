@@ -1,4 +1,4 @@
-"""Topological neighbours and the inertial spin model end to end (issue 10, part B):
+"""Topological neighbours and the inertial spin model end to end:
 `delay-vicsek run` (YAML keys and --set) writes a bag whose provenance names the parts, and the
 ROS nodes (separate processes, real DDS on loopback) step the variant exactly as the batch run.
 """

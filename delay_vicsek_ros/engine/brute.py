@@ -55,8 +55,8 @@ def vicsek_update_brute(cur_pos, cur_head, sums, noise, driven, rotation, speed,
     return pos, head
 
 
-# --------------------------------------------------------------------------- part B oracles
-# Topological neighbours and the inertial spin model (issue 10), written without the compiled
+# ------------------------------------------------ topological and inertial spin oracles
+# Topological neighbours and the inertial spin model, written without the compiled
 # kernels' helpers: dense distance matrices, sorting, angles instead of rotated vectors.
 
 def topological_neighbours_brute(pos: np.ndarray, k: int, box: float, periodic: bool

@@ -16,7 +16,7 @@ constant distribution gives the uniform-delay trajectories bit for bit. The hist
 states, computed at step 0.
 
 The paper's own path (metric, uniform τ, w ≡ 1, Vicsek) is not stepped here but by the fused
-kernel (:mod:`.kernel`) on the position ring, as before: :func:`is_paper_path`.
+kernel (:mod:`.kernel`) on the position ring: :func:`is_paper_path`.
 """
 from __future__ import annotations
 

@@ -34,7 +34,7 @@ WIDE_VECTORS = '"prefer-vector-width"="512"'
 def prefer_wide_vectors(typingctx):
     """Called at the top of an ``@njit`` function: LLVM may vectorize its loops with 512-bit
     vectors (function attribute ``prefer-vector-width=512``; without AVX-512 the widest legal
-    vectors are used, as before). Generates no code."""
+    vectors are used). Generates no code."""
     sig = types.void()
 
     def codegen(context, builder, signature, args):
@@ -49,7 +49,7 @@ def prefer_wide_vectors(typingctx):
 def compiled_copy(dispatcher, wide: bool = True):
     """A fresh, uncached compilation of the ``@njit`` function ``dispatcher`` (same options);
     with ``wide=False`` its calls to :func:`prefer_wide_vectors` generate nothing: the function
-    as it was before the hint. For the tests (the same bits, the attribute in the IR) and
+    without the hint. For the tests (the same bits, the attribute in the IR) and
     benchmarks/bench_wide_vectors.py (the speed-up)."""
     import types as pytypes
 

@@ -1,4 +1,4 @@
-"""Offline bag analysis and one-command reproduction of every figure of the paper (issue #4).
+"""Offline bag analysis and one-command reproduction of every figure of the paper.
 
 Layers (each usable on its own, none needs ROS):
 

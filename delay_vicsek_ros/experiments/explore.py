@@ -49,7 +49,7 @@ def skip_reason(label: str) -> str | None:
         return None
     return (f"study {label!r} needs the model-variant parameter{'s' if len(missing) > 1 else ''}"
             f" {', '.join(repr(k) for k in missing)}, unknown to the parameter schema "
-            "(the variants of issue 10 are not in this code): skipped")
+            ": skipped")
 
 
 def explore_study(label: str, size: str = "quick", *, jobs: int = 1, out: str | None = None,

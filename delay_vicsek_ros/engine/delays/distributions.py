@@ -1,4 +1,4 @@
-"""Per-particle delays τ_i (variant 1 of issue 10): particle i sees its neighbours' positions and
+"""Per-particle delays τ_i: particle i sees its neighbours' positions and
 headings of step t − τ_i; its own heading stays undelayed.
 
     s_i = h_i(t) + S_i(t − τ_i),    S_i(s) = Σ_{j≠i} n_ij(s) w_j h_j(s)

@@ -1,4 +1,4 @@
-"""Memory kernels (variant 2 of issue 10): the neighbour term is a weighted sum over past steps,
+"""Memory kernels: the neighbour term is a weighted sum over past steps,
 
     s_i = h_i(t) + Σ_{k=0..K} w_k S_i(t − k),   S_i(s) = Σ_{j≠i} n_ij(s) w_j h_j(s),   Σ w_k = 1.
 

@@ -1,4 +1,4 @@
-"""The paper's open questions as studies (issue 13): ``delay-vicsek explore STUDY|all``.
+"""The paper's open questions as studies: ``delay-vicsek explore STUDY|all``.
 
 Every study (:class:`StudyDef`) mirrors a :class:`~..figures.FigureDef` — four functions of a
 size configuration ``cfg`` (``smoke`` for the tests, ``quick`` for minutes, ``full`` for a
@@ -10,7 +10,7 @@ the study's code (``claims``), before any number exists. The verdicts are ``supp
 * ``tasks(cfg)``  -> ``{name: Task}``; ``compute(cfg, runs)`` -> result dict;
   ``claims(cfg, result)`` -> list of :class:`~..claims.Claim` (with ``criterion``);
   ``plot(cfg, result, path)`` -> the PNG.
-* ``requires``: the parameter keys (model variants of issue 10) the study needs; a study whose
+* ``requires``: the parameter keys (model variants) the study needs; a study whose
   keys the schema does not know is skipped with a message naming them (:func:`missing_keys`).
 
 The reductions the studies share are ROS-free functions in :mod:`.reductions`; the variant
@@ -31,6 +31,6 @@ def missing_keys(study: StudyDef) -> list[str]:
     return [k for k in study.requires if k not in SCHEMA]
 
 
-# issue 13's order
+# the order of OUTLOOK.md
 NAMES = ("spikes", "distributed_response", "inertia", "topological", "hierarchy",
          "recovery_law")

@@ -5,8 +5,7 @@ N_L = 50 random leaders biased after t_I) at a fixed mean delay τ̄, with per-p
 uniform on [τ̄ − w, τ̄ + w] of growing w, geometric delays of mean τ̄ and an exponential memory
 kernel of mean τ̄; σ in the linear regime. α from the weighted fit ⟨κ⟩ = α σ through 0
 (``analysis.response_slope``), Var κ at σ = 0 (``ensemble.curvature_analysis``). Prediction
-(``theory.distributed_delays``): the mean-field α = 1/(1 + τ̄(N−1)/N) whatever the spread. Needs
-the variants of issue 10: it runs once they are merged.
+(``theory.distributed_delays``): the mean-field α = 1/(1 + τ̄(N−1)/N) whatever the spread.
 """
 from __future__ import annotations
 

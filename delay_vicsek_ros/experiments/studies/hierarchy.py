@@ -3,8 +3,8 @@
 The Sec. VI setup (``linear_response``) with the N_L leaders' headings weighted w_L in their
 neighbours' sums, w_L ∈ {1, 2, 5, 10} (w_L = 1: the paper), at τ ∈ {0, 5}: α from ⟨κ⟩ = α σ
 and Var κ at σ = 0 (``ensemble.curvature_analysis``, ``analysis.response_slope``); and the
-sudden-turn t_R of Fig. 3 with a weighted kicked leader (readings of REPRODUCTION.md). Needs the
-influence weights of issue 10: it runs once they are merged.
+sudden-turn t_R of Fig. 3 with a weighted kicked leader (readings of REPRODUCTION.md). Uses the
+leadership weights (``engine/weights.py``).
 """
 from __future__ import annotations
 

@@ -1,8 +1,8 @@
 """The other history convention of study 6: the flock *frozen* at its t = 0 state for t < 0.
 
 The engine's convention (Sec. III of the paper; ``engine.initial.straight_history``) is straight
-motion along the initial headings: r_i(−k) = r_i(0) − k v0 h_i(0). The alternative asked for by
-issue 13 is r_i(−k) = r_i(0), h_i(−k) = h_i(0) for k = 1..τ (the flock stood still before t = 0).
+motion along the initial headings: r_i(−k) = r_i(0) − k v0 h_i(0). The alternative is
+r_i(−k) = r_i(0), h_i(−k) = h_i(0) for k = 1..τ (the flock stood still before t = 0).
 No engine hook exists for it, so :class:`FrozenHistorySimulation` overwrites the delay ring
 buffer of a fresh :class:`~delay_vicsek_ros.engine.Simulation` at step 0 — before the kick of
 step 0 is applied (commands are applied by the first ``step``/``iterate``) — with copies of the

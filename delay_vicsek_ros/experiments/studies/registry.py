@@ -16,7 +16,7 @@ SIZES = ("smoke", "quick", "full")
 @dataclass(frozen=True)
 class StudyDef:
     label: str                      # the study's name on the command line
-    number: int                     # its number in issue 13
+    number: int                     # its number in OUTLOOK.md
     question: str
     source: str                     # where the expectation is stated ("Conclusion", "Sec. III")
     expectation: str                # quoted

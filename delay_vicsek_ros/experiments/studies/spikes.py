@@ -6,8 +6,7 @@ mean delay τ̄ ∈ {5, 10}: one delay for all (spread 0, the paper), per-partic
 kernel of mean τ̄. Measured on the run-averaged Φ(t): the spike amplitude (largest one-step drop
 in the window of first arrivals, ``reductions.spike_amplitude``), whether the period τ̄ + 1 shows
 in the autocorrelation of dΦ/dt (``reductions.period_signal``), and t_R under the readings of
-REPRODUCTION.md (``ensemble.relaxation_analysis``). Needs the variants of issue 10
-(per-particle delays, memory kernels): it runs once they are merged.
+REPRODUCTION.md (``ensemble.relaxation_analysis``).
 """
 from __future__ import annotations
 

@@ -5,8 +5,7 @@ central leader turned by φ = 0.1 at t = 0 and held) for several v0 and τ, with
 (|r_ij| < R, the paper) and with the k = 7 nearest neighbours. The dispersion relation ⟨d⟩ vs ⟨T⟩
 of each ensemble is fitted as the Dispersion figure does (``ensemble.signal_ensemble``: slope in
 R/step and exponent β of ⟨d⟩ ∝ ⟨T⟩^β on 2 R ≤ ⟨d⟩_nn ≤ 8 R, bootstrap errors). The metric runs are
-the Dispersion figure's own (same seeds: shared through the cache). Needs the topological
-neighbours of issue 10: it runs once they are merged.
+the Dispersion figure's own (same seeds: shared through the cache).
 """
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
-"""The parameter keys of the model variants (issue 10) the studies use — in one table.
+"""The parameter keys of the model variants the studies use — in one table.
 
-Studies 1-5 run model variants that live on another branch (per-particle delays, memory kernels,
-topological neighbours, leadership weights, the inertial spin model). They name the variants only
+Studies 1-5 run model variants (per-particle delays, memory kernels, topological neighbours,
+leadership weights, the inertial spin model). They name the variants only
 through the functions below, so a renamed key or value is fixed here, once. A study lists the keys
 it needs in ``StudyDef.requires``; while the schema lacks one, ``explore`` skips the study and
 names the missing keys.
