@@ -1,6 +1,6 @@
 """Micro-benchmark: msg_tools' numpy CDR codec for PoseArray vs rclpy's serialization.
 
-    python benchmarks/bench_msg_tools.py [--sizes 1000 10000] [--out PATH]
+    python benchmarks/bench_msg_tools.py [--sizes 1000 10000] [--out NAME]
 
 For each N it times, as the best of several repeats (µs per call):
 
@@ -18,18 +18,13 @@ rclpy's serialization needs no rclpy.init(), so no ROS graph is touched.
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import platform
-import sys
 import timeit
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-import msg_tools  # noqa: E402
+import msg_tools
+from _record import write_results
 
 
 def best_us(func, min_time: float = 0.2, repeat: int = 7) -> float:
@@ -103,8 +98,7 @@ def bench(n: int) -> dict:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[1000, 10000])
-    parser.add_argument("--out", type=Path,
-                        default=Path(__file__).resolve().parent / "results" / "msg_tools.json")
+    parser.add_argument("--out", default="msg_tools.json", help="file name in benchmarks/results")
     args = parser.parse_args(argv)
 
     results = {str(n): bench(n) for n in args.sizes}
@@ -126,13 +120,10 @@ def main(argv: list[str] | None = None) -> int:
     report = {
         "benchmark": "PoseArray CDR: msg_tools (numpy) vs rclpy.serialization",
         "units": "microseconds per call, best of 7 repeats",
-        "machine": {"python": platform.python_version(), "numpy": np.__version__,
-                    "platform": platform.platform(), "cpus": os.cpu_count()},
+        "python": platform.python_version(), "numpy": np.__version__,
         "results": results,
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(report, indent=2) + "\n")
-    print(f"wrote {args.out}")
+    print("wrote", write_results(args.out, report))
     return 0
 
 
