@@ -26,5 +26,6 @@ class FigureDef:
 
 
 REGISTRY: Registry[FigureDef] = Registry(
-    __package__, ("analytical", "linear_response", "maneuver", "perturbation", "signal"))
+    __package__, ("analytical", "linear_response", "maneuver", "perturbation", "spreading",
+                  "theta_single", "dispersion"))
 _register = REGISTRY.register
