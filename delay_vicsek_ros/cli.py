@@ -7,6 +7,7 @@ range, exit status 2, and no Python traceback.
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import signal
 import sys
@@ -155,6 +156,11 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+#: write errors of the machine, not of the program (a full disk, a quota, a file size limit, a
+#: read-only file system): one line, whichever sub-command meets them
+_OUTPUT_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS})
+
+
 def main(argv: list[str] | None = None) -> int:
     import msg_tools
 
@@ -164,6 +170,13 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except (UserError, msg_tools.BagError, msg_tools.MsgError) as exc:
         print(f"delay-vicsek: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as exc:
+        if exc.errno not in _OUTPUT_ERRNOS:
+            raise
+        where = f" ({exc.filename})" if exc.filename else ""
+        print(f"delay-vicsek: error: cannot write an output: {exc.strerror}{where}",
+              file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt as exc:
         print("delay-vicsek: interrupted", file=sys.stderr)

@@ -90,3 +90,25 @@ def test_run_onto_a_full_disk_says_truthfully_what_is_left(tmp_path, capsys, mon
         "401 frame(s)" in err
     assert "the incomplete bag was removed, nothing of the run was kept" in err
     assert "recover" not in err and not out.exists()
+
+
+def test_a_sweep_whose_tables_land_on_a_full_disk_is_one_line(tmp_path, capsys):
+    out = tmp_path / "s.csv"
+    out.symlink_to("/dev/full")              # every write there: ENOSPC
+    rc, err = _err(capsys, ["sweep", "sudden_turn", "--grid", "delay=0", "--steps", "5",
+                            "--out", str(out), "--no-cache", "--quiet", "--force", "--jobs", "1"])
+    assert rc == 2 and err.count("\n") == 1, err
+    assert f"cannot write the sweep's outputs --out '{out}': No space left on device; " \
+           "nothing was kept (--no-cache)" in err
+
+
+def test_any_sub_command_meeting_a_full_disk_says_so_in_one_line(capsys, monkeypatch):
+    import delay_vicsek_ros.cli as cli
+
+    def full(args):
+        raise OSError(errno.ENOSPC, "No space left on device", "runs/x.png")
+
+    monkeypatch.setattr(cli, "cmd_params", full)
+    rc, err = _err(capsys, ["params"])
+    assert (rc, err) == (2, "delay-vicsek: error: cannot write an output: No space left on "
+                            "device (runs/x.png)\n")

@@ -439,7 +439,14 @@ def cmd_sweep(args) -> int:
                 if cache is not None else "nothing was kept (--no-cache)")
         print(f"delay-vicsek: interrupted; {kept}", file=sys.stderr)
         return 130
-    written = write_outputs(res, args.out, plot=not args.no_plot)
+    try:
+        written = write_outputs(res, args.out, plot=not args.no_plot)
+    except OSError as exc:
+        kept = ("the realizations are cached: rerun the same command to write the tables"
+                if cache is not None else "nothing was kept (--no-cache)")
+        raise SweepError(f"cannot write the sweep's outputs --out {args.out!r}: "
+                         f"{exc.strerror or exc}"
+                         f"{f' ({exc.filename})' if exc.filename else ''}; {kept}") from None
     res_s = res.stats
     print(f"sweep {args.config}: {len(points)} point(s) x {r} realization(s) = {n_runs} runs "
           f"({res_s['computed']} computed, {res_s['cached']} cached) on "
