@@ -79,19 +79,18 @@ def test_a_live_noise_change_is_recorded_and_analysed_as_two_segments(tmp_path):
     scen.write_text(yaml.safe_dump({"/**": {"ros__parameters": p.to_dict()}}))
     nodes.write_text(yaml.safe_dump({
         "/simulator": {"ros__parameters": {"consumers": "recorder", "rate_hz": 100.0,
-                                           "exit_on_finish": True, "wait_for_script": True}},
+                                           "exit_on_finish": True, "schedule_scenario": True}},
         "/recorder": {"ros__parameters": {"output": str(bag)}}}))
     ros = ["--params-file", str(scen), "--params-file", str(nodes)]
     probe = tmp_path / "probe.py"
     probe.write_text(PROBE)
     procs = RosProcesses(ros_env_for(new_domain_id()), tmp_path / "logs")
     try:
-        for name in ("recorder", "leader_controller", "simulator"):
+        for name in ("recorder", "simulator"):
             procs.node(name, *ros)
         procs.script("probe", probe, NEW_NOISE, tmp_path / "probe.json")
         assert procs.wait("probe", 120) == 0, procs.log("probe") + procs.log("simulator")[-2000:]
         assert procs.wait("simulator", 60) == 0, procs.log("simulator")[-2000:]
-        assert procs.stop("leader_controller") == 0, procs.log("leader_controller")[-2000:]
         assert procs.stop("recorder", 30) == 0, procs.log("recorder")[-2000:]
     finally:
         procs.stop_all()
