@@ -180,7 +180,7 @@ def _analyze_group(g: dict, gdir: str | None, window: int | None, plots: bool) -
     p, runs = g["params"], g["runs"]
     res: dict[str, Any] = {"params": p.to_dict(), "seeds": g["seeds"], "bags": g["bags"],
                            "runs": len(runs), "rule": p.leader_rule}
-    if g["segment"] is not None:
+    if g.get("segment") is not None:
         res["segment"] = {"first_step": g["segment"][0], "last_step": g["segment"][1]}
     try:
         curve = polarization_curve(runs)
