@@ -3,18 +3,24 @@ demo.launch.py``): simulator, leader_controller, analyzer and recorder, each loa
 params file (default: the package's config/demo.yaml) plus its node-only settings — what
 ``delay-vicsek demo`` does without ``launch``.
 
-Arguments: ``scenario:=<name or path>`` (a file in the package's config/ or any params file),
+Arguments: ``scenario:=<name or path>`` (a packaged scenario name or any params file),
 ``output:=<bag directory>`` (default bags/demo), ``overwrite:=true|false`` (replace an existing
 bag; default false), ``rate_hz:=<frames per second, 0 = as fast as possible>``,
 ``namespace:=<ns>`` (default: none; every topic then lives under /<ns>/, so several flocks can
-share a domain). The launch ends when any node exits: normally when the simulator is done
-(after the last frame has reached the analyzer and the recorder), or when a node dies; the other
-nodes then get SIGINT (the recorder closes its bag). Localhost-only discovery and the domain id
-come from the environment (ROS_AUTOMATIC_DISCOVERY_RANGE, ROS_DOMAIN_ID).
-"""
-import os
+share a domain). The arguments are checked before any node starts, as the CLI checks them
+(``nodes.demo.launch_settings``): an unknown scenario, a missing or invalid params file, a bad
+``overwrite`` or ``rate_hz`` stop the launch with one line (the scenario error lists the
+packaged scenarios).
 
-from ament_index_python.packages import get_package_share_directory
+The launch ends when any node exits: normally when the simulator is done (after the last frame
+has reached the analyzer and the recorder), or when a node dies; the other nodes then get SIGINT
+(the recorder closes its bag). SIGINT and SIGTERM to ``ros2 launch`` stop the nodes the same way.
+Each node is told this launch process's pid (``DELAY_VICSEK_LAUNCHER_PID``) and exits, closing
+its bag, when the launch process is gone — after a SIGHUP (which ``launch`` does not handle) or a
+SIGKILL. Localhost-only discovery and the domain id come from the environment
+(ROS_AUTOMATIC_DISCOVERY_RANGE, ROS_DOMAIN_ID).
+"""
+
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction, Shutdown
 from launch.substitutions import LaunchConfiguration
@@ -23,36 +29,19 @@ from launch_ros.actions import Node
 PACKAGE = "delay_vicsek_ros"
 
 
-def _flag(text: str) -> bool:
-    value = text.strip().lower()
-    if value not in ("true", "false", "1", "0"):
-        raise ValueError(f"launch argument overwrite:={text!r} must be true or false")
-    return value in ("true", "1")
-
-
 def _nodes(context):
-    scenario = LaunchConfiguration("scenario").perform(context)
-    if not os.path.exists(scenario):
-        name = scenario if scenario.endswith(".yaml") else scenario + ".yaml"
-        scenario = os.path.join(get_package_share_directory(PACKAGE), "config", name)
-    output = LaunchConfiguration("output").perform(context)
-    overwrite = _flag(LaunchConfiguration("overwrite").perform(context))
-    rate = float(LaunchConfiguration("rate_hz").perform(context))
+    from delay_vicsek_ros.nodes.demo import launch_settings
+    from delay_vicsek_ros.nodes.runtime import launcher_env
+
+    scenario, only = launch_settings(
+        *(LaunchConfiguration(k).perform(context)
+          for k in ("scenario", "output", "overwrite", "rate_hz")))
     namespace = LaunchConfiguration("namespace").perform(context)
-    only = {
-        "simulator": {"consumers": "analyzer,recorder", "wait_for_script": True,
-                      "exit_on_finish": True, "rate_hz": rate, "progress_period": 1.0},
-        "leader_controller": {},
-        "analyzer": {"wait_for_subscribers": 1},
-        "recorder": {"output": output, "overwrite": overwrite},
-    }
+    env = launcher_env({})                  # this process is the nodes' parent
     return [Node(package=PACKAGE, executable=name, name=name, namespace=namespace,
                  output="screen", parameters=[scenario, extra] if extra else [scenario],
-                 on_exit=Shutdown(reason=f"{name} exited"))
-            for name, extra in (("recorder", only["recorder"]),
-                                ("analyzer", only["analyzer"]),
-                                ("leader_controller", only["leader_controller"]),
-                                ("simulator", only["simulator"]))]
+                 additional_env=env, on_exit=Shutdown(reason=f"{name} exited"))
+            for name, extra in only.items()]
 
 
 def generate_launch_description():

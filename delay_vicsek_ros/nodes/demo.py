@@ -23,7 +23,7 @@ import subprocess
 import sys
 import time
 
-__all__ = ["register", "cmd_demo", "NODES", "analyse_bag"]
+__all__ = ["register", "cmd_demo", "NODES", "analyse_bag", "node_parameters", "launch_settings"]
 
 NODES = ("recorder", "analyzer", "leader_controller", "simulator")   # start order
 _PROGRESS = re.compile(r"progress step=(\d+)/(\d+)")
@@ -65,6 +65,53 @@ def _params(args):
     return load_config(args.config, _overrides(args))
 
 
+def node_parameters(output: str, overwrite: bool, rate_hz: float,
+                    progress_period: float = 0.5) -> dict:
+    """The node-only settings of the demo, {node name: {parameter: value}} in start order: what
+    ``delay-vicsek demo`` writes to ``nodes.yaml`` and launch/demo.launch.py passes its nodes."""
+    return {
+        "recorder": {"output": output, "overwrite": bool(overwrite)},
+        "analyzer": {"wait_for_subscribers": 1},
+        "leader_controller": {},
+        "simulator": {"consumers": "analyzer,recorder", "wait_for_script": True,
+                      "exit_on_finish": True, "rate_hz": float(rate_hz),
+                      "progress_period": float(progress_period)},
+    }
+
+
+def launch_settings(scenario: str, output: str, overwrite: str, rate_hz: str,
+                    progress_period: float = 1.0) -> tuple[str, dict]:
+    """The arguments of launch/demo.launch.py (as the launch strings), checked as the CLI checks
+    them: ``(params file, node_parameters(...))``.
+
+    ``scenario`` is a params file or a packaged scenario name, found and validated by the CLI's
+    own ``params.load_config`` (unknown keys, ranges); ``overwrite`` is true/false (or 1/0),
+    ``rate_hz`` a number >= 0. Anything else raises ParameterError, one line that names the
+    argument and what is valid (for ``scenario``: the packaged scenarios).
+    """
+    import math
+
+    from ..params import ParameterError, config_path, load_config
+
+    try:
+        path = config_path(scenario)
+        load_config(path)
+    except ParameterError as exc:
+        raise ParameterError(f"launch argument scenario:={scenario}: {exc}") from None
+    flag = overwrite.strip().lower()
+    if flag not in ("true", "false", "1", "0"):
+        raise ParameterError(f"launch argument overwrite:={overwrite} must be true or false")
+    try:
+        rate = float(rate_hz)
+    except ValueError:
+        rate = math.nan
+    if not rate >= 0 or math.isinf(rate):
+        raise ParameterError(f"launch argument rate_hz:={rate_hz} must be a number >= 0 (frames "
+                             "per second; 0 = as fast as possible)")
+    return (os.path.abspath(path),
+            node_parameters(output, flag in ("true", "1"), rate, progress_period))
+
+
 def _write_params_files(params, out: str, logdir: str, force: bool, rate: float) -> tuple:
     """The scenario as a ``/**`` params file (every node loads it) and the node-only settings."""
     import yaml
@@ -73,13 +120,8 @@ def _write_params_files(params, out: str, logdir: str, force: bool, rate: float)
     nodes = os.path.join(logdir, "nodes.yaml")
     with open(scenario, "w", encoding="utf-8") as fh:
         yaml.safe_dump({"/**": {"ros__parameters": params.to_dict()}}, fh, sort_keys=False)
-    node_params = {
-        "/simulator": {"ros__parameters": {
-            "consumers": "analyzer,recorder", "wait_for_script": True, "exit_on_finish": True,
-            "rate_hz": float(rate), "progress_period": 0.5}},
-        "/analyzer": {"ros__parameters": {"wait_for_subscribers": 1}},
-        "/recorder": {"ros__parameters": {"output": out, "overwrite": bool(force)}},
-    }
+    node_params = {f"/{name}": {"ros__parameters": values}
+                   for name, values in node_parameters(out, force, rate).items() if values}
     with open(nodes, "w", encoding="utf-8") as fh:
         yaml.safe_dump(node_params, fh, sort_keys=False)
     return scenario, nodes
@@ -101,12 +143,15 @@ def default_domain_id(environ=None) -> int:
 
 
 class _Node:
-    def __init__(self, name: str, argv: list[str], env: dict, logdir: str):
+    """One node process, started with the stop signals blocked (:func:`runtime.stop_signals_held`
+    in :func:`cmd_demo`) in the process group ``group`` (0: a new one, led by this node)."""
+
+    def __init__(self, name: str, argv: list[str], env: dict, logdir: str, group: int):
         self.name = name
         self.log_path = os.path.join(logdir, f"{name}.log")
         self._log = open(self.log_path, "wb")
         self.proc = subprocess.Popen(argv, env=env, stdout=self._log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL)
+                                     stdin=subprocess.DEVNULL, process_group=group)
 
     def poll(self):
         return self.proc.poll()
@@ -114,12 +159,6 @@ class _Node:
     def interrupt(self) -> None:
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)
-
-    def wait(self, timeout: float) -> int | None:
-        try:
-            return self.proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            return None
 
     def kill(self) -> None:
         if self.proc.poll() is None:
@@ -137,20 +176,79 @@ class _Node:
             return ""
 
 
-def _stop(nodes: dict, names, timeout: float) -> dict:
+class _Stopped(KeyboardInterrupt):
+    """A stop signal (SIGINT, SIGTERM, SIGHUP) to the demo; ``signum`` says which (the CLI
+    exits with 128 + signum)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+class _Signals:
+    """The demo's stop signals (main thread; a signal that is ignored, e.g. SIGINT of a
+    background job or SIGHUP under ``nohup``, stays ignored).
+
+    Until :meth:`teardown` the first signal raises :class:`_Stopped`; from then on (the nodes
+    are being stopped) a signal only sets ``hurry``: the nodes still running are killed at once
+    instead of being waited for. So a signal never cuts the teardown short and leaves a node
+    behind.
+    """
+
+    def __init__(self) -> None:
+        self.signum = 0
+        self.hurry = False
+        self._raising = True
+        self._saved: dict = {}
+
+    def _handler(self, signum, frame) -> None:  # noqa: ARG002
+        self.signum = self.signum or signum
+        if self._raising:
+            self._raising = False
+            raise _Stopped(signum)
+        self.hurry = True
+
+    def teardown(self) -> None:
+        self._raising = False
+
+    def __enter__(self) -> "_Signals":
+        from .runtime import STOP_SIGNALS
+
+        for signum in STOP_SIGNALS:
+            if signal.getsignal(signum) != signal.SIG_IGN:
+                self._saved[signum] = signal.signal(signum, self._handler)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for signum, previous in self._saved.items():
+            signal.signal(signum, previous if previous is not None else signal.SIG_DFL)
+
+
+def _stop(nodes: dict, names, timeout: float, signals: _Signals) -> dict:
+    """SIGINT to the nodes ``names``, then their exit statuses (None: still running after
+    ``timeout`` s, or a second signal came)."""
+    names = [n for n in names if n in nodes]
     for n in names:
         nodes[n].interrupt()
-    codes = {}
     t_end = time.monotonic() + timeout
-    for n in names:
-        codes[n] = nodes[n].wait(max(0.1, t_end - time.monotonic()))
-    return codes
+    while (time.monotonic() < t_end and not signals.hurry
+           and any(nodes[n].poll() is None for n in names)):
+        time.sleep(0.05)
+    return {n: nodes[n].poll() for n in names}
+
+
+def _say(text: str, file=None) -> None:
+    """Print, unless the terminal is gone (after a SIGHUP)."""
+    try:
+        print(text, file=file or sys.stdout, flush=True)
+    except OSError:
+        pass
 
 
 # --------------------------------------------------------------------------- the run
 def cmd_demo(args) -> int:
     from ..cli import UserError
-    from .runtime import ros_env
+    from .runtime import launcher_env, ros_env, stop_signals_held
 
     params = _params(args)
     if args.rate < 0:
@@ -168,7 +266,7 @@ def cmd_demo(args) -> int:
     os.makedirs(logdir, exist_ok=True)
     os.makedirs(os.path.dirname(out), exist_ok=True)
     scenario, node_file = _write_params_files(params, out, logdir, args.force, args.rate)
-    env = ros_env(domain)
+    env = launcher_env(ros_env(domain))
     print(f"demo: scenario {args.config}: N={params.n_particles} tau={params.delay} "
           f"eta={params.noise:g} v0={params.speed:g} rule={params.leader_rule} "
           f"phi={params.turn_angle:g} N_L={params.n_leaders} t_I={params.leader_start} "
@@ -179,67 +277,65 @@ def cmd_demo(args) -> int:
     nodes: dict[str, _Node] = {}
     bar = None
     t0 = time.monotonic()
-    interrupted = False
+    wall = 0.0
+    signals = _Signals()
     try:
-        for name in NODES:
-            argv = [sys.executable, "-m", f"delay_vicsek_ros.nodes.{name}", "--ros-args",
-                    "--params-file", scenario, "--params-file", node_file]
-            nodes[name] = _Node(name, argv, env, logdir)
-        if not args.quiet:
-            from tqdm import tqdm
-            bar = tqdm(total=params.steps, desc="simulating (nodes)", unit="step",
-                       file=sys.stderr, mininterval=0.5, dynamic_ncols=True, leave=False)
-        sim_log = open(nodes["simulator"].log_path, encoding="utf-8", errors="replace")
-        shown = 0
-        try:
-            while True:
-                for name, node in nodes.items():
-                    rc = node.poll()
-                    if rc is None or (name == "simulator" and rc == 0):
-                        continue
-                    raise _NodeDied(name, rc, node)
-                for line in sim_log.readlines():
-                    m = _PROGRESS.search(line)
-                    if m and bar is not None:
-                        step = int(m.group(1))
-                        bar.update(max(0, step - shown))
-                        shown = max(shown, step)
-                if nodes["simulator"].poll() == 0:
-                    break
-                if time.monotonic() - t0 > args.timeout:
-                    raise _NodeDied("simulator", None, nodes["simulator"],
-                                    f"did not finish within --timeout {args.timeout:g} s")
-                time.sleep(0.2)
-        finally:
-            sim_log.close()
-        if bar is not None:
-            bar.update(params.steps - shown)
+        with signals:
+            try:
+                # the nodes start with the stop signals blocked (a signal for the demo in the
+                # meantime comes after the loop, with every node in `nodes`); they form one
+                # process group of their own, so a Ctrl-C at the terminal reaches the demo
+                # only, which stops them in order
+                with stop_signals_held():
+                    group = 0
+                    for name in NODES:
+                        argv = [sys.executable, "-m", f"delay_vicsek_ros.nodes.{name}",
+                                "--ros-args", "--params-file", scenario, "--params-file",
+                                node_file]
+                        nodes[name] = _Node(name, argv, env, logdir, group)
+                        group = group or nodes[name].proc.pid
+                if not args.quiet:
+                    from tqdm import tqdm
+                    bar = tqdm(total=params.steps, desc="simulating (nodes)", unit="step",
+                               file=sys.stderr, mininterval=0.5, dynamic_ncols=True,
+                               leave=False)
+                _follow(nodes, bar, params.steps, t0, args.timeout)
+                wall = time.monotonic() - t0
+                signals.teardown()
+                codes = _stop(nodes, ("leader_controller", "analyzer"), 15.0, signals)
+                codes.update(_stop(nodes, ("recorder",), 20.0, signals))
+                bad = {n: c for n, c in codes.items() if c != 0}
+                if bad:
+                    name = next(iter(bad))
+                    raise _NodeDied(name, bad[name], nodes[name], "did not stop cleanly on SIGINT")
+            except _Stopped:
+                signals.teardown()
+                wall = time.monotonic() - t0
+                _stop(nodes, [n for n in NODES if n != "recorder"], 10.0, signals)
+                _stop(nodes, ["recorder"], 15.0, signals)
+            except _NodeDied as exc:
+                signals.teardown()
+                _stop(nodes, list(reversed(NODES)), 10.0, signals)
+                _say(f"delay-vicsek: error: {exc}", sys.stderr)
+                return 1
+            finally:
+                signals.teardown()
+                if bar is not None:
+                    bar.close()
+                for node in nodes.values():
+                    node.kill()
+                    node.close()
+    except _Stopped:            # (the signal came while a failed node was reported)
         wall = time.monotonic() - t0
-        codes = _stop(nodes, ("leader_controller", "analyzer"), 15.0)
-        codes.update(_stop(nodes, ("recorder",), 20.0))
-        bad = {n: c for n, c in codes.items() if c != 0}
-        if bad:
-            raise _NodeDied(next(iter(bad)), bad[next(iter(bad))], nodes[next(iter(bad))],
-                            "did not stop cleanly on SIGINT")
-    except KeyboardInterrupt:
-        interrupted = True
-        wall = time.monotonic() - t0
-        _stop(nodes, [n for n in NODES if n != "recorder" and n in nodes], 10.0)
-        if "recorder" in nodes:
-            _stop(nodes, ["recorder"], 15.0)
-    except _NodeDied as exc:
-        _stop(nodes, [n for n in reversed(NODES) if n in nodes], 10.0)
-        print(f"delay-vicsek: error: {exc}", file=sys.stderr)
-        return 1
-    finally:
-        if bar is not None:
-            bar.close()
-        for node in nodes.values():
-            node.kill()
-            node.close()
 
-    if interrupted:
-        print("demo: interrupted; analysing what was recorded", file=sys.stderr)
+    if signals.signum and signals.signum != signal.SIGINT:
+        name = signal.Signals(signals.signum).name
+        _say(f"demo: stopped by {name}; the nodes are stopped"
+             + (f", bag: {out}" if os.path.exists(out) else ", no bag was recorded"),
+             sys.stderr)
+        return 128 + signals.signum
+    if signals.signum:
+        _say("demo: interrupted; analysing what was recorded", sys.stderr)
     print(f"demo: nodes done in {wall:.1f} s; bag: {out}")
     try:
         result = analyse_bag(out, params)
@@ -247,15 +343,45 @@ def cmd_demo(args) -> int:
         import msg_tools
         if isinstance(exc, (msg_tools.BagError, msg_tools.MsgError, ValueError)):
             print(f"delay-vicsek: error: cannot analyse the bag {out}: {exc}", file=sys.stderr)
-            return 1
+            return 130 if signals.signum else 1
         raise
     print_analysis(result, params)
     if not args.no_plot:
         png = args.plot or out.rstrip(os.sep) + ".png"
         print(f"plot: {plot_analysis(result, params, png)}")
-    if interrupted:
+    if signals.signum:
         return 130
     return 0 if result["missing_frames"] == 0 else 1
+
+
+def _follow(nodes: dict, bar, steps: int, t0: float, timeout: float) -> None:
+    """Until the simulator has finished: the progress bar from its log; _NodeDied when a node
+    exits early or the run takes longer than ``timeout`` s."""
+    sim_log = open(nodes["simulator"].log_path, encoding="utf-8", errors="replace")
+    shown = 0
+    try:
+        while True:
+            for name, node in nodes.items():
+                rc = node.poll()
+                if rc is None or (name == "simulator" and rc == 0):
+                    continue
+                raise _NodeDied(name, rc, node)
+            for line in sim_log.readlines():
+                m = _PROGRESS.search(line)
+                if m and bar is not None:
+                    step = int(m.group(1))
+                    bar.update(max(0, step - shown))
+                    shown = max(shown, step)
+            if nodes["simulator"].poll() == 0:
+                break
+            if time.monotonic() - t0 > timeout:
+                raise _NodeDied("simulator", None, nodes["simulator"],
+                                f"did not finish within --timeout {timeout:g} s")
+            time.sleep(0.2)
+    finally:
+        sim_log.close()
+    if bar is not None:
+        bar.update(steps - shown)
 
 
 class _NodeDied(Exception):

@@ -1,7 +1,9 @@
-"""How a node process runs: the environment (loopback-only discovery), the executor and the
-Jazzy ``main`` of every node. No rclpy at import (``delay-vicsek demo`` uses :func:`ros_env`)."""
+"""How a node process runs: the environment (loopback-only discovery), the executor, the stop
+signals, the watch on the launcher, and the Jazzy ``main`` of every node. No rclpy at import
+(``delay-vicsek demo`` uses :func:`ros_env` and :func:`stop_signals_held`)."""
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import sys
@@ -12,9 +14,16 @@ from ..params import ParameterError
 from .interface import NodeError
 
 __all__ = ["ros_env", "ensure_localhost_default", "make_executor", "request_exit", "run_node",
-           "check_ros_args", "DISCOVERY"]
+           "check_ros_args", "launcher_env", "stop_signals_held", "watched_parent", "LauncherGone",
+           "DISCOVERY", "LAUNCHER_PID", "STOP_SIGNALS"]
 
 DISCOVERY = "ROS_AUTOMATIC_DISCOVERY_RANGE"
+#: the environment variable by which a launcher names itself to its nodes (see watched_parent)
+LAUNCHER_PID = "DELAY_VICSEK_LAUNCHER_PID"
+#: the signals that stop a node cleanly (SIGHUP only where it is not ignored, as under nohup)
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+#: how often a node looks at its parent (the idle timer's period), seconds
+WATCH_PERIOD = 0.2
 
 
 # ------------------------------------------------------------------------------ environment
@@ -40,6 +49,88 @@ def ensure_localhost_default(environ: dict | None = None) -> None:
     env = os.environ if environ is None else environ
     if not env.get(DISCOVERY, "").strip():
         env[DISCOVERY] = "LOCALHOST"
+
+
+def launcher_env(env: dict, pid: int | None = None) -> dict:
+    """``env`` with the launcher's pid (default: this process) named for the nodes it starts."""
+    env = dict(env)
+    env[LAUNCHER_PID] = str(os.getpid() if pid is None else pid)
+    return env
+
+
+# ----------------------------------------------------------------------- signals and parents
+@contextlib.contextmanager
+def stop_signals_held():
+    """Block :data:`STOP_SIGNALS` in the calling thread for the block (a no-op where the platform
+    has no ``pthread_sigmask``).
+
+    A process started inside inherits the blocked mask through ``exec``: a stop signal sent to a
+    node while Python is still importing stays pending instead of raising ``KeyboardInterrupt``
+    in an import (a traceback in the node's log) or killing it before it can close anything.
+    :func:`run_node` unblocks them once its own handlers are in, and the pending signal then
+    stops the node cleanly. A signal for this process itself that comes inside the block is
+    delivered when it ends.
+    """
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def _gone(pid: int) -> bool:
+    """True if no process ``pid`` runs (a zombie, dead but not yet reaped, counts as gone)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:
+        return False
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as fh:
+            return fh.read().rpartition(")")[2].split()[0] == "Z"
+    except (OSError, IndexError):
+        return False
+
+
+class LauncherGone(NodeError):
+    """The launcher named by :data:`LAUNCHER_PID` exited before the node started."""
+
+
+def watched_parent(environ: Mapping[str, str] | None = None) -> int | None:
+    """The parent pid whose change ends this node (:func:`run_node` compares ``os.getppid()``
+    with it every :data:`WATCH_PERIOD` s), or None for no watch.
+
+    * ``DELAY_VICSEK_LAUNCHER_PID`` unset or empty: the parent the node has now (none if that is
+      already pid 1).
+    * set to a pid (``delay-vicsek demo`` and launch/demo.launch.py set their own): that
+      launcher. If it is not the parent any more, the node was orphaned while it started:
+      :class:`LauncherGone`. If it still runs but is not the parent (a launch prefix in
+      between), the parent is watched.
+    * ``0``: no watch — a node that should outlive the process that started it (``nohup``,
+      a detached service).
+    """
+    env = os.environ if environ is None else environ
+    text = env.get(LAUNCHER_PID, "").strip()
+    parent = os.getppid()
+    if not text:
+        return parent if parent != 1 else None
+    try:
+        pid = int(text)
+    except ValueError:
+        pid = -1
+    if pid < 0:
+        raise NodeError(f"{LAUNCHER_PID}={text!r} must be a process id (0: do not watch)")
+    if pid == 0:
+        return None
+    if parent == pid:
+        return pid
+    if parent == 1 or _gone(pid):
+        raise LauncherGone(f"the launcher (pid {pid}) exited before this node started")
+    return parent
 
 
 # -------------------------------------------------------------------------------- main loop
@@ -81,40 +172,66 @@ def check_ros_args(args: list[str]) -> None:
 def run_node(factory, args: list[str] | None = None) -> int:
     """The Jazzy main of every node: init, build, spin, clean up.
 
-    SIGINT and SIGTERM end the spin between callbacks (never inside one): rclpy's own signal
-    handlers are not installed (they would shut the context down at once), ours completes a
-    future the executor spins on. The node then finishes its work in ``shutdown(executor)``
-    (the recorder drains and closes its bag, the analyzer waits until its last outputs are
-    acknowledged) before ``destroy_node`` and ``rclpy.try_shutdown``. A node calls
-    :func:`request_exit` to end by itself. Returns the exit status: 0, 2 for bad parameters
-    or arguments, or the node's ``exit_status``.
+    SIGINT, SIGTERM and SIGHUP (unless SIGHUP is ignored, as under ``nohup``) end the spin
+    between callbacks (never inside one): rclpy's own signal handlers are not installed (they
+    would shut the context down at once), ours completes a future the executor spins on. The
+    handlers go in first, before rcl and the node are built; a stop signal that came earlier
+    (held by :func:`stop_signals_held` in the launcher) is taken then, and the node exits before
+    it is built. The node also stops when its parent exits (:func:`watched_parent`, checked by
+    the idle timer): a node never outlives its launcher. The node then finishes its work in
+    ``shutdown(executor)`` (the recorder drains and closes its bag, the analyzer waits until its
+    last outputs are acknowledged) before ``destroy_node`` and ``rclpy.try_shutdown``. A node
+    calls :func:`request_exit` to end by itself. Returns the exit status: 0, 1 if the launcher
+    was gone before the node started, 2 for bad parameters or arguments, or the node's
+    ``exit_status``.
     """
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.signals import SignalHandlerOptions
     from rclpy.task import Future
 
-    args = list(sys.argv if args is None else args)
-    ensure_localhost_default()
-    try:
-        check_ros_args(args)
-    except NodeError as exc:
-        print(f"error: {exc}", file=sys.stderr, flush=True)
-        return 2
     stop = Future()
 
     def on_signal(signum, frame):   # noqa: ARG001 - runs between callbacks, in the main thread
         if not stop.done():
             stop.set_result(signal.Signals(signum).name)
 
+    saved = {}
+    for signum in STOP_SIGNALS:
+        if signum == signal.SIGHUP and signal.getsignal(signum) == signal.SIG_IGN:
+            continue
+        saved[signum] = signal.signal(signum, on_signal)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+    try:
+        return _run(factory, args, stop)
+    finally:
+        for signum, previous in saved.items():
+            signal.signal(signum, previous)
+
+
+def _run(factory, args, stop) -> int:
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
+
+    args = list(sys.argv if args is None else args)
+    ensure_localhost_default()
+    try:
+        check_ros_args(args)
+        parent = watched_parent()
+    except LauncherGone as exc:
+        print(f"error: {exc}", file=sys.stderr, flush=True)
+        return 1
+    except NodeError as exc:
+        print(f"error: {exc}", file=sys.stderr, flush=True)
+        return 2
+    if stop.done():
+        print(f"stopped by {stop.result()} before the node started", file=sys.stderr, flush=True)
+        return 0
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:   # noqa: BLE001 - rcl's argument errors: one line, not a traceback
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         print(f"error: ROS arguments rejected: {first}", file=sys.stderr, flush=True)
         return 2
-    old_int = signal.signal(signal.SIGINT, on_signal)
-    old_term = signal.signal(signal.SIGTERM, on_signal)
     node = None
     status = 0
     try:
@@ -125,10 +242,16 @@ def run_node(factory, args: list[str] | None = None) -> int:
             print(f"error: {exc}", file=sys.stderr, flush=True)
             return 2
         node.stop_future = stop
-        # a Python signal handler only runs when the main thread executes Python code: this
-        # idle timer gives it the chance while the C++ executor waits (steady: it must run
-        # whatever ROS time does)
-        node.create_timer(0.2, lambda: None, clock=node.steady_clock)
+
+        def idle():
+            # a Python signal handler only runs when the main thread executes Python code: this
+            # timer gives it the chance while the C++ executor waits; it also watches the parent
+            if parent is not None and not stop.done() and os.getppid() != parent:
+                node.get_logger().warning(f"parent process {parent} exited: shutting down")
+                stop.set_result("parent exited")
+
+        # (steady: it must run whatever ROS time does)
+        node.create_timer(WATCH_PERIOD, idle, clock=node.steady_clock)
         executor.add_node(node)
         # (a timeout is needed: the Jazzy EventsExecutor's spin_until_future_complete without
         # one never runs the node's timers)
@@ -140,8 +263,6 @@ def run_node(factory, args: list[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        signal.signal(signal.SIGINT, old_int)
-        signal.signal(signal.SIGTERM, old_term)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
