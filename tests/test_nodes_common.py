@@ -149,3 +149,33 @@ def test_demo_analysis_of_a_batch_bag(tmp_path):
     assert np.all((r["phi"] > 0) & (r["phi"] <= 1))
     png = plot_analysis(r, p, str(tmp_path / "x.png"))
     assert (tmp_path / "x.png").stat().st_size > 10_000 and png.endswith("x.png")
+
+
+def test_demo_plot_labels_t_i_and_holds_every_curve():
+    """runs/demo.png: the t_I line is in the legends, and the κ axis holds the whole running
+    ⟨κ⟩ (whose first frames after t_I are one frame's noise, ~10x the mean)."""
+    from delay_vicsek_ros.nodes.demo import analysis_figure
+
+    p = make_params(n_particles=1000, leader_rule="bias", n_leaders=50, turn_angle=0.1,
+                    leader_start=1000, steps=4000)
+    steps = np.arange(p.steps + 1)
+    rng = np.random.default_rng(0)
+    kappa = rng.normal(0.0, 0.005, p.steps) + np.where(steps[1:] >= 1000, 0.0015, 0.0)
+    kappa[steps[1:] == 1000] = 0.0166                # the first frame after t_I
+    r = {"steps": steps, "phi": np.ones(p.steps + 1), "kappa": kappa, "sigma": 0.005,
+         "alpha_mean_field": 1 / (1 + 2 * 999 / 1000)}
+    fig = analysis_figure(r, p)
+    ax, bx = fig.axes
+    for a in (ax, bx):
+        labels = [t.get_text() for t in a.get_legend().get_texts()]
+        assert "$t_I$ = 1000: leaders start" in labels
+    lo, hi = bx.get_ylim()
+    running = [line for line in bx.get_lines() if "running" in line.get_label()]
+    assert len(running) == 1
+    for line in bx.get_lines():
+        if len(set(line.get_xdata())) == 1:
+            continue                                # the t_I line (y in axes units)
+        y = np.asarray(line.get_ydata(), dtype=float)
+        assert lo <= y.min() and y.max() <= hi, line.get_label()
+    x = running[0].get_xdata()
+    assert x[0] < 1200 and x[-1] == 4000            # from t_I on (after one window), to the end

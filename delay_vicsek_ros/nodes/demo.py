@@ -503,6 +503,18 @@ def print_analysis(r: dict, params) -> None:
 
 
 def plot_analysis(r: dict, params, path: str) -> str:
+    """The analysis of :func:`analyse_bag` as a PNG at ``path`` (:func:`analysis_figure`)."""
+    fig = analysis_figure(r, params)
+    path = os.fspath(path)
+    if os.path.dirname(path):
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+    fig.savefig(path, format="png")
+    return path
+
+
+def analysis_figure(r: dict, params):
+    """Φ(t) (left) and κ(t) (right: its moving average, the running ⟨κ⟩ after t_I, the
+    mean-field level), t_I marked and labelled in both, the κ axis holding every curve."""
     import numpy as np
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -522,27 +534,31 @@ def plot_analysis(r: dict, params, path: str) -> str:
         smooth = np.convolve(kappa, np.ones(w) / w, mode="valid")
         bx.plot(ks[w - 1:], smooth, lw=0.8, color="C0",
                 label=rf"$\kappa(t)$, {w}-step moving average")
+        shown = [smooth, [0.0]]
         keep = ks >= t_i
-        if keep.sum() >= 1:
-            run = np.cumsum(kappa[keep]) / np.arange(1, keep.sum() + 1)
-            bx.plot(ks[keep], run, lw=1.8, color="C1", label=r"running $\langle\kappa\rangle$")
+        if keep.sum() >= w:
+            # the running mean over its first frames is the noise of one frame (tens of times
+            # the mean): drawn, like the moving average, once it averages w frames
+            run = (np.cumsum(kappa[keep]) / np.arange(1, keep.sum() + 1))[w - 1:]
+            bx.plot(ks[keep][w - 1:], run, lw=1.8, color="C1",
+                    label=rf"running $\langle\kappa\rangle$ since $t_I$ (from {w} frames)")
+            shown.append(run)
         if r["sigma"]:
-            bx.axhline(r["alpha_mean_field"] * r["sigma"], color="C3", ls="--", lw=1,
+            level = r["alpha_mean_field"] * r["sigma"]
+            bx.axhline(level, color="C3", ls="--", lw=1,
                        label=r"mean field $\sigma/(1+\tau(N-1)/N)$")
+            shown.append([level])
         bx.axhline(0.0, color="k", lw=0.5)
-        if smooth.size:
-            lo, hi = np.percentile(smooth, [0.5, 99.5])
-            pad = 0.15 * (hi - lo) or 1e-6
-            bx.set_ylim(min(lo, 0.0) - pad, max(hi, r["alpha_mean_field"] * r["sigma"]) + pad)
-    for a in (ax, bx):
-        if 0 < t_i <= params.steps:
-            a.axvline(t_i, color="k", ls=":", lw=0.8)
+        lo = min(float(np.min(v)) for v in shown)
+        hi = max(float(np.max(v)) for v in shown)
+        pad = 0.08 * (hi - lo) or 1e-6
+        bx.set_ylim(lo - pad, hi + pad)          # every curve whole, nothing clipped
+    if 0 < t_i <= params.steps:
+        for a in (ax, bx):
+            a.axvline(t_i, color="k", ls=":", lw=0.8, label=rf"$t_I$ = {t_i}: leaders start")
+        ax.legend(fontsize="small", loc="best")
     bx.set_xlabel("t [steps]")
     bx.set_ylabel(r"$\kappa(t)$")
     bx.set_title(r"curvature; bias from $t_I$" if r["sigma"] else "curvature")
-    bx.legend(fontsize="small", loc="lower right")
-    path = os.fspath(path)
-    if os.path.dirname(path):
-        os.makedirs(os.path.dirname(path), exist_ok=True)
-    fig.savefig(path, format="png")
-    return path
+    bx.legend(fontsize="small", loc="best")
+    return fig
