@@ -12,6 +12,13 @@ both, and the demo checks that the bag holds every step. Node logs go to ``OUT.l
 domain is ``--domain-id``, else an exported ``ROS_DOMAIN_ID``, else one derived from the process
 id. The bag's report comes from ``analysis.stream.StreamAnalysis``, the analyzer's own class.
 
+The demo owns its nodes: they form a process group of their own (a terminal's Ctrl-C reaches the
+demo only), start with the stop signals blocked until their handlers are in
+(``runtime.stop_signals_held``), and are told the demo's pid (``runtime.launcher_env``): they
+exit when it is gone. SIGINT, SIGTERM and SIGHUP to the demo stop every node (the recorder last)
+before it exits with 128 + the signal; after SIGINT it analyses what was recorded. The launch
+file checks its arguments with :func:`launch_settings` and passes :func:`node_parameters`.
+
 This module imports no rclpy: the CLI loads it to register the sub-command.
 """
 from __future__ import annotations
