@@ -157,8 +157,12 @@ class _Node:
         self.name = name
         self.log_path = os.path.join(logdir, f"{name}.log")
         self._log = open(self.log_path, "wb")
+        if sys.version_info >= (3, 11):
+            grouping = {"process_group": group}
+        else:                                       # (Python 3.10: no process_group)
+            grouping = {"preexec_fn": lambda: os.setpgid(0, group)}
         self.proc = subprocess.Popen(argv, env=env, stdout=self._log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL, process_group=group)
+                                     stdin=subprocess.DEVNULL, **grouping)
 
     def poll(self):
         return self.proc.poll()
@@ -312,7 +316,7 @@ def cmd_demo(args) -> int:
                 codes = _stop(nodes, ("leader_controller", "analyzer"), 15.0, signals)
                 codes.update(_stop(nodes, ("recorder",), 20.0, signals))
                 bad = {n: c for n, c in codes.items() if c != 0}
-                if bad:
+                if bad and not signals.signum:      # (a signal now: killed, not failed)
                     name = next(iter(bad))
                     raise _NodeDied(name, bad[name], nodes[name], "did not stop cleanly on SIGINT")
             except _Stopped:
