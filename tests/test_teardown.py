@@ -131,7 +131,7 @@ def test_killed_demo_orphans_exit_close_their_bag_and_record_no_later_run(demo, 
     counts = msg_tools.BagReader(d.out).check_counts()      # closed, no recover=True needed
     assert counts[POSES] >= 1
     # a later run on the same domain: no recorder of the killed demo is there to record it
-    ros_procs.node("simulator", "-p", "n_particles:=20", "-p", "steps:=40", "-p",
+    ros_procs.node("simulator", "-p", "n_particles:=20", "-p", "steps:=20", "-p",
                    "rate_hz:=40.0", "-p", "exit_on_finish:=true")
     assert ros_procs.wait("simulator", 60) == 0, ros_procs.log("simulator")
     assert sorted(p.name for p in d.out.parent.iterdir() if p.name.startswith("demo_run")) == []

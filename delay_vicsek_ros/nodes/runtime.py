@@ -204,7 +204,7 @@ def run_node(factory, args: list[str] | None = None) -> int:
         return _run(factory, args, stop)
     finally:
         for signum, previous in saved.items():
-            signal.signal(signum, previous)
+            signal.signal(signum, previous if previous is not None else signal.SIG_DFL)
 
 
 def _run(factory, args, stop) -> int:
