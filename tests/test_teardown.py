@@ -174,7 +174,8 @@ def test_a_process_started_with_the_stop_signals_held_inherits_them_blocked():
         blocked = int(status.split("SigBlk:")[1].split()[0], 16)
         for signum in RT.STOP_SIGNALS:
             assert blocked >> (signum - 1) & 1, signal.Signals(signum).name
-        assert not signal.pthread_sigmask(signal.SIG_BLOCK, [])   # this thread: unblocked
+        here = signal.pthread_sigmask(signal.SIG_BLOCK, [])
+        assert not set(RT.STOP_SIGNALS) & here                    # this thread: as it was
     finally:
         child.kill()
         child.wait()
