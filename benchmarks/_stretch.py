@@ -1,8 +1,8 @@
-"""A stretch of steps timed the same way at every size (``bench_large.py``,
-``bench_large_vs_previous.py``): the cost of a step depends on how far the flock has clustered
-since its start, so every size is timed over the same steps, and a small flock's stretch is
-stepped several times, each from a fork of the flock at its start (it uses only
-``Simulation.fork`` and ``advance``: it also times the trees of earlier revisions)."""
+"""A stretch of steps timed the same way at every size (``bench_large.py``): the cost of a step
+depends on how far the flock has clustered since its start, so every size is timed over the same
+steps, and a small flock's stretch is stepped several times, each from a fork of the flock at its start (it uses only
+``Simulation.fork`` and ``advance``, so ``compare.py`` also times the trees of other revisions
+with it)."""
 from __future__ import annotations
 
 import time

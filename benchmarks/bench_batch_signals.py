@@ -1,29 +1,26 @@
-"""Cost of interrupt-safe batch runs: `batch.record_run` of this tree against a git revision.
+"""Batch runs to bags: wall time of ``batch.record_run`` per case, this tree.
 
-This tree holds SIGINT/SIGTERM during every bag write (``msg_tools.signals``: four
-``signal.signal`` calls per write) and computes the frames in a worker thread (the kernel
-releases the GIL, so Ctrl-C stops even one long kernel call). Both cost a little per frame; this
-measures how much, as the ratio of wall times in alternating rounds against REV's code (exported
-with ``git archive`` into a temporary directory; each round is a fresh process per tree that runs
-the case once to warm up and then times it, best of three). Writes benchmarks/results/batch_signals.json with
-the machine's load average.
+A batch run holds SIGINT/SIGTERM during every bag write (``msg_tools.signals``: four
+``signal.signal`` calls per write) and computes the frames in a worker thread where a frame is
+large (the kernel releases the GIL, so Ctrl-C stops even one long kernel call); both cost a little
+per frame, which shows most with many small frames. Each case is run once to warm up (compiles),
+then ``--rounds`` times, the cases alternating; prints the best and median seconds and µs per
+frame and writes benchmarks/results/batch_signals.json with the machine.
 
-    python benchmarks/bench_batch_signals.py [--rev 4626fe0] [--rounds 5]
+    python benchmarks/bench_batch_signals.py [--rounds 5]
+
+Against a git revision: ``python benchmarks/compare.py --rev REV bench_batch_signals.py``.
 """
 from __future__ import annotations
 
 import argparse
-import json
+import itertools
 import os
 import statistics
-import subprocess
-import sys
 import tempfile
+import time
 
-from _record import load_average, write_results
-
-HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
+from _record import write_results
 
 #: (name, overrides): many small frames (the per-write cost shows most) to few large ones
 CASES = [
@@ -37,67 +34,38 @@ CASES = [
                             "init": "uniform", "noise": 0.1}),
 ]
 
-CHILD = r"""
-import json, sys, tempfile, time, os
-from delay_vicsek_ros import load_config
-from delay_vicsek_ros.batch import record_run
-p = load_config("noise_decay", json.loads(sys.argv[1]))
-with tempfile.TemporaryDirectory() as tmp:
-    record_run(p, os.path.join(tmp, "warm"))
-    best = float("inf")
-    for k in range(3):
-        t0 = time.perf_counter()
-        record_run(p, os.path.join(tmp, f"bag{k}"))
-        best = min(best, time.perf_counter() - t0)
-    print(best)
-"""
-
-
-def _time(tree: str, overrides: dict) -> float:
-    env = dict(os.environ, PYTHONPATH=tree)
-    out = subprocess.run([sys.executable, "-c", CHILD, json.dumps(overrides)], cwd=tree,
-                         env=env, capture_output=True, text=True, check=True, timeout=600)
-    return float(out.stdout.split()[-1])
-
-
 def main() -> None:
+    from delay_vicsek_ros import load_config
+    from delay_vicsek_ros.batch import record_run
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rev", default="4626fe0", help="git revision to compare with")
     ap.add_argument("--rounds", type=int, default=5)
     args = ap.parse_args()
-    load_before = load_average()
-    results = []
+    params = {name: load_config("noise_decay", overrides) for name, overrides in CASES}
+    times: dict[str, list[float]] = {name: [] for name in params}
+    bags = itertools.count()
     with tempfile.TemporaryDirectory() as tmp:
-        old = os.path.join(tmp, "old")
-        os.mkdir(old)
-        archive = subprocess.run(["git", "archive", args.rev], cwd=ROOT, capture_output=True,
-                                 check=True).stdout
-        subprocess.run(["tar", "-x", "-C", old], input=archive, check=True)
-        for name, overrides in CASES:
-            times = {"previous": [], "current": []}
-            ratios = []
-            for _ in range(args.rounds):
-                t_old = _time(old, overrides)
-                t_new = _time(ROOT, overrides)
-                times["previous"].append(t_old)
-                times["current"].append(t_new)
-                ratios.append(t_new / t_old)
-            row = {"case": name, "overrides": overrides, "seconds": times,
-                   "ratio_median": statistics.median(ratios), "ratio_min": min(ratios),
-                   "ratio_max": max(ratios),
-                   "best_ratio": min(times["current"]) / min(times["previous"])}
-            results.append(row)
-            print(f"{name:22s} previous best {min(times['previous']):.3f} s, current best "
-                  f"{min(times['current']):.3f} s; current/previous per round: median "
-                  f"{row['ratio_median']:.3f} (range {row['ratio_min']:.3f}-"
-                  f"{row['ratio_max']:.3f}), of the bests {row['best_ratio']:.3f}", flush=True)
-    doc = {"benchmark": "record_run with interrupt-safe writes and a worker thread vs "
-                        f"{args.rev}", "rounds": args.rounds, "cases": results,
-           "loadavg_before": load_before, "loadavg_after": load_average(),
-           "cpus": os.cpu_count()}
-    write_results("batch_signals.json", doc)
-    print(f"load average {load_before} -> {doc['loadavg_after']}; "
-          "benchmarks/results/batch_signals.json")
+        for p in params.values():
+            record_run(p, os.path.join(tmp, f"bag{next(bags)}"))
+        for _ in range(args.rounds):
+            for name, p in params.items():
+                t0 = time.perf_counter()
+                record_run(p, os.path.join(tmp, f"bag{next(bags)}"))
+                times[name].append(time.perf_counter() - t0)
+    results = []
+    for name, overrides in CASES:
+        t = times[name]
+        frames = params[name].steps // params[name].record_every + 1
+        row = {"case": name, "overrides": overrides, "best_s": round(min(t), 4),
+               "median_s": round(statistics.median(t), 4),
+               "best_us_per_frame": round(min(t) / frames * 1e6, 1)}
+        results.append(row)
+        print(f"{name:22s} best {row['best_s']:.3f} s (median {row['median_s']:.3f} s), "
+              f"{row['best_us_per_frame']} µs per frame", flush=True)
+    doc = {"benchmark": "batch.record_run wall time per case (interrupt-safe writes, worker "
+                        "thread for large frames)", "date": time.strftime("%Y-%m-%d %H:%M"),
+           "rounds": args.rounds, "cases": results}
+    print("wrote", write_results("batch_signals.json", doc))
 
 
 if __name__ == "__main__":
