@@ -11,17 +11,17 @@ import os
 import signal
 import sys
 
-from .cli_args import overrides, step_progress
 from .errors import UserError
-from .params import SCHEMA, DEFAULTS, config_path, list_configs, load_config
 
 EXIT_USAGE = 2
 
 
 def cmd_run(args) -> int:
     from .batch import POSES_TOPIC, record_run
+    from .cli_args import overrides, step_progress
     from .engine import leader_indices
     from .engine.memory import check_run_memory
+    from .params import load_config
 
     params = load_config(args.config, overrides(args))
     out = os.path.abspath(args.out)
@@ -105,6 +105,8 @@ def _print_polarization(steps, phi, rows: int = 11) -> None:
 
 def cmd_params(args) -> int:
     """Print the parameter table (Markdown) that docs/parameters.md quotes."""
+    from .params import DEFAULTS, SCHEMA
+
     print("| name | symbol | meaning | unit | default | valid range | live |")
     print("|---|---|---|---|---|---|---|")
     for key, spec in SCHEMA.items():
@@ -115,6 +117,8 @@ def cmd_params(args) -> int:
 
 
 def cmd_scenarios(args) -> int:
+    from .params import config_path, list_configs
+
     for name in list_configs():
         with open(config_path(name), encoding="utf-8") as fh:
             first = fh.readline().lstrip("# ").rstrip()
@@ -156,15 +160,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import msg_tools
-
-    ap = build_parser()
-    args = ap.parse_args(argv)
+    """The command: bad input is one line and exit status 2; Ctrl-C (also while the package's
+    modules are still loading, which takes a second or two) is one line and 128 + the signal."""
     try:
-        return args.func(args)
-    except (UserError, msg_tools.BagError, msg_tools.MsgError) as exc:
-        print(f"delay-vicsek: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+        import msg_tools
+
+        try:
+            args = build_parser().parse_args(argv)
+            return args.func(args)
+        except (UserError, msg_tools.BagError, msg_tools.MsgError) as exc:
+            print(f"delay-vicsek: error: {exc}", file=sys.stderr)
+            return EXIT_USAGE
     except KeyboardInterrupt as exc:
         print("delay-vicsek: interrupted", file=sys.stderr)
         return 128 + getattr(exc, "signum", signal.SIGINT)

@@ -82,6 +82,19 @@ def test_sigint_and_sigterm_at_random_moments_leave_bags_every_reader_agrees_on(
         assert prov.get("interrupted_by", "SIGINT") == signal.Signals(sig).name
 
 
+@pytest.mark.parametrize("after", [0.3, 0.8, 1.5])
+def test_ctrl_c_while_the_command_starts_is_one_line_and_130(tmp_path, after):
+    """Ctrl-C while the package's modules load (numba, the parts: a second or two), while the
+    config is read or once the run has begun: always one line and exit status 130."""
+    proc = _start_run(tmp_path / "bag", "sudden_turn", "--set", "steps=200000")
+    time.sleep(after)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, (proc.returncode, err)
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert err.strip().splitlines()[-1].startswith(("delay-vicsek: interrupted", "interrupted")), err
+
+
 def test_ctrl_c_during_one_long_kernel_call_stops_the_run_at_once(tmp_path):
     """5·10⁵ particles in a disc of diameter 6 all see each other: one step is ~10¹¹ pair
     tests (≥ 12 s). Before, Ctrl-C waited for the step to end (N = 10⁷ ignored it for 500 s);

@@ -187,12 +187,13 @@ def test_parts_env_names_the_module_it_cannot_import(monkeypatch):
 def test_a_bad_parts_env_is_one_line_and_exit_2_for_every_entry_point(tmp_path):
     """The error is raised while the package is imported, before any CLI handler exists."""
     env = dict(os.environ, DELAY_VICSEK_PARTS="no_such_module_zz")
-    for code in ("from delay_vicsek_ros.cli import main; main(['params'])",
-                 "from delay_vicsek_ros.nodes.simulator import main; main()"):
+    for code, prefix in (("import sys; from delay_vicsek_ros.cli import main; "
+                          "sys.exit(main(['params']))", "delay-vicsek: error: "),
+                         ("from delay_vicsek_ros.nodes.simulator import main; main()", "error: ")):
         r = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path,
                            capture_output=True, text=True, timeout=120)
         assert r.returncode == 2, r.stderr
         assert r.stderr.strip().splitlines() == [
-            "error: DELAY_VICSEK_PARTS='no_such_module_zz': cannot import module "
+            prefix + "DELAY_VICSEK_PARTS='no_such_module_zz': cannot import module "
             "'no_such_module_zz' (No module named 'no_such_module_zz'); valid: importable "
             "module names, comma-separated"]

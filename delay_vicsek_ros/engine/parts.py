@@ -31,6 +31,7 @@ import sys
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Callable, Generic, Iterator, TypeVar
 
+from ..errors import UserError
 from ..spec import Field, Spec
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -263,17 +264,18 @@ _LOADED: list[bool] = []
 PLUGINS_ENV = "DELAY_VICSEK_PARTS"
 
 
-class PluginError(ImportError):
+class PluginError(UserError):
     """A module named in ``DELAY_VICSEK_PARTS`` cannot be imported (the message says which)."""
 
 
 def _plugin_error_hook(kind, exc, tb, _previous=sys.excepthook):
     """An uncaught :class:`PluginError` ends the program with its one line and exit status 2.
 
-    It is raised while the package is imported (the schema collects the plugins' fields), so
-    before any command line's own error handling exists: every entry point (``delay-vicsek``,
-    the nodes) reports a bad ``DELAY_VICSEK_PARTS`` as it reports any bad input. A caller that
-    catches the error is not affected."""
+    It is raised while the schema is imported (it collects the plugins' fields). ``delay-vicsek``
+    imports the schema inside its own error handling and reports it like any bad input; a node
+    module imports it at its top, before :func:`~delay_vicsek_ros.nodes.runtime.run_node`
+    exists, and this hook gives it the same one line. A caller that catches the error is not
+    affected."""
     if isinstance(exc, PluginError):
         sys.stderr.write(f"error: {exc}\n")
         sys.stderr.flush()
