@@ -4,7 +4,8 @@ convergence in the time step, conservation of the total spin for η_f = T = 0 wi
 undelayed interactions (and its breaking by delay or topological neighbours), the overdamped
 limit = the linearised Vicsek update, the stationary spin variance χT, the spin-wave frequency
 and speed on a static lattice against theory/inertial_spin.py (NOTES.md §9), leader rules, the
-schema's checks; the trajectories pinned bit for bit to main's code (4ca749d) and the compiled
+schema's checks; the straight-motion history spaced v0·dt per step (random headings, τ > 0,
+against a hand-iterated integrator); the trajectories pinned bit for bit to main's code (4ca749d) and the compiled
 normals (engine/normals.py) = numpy's. No ROS.
 """
 import math
@@ -238,15 +239,17 @@ def test_bad_inertial_spin_parameters_are_rejected(values, match):
 #: sha256 (first 16 hex digits) of the trajectories below, computed on main's code at commit
 #: 4ca749d (before the update was vectorized and the normals drawn by numba, issue 10
 #: performance): the compiled inertial spin step must keep producing them bit for bit (the
-#: committed inertia studies of OUTLOOK.md were run on that code).
+#: committed inertia studies of OUTLOOK.md were run on that code). The τ = 5 digests are those
+#: of the straight-motion history spaced v0·dt per step, as the dynamics move
+#: (test_the_history_moves_v0_dt_per_step_like_the_dynamics); the τ = 0 ones read no history.
 PINNED = {
     ("open", 0, 0.05, 0.7): "398314e75e7916fc",
-    ("open", 5, 0.05, 0.7): "656176a029e06c15",
+    ("open", 5, 0.05, 0.7): "ae845d23a8a8495a",
     ("periodic", 0, 0.05, 0.7): "1a78c2f296736431",
-    ("periodic", 5, 0.05, 0.7): "17a82cf3125e8268",
+    ("periodic", 5, 0.05, 0.7): "5900474de18df515",
     ("open", 0, 0.0, 0.0): "98e035131dfd6d5c",              # γ = 0: gain = dt, no noise
-    ("periodic", 5, 2.0, 20.0): "a82b392afcbd6349",         # overdamped, hot
-    ("periodic", 5, 0.05, 0.7, 2500, 30): "42bc0366e1a8a750",   # a larger flock
+    ("periodic", 5, 2.0, 20.0): "da9308d0f92c60ee",         # overdamped, hot
+    ("periodic", 5, 0.05, 0.7, 2500, 30): "36aea29993978d28",   # a larger flock
 }
 
 
@@ -303,3 +306,53 @@ def test_the_draw_is_numpys_standard_normal(backend):
     a, b = np.random.default_rng(9), np.random.default_rng(9)
     for _ in range(2):
         assert np.array_equal(sim.model.dynamics.draw(a, 300), b.standard_normal(300))
+
+
+# --------------------------------------------------------------------------- history
+def _hand_iterated(p, pos0, head0, steps, history_step):
+    """An independent numpy integrator of the documented scheme (noiseless, open space, no
+    leaders, spins 0 at t = 0): S_i(s) = Σ_{j≠i, |r_i(s) − r_j(s)| < R} h_j(s) with the history
+    r(−k) = r(0) − k·history_step·h(0), h(−k) = h(0); s ← e^{−γ dt} s + (1 − e^{−γ dt})/γ J
+    h_i × S_i(t − τ), θ ← θ + dt s/χ, r ← r + v0 dt h. Returns the headings (steps, N, 2)."""
+    tau, dt = p.delay, p.spin_time_step
+    gamma = p.friction / p.inertia
+    decay, gain = math.exp(-gamma * dt), -math.expm1(-gamma * dt) / gamma
+    past = {-k: (pos0 - k * history_step * head0, head0) for k in range(tau + 1)}
+    pos, th, spin = pos0.copy(), np.arctan2(head0[:, 1], head0[:, 0]), np.zeros(len(pos0))
+    out = []
+    for t in range(steps):
+        past[t] = (pos, np.stack([np.cos(th), np.sin(th)], 1))
+        dp, dh = past[t - tau]
+        d = dp[None, :, :] - dp[:, None, :]
+        adj = np.einsum("ijk,ijk->ij", d, d) < p.radius ** 2
+        np.fill_diagonal(adj, False)
+        s = adj.astype(float) @ dh
+        h = past[t][1]
+        spin = decay * spin + gain * p.coupling * (h[:, 0] * s[:, 1] - h[:, 1] * s[:, 0])
+        th = th + dt * spin / p.inertia
+        pos = pos + p.speed * dt * np.stack([np.cos(th), np.sin(th)], 1)
+        out.append(np.stack([np.cos(th), np.sin(th)], 1))
+    return np.array(out)
+
+
+def test_the_history_moves_v0_dt_per_step_like_the_dynamics():
+    """Random headings, τ = 3, dt = 0.2, T = 0: the first τ + 1 steps read the straight-motion
+    history, whose slots must be spaced by the distance the dynamics move in one step, v0·dt,
+    not v0. Compiled and brute backends agree with an independent hand-iterated integrator of
+    the documented scheme to rounding, and that integrator with the history spaced v0 per step
+    differs at step 1 by far more (the test can fail). An aligned start cannot see a wrong
+    spacing: with equal headings every slot is a rigid translation of r(0), the relative
+    positions and so the neighbour sums are the same, hence the random headings here."""
+    p = make_params(dict(n_particles=100, boundary="open", flock_diameter=4.0, speed=1.0,
+                         initial_headings="random", steps=5, seed=11, delay=3,
+                         dynamics="inertial_spin", inertia=0.5, coupling=1.0, friction=0.7,
+                         temperature=0.0, spin_time_step=0.2))
+    steps = p.delay + 2
+    sims = Simulation(p), Simulation(p, backend="brute")
+    pos0, head0 = (a.copy() for a in sims[0].state.delayed(0))
+    ref = _hand_iterated(p, pos0, head0, steps, p.speed * p.spin_time_step)
+    wrong = _hand_iterated(p, pos0, head0, steps, p.speed)
+    for sim in sims:
+        got = sim.run(steps).headings[1:]
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-9)
+    assert np.abs(wrong[0] - ref[0]).max() > 0.05

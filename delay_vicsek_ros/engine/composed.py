@@ -26,7 +26,7 @@ from .brute import delayed_sums_brute
 from .delays.distributions import particle_delays
 from .delays.kernels import history_lags, kernel_recursion, kernel_weights
 from .delays.ring import convolve, gather_by_delay, recurse, store_by_delay
-from .initial import straight_lag
+from .initial import step_length, straight_lag
 from .parts import DYNAMICS, NEIGHBOURS
 from .weights import influence_weights
 from .workspace import make_workspace
@@ -107,8 +107,10 @@ class ComposedModel:
         if lags < 1:
             return
 
+        step = step_length(p)
+
         def past(k):                                           # r(−k): a new (N, 2) array
-            return straight_lag(positions, headings, p.speed, k, box)
+            return straight_lag(positions, headings, step, k, box)
 
         vec = self._vectors(np.ascontiguousarray(headings))    # h(−k) = h(0)
         s = np.empty_like(self.term)

@@ -8,9 +8,10 @@ import numpy as np
 
 from ..params import SimParams
 from .brute import wrap_positions
-from .parts import RULES
+from .parts import DYNAMICS, RULES
 
-__all__ = ["initial_configuration", "choose_leaders", "straight_history", "straight_lag"]
+__all__ = ["initial_configuration", "choose_leaders", "straight_history", "straight_lag",
+           "step_length"]
 
 
 def _disc(n: int, diameter: float, rng: np.random.Generator) -> np.ndarray:
@@ -77,24 +78,32 @@ def choose_leaders(params: SimParams, positions: np.ndarray, rng: np.random.Gene
     return np.zeros(1, np.int64), pos
 
 
-def straight_lag(positions: np.ndarray, headings: np.ndarray, speed: float, lag: int,
+def step_length(params: SimParams) -> float:
+    """The distance a particle moves in one step, as its dynamics part declares it (v0 for the
+    Vicsek model, v0·dt for a part with a model time step dt)."""
+    return DYNAMICS[params.dynamics].step_length(params)
+
+
+def straight_lag(positions: np.ndarray, headings: np.ndarray, step: float, lag: int,
                  box: float | None) -> np.ndarray:
-    """r(-lag) = r(0) - lag v0 h(0) of straight motion along the initial headings (wrapped into
-    the box if ``box``): one slot of :func:`straight_history`, with N-sized temporaries only."""
-    r = positions - (np.float64(lag) * speed) * headings
+    """r(-lag) = r(0) - lag·step·h(0) of straight motion along the initial headings (wrapped
+    into the box if ``box``), ``step`` the distance moved per step (:func:`step_length`: v0 for
+    the Vicsek model): one slot of :func:`straight_history`, with N-sized temporaries only."""
+    r = positions - (np.float64(lag) * step) * headings
     return wrap_positions(r, box) if box is not None else r
 
 
-def straight_history(positions: np.ndarray, headings: np.ndarray, speed: float, lags: int,
+def straight_history(positions: np.ndarray, headings: np.ndarray, step: float, lags: int,
                      box: float | None) -> tuple[np.ndarray, np.ndarray]:
     """History for t = 0, -1, ..., -lags of straight motion along the initial headings.
 
     The paper: "we assume that the whole flock had evolved along the x-axis for t < 0". Returns
-    arrays (lags+1, N, 2) indexed by lag k: r(-k) = r(0) - k v0 h(0), h(-k) = h(0)
-    (:func:`straight_lag`; the simulation fills its ring from that, slot by slot).
+    arrays (lags+1, N, 2) indexed by lag k: r(-k) = r(0) - k·step·h(0), h(-k) = h(0), ``step``
+    the distance moved per step (:func:`step_length`; :func:`straight_lag`; the simulation
+    fills its ring from that, slot by slot).
     """
     hist_pos = np.empty((lags + 1,) + positions.shape)
     for k in range(lags + 1):
-        hist_pos[k] = straight_lag(positions, headings, speed, k, box)
+        hist_pos[k] = straight_lag(positions, headings, step, k, box)
     hist_head = np.broadcast_to(headings, (lags + 1,) + headings.shape).copy()
     return hist_pos, hist_head

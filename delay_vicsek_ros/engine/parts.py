@@ -175,6 +175,10 @@ class DynamicsPart:
       ``driven`` (N,) bool, ``rotation`` (N,) rad: the leader control arrays,
     * ``copy()`` — an independent copy (``Simulation.fork``), ``extra()`` — a dict of its state
       arrays (empty for Vicsek).
+
+    ``step_length(params) -> float``: the distance a particle moves in one step (Vicsek: v0;
+    a part with a model time step dt: v0·dt); the straight-motion history t < 0 is spaced by it
+    (``engine/initial.straight_lag``).
     """
 
     name: str
@@ -183,6 +187,7 @@ class DynamicsPart:
     oracle: Callable[[Any, int], Any]
     fields: tuple[Field, ...] = ()
     check: Callable[[Any], None] | None = None
+    step_length: Callable[[Any], float] = lambda params: float(params.speed)  # noqa: E731
 
 
 @dataclass(frozen=True)

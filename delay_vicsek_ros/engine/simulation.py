@@ -31,7 +31,7 @@ from .brute import step_brute
 from . import pcg64
 from .cell_order import RESORT_FAR_FRACTION, CellOrder, default_resort_every, run_cells_ordered
 from .composed import ComposedModel, is_paper_path
-from .initial import choose_leaders, initial_configuration, straight_lag
+from .initial import choose_leaders, initial_configuration, step_length, straight_lag
 from .kernel import cell_grid, run_cells, run_cells_flat
 from .neighbours.metric_simd import grid_cells
 from .leaders import LeaderCommand, LeaderControls, scenario_commands
@@ -156,8 +156,9 @@ def initial_state(params: SimParams, init_rng: np.random.Generator | None = None
     # (τ+1, N, 2) copy is ever held (it doubled the peak memory of a large run)
     ring_p = np.empty((depth,) + pos.shape)
     ring_h = np.empty((depth,) + head.shape)
+    step = step_length(params)
     for lag in range(depth):
-        ring_p[(-lag) % depth] = straight_lag(pos, head, params.speed, lag, box)
+        ring_p[(-lag) % depth] = straight_lag(pos, head, step, lag, box)
         ring_h[(-lag) % depth] = head
     return State(0, ring_p, ring_h), leaders
 
