@@ -172,6 +172,50 @@ def test_verdict_helpers_of_the_variant_studies():
     assert recovery_law._verdict([1.0, 0.3], [0.05, 0.5]) == "inconclusive"
 
 
+def test_the_statistical_tests_of_the_verdicts_on_known_answers():
+    t = rd.z_test(1.2, 0.1, 1.0)
+    assert t.z == pytest.approx(2.0) and t.p == pytest.approx(0.0455, abs=1e-4)
+    assert t.excess == pytest.approx(0.2) and t.relative == pytest.approx(0.2)
+    assert rd.z_test(1.0, 0.3, 0.0, 0.4).z == pytest.approx(2.0)
+    assert math.isnan(rd.z_test(1.0, 0.0, 1.0).z)
+    assert rd.critical_z(1) == pytest.approx(1.95996, abs=1e-5)
+    assert rd.critical_z(8) == pytest.approx(2.7344, abs=1e-4)
+    h = rd.homogeneity([0.0, 1.0], [0.5, 0.5])
+    assert (h.mean, h.chi2, h.dof) == (0.5, pytest.approx(2.0), 1)
+    assert h.p == pytest.approx(0.1573, abs=1e-4)
+    assert rd.homogeneity([1.0, 1.0, 1.0], [0.1, 0.2, 0.3]).p == pytest.approx(1.0)
+    with pytest.raises(AnalysisError, match="errors"):
+        rd.homogeneity([1.0, 2.0], [0.1, 0.0])
+
+
+def test_distributed_response_reductions_and_verdicts_on_synthetic_results():
+    """α exactly at mean field → supported; one α 8 % above it at 10 SE → not supported (the
+    excess is the effect); a line of ⟨κ⟩ → χ² p large; the lag laws are the engine's."""
+    from delay_vicsek_ros.experiments.studies import distributed_response as dr
+
+    assert dr.linearity_p(1.0, 5) == pytest.approx(0.406, abs=1e-3)
+    cfg = dict(dr.SIZES["quick"])
+    w = dr.lag_weights(cfg, dr.uniform_delays(5, 2))
+    assert np.flatnonzero(w).tolist() == [3, 4, 5, 6, 7]
+    assert np.allclose(w[3:], 0.2, atol=0.005)
+    assert dr.lag_weights(cfg, dr.uniform_delays(5, 0)).tolist() == [0] * 5 + [1.0]
+    names = ["uniform w=0", "uniform w=3", "geometric"]
+    pred = 1 / (1 + 5 * 999 / 1000)
+    lin = {n: {"chi2_reduced": 1.0, "points": 4, "p": 0.4} for n in names}
+    var = {"uniform w=0": (5e-5, 1e-6), "uniform w=3": (7e-6, 1e-7), "geometric": (6e-6, 1e-7)}
+    res = {"names": names, "prediction": pred, "linearity": lin, "var": var,
+           "var_theory": {n: v[0] for n, v in var.items()},
+           "alpha": {n: (pred, 0.001) for n in names}}
+    rows = dr.claims(cfg, res)
+    assert [r.verdict for r in rows] == ["supported"] * 4
+    res["alpha"]["uniform w=3"] = (1.08 * pred, 0.008 * pred)
+    rows = dr.claims(cfg, res)
+    assert rows[0].verdict == "not supported" and rows[1].verdict == "not supported"
+    assert rows[0].values["excess"]["uniform w=3"] == pytest.approx(0.08)
+    res["var"]["geometric"] = (5e-5, 1e-6)
+    assert dr.claims(cfg, res)[3].verdict == "not supported"
+
+
 # ----------------------------------------------------------------------------- frozen history
 def test_frozen_history_fills_the_ring_with_the_t0_state():
     p = load_config("sudden_turn", {"delay": 4, "steps": 10})

@@ -100,3 +100,36 @@ def test_mean_delay_and_kernels():
 def test_bad_input_names_the_parameter(call, match):
     with pytest.raises(ParameterError, match=match):
         call()
+
+
+@pytest.mark.parametrize("n,tau,eta", [(2, 1, 0.3), (5, 3, 0.2), (1000, 5, 0.1), (30, 0, 0.4)])
+def test_variance_of_one_delay_is_the_closed_form(n, tau, eta):
+    """The Lyapunov solution of the κ recursion with w_k = δ_kτ, a = 1/N and the appendix's
+    ⟨ξ̂²⟩ is §4's closed form N(1 + τ(N−1))/(N + τ(N−1)) ⟨ξ̂²⟩."""
+    w = np.zeros(tau + 3)
+    w[tau] = 1.0
+    got = dd.curvature_variance_kernel(w, 1.0 / n, mf.noise_variance(n, eta))
+    assert got == pytest.approx(mf.curvature_variance(n, tau, eta), rel=1e-9)
+
+
+def test_variance_of_a_common_kernel_matches_the_recursion():
+    """With one kernel for all particles (D) closes in O exactly (a = 1/N, ⟨ξ̂²⟩ = η²/(3N)):
+    the Lyapunov variance equals the variance of κ from iterating (D) within 4 batch-means
+    errors, and differs from the one-delay variance at the same mean (the spread matters)."""
+    n, eta = 4, 0.3
+    w = np.array([0.0, 0.1, 0.2, 0.4, 0.2, 0.1])                    # mean 3, no lag 0
+    kappa = dd.simulate_distributed_mean_field(np.tile(w, (n, 1)), np.zeros(n), eta, 300_000,
+                                               np.random.default_rng(3))
+    bm = batch_means_error((kappa - kappa.mean()) ** 2, 40)
+    pred = dd.curvature_variance_kernel(w, 1.0 / n, eta ** 2 / (3 * n))
+    assert abs(bm.mean - pred) < 4 * bm.error and bm.error < 0.03 * pred
+    one = np.zeros(4)
+    one[3] = 1.0
+    assert dd.curvature_variance_kernel(one, 1.0 / n, eta ** 2 / (3 * n)) > 1.2 * pred
+
+
+def test_variance_rejects_bad_kernels():
+    with pytest.raises(ParameterError, match="'kernel'"):
+        dd.curvature_variance_kernel([0.5, 0.6], 0.1, 1.0)
+    with pytest.raises(ParameterError, match="'own_weight'"):
+        dd.curvature_variance_kernel([0.0, 1.0], 1.0, 1.0)

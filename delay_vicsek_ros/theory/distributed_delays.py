@@ -22,6 +22,19 @@ kernel changes it (derivation: ``NOTES.md``, section 10). The proof is a drift s
 noiseless homogeneous (D), a consensus iteration with delays that converges to a common constant,
 so ⟨κ⟩ = v.
 
+**Variance.** Where every particle sees the same kernel w_k (a memory kernel; per-particle delays
+in the annealed closure w_k = P(τ_i = k)), the mean heading closes. With a = the weight of the
+particle's own heading (1/N in (D); 1/(1 + n̄) for n̄ neighbours in the linearised Vicsek update)
+and ξ̂ = Σ ξ_i / N,
+
+    O(t+1) = a O(t) + (1 − a) Σ_k w_k O(t−k) + σ + ξ̂(t),
+    κ(t+1) = −(1 − a) Σ_{j=0..K−1} c_j κ(t−j) + σ + ξ̂(t),   c_j = Σ_{k>j} w_k,
+
+an AR(K) process for κ (its mean is σ/(1 + (1 − a) k̄) again, Σ_j c_j = k̄). Its stationary
+variance is P_00 of the discrete Lyapunov equation P = A P Aᵀ + ⟨ξ̂²⟩ e_0 e_0ᵀ of the companion
+matrix A (:func:`curvature_variance_kernel`; NOTES.md section 10). One delay τ gives the
+closed form of ``mean_field.curvature_variance`` (§4).
+
 :func:`simulate_distributed_mean_field` iterates (D) directly (compiled), to test the formula.
 Names: ``kernels`` (N, K+1) = w^(i)_k, ``delays`` (N,) = τ_i, ``biases`` (N,) = b_i (rad/step),
 ``noise`` = η (rad), ``turn_angle`` = φ.
@@ -37,7 +50,7 @@ from ._checks import ParameterError, check_generator, check_int, check_real, che
 
 __all__ = ["delay_kernels", "mean_delay", "leader_biases", "curvature_mean_kernels",
            "curvature_mean_per_particle", "curvature_mean_kernel", "curvature_mean_distribution",
-           "response_distributed", "simulate_distributed_mean_field"]
+           "response_distributed", "curvature_variance_kernel", "simulate_distributed_mean_field"]
 
 _CHUNK = 1 << 14
 
@@ -142,6 +155,46 @@ def response_distributed(n_particles: int, mean: float) -> float:
     n = check_int("n_particles", n_particles, 2)
     m = check_real("mean", mean, 0.0)
     return 1.0 / (1.0 + (n - 1) / n * m)
+
+
+def curvature_variance_kernel(kernel, own_weight: float, noise_variance: float) -> float:
+    """Stationary Var κ of the closed mean-heading recursion (module docstring, "Variance"):
+
+        κ(t+1) = −(1 − a) Σ_{j=0..K−1} c_j κ(t−j) + σ + ξ̂(t),   c_j = Σ_{k>j} w_k,
+
+    from the discrete Lyapunov equation P = A P Aᵀ + ⟨ξ̂²⟩ e_0 e_0ᵀ of its companion matrix A
+    (K × K; K = 0, a kernel of lag 0 only: κ is white, Var κ = ⟨ξ̂²⟩).
+
+    ``kernel`` (K+1,) w_k ≥ 0 summing to 1; ``own_weight`` a ∈ [0, 1) (1/N in (D), 1/(1 + n̄)
+    in the linearised Vicsek update); ``noise_variance`` ⟨ξ̂²⟩ ≥ 0 (η²/(3N) for N independent
+    uniform noises on [−η, η]). Raises ParameterError when the recursion is not stationary.
+    """
+    w = check_real_array("kernel", kernel)
+    if w.ndim != 1 or np.any(w < 0) or abs(w.sum() - 1.0) > 1e-9:
+        raise ParameterError("parameter 'kernel' must be 1-D with weights >= 0 summing to 1, "
+                             f"got shape {w.shape}, sum {w.sum():.12g}")
+    a = check_real("own_weight", own_weight, 0.0, 1.0)
+    if a == 1.0:
+        raise ParameterError("parameter 'own_weight' = 1 is out of range: valid range [0, 1)")
+    q = check_real("noise_variance", noise_variance, 0.0)
+    last = np.flatnonzero(w > 0)[-1]
+    w = w[:last + 1]
+    K = w.size - 1
+    if K == 0:
+        return float(q)
+    c = np.cumsum(w[::-1])[::-1][1:]           # c_j = Σ_{k>j} w_k, j = 0..K−1
+    A = np.zeros((K, K))
+    A[0] = -(1.0 - a) * c
+    A[np.arange(1, K), np.arange(K - 1)] = 1.0
+    rho = float(np.max(np.abs(np.linalg.eigvals(A))))
+    if not rho < 1.0:
+        raise ParameterError(f"the κ recursion of this kernel and own_weight = {a:g} is not "
+                             f"stationary (spectral radius {rho:.6g} >= 1)")
+    from scipy.linalg import solve_discrete_lyapunov
+
+    Q = np.zeros((K, K))
+    Q[0, 0] = q
+    return float(solve_discrete_lyapunov(A, Q)[0, 0])
 
 
 # ---------------------------------------------------------------------------- simulation

@@ -19,7 +19,8 @@ from ...analysis import AnalysisError, relaxation_time, spike_period
 from ..ensemble import bootstrap, fit_line
 
 __all__ = ["FRACTIONS", "spike_amplitude", "PeriodSignal", "period_signal", "recovery_times",
-           "recovery_ensemble", "DelaySlope", "delay_slope", "law_holds", "spike_ensemble"]
+           "recovery_ensemble", "DelaySlope", "delay_slope", "law_holds", "spike_ensemble",
+           "ZTest", "z_test", "critical_z", "Homogeneity", "homogeneity"]
 
 #: the recovery-threshold family of study 6: fraction f of the dip recovered, 0.5 ... 0.99
 FRACTIONS = (0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99)
@@ -179,3 +180,69 @@ def spike_ensemble(t, runs, mean_delay: float, window: float, *, n_boot: int = 2
     return {"amplitude": float(v), "amplitude_err": float(e), "period": period,
             "period_strength": ps.strength, "period_shows": ps.shows,
             "dominant_period": ps.dominant, "band": ps.band, "n_runs": int(runs.shape[0])}
+
+
+# ------------------------------------------------------------------------ the tests of verdicts
+class ZTest(NamedTuple):
+    """A measured value against an expected one: z = (m − e)/√(σ_m² + σ_e²), its two-sided p
+    value (normal), and the effect: ``excess`` = m − e ± ``excess_err``, ``relative`` = m/e − 1."""
+
+    z: float
+    p: float
+    excess: float
+    excess_err: float
+    relative: float
+
+
+def z_test(measured: float, error: float, expected: float, expected_error: float = 0.0
+           ) -> ZTest:
+    """z score of ``measured`` ± ``error`` against ``expected`` ± ``expected_error``
+    (NaN when the combined error is not > 0)."""
+    from scipy.stats import norm
+
+    d = float(measured) - float(expected)
+    se = math.hypot(float(error), float(expected_error))
+    z = d / se if se > 0 and math.isfinite(se) else math.nan
+    p = float(2.0 * norm.sf(abs(z))) if math.isfinite(z) else math.nan
+    rel = d / float(expected) if expected else math.nan
+    return ZTest(z, p, d, se, rel)
+
+
+def critical_z(tests: int, level: float = 0.05) -> float:
+    """Two-sided critical |z| of ``tests`` simultaneous tests at family-wise ``level``
+    (Bonferroni): Φ⁻¹(1 − level/(2 tests)); 1.96 for one test at 5 %."""
+    from scipy.stats import norm
+
+    if tests < 1 or not 0 < level < 1:
+        raise AnalysisError(f"tests = {tests!r} (valid >= 1) and level = {level!r} (valid "
+                            "(0, 1))")
+    return float(norm.isf(level / (2.0 * tests)))
+
+
+class Homogeneity(NamedTuple):
+    """Are values with errors one common value? Weighted mean ± error, χ², dof, p = P(χ² ≥)."""
+
+    mean: float
+    error: float
+    chi2: float
+    dof: int
+    p: float
+
+
+def homogeneity(values, errors) -> Homogeneity:
+    """χ² test that ``values`` ± ``errors`` (all > 0) share one mean (the weighted mean)."""
+    from scipy.stats import chi2 as chi2_dist
+
+    v = np.asarray(values, dtype=float)
+    e = np.asarray(errors, dtype=float)
+    if v.ndim != 1 or v.shape != e.shape or v.size < 2:
+        raise AnalysisError(f"values and errors must be 1-D of one length >= 2, got shapes "
+                            f"{v.shape} and {e.shape}")
+    if not np.all(e > 0):
+        raise AnalysisError("errors must all be > 0")
+    w = 1.0 / e ** 2
+    m = float(np.sum(w * v) / np.sum(w))
+    c = float(np.sum(w * (v - m) ** 2))
+    dof = v.size - 1
+    return Homogeneity(m, float(1.0 / math.sqrt(np.sum(w))), c, dof,
+                       float(chi2_dist.sf(c, dof)))
