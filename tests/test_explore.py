@@ -119,13 +119,33 @@ def test_recovery_law_study_on_synthetic_runs(law, verdict):
     cfg = dict(recovery_law.SIZES["smoke"]) | {"delays": (0, 2, 5, 8, 12), "runs": 6}
     t = np.arange(0.0, 400.0)
     per = _runs_shifted(t, cfg["delays"], law)
-    runs = {(h, tau, s): _summary(t, per[tau][s]) for h in ("straight", "frozen")
-            for tau in cfg["delays"] for s in range(cfg["runs"])}
+    runs = {(tau, s): _summary(t, per[tau][s]) for tau in cfg["delays"]
+            for s in range(cfg["runs"])}
     res = recovery_law.compute(cfg, runs)
     rows = recovery_law.claims(cfg, res)
     assert [c.verdict for c in rows[:4]] == [verdict] * 4
-    assert res["identical"] and rows[6].verdict == "supported"      # same runs: same slope
+    assert res["readings"]["integrated"]["slope"] == pytest.approx(1.0 if law else 0.0,
+                                                                   abs=1e-3)
     assert all(c.criterion for c in rows if c.verdict != "info")
+
+
+def test_integrated_relaxation_shifts_by_exactly_tau_and_the_slope_interval():
+    """T_int of Φ∞ − D e^{−t/T} is 1/(1 − e^{−1/T}) (the left sum); held at the dip for τ
+    steps it is τ more; the slope interval is slope ± t_{n−2} SE."""
+    t = np.arange(0.0, 600.0)
+    base = rd.integrated_relaxation(t, recovery_curve(t, scale=15.0), plateau=0.99)
+    assert base == pytest.approx(1.0 / (1.0 - math.exp(-1.0 / 15.0)), rel=1e-9)
+    for tau in (1, 4, 11):
+        got = rd.integrated_relaxation(t, recovery_curve(t, scale=15.0, shift=tau))
+        assert got - base == pytest.approx(tau, abs=1e-6)
+    assert math.isnan(rd.integrated_relaxation(t, np.ones_like(t)))
+    lo, hi = rd.slope_interval(rd.DelaySlope(1.1, 0.05, 0.0, 6))
+    assert (lo, hi) == (pytest.approx(1.1 - 2.7764 * 0.05, abs=1e-4),
+                        pytest.approx(1.1 + 2.7764 * 0.05, abs=1e-4))
+    assert recovery_law.verdict({"slope": 1.0, "low": 0.95, "high": 1.05}) == "supported"
+    assert recovery_law.verdict({"slope": 1.1, "low": lo, "high": hi}) == "inconclusive"
+    assert recovery_law.verdict({"slope": 1.5, "low": 1.3, "high": 1.7}) == "not supported"
+    assert recovery_law.verdict({"slope": 0.5, "low": 0.4, "high": 0.6}) == "not supported"
 
 
 def test_spike_study_reduction_on_synthetic_runs():
@@ -167,9 +187,6 @@ def test_verdict_helpers_of_the_variant_studies():
     same, resolved = topological._same_beta({"exponent": 0.5, "exponent_err": 0.01},
                                             {"exponent": 0.9, "exponent_err": 0.01})
     assert not same and resolved
-    assert recovery_law._verdict([1.0, 0.95], [0.05, 0.05]) == "supported"
-    assert recovery_law._verdict([1.0, 0.3], [0.05, 0.05]) == "not supported"
-    assert recovery_law._verdict([1.0, 0.3], [0.05, 0.5]) == "inconclusive"
 
 
 def test_the_statistical_tests_of_the_verdicts_on_known_answers():

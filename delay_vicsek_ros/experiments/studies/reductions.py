@@ -15,15 +15,16 @@ from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 
-from ...analysis import AnalysisError, relaxation_time, spike_period
+from ...analysis import AnalysisError, plateau_value, relaxation_time, spike_period
 from ..ensemble import bootstrap, fit_line
 
 __all__ = ["FRACTIONS", "spike_amplitude", "PeriodSignal", "period_signal", "recovery_times",
            "recovery_ensemble", "DelaySlope", "delay_slope", "law_holds", "spike_ensemble",
-           "ZTest", "z_test", "critical_z", "Homogeneity", "homogeneity"]
+           "slope_interval", "integrated_relaxation", "integrated_ensemble", "ZTest", "z_test", "critical_z", "Homogeneity", "homogeneity"]
 
-#: the recovery-threshold family of study 6: fraction f of the dip recovered, 0.5 ... 0.99
-FRACTIONS = (0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99)
+#: the recovery-threshold family of study 6: fraction f of the dip recovered, 0.7 ... 0.99
+#: (not 0.5: the kicked leader alone recovers half the dip in one step, whatever τ)
+FRACTIONS = (0.7, 0.8, 0.9, 0.95, 0.99)
 
 
 def _series(t, phi) -> tuple[np.ndarray, np.ndarray]:
@@ -122,18 +123,61 @@ def recovery_times(t, runs, fractions: Sequence[float] = FRACTIONS, *, rule: str
 
 
 class DelaySlope(NamedTuple):
-    """Fitted t_R(τ) = intercept + slope τ (weighted by the t_R errors)."""
+    """Fitted t_R(τ) = intercept + slope τ (weighted by the t_R errors); ``points``: the finite
+    t_R values fitted."""
 
     slope: float
     error: float
     intercept: float
+    points: int = 0
 
 
 def delay_slope(delays, values, errors) -> DelaySlope:
     """The slope dt_R/dτ of t_R(τ) and its error (``ensemble.fit_line``, ≥ 4 points for an
     error); the paper's law t_R(τ) = t_R(0) + τ has slope 1."""
     a, b, be = fit_line(delays, values, errors)
-    return DelaySlope(b, be, a)
+    return DelaySlope(b, be, a, int(np.isfinite(np.asarray(values, dtype=float)).sum()))
+
+
+def slope_interval(fit: DelaySlope, level: float = 0.95) -> tuple[float, float]:
+    """Two-sided ``level`` confidence interval of the slope: slope ± t_{n−2} · error (Student's
+    t with n − 2 degrees of freedom, the error being scaled by the residuals); NaNs without an
+    error."""
+    from scipy.stats import t as student
+
+    if not (math.isfinite(fit.error) and fit.points >= 3):
+        return math.nan, math.nan
+    h = float(student.isf((1.0 - level) / 2.0, fit.points - 2)) * fit.error
+    return fit.slope - h, fit.slope + h
+
+
+def integrated_relaxation(t, phi, plateau: float | None = None) -> float:
+    """Integrated relaxation time T_int = Σ_k (Φ(∞) − Φ(t_k)) (t_{k+1} − t_k) / (Φ(∞) − Φ_min)
+    of a kicked Φ(t) from the kick (t = 0) to the end of the series (left Riemann sum; the last
+    sample weighs the previous spacing). Φ(∞): ``plateau`` or ``analysis.plateau_value`` (the
+    median of the last 10 %); Φ_min the lowest sample.
+
+    Under the paper's ansatz Φ_τ(t) = Φ_0(max(t − τ, 0)) with Φ_0(0) = Φ_min (nobody reacts for
+    τ steps) T_int shifts by exactly τ: the sum gains τ (Φ(∞) − Φ_min). Overshoots above Φ(∞)
+    count negatively. NaN when there is no dip.
+    """
+    t, phi = _series(t, phi)
+    if t.size < 2:
+        raise AnalysisError("integrated_relaxation needs at least 2 samples")
+    inf = plateau_value(phi) if plateau is None else float(plateau)
+    dip = inf - float(phi.min())
+    if not dip > 0:
+        return math.nan
+    dt = np.diff(t)
+    dt = np.append(dt, dt[-1])
+    return float(np.sum((inf - phi) * dt) / dip)
+
+
+def integrated_ensemble(t, runs, n_boot: int = 200, seed: int = 12345) -> tuple[float, float]:
+    """T_int of the run-averaged Φ (``runs`` (R, T)) and its bootstrap error over runs."""
+    runs = np.asarray(runs, dtype=float)
+    v, e = bootstrap(lambda x: integrated_relaxation(t, x.mean(axis=0)), runs, n_boot, seed)
+    return float(v), float(e)
 
 
 def law_holds(slope: float, error: float, tolerance: float = 0.1) -> bool:
