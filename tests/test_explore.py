@@ -184,9 +184,10 @@ def test_verdict_helpers_of_the_variant_studies():
     assert a == pytest.approx(0.4, rel=1e-12) and e > 0
     assert hierarchy._compare((1.0, 0.1), (0.5, 0.1)) == "up"
     assert hierarchy._compare((0.5, 0.1), (0.6, 0.1)) == "same"
-    same, resolved = topological._same_beta({"exponent": 0.5, "exponent_err": 0.01},
-                                            {"exponent": 0.9, "exponent_err": 0.01})
-    assert not same and resolved
+    assert topological._z({"exponent": 0.5, "exponent_err": 0.03},
+                          {"exponent": 0.9, "exponent_err": 0.04}) == pytest.approx(-8.0)
+    assert topological.mean_neighbours(1001, 20.0) == pytest.approx(10.0)
+    assert topological.matched_k({"n": 1000, "flock_diameter": 20.0}) == 10
 
 
 def test_the_statistical_tests_of_the_verdicts_on_known_answers():
@@ -231,6 +232,37 @@ def test_distributed_response_reductions_and_verdicts_on_synthetic_results():
     assert rows[0].values["excess"]["uniform w=3"] == pytest.approx(0.08)
     res["var"]["geometric"] = (5e-5, 1e-6)
     assert dr.claims(cfg, res)[3].verdict == "not supported"
+
+
+def test_topological_verdicts_on_synthetic_fits():
+    """Equal β everywhere → supported; a 10-SE difference → not supported; a topological β
+    that moves with density → not supported, a metric one alone → supported."""
+    from delay_vicsek_ros.experiments.studies import topological as tp
+
+    cfg = dict(tp.SIZES["quick"])
+
+    def fit(b, e=0.005):
+        return {"exponent": b, "exponent_err": e, "slope": 0.01, "slope_err": 0.001}
+
+    keys = [(v, t) for v in cfg["speeds"] for t in cfg["delays"]]
+    res = {"speeds": list(cfg["speeds"]), "delays": list(cfg["delays"]), "k_matched": 10,
+           "n_c": 10.0, "n_c_dilute": 5.1,
+           "fits": {(nb, v, t): fit(0.5 + 0.01 * t) for nb in tp.NEIGHBOURS for v, t in keys},
+           "windows": {(nb, v, t): [0.5, 0.5] for nb in tp.NEIGHBOURS for v, t in keys},
+           "dilute": {(nb, v, t): fit(0.5 + 0.01 * t) for nb in ("metric", "topological")
+                      for v, t in cfg["scan"]}}
+    rows = tp.claims(cfg, res)
+    assert [r.verdict for r in rows[:3]] == ["supported"] * 3
+    assert rows[3].verdict == "inconclusive"                      # nothing moves with density
+    res["dilute"][("metric", 0.0, 0)] = fit(0.6)
+    assert tp.claims(cfg, res)[3].verdict == "supported"
+    res["dilute"][("topological", 0.0, 0)] = fit(0.6)
+    assert tp.claims(cfg, res)[3].verdict == "not supported"
+    res["fits"][("topological", 0.5, 5)] = fit(0.5 + 0.05 + 0.1)   # Δβ = 0.1, z = 14
+    rows = tp.claims(cfg, res)
+    assert rows[0].verdict == "not supported" and rows[1].verdict == "supported"
+    res["fits"][("topological", 0.5, 5)] = fit(0.3)                # falls where metric rises
+    assert tp.claims(cfg, res)[2].verdict == "not supported"
 
 
 # ----------------------------------------------------------------------------- frozen history
