@@ -182,8 +182,11 @@ def test_verdict_helpers_of_the_variant_studies():
     stats = {s: {"mean": 0.4 * s, "mean_err": 1e-5} for s in sig}
     a, e = distributed_response.alpha_of(stats, sig, 0.0025)
     assert a == pytest.approx(0.4, rel=1e-12) and e > 0
-    assert hierarchy._compare((1.0, 0.1), (0.5, 0.1)) == "up"
-    assert hierarchy._compare((0.5, 0.1), (0.6, 0.1)) == "same"
+    assert hierarchy.naive_ratio(1.0, 0.05) == 1.0
+    assert hierarchy.naive_ratio(10.0, 0.05) == pytest.approx(10 / 1.45)
+    assert hierarchy.ratio((2.0, 0.2), (1.0, 0.1)) == (2.0, pytest.approx(2 * math.sqrt(0.02)))
+    assert hierarchy.fitness((0.2, 0.0), (4e-6, 4e-7)) == (pytest.approx(100.0),
+                                                          pytest.approx(5.0))
     assert topological._z({"exponent": 0.5, "exponent_err": 0.03},
                           {"exponent": 0.9, "exponent_err": 0.04}) == pytest.approx(-8.0)
     assert topological.mean_neighbours(1001, 20.0) == pytest.approx(10.0)
@@ -263,6 +266,28 @@ def test_topological_verdicts_on_synthetic_fits():
     assert rows[0].verdict == "not supported" and rows[1].verdict == "supported"
     res["fits"][("topological", 0.5, 5)] = fit(0.3)                # falls where metric rises
     assert tp.claims(cfg, res)[2].verdict == "not supported"
+
+
+def test_hierarchy_verdicts_on_synthetic_results():
+    """α growing exactly as the naive estimate, F rising, t_R falling → supported throughout;
+    a ratio 10 % above naive at 10 SE → not supported; t_R settle rising → not supported."""
+    from delay_vicsek_ros.experiments.studies import hierarchy as hi
+
+    cfg = dict(hi.SIZES["quick"])
+    f = 0.05
+    ws, taus = list(cfg["weights"]), list(cfg["delays"])
+    alpha = {(t, w): (0.2 * hi.naive_ratio(w, f), 1e-3) for t in taus for w in ws}
+    var = {(t, w): (1e-5, 1e-7) for t in taus for w in ws}
+    t_r = {w: {r: (30.0 - w, 0.3) for r in ("literal", "recovery", "recovery_settle")}
+           for w in ws}
+    res = {"weights": ws, "delays": taus, "alpha": alpha, "var": var, "t_R": t_r,
+           "leader_fraction": f}
+    rows = hi.claims(cfg, res)
+    assert [r.verdict for r in rows] == ["supported"] * 3 + ["info", "supported"]
+    alpha[(5, 10.0)] = (0.2 * 1.1 * hi.naive_ratio(10.0, f), 1e-3)
+    t_r[10.0]["recovery_settle"] = (35.0, 0.3)
+    rows = hi.claims(cfg, res)
+    assert rows[1].verdict == "not supported" and rows[4].verdict == "not supported"
 
 
 # ----------------------------------------------------------------------------- frozen history
