@@ -148,33 +148,53 @@ def test_integrated_relaxation_shifts_by_exactly_tau_and_the_slope_interval():
     assert recovery_law.verdict({"slope": 0.5, "low": 0.4, "high": 0.6}) == "not supported"
 
 
-def test_spike_study_reduction_on_synthetic_runs():
-    """Spread delays that smear the first drop over w + 1 steps: amplitude falls as 1/(w + 1)."""
+def test_echo_strengths_and_spectral_weight_on_known_curves():
+    """E_k of drops a/2^(k−1) at k·P is that, smeared over 3 steps or not (kinematics keeps
+    it); a sinusoidal dΦ/dt of period P has its power in the band, white noise ≈ the band's
+    share of frequencies."""
+    t = np.arange(0.0, 200.0)
+    for smear in (1, 3):
+        e = rd.echo_strengths(t, spiky_curve(t, 6, 3e-3, count=4, base_rise=0.0, smear=smear),
+                              6, 3)
+        np.testing.assert_allclose(e, [3e-3, 1.5e-3, 7.5e-4], rtol=1e-9)
+    sine = np.cumsum(np.sin(2 * np.pi * t / 6))
+    assert rd.spectral_weight(t, sine, 6, 199) > 0.9
+    noise = np.cumsum(np.random.default_rng(1).standard_normal(t.size))
+    assert rd.spectral_weight(t, noise, 6, 199) < 0.15
+
+
+@pytest.mark.parametrize("damped,verdict", [(False, "inconclusive"), (True, "supported")])
+def test_spike_study_on_synthetic_runs(damped, verdict):
+    """Spread laws that only smear each drop over 6 steps: the one-step drop falls as 1/6 but
+    the echoes keep their strength (inconclusive: kinematics is no suppression); laws that
+    also damp the echoes to 30 % → supported."""
     cfg = dict(spikes.SIZES["smoke"]) | {"means": (5,), "spreads": (0.0, 1.0), "runs": 6}
     t = np.arange(0.0, 200.0)
     rng = np.random.default_rng(2)
     runs = {}
     for name in spikes.distributions(cfg, 5):
-        smear = 1 if name == "uniform w=0" else 6
+        one = name == "uniform w=0"
+        amp = 3e-3 if one or not damped else 9e-4
         for s in range(cfg["runs"]):
-            phi = spiky_curve(t, 6, 3e-3, count=20, smear=smear) + 1e-6 * rng.standard_normal(
-                t.size)
+            phi = spiky_curve(t, 6, amp, count=20, smear=1 if one else 6) \
+                + 1e-6 * rng.standard_normal(t.size)
             runs[(5, name, s)] = _summary(t, phi)
     res = spikes.compute(cfg, runs)
     st = res["stats"]
-    assert st[(5, "uniform w=0")]["amplitude"] == pytest.approx(3e-3 - 1e-4, abs=2e-6)
-    assert st[(5, "uniform w=5")]["amplitude"] == pytest.approx(5e-4 - 1e-4, abs=2e-6)
+    assert st[(5, "uniform w=0")]["amplitude"] == pytest.approx(3e-3 - 1e-4, abs=2e-5)
     rows = spikes.claims(cfg, res)
-    assert rows[0].verdict == "supported"                          # 4e-4 < 2.9e-3 / 3
+    assert rows[0].verdict == verdict
     assert st[(5, "uniform w=0")]["period_shows"]
+    assert st[(5, "geometric")]["lag0"] == pytest.approx(1 / 6, abs=0.01)
+    assert st[(5, "binomial w=4")]["lag0"] == 0.0
 
 
 def test_verdict_helpers_of_the_variant_studies():
     from delay_vicsek_ros.experiments.studies import (distributed_response, hierarchy, inertia,
                                                       topological)
-    assert spikes._amp_verdict(3.0, 0.1, 0.5, 0.1) == "supported"
-    assert spikes._amp_verdict(3.0, 0.1, 2.0, 0.1) == "not supported"
-    assert spikes._amp_verdict(3.0, 0.1, 1.0, 0.2) == "inconclusive"
+    assert spikes._lower((3.0, 0.1), (2.0, 0.1), 2.0) == "lower"
+    assert spikes._lower((3.0, 0.1), (3.1, 0.1), 2.0) == "same"
+    assert spikes._lower((3.0, 0.1), (4.0, 0.1), 2.0) == "higher"
     assert inertia.nearest(12.0, {0.5: 5.0, 1.0: 11.0, 2.0: 20.0}) == 1.0
     assert math.isnan(inertia.nearest(math.nan, {1.0: 3.0}))
     assert inertia.kept({"escaped": 0.25, "escaped_err": 0.05}) == (0.75, 0.05)

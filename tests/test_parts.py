@@ -92,6 +92,8 @@ VARIANTS = {
     "mixed": lambda tau: dict(delay_distribution="uniform", delay_min=0, delay_max=tau + 2),
     "poisson": lambda tau: dict(delay_distribution="poisson", delay_mean=float(tau),
                                 delay_max=tau + 4),
+    "binomial": lambda tau: dict(delay_distribution="binomial", delay_min=max(tau - 2, 0),
+                                 delay_max=tau + 2),
     "gamma": lambda tau: dict(memory_kernel="gamma", kernel_mean=tau + 0.5, kernel_shape=2.0),
     "exp_cut": lambda tau: dict(memory_kernel="exponential", kernel_mean=float(tau),
                                 kernel_cutoff=tau + 3),
@@ -199,6 +201,10 @@ def test_delay_draws_follow_their_distribution_and_the_variant_stream():
     assert abs(q.mean() - 4.0) < 5 * math.sqrt(4.0 / n) and abs(q.var() - 4.0) < 0.3
     cut = draws(delay_distribution="poisson", delay_mean=4.0, delay_max=5)
     assert cut.max() == 5 and cut.min() == 0
+    b = draws(delay_distribution="binomial", delay_min=3, delay_max=7)     # 3 + Bin(4, 1/2)
+    assert b.min() == 3 and b.max() == 7
+    freq = np.bincount(b, minlength=8)[3:] / n
+    np.testing.assert_allclose(freq, np.array([1, 4, 6, 4, 1]) / 16, atol=5 * math.sqrt(0.25 / n))
     # the variant stream is the seed's own: same seed, same draws; another seed, others
     assert np.array_equal(g, draws(delay_distribution="geometric", delay_mean=3.0,
                                    delay_max=1000))

@@ -12,6 +12,9 @@ condition, leader and noise streams are not shifted) and recorded in the bag pro
   ``delay_max``: draws above it are drawn again, i.e. the distribution is conditioned on
   τ ≤ delay_max).
 * ``poisson``: Poisson with mean ``delay_mean``, conditioned on τ ≤ ``delay_max`` likewise.
+* ``binomial``: τ_i = ``delay_min`` + Binomial(``delay_max`` − ``delay_min``, 1/2): peaked at
+  the midpoint τ̄ = (τ_min + τ_max)/2, no mass outside [τ_min, τ_max] (none at lag 0 for
+  τ_min ≥ 1), variance (τ_max − τ_min)/4 — the uniform law's support with a bell shape.
 * ``list``: τ_i from ``delays`` (one integer per particle).
 """
 from __future__ import annotations
@@ -30,9 +33,10 @@ MAX_RING_BYTES = 4 << 30
 
 _F = dict(unit="steps", low=0, high=MAX_DELAY)
 DELAY_MIN = Field("delay_min", 0, Spec("τ_min", "smallest delay of delay_distribution = "
-                                                "uniform", **_F))
-DELAY_MAX = Field("delay_max", 0, Spec("τ_max", "largest delay of delay_distribution = uniform; "
-                                                "cut-off of geometric and poisson", **_F))
+                                                "uniform or binomial", **_F))
+DELAY_MAX = Field("delay_max", 0, Spec("τ_max", "largest delay of delay_distribution = uniform "
+                                                "or binomial; cut-off of geometric and poisson",
+                                       **_F))
 DELAY_MEAN = Field("delay_mean", 0.0, Spec("⟨τ⟩", "mean delay of delay_distribution = geometric "
                                                   "or poisson (before the cut-off)", **_F))
 DELAYS = Field("delays", "", Spec("τ_i", "one delay per particle for delay_distribution = list",
@@ -63,6 +67,10 @@ def _uniform(p, n, rng):
     return rng.integers(p.delay_min, p.delay_max + 1, size=n).astype(np.int64)
 
 
+def _binomial(p, n, rng):
+    return p.delay_min + rng.binomial(p.delay_max - p.delay_min, 0.5, size=n).astype(np.int64)
+
+
 def _geometric(p, n, rng):
     prob = 1.0 / (1.0 + p.delay_mean)
     return _redraw_above(lambda k: rng.geometric(prob, size=k) - 1, p.delay_max, n)
@@ -90,7 +98,7 @@ def _check(p) -> None:
         raise ParameterError(f"delay_distribution = {dist!r} and memory_kernel = "
                              f"{p.memory_kernel!r} exclude each other: set one of them to "
                              "'constant' / 'none'")
-    if dist == "uniform" and p.delay_min > p.delay_max:
+    if dist in ("uniform", "binomial") and p.delay_min > p.delay_max:
         raise ParameterError(f"parameter 'delay_min' = {p.delay_min} exceeds delay_max = "
                              f"{p.delay_max}: valid range [0, {p.delay_max}]")
     if dist in ("geometric", "poisson") and p.delay_mean > p.delay_max:
@@ -119,6 +127,9 @@ DELAY_DISTRIBUTIONS.register(DelayDistribution(
 DELAY_DISTRIBUTIONS.register(DelayDistribution(
     "uniform", "integers uniform on [delay_min, delay_max]", _uniform, lambda p: p.delay_max,
     fields=(DELAY_MIN, DELAY_MAX)))
+DELAY_DISTRIBUTIONS.register(DelayDistribution(
+    "binomial", "delay_min + Binomial(delay_max − delay_min, 1/2): peaked at the midpoint",
+    _binomial, lambda p: p.delay_max, fields=(DELAY_MIN, DELAY_MAX)))
 DELAY_DISTRIBUTIONS.register(DelayDistribution(
     "geometric", "P(k) ∝ q^k with mean delay_mean, cut at delay_max", _geometric,
     lambda p: p.delay_max, fields=(DELAY_MAX, DELAY_MEAN)))

@@ -18,8 +18,6 @@ import numpy as np
 
 from ...analysis import response_slope
 from ...params import load_config
-from ...engine.delays.distributions import particle_delays
-from ...engine.delays.kernels import kernel_weights
 from ...theory.distributed_delays import curvature_variance_kernel, response_distributed
 from ..claims import Claim, fmt, pm
 from ..ensemble import curvature_analysis
@@ -28,7 +26,7 @@ from ..tasks import Task
 from . import StudyDef, _register
 from .reductions import critical_z, homogeneity, z_test
 from .variants import (DISTRIBUTED_DELAY_KEYS, KERNEL_KEYS, exponential_kernel,
-                       geometric_delays, uniform_delays)
+                       geometric_delays, lag_law, uniform_delays)
 
 SIGMAS = (0.0, 0.000625, 0.00125, 0.001875, 0.0025)
 SIZES = {
@@ -97,19 +95,9 @@ def linearity_p(chi2_reduced: float, points: int) -> float:
     return float(chi2.sf(chi2_reduced * (points - 1), points - 1))
 
 
-def lag_weights(cfg, keys: dict, draws: int = 400_000) -> np.ndarray:
-    """The lag law the linear theory closes with: the memory kernel's w_k, or the frequencies of
-    per-particle delays drawn by the engine's own law (a fixed seed; one delay: δ_kτ)."""
-    p = _params(cfg, keys, 0.0, 0)
-    w = kernel_weights(p)
-    if w is not None:
-        return np.asarray(w, dtype=float)
-    if p.delay_distribution == "constant":
-        w = np.zeros(p.delay + 1)
-        w[-1] = 1.0
-        return w
-    d = particle_delays(p, draws, np.random.default_rng(20240521))
-    return np.bincount(d) / d.size
+def lag_weights(cfg, keys: dict) -> np.ndarray:
+    """The lag law the linear theory closes with (``variants.lag_law`` of the study's run)."""
+    return lag_law(_params(cfg, keys, 0.0, 0))
 
 
 def variance_theory(cfg, keys: dict) -> float:

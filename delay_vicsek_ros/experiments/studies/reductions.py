@@ -20,7 +20,7 @@ from ..ensemble import bootstrap, fit_line
 
 __all__ = ["FRACTIONS", "spike_amplitude", "PeriodSignal", "period_signal", "recovery_times",
            "recovery_ensemble", "DelaySlope", "delay_slope", "law_holds", "spike_ensemble",
-           "slope_interval", "integrated_relaxation", "integrated_ensemble", "ZTest", "z_test", "critical_z", "Homogeneity", "homogeneity"]
+           "echo_strengths", "spectral_weight", "slope_interval", "integrated_relaxation", "integrated_ensemble", "ZTest", "z_test", "critical_z", "Homogeneity", "homogeneity"]
 
 #: the recovery-threshold family of study 6: fraction f of the dip recovered, 0.7 ... 0.99
 #: (not 0.5: the kicked leader alone recovers half the dip in one step, whatever τ)
@@ -208,20 +208,70 @@ def recovery_ensemble(t, runs, delays, fractions: Sequence[float] = FRACTIONS, *
             "holds": np.array([law_holds(f.slope, f.error) for f in fits])}
 
 
-def spike_ensemble(t, runs, mean_delay: float, window: float, *, n_boot: int = 200
-                   ) -> dict[str, Any]:
-    """Study 1's reduction of one delay distribution: the spike amplitude of the run-averaged
-    Φ ± bootstrap error, and whether the period τ̄ + 1 shows in the autocorrelation of dΦ/dt.
+def echo_strengths(t, phi, period: float, echoes: int = 3) -> np.ndarray:
+    """The k-th echo's total drop E_k = Σ max(0, Φ(t−1) − Φ(t)) over the one-period window
+    k·P − P/2 < t ≤ k·P + P/2 (P = ``period`` = τ̄ + 1), k = 1..``echoes``.
 
-    ``runs``: (R, T) Φ on consecutive steps ``t`` from the kick; ``window``: the spike search
-    window (see :func:`spike_amplitude`).
+    Unlike the largest one-step drop, E_k does not shrink when the arrivals of an echo are only
+    smeared over several steps inside its window (kinematics): it falls only where drops cancel
+    against rises, i.e. where the oscillation itself is damped. ``t`` consecutive steps from the
+    kick; NaN for an echo beyond the series.
+    """
+    t, phi = _series(t, phi)
+    out = np.full(echoes, np.nan)
+    if t.size >= 2 and np.any(np.diff(t) != 1):
+        raise AnalysisError("echo_strengths needs Φ at every step (spacing 1)")
+    drops = np.maximum(0.0, phi[:-1] - phi[1:])          # drop into t[1:]
+    tt = t[1:]
+    for k in range(1, echoes + 1):
+        lo, hi = k * period - 0.5 * period, k * period + 0.5 * period
+        if hi > t[-1]:
+            break
+        out[k - 1] = float(drops[(tt > lo) & (tt <= hi)].sum())
+    return out
+
+
+def spectral_weight(t, phi, period: float, t_max: float) -> float:
+    """Fraction of the power of dΦ/dt (1 ≤ t ≤ ``t_max``, mean removed) at frequencies within
+    1/(P + ½) ≤ ν ≤ 1/(P − ½) of the spike frequency 1/P (P = τ̄ + 1), from the periodogram
+    zero-padded to 16× (so that the band holds several bins even for short series)."""
+    t, phi = _series(t, phi)
+    keep = (t >= 0) & (t <= t_max)
+    x = np.diff(phi[keep])
+    if x.size < 8:
+        raise AnalysisError(f"spectral_weight needs >= 9 samples in [0, {t_max:g}]")
+    x = x - x.mean()
+    m = 16 * x.size
+    power = np.abs(np.fft.rfft(x, n=m)) ** 2
+    nu = np.fft.rfftfreq(m)
+    band = (nu >= 1.0 / (period + 0.5)) & (nu <= 1.0 / (period - 0.5))
+    total = power[1:].sum()
+    return float(power[band].sum() / total) if total > 0 else math.nan
+
+
+def spike_ensemble(t, runs, mean_delay: float, window: float, *, n_boot: int = 200,
+                   echoes: int = 3, t_spectrum: float | None = None) -> dict[str, Any]:
+    """Study 1's reduction of one delay distribution, of the run-averaged Φ ± bootstrap errors:
+    the largest one-step drop in ``window`` (:func:`spike_amplitude`), the echo strengths E_k
+    (:func:`echo_strengths`), the spectral weight of dΦ/dt near 1/(τ̄ + 1) over
+    0 ≤ t ≤ ``t_spectrum`` (default 8 (τ̄ + 1); :func:`spectral_weight`), and whether the period
+    τ̄ + 1 shows in the autocorrelation of dΦ/dt.
+
+    ``runs``: (R, T) Φ on consecutive steps ``t`` from the kick.
     """
     t = np.asarray(t, dtype=float)
     runs = np.asarray(runs, dtype=float)
-    v, e = bootstrap(lambda x: spike_amplitude(t, x.mean(axis=0), window), runs, n_boot)
     period = int(round(mean_delay)) + 1
+    ts = 8.0 * period if t_spectrum is None else float(t_spectrum)
+    v, e = bootstrap(lambda x: spike_amplitude(t, x.mean(axis=0), window), runs, n_boot)
+    ev, ee = bootstrap(lambda x: echo_strengths(t, x.mean(axis=0), period, echoes), runs,
+                       n_boot)
+    sv, se = bootstrap(lambda x: spectral_weight(t, x.mean(axis=0), period, ts), runs, n_boot)
     ps = period_signal(t, runs.mean(axis=0), period)
     return {"amplitude": float(v), "amplitude_err": float(e), "period": period,
+            "echoes": [float(x) for x in np.atleast_1d(ev)],
+            "echoes_err": [float(x) for x in np.atleast_1d(ee)],
+            "spectral": float(sv), "spectral_err": float(se),
             "period_strength": ps.strength, "period_shows": ps.shows,
             "dominant_period": ps.dominant, "band": ps.band, "n_runs": int(runs.shape[0])}
 

@@ -12,8 +12,11 @@ import contextlib
 import json
 from typing import Any
 
+import numpy as np
+
 __all__ = ["paper_model_only", "DISTRIBUTED_DELAY_KEYS", "KERNEL_KEYS", "TOPOLOGICAL_KEYS", "WEIGHT_KEYS",
            "SPIN_KEYS", "uniform_delays", "geometric_delays", "exponential_kernel",
+           "binomial_delays", "erlang_kernel", "gamma_kernel", "lag_law",
            "topological", "leader_weights", "inertial_spin"]
 
 DISTRIBUTED_DELAY_KEYS = ("delay_distribution", "delay_min", "delay_max", "delay_mean")
@@ -36,6 +39,44 @@ def geometric_delays(mean: int, maximum: int) -> dict[str, Any]:
     """Per-particle τ_i geometric on {0, 1, ...} with mean τ̄ (truncated at ``maximum``)."""
     return {"delay": 0, "delay_distribution": "geometric", "delay_mean": float(mean),
             "delay_max": int(maximum)}
+
+
+def binomial_delays(mean: int, half_width: int) -> dict[str, Any]:
+    """Per-particle τ_i = τ̄ − w + Binomial(2w, 1/2): peaked at τ̄, support [τ̄ − w, τ̄ + w]."""
+    if half_width == 0:
+        return {"delay": int(mean)}
+    return {"delay": 0, "delay_distribution": "binomial",
+            "delay_min": int(mean - half_width), "delay_max": int(mean + half_width)}
+
+
+def erlang_kernel(mean: float, shape: int) -> dict[str, Any]:
+    """Memory kernel: ``shape`` geometric stages in series (discrete Erlang) of mean ``mean``."""
+    return {"delay": 0, "memory_kernel": "erlang", "kernel_mean": float(mean),
+            "kernel_shape": float(shape)}
+
+
+def gamma_kernel(mean: float, shape: float) -> dict[str, Any]:
+    """Memory kernel: the discretised gamma law of mean ``mean`` and shape ``shape``."""
+    return {"delay": 0, "memory_kernel": "gamma", "kernel_mean": float(mean),
+            "kernel_shape": float(shape)}
+
+
+def lag_law(params, draws: int = 400_000) -> np.ndarray:
+    """w_k, the weight of lag k in a run of ``params``: the memory kernel's weights, or the
+    frequencies of ``draws`` per-particle delays from the engine's own law (a fixed seed), or
+    δ_kτ for one delay."""
+    from ...engine.delays.distributions import particle_delays
+    from ...engine.delays.kernels import kernel_weights
+
+    w = kernel_weights(params)
+    if w is not None:
+        return np.asarray(w, dtype=float)
+    if params.delay_distribution == "constant":
+        w = np.zeros(params.delay + 1)
+        w[-1] = 1.0
+        return w
+    d = particle_delays(params, draws, np.random.default_rng(20240521))
+    return np.bincount(d) / d.size
 
 
 def exponential_kernel(mean: float) -> dict[str, Any]:
