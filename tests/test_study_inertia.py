@@ -85,7 +85,8 @@ def _turn(kept, spread, n=50):
 def test_study_on_synthetic_runs(tau5_scale, verdict):
     """Kick curves Φ = 1 − D e^{−t/T} (t_R = T ln 100): the family χ = 0.5, 1, 2 has T = 4, 8, 16,
     τ = 0 has T = 5 (matched at χ = 0.625), τ = 5 has T = 10 (χ = 1.25) or 40 (beyond the
-    family: flagged). Half of the τ = 5 turns lose the leader, none of the ISM's."""
+    family: flagged). Half of the τ = 5 turns lose the leader, none of the ISM's; in the fast
+    turns only the inertial ISM keeps every leader."""
     cfg = dict(inertia.SIZES["smoke"]) | {"delays": (0, 5), "inertias": (0.5, 1.0, 2.0),
                                           "runs": 20, "kick_runs": 4}
     t = np.arange(0.0, 400.0)
@@ -99,6 +100,10 @@ def test_study_on_synthetic_runs(tau5_scale, verdict):
         for s in range(cfg["runs"]):
             kept = not (model == "delay" and x == 5 and s % 2)
             runs[("turn", model, x, s)] = _turn(kept, spreads.get(x, 0.01))
+    for key in inertia.fast_models(cfg):              # fast turns: only χ = 1 keeps them all
+        for rate in cfg["fast"]["rates"]:
+            for s in range(cfg["runs"]):
+                runs[("fast", key, rate, s)] = _turn(key == "ISM χ=1" or s % 2 == 0, 0.01)
     res = inertia.compute(cfg, runs)
     assert res["t_R_spin"][1.0][0] == pytest.approx(8 * math.log(100), abs=0.05)
     m0 = res["match"][0]
@@ -114,3 +119,5 @@ def test_study_on_synthetic_runs(tau5_scale, verdict):
     else:
         assert m5["chi"] == 2.0 and m5["flag"] and "⚠" in rows[1].measured
     assert inertia.kept(res["control"]["turn"]) == (1.0, 0.0)
+    assert rows[3].verdict == "supported"                   # fast turns: 1 vs 0.5 ± 0.11
+    assert res["fast"][("delay τ=5", 1e-2)][0] == 0.5

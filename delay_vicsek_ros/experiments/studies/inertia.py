@@ -56,6 +56,13 @@ SE Σ w_k SE_k (the grid points share their seeds, so their errors are correlate
 bound for any correlation). A t_R outside the family's range is matched to the nearest grid point and
 flagged when the two t_R differ by more than 2 SE. The table shows both t_R with their errors.
 
+**Fast turns.** At the paper's 5·10⁻⁵ rad/step the angular acceleration that χ multiplies is
+essentially zero and the turn outcome follows J (the control keeps 0.99 at J = 4), so claim 2
+cannot discriminate. The fast-turn scan (:data:`FAST`) turns the leader 40-200× faster, where
+the followers must acquire and hold an angular velocity: it compares the family's inertial end
+(χ = 1) with its overdamped end (χ = 0.03, the same J, η_f, dt and speed: χ alone changed) and
+with the delay model at τ = 5, and adds an underdamped low-friction ISM as an info column.
+
 **Control.** A t_R match fixes one combination of (χ, J, η_f): one ISM 4× stiffer, J = 4, χ = 0.3
 (its kick t_R ≈ 20, near the family's floor and τ = 5's t_R) shows how much the turn outcome
 depends on J at a similar t_R (an info row).
@@ -72,23 +79,33 @@ from ..ensemble import maneuver_ensemble, relaxation_analysis
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
 from . import StudyDef, _register
+from .reductions import critical_z, z_test
 from .variants import SPIN_KEYS, inertial_spin
 
 TAU_COLORS = ("tab:green", "tab:purple", "tab:brown", "tab:gray")
 V0 = 0.5                                        # the Vicsek speed of both setups (per step)
 SPIN = {"coupling": 1.0, "friction": 1.0, "temperature": 0.0, "spin_time_step": 0.1}
 CONTROL = {"inertia": 0.3, "coupling": 4.0}     # another J, at a similar kick t_R
+#: the fast-turn scan, where the angular acceleration the ISM's χ multiplies is not ~0: the
+#: leader turns at these rates (rad/step; the paper's 5·10⁻⁵ is where χ cannot matter); the
+#: models: the delay model at τ = 0 and 5, the family's overdamped (χ = 0.03) and inertial
+#: (χ = 1) ends at the same J, η_f (χ alone changed), and an underdamped low-friction ISM
+#: (χ = 1, η_f = 0.1: spin kept 99 % per step, the regime of Cavagna et al. 2015)
+FAST = {"rates": (2e-3, 1e-2), "delays": (0, 5), "inertias": (0.03, 1.0),
+        "low_friction": {"inertia": 1.0, "friction": 0.1}}
 SIZES = {
     "smoke": {"delays": (0, 5), "inertias": (0.3, 1.0), "runs": 4, "kick_runs": 6,
-              "steps": 1000, "kick_steps": 300, "n_boot": 10, "spin": SPIN, "control": CONTROL},
+              "steps": 1000, "kick_steps": 300, "n_boot": 10, "spin": SPIN, "control": CONTROL,
+              "fast": FAST | {"rates": (1e-2,)}},
     "quick": {"delays": (0, 1, 5, 20), "inertias": (0.03, 0.3, 1.0, 1.5, 2.0, 2.5), "runs": 30,
               "kick_runs": 40, "steps": 1000, "kick_steps": 600, "n_boot": 50, "spin": SPIN,
-              "control": CONTROL},
+              "control": CONTROL, "fast": FAST},
     "full": {"delays": (0, 1, 5, 20),
              "inertias": (0.03, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0, 1.25, 1.5, 1.75, 2.0, 2.5),
              "runs": 100, "kick_runs": 200, "steps": 1000, "kick_steps": 600, "n_boot": 100,
-             "spin": SPIN, "control": CONTROL},
+             "spin": SPIN, "control": CONTROL, "fast": FAST | {"rates": (5e-4, 2e-3, 1e-2)}},
 }
+LEVEL = 0.05             # family-wise level of the fast-turn z tests (Bonferroni)
 
 EXPECTATION = ("“the inertia spin model allows for coherent collective turns where the leader "
                "stays inside the flock. Contrary to these findings, the time delay renders the "
@@ -120,6 +137,24 @@ def tasks(cfg) -> dict:
         both("spin", chi, spin_params(cfg["spin"], chi))
     c = cfg["control"]
     both("control", c["inertia"], spin_params(cfg["spin"], c["inertia"], c["coupling"]))
+    for key, extra in fast_models(cfg).items():
+        for rate in cfg["fast"]["rates"]:
+            for s in range(cfg["runs"]):
+                out[("fast", key, rate, s)] = Task.of(load_config(
+                    "collective_turn", extra | {"seed": s, "steps": cfg["steps"],
+                                                "turn_angle": rate}))
+    return out
+
+
+def fast_models(cfg) -> dict:
+    """The fast-turn scan's models: name -> parameter keys (see FAST)."""
+    f = cfg["fast"]
+    out = {f"delay τ={t}": {"delay": t} for t in f["delays"]}
+    for chi in f["inertias"]:
+        out[f"ISM χ={fmt(chi)}"] = spin_params(cfg["spin"], chi)
+    lf = f["low_friction"]
+    out["ISM low friction"] = spin_params(cfg["spin"] | {"friction": lf["friction"]},
+                                          lf["inertia"])
     return out
 
 
@@ -200,6 +235,9 @@ def compute(cfg, runs) -> dict:
            "t_R_spin": {chi: t_r("spin", chi, 0) for chi in cfg["inertias"]},
            "control": {"turn": turn("control", chi_c), "t_R": t_r("control", chi_c, 0)}}
     out["match"] = {tau: match(out["t_R_delay"][tau], out["t_R_spin"]) for tau in cfg["delays"]}
+    out["fast"] = {(key, rate): kept(maneuver_ensemble(
+        [runs[("fast", key, rate, s)] for s in range(cfg["runs"])]))
+        for key in fast_models(cfg) for rate in cfg["fast"]["rates"]}
     return out
 
 
@@ -304,6 +342,7 @@ def claims(cfg, res) -> list:
         "; ".join(f"τ={t}: {obs(res['delay'][t])}" for t in taus) + " | " + "; ".join(
             f"χ={fmt(c)} (t_R {pm(*res['t_R_spin'][c])}): {obs(res['spin'][c])}"
             for c in res["inertias"]), "info", "at the last frame, SE over runs", {}))
+    out.append(_fast_claim(cfg, res))
     c = cfg["control"]
     ctl = res["control"]
     tau_near = min(taus, key=lambda t: abs(res["t_R_delay"][t][0] - ctl["t_R"][0])
@@ -317,6 +356,47 @@ def claims(cfg, res) -> list:
         f"spread {pm(*matched(res, tau_near, _spread))}", "info",
         "same η_f, T, dt, speed as the family", {}))
     return out
+
+
+FAST_CRITERION = (f"z tests of kept(ISM χ = 1) − kept(X) at every fast rate, for X = the "
+                  "overdamped ISM χ = 0.03 (same J, η_f, dt, speed: χ alone changed) and the "
+                  f"delay model at τ = 5, Bonferroni at {LEVEL:g}: supported if every difference "
+                  "is significantly positive; not supported if one is significantly negative; "
+                  "inconclusive otherwise")
+
+
+def _fast_claim(cfg, res) -> Claim:
+    f = cfg["fast"]
+    models = list(fast_models(cfg))
+    inertial = f"ISM χ={fmt(f['inertias'][-1])}"
+    refs = [f"ISM χ={fmt(f['inertias'][0])}", f"delay τ={f['delays'][-1]}"]
+    rates = list(f["rates"])
+    zc = critical_z(len(rates) * len(refs), LEVEL)
+    k = res["fast"]
+    zs = [z_test(k[(inertial, r)][0], k[(inertial, r)][1], k[(x, r)][0], k[(x, r)][1]).z
+          for r in rates for x in refs]
+    if any(not math.isfinite(z) for z in zs):
+        verdict = "inconclusive"
+    elif all(z > zc for z in zs):
+        verdict = "supported"
+    else:
+        verdict = "not supported" if any(z < -zc for z in zs) else "inconclusive"
+    sp = cfg["spin"]
+    return Claim(
+        "Where inertia can matter (a leader turning 40-200× faster than in Figs. 1-2), does "
+        "inertia keep the leader inside the flock?",
+        "inertia: “coherent collective turns where the leader stays inside the flock”",
+        "; ".join(f"rate {fmt(r)} rad/step: " + ", ".join(f"{m} {pm(*k[(m, r)])}" for m in models)
+                  for r in rates) + "; z (χ = 1 minus): " + ", ".join(
+            f"{x} at {fmt(r)}: {fmt(z, 3)}" for (r, x), z in
+            zip([(r, x) for r in rates for x in refs], zs)) + f"; critical z = {fmt(zc, 3)}",
+        verdict,
+        f"fraction of runs with a follower within R at t = 10³, {cfg['runs']} runs per point; "
+        f"models matched by equal displacement and leader turn per step (ISM speed = v0/dt), "
+        f"the ISMs at J = {fmt(sp['coupling'])}, dt = {fmt(sp['spin_time_step'])}, η_f = "
+        f"{fmt(sp['friction'])} (low friction: η_f = {fmt(f['low_friction']['friction'])}, "
+        f"χ = {fmt(f['low_friction']['inertia'])}, not matched in t_R: an info column)",
+        {"kept": {f"{m},{r}": v for (m, r), v in k.items()}}, FAST_CRITERION)
 
 
 def plot(cfg, res, path) -> str:
@@ -389,4 +469,7 @@ STUDY = _register(StudyDef(
     "outside the family's range takes the nearest point and is flagged when its t_R is off by "
     "more than 2 SE. Measured: fraction of runs whose leader keeps a follower within R at "
     "t = 10³, heading spread and radius of gyration of the followers, SE over runs; a control "
-    "ISM with J = 4, χ = 0.3 at a similar t_R."))
+    "ISM with J = 4, χ = 0.3 at a similar t_R. Where inertia can matter: a fast-turn scan "
+    "(leader turning 2·10⁻³ and 10⁻² rad/step) of the delay model (τ = 0, 5), the family's "
+    "overdamped (χ = 0.03) and inertial (χ = 1) ends at the same J, η_f (χ alone changed) and "
+    "an underdamped low-friction ISM (χ = 1, η_f = 0.1), z tests with Bonferroni."))
