@@ -5,8 +5,8 @@ undelayed interactions (and its breaking by delay or topological neighbours), th
 limit = the linearised Vicsek update, the stationary spin variance χT, the spin-wave frequency
 and speed on a static lattice against theory/inertial_spin.py (NOTES.md §9), leader rules, the
 schema's checks; the straight-motion history spaced v0·dt per step (random headings, τ > 0,
-against a hand-iterated integrator); the trajectories pinned bit for bit to main's code (4ca749d) and the compiled
-normals (engine/normals.py) = numpy's. No ROS.
+against a hand-iterated integrator); the trajectories pinned bit for bit to main's code (4ca749d)
+and the compiled normals (engine/normals.py) = numpy's. No ROS.
 """
 import math
 

@@ -160,6 +160,10 @@ def write_outlook(out: str, report: str | None = None) -> str:
                      f"{v.count('supported')} | {v.count('not supported')} | "
                      f"{v.count('inconclusive')} |")
     lines.append("")
+    small = [d["label"] for d in sorted(docs, key=lambda x: x["number"]) if d["size"] != "full"]
+    if small:
+        lines += [f"Not at size full: {', '.join(f'`{x}`' for x in small)} — their verdicts await "
+                  "a `--full` rerun (the criteria are fixed; the numbers are a first look).", ""]
     if pending:
         lines += ["## Not run yet", ""]
         for label in pending:

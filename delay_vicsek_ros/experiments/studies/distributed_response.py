@@ -24,7 +24,7 @@ from ..ensemble import curvature_analysis
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
 from . import StudyDef, _register
-from .reductions import critical_z, homogeneity, z_test
+from .reductions import REVISED, critical_z, homogeneity, z_test
 from .variants import (DISTRIBUTED_DELAY_KEYS, KERNEL_KEYS, exponential_kernel,
                        geometric_delays, lag_law, uniform_delays)
 
@@ -133,20 +133,21 @@ CRITERION = (f"two-sided z test of each α (each spread, geometric, kernel) agai
              f"prediction at family-wise level {LEVEL:g} (Bonferroni over the distributions): "
              "supported if no |z| exceeds the critical value and every 2 SE < 5 % of the "
              "prediction (resolved); not supported if some |z| exceeds it (the excess α/α_mf − 1 "
-             "is the effect beyond mean field); inconclusive otherwise")
+             "is the effect beyond mean field); inconclusive otherwise") + REVISED
 CRITERION_FLAT = (f"χ² test that the α of all distributions share one value, at level {LEVEL:g}: "
                   "supported if p ≥ level, not supported if p < level; inconclusive if an "
-                  "error is missing")
+                  "error is missing") + REVISED
 CRITERION_LINEAR = (f"χ² test of ⟨κ⟩ = α σ through the origin over the ≥ 4 σ > 0 of the linear "
                     f"regime, for every distribution: supported if every p ≥ {LINEAR_P:g} "
                     f"(Bonferroni: p ≥ {LINEAR_P:g}/M for M distributions), not supported if "
-                    "one is below; inconclusive with fewer than 4 σ values or missing errors")
+                    "one is below; inconclusive with fewer than 4 σ values or missing "
+                    "errors") + REVISED
 CRITERION_COLLAPSE = (f"one-sided z test: supported if Var κ of one delay exceeds that of every "
                       f"distribution with a spread by more than z = {COLLAPSE_Z:g} (a collapse), "
                       f"not supported if for one it does not exceed it (z < {-COLLAPSE_Z:g} or "
                       "within ±z with 2 SE < 10 % of the value); inconclusive otherwise. The "
                       "linearised mean-heading theory (NOTES.md §10) is set beside it with the "
-                      "ratio simulation/theory")
+                      "ratio simulation/theory") + REVISED
 
 
 def _alpha_claims(cfg, res) -> list:

@@ -21,7 +21,7 @@ from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
 from . import StudyDef, _register
 from .distributed_response import alpha_of
-from .reductions import critical_z, z_test
+from .reductions import REVISED, critical_z, z_test
 from .variants import WEIGHT_KEYS, leader_weights
 
 SIGMAS = (0.0, 0.00125, 0.0025)
@@ -84,19 +84,21 @@ LEVEL = 0.05             # family-wise level of the z tests (Bonferroni)
 
 ALPHA_CRITERION = (f"one-sided z test of α(largest w_L) − α(1) at every τ, Bonferroni at "
                    f"{LEVEL:g}: supported if it is significantly positive at every τ; not "
-                   "supported if significantly negative at some τ; inconclusive otherwise")
+                   "supported if significantly negative at some τ; inconclusive "
+                   "otherwise") + REVISED
 NAIVE_CRITERION = (f"two-sided z test of α(w_L)/α(1) against w_L/(1 + f(w_L − 1)) at every "
                    f"(τ, w_L > 1), Bonferroni at {LEVEL:g}: supported if no |z| exceeds the "
-                   "critical value; not supported if one does (effect: the excess ratio/naive − 1); "
-                   "inconclusive if an error is missing")
+                   "critical value; not supported if one does (effect: the excess "
+                   "ratio/naive − 1); "
+                   "inconclusive if an error is missing") + REVISED
 FITNESS_CRITERION = (f"fitness F = α/√Var κ (response over fluctuation), fixed before the runs; "
                      f"one-sided z test of F(largest w_L) − F(1) at every τ, Bonferroni at "
                      f"{LEVEL:g}: supported if significantly positive at every τ; not supported "
-                     "if significantly negative at some τ; inconclusive otherwise")
+                     "if significantly negative at some τ; inconclusive otherwise") + REVISED
 TR_CRITERION = (f"z tests of t_R(largest w_L) − t_R(1) under the readings recovery (99 % of the "
                 f"dip, first crossing) and recovery_settle (stays within 1 %), Bonferroni at "
                 f"{LEVEL:g} over the two: supported if t_R falls significantly under both; not "
-                "supported if it rises significantly under one; inconclusive otherwise")
+                "supported if it rises significantly under one; inconclusive otherwise") + REVISED
 
 
 def naive_ratio(weight: float, leader_fraction: float) -> float:

@@ -79,7 +79,7 @@ from ..ensemble import maneuver_ensemble, relaxation_analysis
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
 from . import StudyDef, _register
-from .reductions import critical_z, z_test
+from .reductions import REVISED, critical_z, z_test
 from .variants import SPIN_KEYS, inertial_spin
 
 TAU_COLORS = ("tab:green", "tab:purple", "tab:brown", "tab:gray")
@@ -362,7 +362,7 @@ FAST_CRITERION = (f"z tests of kept(ISM χ = 1) − kept(X) at every fast rate, 
                   "overdamped ISM χ = 0.03 (same J, η_f, dt, speed: χ alone changed) and the "
                   f"delay model at τ = 5, Bonferroni at {LEVEL:g}: supported if every difference "
                   "is significantly positive; not supported if one is significantly negative; "
-                  "inconclusive otherwise")
+                  "inconclusive otherwise") + REVISED
 
 
 def _fast_claim(cfg, res) -> Claim:

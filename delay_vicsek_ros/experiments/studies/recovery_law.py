@@ -24,7 +24,8 @@ from ..ensemble import READINGS, polarization_curve, relaxation_analysis
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
 from . import StudyDef, _register
-from .reductions import (FRACTIONS, delay_slope, integrated_ensemble, recovery_ensemble,
+from .reductions import (FRACTIONS, REVISED, delay_slope, integrated_ensemble,
+                         recovery_ensemble,
                          slope_interval)
 
 SIZES = {
@@ -105,7 +106,7 @@ CRITERION = (f"equivalence test of the fitted slope dt_R/dτ against 1 with marg
              f"{int(LEVEL * 100)} % confidence interval (weighted line fit over τ, Student t "
              "with n − 2 dof, error scaled by the residuals) inside [1 − "
              f"{MARGIN}, 1 + {MARGIN}]: supported; entirely outside it: not supported; "
-             "otherwise inconclusive. Effect: slope − 1 with that interval")
+             "otherwise inconclusive. Effect: slope − 1 with that interval") + REVISED
 
 
 def _interval(fit: dict) -> str:

@@ -20,7 +20,9 @@ from ..ensemble import bootstrap, fit_line
 
 __all__ = ["FRACTIONS", "spike_amplitude", "PeriodSignal", "period_signal", "recovery_times",
            "recovery_ensemble", "DelaySlope", "delay_slope", "law_holds", "spike_ensemble",
-           "echo_strengths", "spectral_weight", "slope_interval", "integrated_relaxation", "integrated_ensemble", "ZTest", "z_test", "critical_z", "Homogeneity", "homogeneity"]
+           "echo_strengths", "spectral_weight", "slope_interval", "integrated_relaxation",
+           "integrated_ensemble", "REVISED", "ZTest", "z_test", "critical_z", "Homogeneity",
+           "homogeneity"]
 
 #: the recovery-threshold family of study 6: fraction f of the dip recovered, 0.7 ... 0.99
 #: (not 0.5: the kicked leader alone recovers half the dip in one step, whatever τ)
@@ -277,6 +279,9 @@ def spike_ensemble(t, runs, mean_delay: float, window: float, *, n_boot: int = 2
 
 
 # ------------------------------------------------------------------------ the tests of verdicts
+#: appended to a criterion that was set after a full run of the study had been seen
+REVISED = " (Criterion changed after a full run.)"
+
 class ZTest(NamedTuple):
     """A measured value against an expected one: z = (m − e)/√(σ_m² + σ_e²), its two-sided p
     value (normal), and the effect: ``excess`` = m − e ± ``excess_err``, ``relative`` = m/e − 1."""

@@ -22,7 +22,7 @@ from ..ensemble import READINGS, polarization_curve, relaxation_analysis
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
 from . import StudyDef, _register
-from .reductions import critical_z, spike_ensemble, z_test
+from .reductions import REVISED, critical_z, spike_ensemble, z_test
 from .variants import (DISTRIBUTED_DELAY_KEYS, KERNEL_KEYS, binomial_delays, erlang_kernel,
                        exponential_kernel, gamma_kernel, geometric_delays, lag_law,
                        uniform_delays)
@@ -103,12 +103,12 @@ ECHO_CRITERION = (f"one-sided z tests of E_k(one delay) − E_k(law) for k = "
                   f"width, the other laws), Bonferroni at {LEVEL:g} over all of them: supported "
                   "if every echo is significantly weaker at the widest uniform spread and for "
                   "every other law; not supported if one of these is significantly stronger; "
-                  "inconclusive otherwise")
+                  "inconclusive otherwise") + REVISED
 SPECTRAL_CRITERION = (f"one-sided z tests of W(one delay) − W(law), W the spectral weight of "
                       f"dΦ/dt near 1/(τ̄ + 1), for every law with a spread, Bonferroni at "
                       f"{LEVEL:g}: supported if W is significantly lower at the widest uniform "
                       "spread and for every other law; not supported if one of these is "
-                      "significantly higher; inconclusive otherwise")
+                      "significantly higher; inconclusive otherwise") + REVISED
 PERIOD_CRITERION = ("supported if the period τ̄ + 1 shows (local maximum of the autocorrelation "
                     "of dΦ/dt above the 2/√n band) with one delay but not at the largest spread; "
                     "not supported if it still shows there; inconclusive if it does not show "

@@ -22,7 +22,7 @@ from ..figures.signal import SMOKE_STEPS, STEPS, _params
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
 from . import StudyDef, _register
-from .reductions import critical_z, z_test
+from .reductions import REVISED, critical_z, z_test
 from .variants import TOPOLOGICAL_KEYS, topological
 
 SIZES = {
@@ -117,16 +117,16 @@ def _z(a, b) -> float:
 CRITERION = (f"two-sided z test of Δβ = β(k nearest) − β(metric) at every (v0, τ), family-wise "
              f"level {LEVEL:g} (Bonferroni): supported if no |z| exceeds the critical value and "
              "every combined SE ≤ 0.02 (resolved); not supported if some |z| exceeds it (effect: "
-             "Δβ); inconclusive otherwise")
+             "Δβ); inconclusive otherwise") + REVISED
 CRITERION_TREND = (f"for every v0 and consecutive pair of delays, the change of β in each model "
                    f"and its z (Bonferroni at {LEVEL:g} over all changes of both models): "
                    "supported if every change that is significant in one model has the same "
                    "sign in the other; not supported if some change is significant in both "
-                   "models with opposite signs; inconclusive otherwise")
+                   "models with opposite signs; inconclusive otherwise") + REVISED
 CRITERION_DENSITY = (f"z tests of β(dilute) − β(dense) at each scanned (v0, τ), Bonferroni at "
                      f"{LEVEL:g}: supported if no topological change is significant while some "
                      "metric change is; not supported if some topological change is "
-                     "significant; inconclusive otherwise (neither changes)")
+                     "significant; inconclusive otherwise (neither changes)") + REVISED
 
 
 def _beta_claim(cfg, res, nb: str, label: str) -> Claim:
