@@ -219,6 +219,8 @@ def test_the_statistical_tests_of_the_verdicts_on_known_answers():
     assert t.excess == pytest.approx(0.2) and t.relative == pytest.approx(0.2)
     assert rd.z_test(1.0, 0.3, 0.0, 0.4).z == pytest.approx(2.0)
     assert math.isnan(rd.z_test(1.0, 0.0, 1.0).z)
+    assert rd.two_proportion_z(0.5, 0.5, 10, 30) == 0.0 and rd.two_proportion_z(0, 0, 5, 5) == 0.0
+    assert rd.two_proportion_z(0.75, 0.25, 8, 8) == pytest.approx(2.0)   # pooled p = 1/2
     assert rd.critical_z(1) == pytest.approx(1.95996, abs=1e-5)
     assert rd.critical_z(8) == pytest.approx(2.7344, abs=1e-4)
     h = rd.homogeneity([0.0, 1.0], [0.5, 0.5])

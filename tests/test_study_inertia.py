@@ -120,4 +120,4 @@ def test_study_on_synthetic_runs(tau5_scale, verdict):
         assert m5["chi"] == 2.0 and m5["flag"] and "⚠" in rows[1].measured
     assert inertia.kept(res["control"]["turn"]) == (1.0, 0.0)
     assert rows[3].verdict == "supported"                   # fast turns: 1 vs 0.5 ± 0.11
-    assert res["fast"][("delay τ=5", 1e-2)][0] == 0.5
+    assert res["fast"][("delay τ=5", 2e-3)][0] == 0.5

@@ -58,7 +58,7 @@ flagged when the two t_R differ by more than 2 SE. The table shows both t_R with
 
 **Fast turns.** At the paper's 5·10⁻⁵ rad/step the angular acceleration that χ multiplies is
 essentially zero and the turn outcome follows J (the control keeps 0.99 at J = 4), so claim 2
-cannot discriminate. The fast-turn scan (:data:`FAST`) turns the leader 40-200× faster, where
+cannot discriminate. The fast-turn scan (:data:`FAST`) turns the leader 10-40× faster, where
 the followers must acquire and hold an angular velocity: it compares the family's inertial end
 (χ = 1) with its overdamped end (χ = 0.03, the same J, η_f, dt and speed: χ alone changed) and
 with the delay model at τ = 5, and adds an underdamped low-friction ISM as an info column.
@@ -79,7 +79,7 @@ from ..ensemble import maneuver_ensemble, relaxation_analysis
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
 from . import StudyDef, _register
-from .reductions import REVISED, critical_z, z_test
+from .reductions import REVISED, critical_z, two_proportion_z
 from .variants import SPIN_KEYS, inertial_spin
 
 TAU_COLORS = ("tab:green", "tab:purple", "tab:brown", "tab:gray")
@@ -91,19 +91,19 @@ CONTROL = {"inertia": 0.3, "coupling": 4.0}     # another J, at a similar kick t
 #: models: the delay model at τ = 0 and 5, the family's overdamped (χ = 0.03) and inertial
 #: (χ = 1) ends at the same J, η_f (χ alone changed), and an underdamped low-friction ISM
 #: (χ = 1, η_f = 0.1: spin kept 99 % per step, the regime of Cavagna et al. 2015)
-FAST = {"rates": (2e-3, 1e-2), "delays": (0, 5), "inertias": (0.03, 1.0),
+FAST = {"rates": (5e-4, 2e-3), "delays": (0, 5), "inertias": (0.03, 1.0),
         "low_friction": {"inertia": 1.0, "friction": 0.1}}
 SIZES = {
     "smoke": {"delays": (0, 5), "inertias": (0.3, 1.0), "runs": 4, "kick_runs": 6,
               "steps": 1000, "kick_steps": 300, "n_boot": 10, "spin": SPIN, "control": CONTROL,
-              "fast": FAST | {"rates": (1e-2,)}},
+              "fast": FAST | {"rates": (2e-3,)}},
     "quick": {"delays": (0, 1, 5, 20), "inertias": (0.03, 0.3, 1.0, 1.5, 2.0, 2.5), "runs": 30,
               "kick_runs": 40, "steps": 1000, "kick_steps": 600, "n_boot": 50, "spin": SPIN,
               "control": CONTROL, "fast": FAST},
     "full": {"delays": (0, 1, 5, 20),
              "inertias": (0.03, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0, 1.25, 1.5, 1.75, 2.0, 2.5),
              "runs": 100, "kick_runs": 200, "steps": 1000, "kick_steps": 600, "n_boot": 100,
-             "spin": SPIN, "control": CONTROL, "fast": FAST | {"rates": (5e-4, 2e-3, 1e-2)}},
+             "spin": SPIN, "control": CONTROL, "fast": FAST | {"rates": (2e-4, 5e-4, 2e-3)}},
 }
 LEVEL = 0.05             # family-wise level of the fast-turn z tests (Bonferroni)
 
@@ -358,7 +358,8 @@ def claims(cfg, res) -> list:
     return out
 
 
-FAST_CRITERION = (f"z tests of kept(ISM χ = 1) − kept(X) at every fast rate, for X = the "
+FAST_CRITERION = (f"two-proportion z tests (pooled SE) of kept(ISM χ = 1) − kept(X) at every "
+                  "fast rate, for X = the "
                   "overdamped ISM χ = 0.03 (same J, η_f, dt, speed: χ alone changed) and the "
                   f"delay model at τ = 5, Bonferroni at {LEVEL:g}: supported if every difference "
                   "is significantly positive; not supported if one is significantly negative; "
@@ -373,8 +374,8 @@ def _fast_claim(cfg, res) -> Claim:
     rates = list(f["rates"])
     zc = critical_z(len(rates) * len(refs), LEVEL)
     k = res["fast"]
-    zs = [z_test(k[(inertial, r)][0], k[(inertial, r)][1], k[(x, r)][0], k[(x, r)][1]).z
-          for r in rates for x in refs]
+    n = cfg["runs"]
+    zs = [two_proportion_z(k[(inertial, r)][0], k[(x, r)][0], n, n) for r in rates for x in refs]
     if any(not math.isfinite(z) for z in zs):
         verdict = "inconclusive"
     elif all(z > zc for z in zs):
@@ -383,7 +384,7 @@ def _fast_claim(cfg, res) -> Claim:
         verdict = "not supported" if any(z < -zc for z in zs) else "inconclusive"
     sp = cfg["spin"]
     return Claim(
-        "Where inertia can matter (a leader turning 40-200× faster than in Figs. 1-2), does "
+        "Where inertia can matter (a leader turning 10-40× faster than in Figs. 1-2), does "
         "inertia keep the leader inside the flock?",
         "inertia: “coherent collective turns where the leader stays inside the flock”",
         "; ".join(f"rate {fmt(r)} rad/step: " + ", ".join(f"{m} {pm(*k[(m, r)])}" for m in models)
@@ -470,6 +471,6 @@ STUDY = _register(StudyDef(
     "more than 2 SE. Measured: fraction of runs whose leader keeps a follower within R at "
     "t = 10³, heading spread and radius of gyration of the followers, SE over runs; a control "
     "ISM with J = 4, χ = 0.3 at a similar t_R. Where inertia can matter: a fast-turn scan "
-    "(leader turning 2·10⁻³ and 10⁻² rad/step) of the delay model (τ = 0, 5), the family's "
+    "(leader turning 5·10⁻⁴ and 2·10⁻³ rad/step) of the delay model (τ = 0, 5), the family's "
     "overdamped (χ = 0.03) and inertial (χ = 1) ends at the same J, η_f (χ alone changed) and "
     "an underdamped low-friction ISM (χ = 1, η_f = 0.1), z tests with Bonferroni."))

@@ -21,7 +21,8 @@ from ..ensemble import bootstrap, fit_line
 __all__ = ["FRACTIONS", "spike_amplitude", "PeriodSignal", "period_signal", "recovery_times",
            "recovery_ensemble", "DelaySlope", "delay_slope", "law_holds", "spike_ensemble",
            "echo_strengths", "spectral_weight", "slope_interval", "integrated_relaxation",
-           "integrated_ensemble", "REVISED", "ZTest", "z_test", "critical_z", "Homogeneity",
+           "integrated_ensemble", "REVISED", "ZTest", "z_test", "two_proportion_z", "critical_z",
+           "Homogeneity",
            "homogeneity"]
 
 #: the recovery-threshold family of study 6: fraction f of the dip recovered, 0.7 ... 0.99
@@ -305,6 +306,14 @@ def z_test(measured: float, error: float, expected: float, expected_error: float
     p = float(2.0 * norm.sf(abs(z))) if math.isfinite(z) else math.nan
     rel = d / float(expected) if expected else math.nan
     return ZTest(z, p, d, se, rel)
+
+
+def two_proportion_z(p1: float, p2: float, n1: int, n2: int) -> float:
+    """z of the difference p1 − p2 of two fractions of n1 and n2 runs, with the pooled
+    standard error √(p̄(1 − p̄)(1/n1 + 1/n2)); 0 when both fractions are 0 or both 1."""
+    pool = (p1 * n1 + p2 * n2) / (n1 + n2)
+    se = math.sqrt(pool * (1.0 - pool) * (1.0 / n1 + 1.0 / n2))
+    return (p1 - p2) / se if se > 0 else 0.0
 
 
 def critical_z(tests: int, level: float = 0.05) -> float:
