@@ -23,7 +23,7 @@ from ..claims import Claim, fmt, pm
 from ..ensemble import curvature_analysis
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from . import StudyDef, _register
+from .registry import StudyDef, _register
 from .reductions import REVISED, critical_z, homogeneity, z_test
 from .variants import (DISTRIBUTED_DELAY_KEYS, KERNEL_KEYS, exponential_kernel,
                        geometric_delays, lag_law, uniform_delays)

@@ -19,7 +19,7 @@ from ..claims import Claim, fmt, pm
 from ..ensemble import READINGS, curvature_analysis, relaxation_analysis
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from . import StudyDef, _register
+from .registry import StudyDef, _register
 from .distributed_response import alpha_of
 from .reductions import REVISED, critical_z, z_test
 from .variants import WEIGHT_KEYS, leader_weights

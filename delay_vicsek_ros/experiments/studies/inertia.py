@@ -78,7 +78,7 @@ from ..claims import Claim, fmt, pm
 from ..ensemble import maneuver_ensemble, relaxation_analysis
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from . import StudyDef, _register
+from .registry import StudyDef, _register
 from .reductions import REVISED, critical_z, two_proportion_z
 from .variants import SPIN_KEYS, inertial_spin
 

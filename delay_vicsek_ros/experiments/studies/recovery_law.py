@@ -23,7 +23,7 @@ from ..claims import Claim, fmt, pm
 from ..ensemble import READINGS, polarization_curve, relaxation_analysis
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from . import StudyDef, _register
+from .registry import StudyDef, _register
 from .reductions import (FRACTIONS, REVISED, delay_slope, integrated_ensemble,
                          recovery_ensemble,
                          slope_interval)

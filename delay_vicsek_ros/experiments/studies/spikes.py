@@ -21,7 +21,7 @@ from ..claims import Claim, fmt, pm
 from ..ensemble import READINGS, polarization_curve, relaxation_analysis
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from . import StudyDef, _register
+from .registry import StudyDef, _register
 from .reductions import REVISED, critical_z, spike_ensemble, z_test
 from .variants import (DISTRIBUTED_DELAY_KEYS, KERNEL_KEYS, binomial_delays, erlang_kernel,
                        exponential_kernel, gamma_kernel, geometric_delays, lag_law,

@@ -21,7 +21,7 @@ from ..ensemble import signal_ensemble
 from ..figures.signal import SMOKE_STEPS, STEPS, _params
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from . import StudyDef, _register
+from .registry import StudyDef, _register
 from .reductions import REVISED, critical_z, z_test
 from .variants import TOPOLOGICAL_KEYS, topological
 
