@@ -5,6 +5,7 @@ helpers live in :mod:`delay_vicsek_ros.analysis.plots`, which is never imported 
 
 * :mod:`.timeseries` — relaxation / decay times, spike period (Sec. IV), streaming statistics and
   batch-means error bars.
+* :mod:`.order` — ⟨Φ⟩, susceptibility, Binder cumulant, η_c from a peak or a crossing.
 * :mod:`.response` — ⟨κ⟩, (Δκ)², response slope α, the a τ/(τ+b) fit, P(κ) (Sec. VI).
 * :mod:`.signal` — ⟨·⟩_nn averages, signal times T_i, smoothing, dispersion relations, half-plane
   resolution, profiles vs distance (Sec. V).
@@ -13,23 +14,30 @@ Bad input raises :class:`AnalysisError` (a ``ValueError``) naming the argument a
 """
 from ._checks import AnalysisError
 from .response import (CurvatureStats, GaussianFit, ResponseSlope, SaturationFit,
-                       curvature_stats, fit_saturation, gaussian_fit, response_slope,
-                       saturation_model)
+                       antithetic_response, curvature_stats, fit_saturation, gaussian_fit,
+                       response_slope, saturation_model)
 from .signal import (Dispersion, HalfPlanes, LinearFit, NNAverage, PowerLawFit, Profile,
                      diffusive_exponent, dispersion_relation, dispersion_slope, half_plane_masks,
                      initial_distances, nn_average, profile_vs_distance, signal_times,
                      smooth_rates)
-from .timeseries import (BatchMeans, CrossingTime, RunningStats, SpikePeriod, batch_means_error,
-                         decay_time, plateau_value, relaxation_time, spike_period)
+from .order import (OrderStats, binder_cumulant, crossing, order_stats, peak_location,
+                    susceptibility)
+from .timeseries import (BatchMeans, CrossingTime, Equilibration, RunningStats, SpikePeriod,
+                         autocovariance, batch_means_error, decay_time, equilibration_time,
+                         increment_variance, integrated_time, plateau_value, relaxation_time,
+                         spike_period)
 
 __all__ = [
     "AnalysisError",
     # timeseries
     "CrossingTime", "SpikePeriod", "BatchMeans", "RunningStats", "plateau_value",
-    "relaxation_time", "decay_time", "spike_period", "batch_means_error",
+    "relaxation_time", "decay_time", "spike_period", "batch_means_error", "autocovariance",
+    "integrated_time", "increment_variance", "Equilibration", "equilibration_time",
+    # order (the flocking transition)
+    "OrderStats", "binder_cumulant", "susceptibility", "order_stats", "peak_location", "crossing",
     # response
     "CurvatureStats", "ResponseSlope", "SaturationFit", "GaussianFit", "curvature_stats",
-    "response_slope", "saturation_model", "fit_saturation", "gaussian_fit",
+    "response_slope", "saturation_model", "fit_saturation", "gaussian_fit", "antithetic_response",
     # signal
     "NNAverage", "HalfPlanes", "Dispersion", "Profile", "LinearFit", "PowerLawFit",
     "initial_distances", "half_plane_masks", "nn_average", "signal_times", "smooth_rates",

@@ -10,6 +10,7 @@ dimensionless, ≈ the mean turning angle per step in rad) comes from
 * :func:`response_slope` — α in ⟨κ⟩ = α σ (σ = φ N_L / N), weighted least squares through 0.
 * :func:`fit_saturation` — (Δκ)² ≈ a τ / (τ + b) (Fig. 6d; the paper finds a = 5.57, b = 0.5).
 * :func:`gaussian_fit` — P(κ) at σ = 0 with its Gaussian fit and normality tests (Fig. 6a).
+* :func:`antithetic_response` — the response to a perturbation ±ε from paired runs.
 """
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ from .timeseries import batch_means_error
 __all__ = [
     "CurvatureStats", "ResponseSlope", "SaturationFit", "GaussianFit",
     "curvature_stats", "response_slope", "saturation_model", "fit_saturation", "gaussian_fit",
+    "antithetic_response",
 ]
 
 
@@ -279,3 +281,27 @@ def gaussian_fit(samples: Any, bins: Any = "auto") -> GaussianFit:
     ks = float(stats.kstest(x, "norm", args=(mean, std)).statistic)
     pvalue = float(stats.normaltest(x).pvalue)
     return GaussianFit(mean, std, edges, centers, density, fitted, ks, pvalue, x.shape[0])
+
+
+def antithetic_response(plus: Any, minus: Any, amplitude: float) -> tuple[np.ndarray, np.ndarray]:
+    """Linear response from paired runs perturbed by +ε and −ε with the same seed:
+    R(t) = ⟨x₊(t) − x₋(t)⟩ / (2ε) over the R pairs, and its standard error over pairs.
+
+    The pairs share their noise (common random numbers), so in a linear system the noise cancels
+    exactly and even one pair gives R(t) exactly; the even (ε²) nonlinear part cancels too. For a
+    bias switched on at t = 0 (a step of the drive), R is the step response; of the curvature κ
+    (the increment of the mean heading) it is the impulse response of the mean heading angle.
+    ``plus``, ``minus``: (R, T) or (T,). Errors are NaN for one pair.
+    """
+    a = as_float_array("plus", plus, ndim=(1, 2))
+    b = as_float_array("minus", minus, ndim=(1, 2))
+    if a.shape != b.shape:
+        raise AnalysisError(f"plus and minus must have one shape, got {a.shape} and {b.shape}")
+    eps = check_real("amplitude", amplitude)
+    if eps == 0:
+        raise AnalysisError("amplitude must be nonzero")
+    d = (a - b) / (2.0 * eps)
+    d = d[None, :] if d.ndim == 1 else d
+    err = (d.std(axis=0, ddof=1) / math.sqrt(d.shape[0]) if d.shape[0] > 1
+           else np.full(d.shape[1], math.nan))
+    return d.mean(axis=0), err

@@ -1,4 +1,5 @@
-"""Time-series observables of Sec. IV: relaxation and decay times, spike period, error bars.
+"""Time-series observables of Sec. IV: relaxation and decay times, spike period, error bars;
+autocovariance, integrated autocorrelation time, increment variance, equilibration time.
 
 Conventions
 -----------
@@ -23,6 +24,8 @@ from ._checks import (AnalysisError, as_float_array, check_int, check_real, chec
 __all__ = [
     "CrossingTime", "SpikePeriod", "BatchMeans", "RunningStats",
     "plateau_value", "relaxation_time", "decay_time", "spike_period", "batch_means_error",
+    "autocovariance", "integrated_time", "increment_variance", "Equilibration",
+    "equilibration_time",
 ]
 
 
@@ -392,3 +395,104 @@ def batch_means_error(x: Any, n_batches: int = 20) -> BatchMeans:
     means = x[: size * n_batches].reshape(n_batches, size).mean(axis=1)
     return BatchMeans(float(means.mean()), float(means.std(ddof=1) / math.sqrt(n_batches)),
                       n_batches, size)
+
+
+# --------------------------------------------------------------------------- memory, equilibration
+def _runs(name: str, x: Any, min_size: int = 2) -> np.ndarray:
+    arr = as_float_array(name, x, ndim=(1, 2))
+    arr = arr[None, :] if arr.ndim == 1 else arr
+    if arr.shape[1] < min_size:
+        raise AnalysisError(f"{name} has {arr.shape[1]} samples per run: need at least "
+                            f"{min_size}")
+    return arr
+
+
+def autocovariance(x: Any, max_lag: int | None = None) -> np.ndarray:
+    """C(ℓ) = ⟨δx(s) δx(s+ℓ)⟩, ℓ = 0..max_lag, of a stationary series (T,) or of R runs (R, T).
+
+    δx is the deviation from each run's own mean; the estimate is the biased one (sum over the
+    T − ℓ pairs divided by T, FFT), averaged over runs. C(0) is the variance. Default max_lag
+    T // 4.
+    """
+    arr = _runs("x", x)
+    n = arr.shape[1]
+    max_lag = n // 4 if max_lag is None else check_int("max_lag", max_lag, 0, n - 1)
+    d = arr - arr.mean(axis=1, keepdims=True)
+    nfft = 1 << (2 * n - 1).bit_length()
+    f = np.fft.rfft(d, nfft, axis=1)
+    c = np.fft.irfft(f * np.conj(f), nfft, axis=1)[:, : max_lag + 1] / n
+    return c.mean(axis=0)
+
+
+def integrated_time(acf: Any) -> float:
+    """Integrated autocorrelation time τ_int = 1 + 2 Σ_{ℓ≥1} ρ(ℓ) (steps) of a normalised
+    autocorrelation ρ (ρ(0) = 1), summed up to the first lag with ρ ≤ 0 (the usual cut that
+    keeps the noise of the tail out). The variance of a mean of T correlated samples is
+    τ_int Var/T; for an AR(1) series with lag-1 correlation a it is (1 + a)/(1 − a)."""
+    r = as_float_array("acf", acf, ndim=1)
+    if r[0] <= 0:
+        raise AnalysisError(f"acf[0] = {r[0]!r} must be > 0 (a normalised autocorrelation)")
+    r = r / r[0]
+    cut = np.flatnonzero(r[1:] <= 0)
+    m = int(cut[0]) + 1 if cut.size else r.size
+    return float(1.0 + 2.0 * r[1:m].sum())
+
+
+def increment_variance(x: Any, max_lag: int) -> np.ndarray:
+    """D(ℓ) = ⟨(x(s+ℓ) − x(s))²⟩, ℓ = 0..max_lag, over s and runs, of a series with stationary
+    increments (T,) or (R, T) — e.g. the unwrapped mean heading angle, whose D(ℓ) → 2 D_r ℓ for a
+    rotational diffusion coefficient D_r. Exactly D(ℓ) = Σ_{|k|<ℓ} (ℓ − |k|) C_Δ(k) for the
+    autocovariance C_Δ of the increments."""
+    arr = _runs("x", x)
+    max_lag = check_int("max_lag", max_lag, 0, arr.shape[1] - 1)
+    out = np.zeros(max_lag + 1)
+    for lag in range(1, max_lag + 1):
+        out[lag] = float(np.mean((arr[:, lag:] - arr[:, :-lag]) ** 2))
+    return out
+
+
+class Equilibration(NamedTuple):
+    """When a relaxing series has reached its stationary level.
+
+    ``time``: first sample time from which the block means (width ``block``) stay within
+    ``band`` of the ``plateau`` (the mean of the last ``tail`` fraction); NaN if only the tail
+    itself qualifies. ``band``: ``width`` standard errors of a block mean over the tail, or the
+    given absolute tolerance."""
+
+    time: float
+    plateau: float
+    band: float
+    block: int
+
+
+def equilibration_time(x: Any, steps: Any = None, *, block: int | None = None,
+                       tail: float = 0.5, width: float = 3.0,
+                       tolerance: float | None = None) -> Equilibration:
+    """Equilibration time of a series (T,) — or of the run average of (R, T) — measured, not
+    assumed: the start of the first block after which every block mean is within the band of
+    the tail plateau. Default ``block`` = T // 50 (≥ 1). The band is ``width`` × the standard
+    deviation of the tail's block means (or ``tolerance`` if given), so a noiseless
+    x = A e^{−t/T_r} with tolerance δ gives the start of the block containing T_r ln(A/δ)
+    (to one block)."""
+    arr = _runs("x", x, min_size=4)
+    m = arr.mean(axis=0)
+    n = m.size
+    t = check_steps(steps, n)
+    block = max(1, n // 50) if block is None else check_int("block", block, 1, n // 2)
+    tail = check_real("tail", tail, 0.0, 1.0, low_open=True, high_open=True)
+    nb = n // block
+    bm = m[: nb * block].reshape(nb, block).mean(axis=1)
+    k_tail = max(1, int(round(tail * nb)))
+    plateau = float(bm[nb - k_tail:].mean())
+    if tolerance is None:
+        sd = float(bm[nb - k_tail:].std(ddof=1)) if k_tail >= 2 else 0.0
+        band = width * sd
+    else:
+        band = check_real("tolerance", tolerance, 0.0)
+    out = np.abs(bm - plateau) > band
+    if not out.any():
+        return Equilibration(float(t[0]), plateau, band, block)
+    last = int(np.flatnonzero(out)[-1]) + 1
+    if last >= nb - k_tail + 1:
+        return Equilibration(math.nan, plateau, band, block)
+    return Equilibration(float(t[last * block]), plateau, band, block)
