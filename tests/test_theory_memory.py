@@ -60,3 +60,12 @@ def test_simulated_recursion_matches_theory():
         return np.diff(x[tau:])[100:]          # kappa(t) from the bias onset t = 100 + 1
     resp, _ = antithetic_response(run(1e-3), run(-1e-3), 1e-3)
     assert np.allclose(resp, m.heading_response(n, tau, resp.size)[1:], atol=1e-9)
+
+
+def test_kernel_response_reduces_to_one_delay_and_keeps_the_mean_delay():
+    one_hot = np.zeros(6)
+    one_hot[5] = 1.0
+    assert np.allclose(m.kernel_response(13, one_hot, 300), m.heading_response(13, 5, 300))
+    w = np.array([0.1, 0.2, 0.3, 0.4])                          # mean delay 2
+    assert m.kernel_response(13, w, 3000)[-1] == pytest.approx(m.response_limit(13, 2.0),
+                                                               rel=1e-9)

@@ -15,8 +15,8 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from ..analysis import (curvature_stats, decay_time, diffusive_exponent, dispersion_relation,
-                        dispersion_slope, gaussian_fit, nn_average, relaxation_time,
-                        spike_period)
+                        dispersion_slope, gaussian_fit, integrated_time, nn_average,
+                        relaxation_time, spike_period)
 
 __all__ = ["stack", "bootstrap", "polarization_curve", "relaxation_analysis",
            "decay_analysis", "curvature_analysis", "signal_ensemble", "maneuver_ensemble",
@@ -175,10 +175,7 @@ def _corr_time(x: np.ndarray) -> float:
     acf = np.fft.irfft(f * np.conj(f), nfft, axis=1)[:, :n].mean(axis=0)
     if acf[0] <= 0:
         return 1.0
-    acf = acf / acf[0]
-    cut = np.flatnonzero(acf[1:] <= 0)
-    m = int(cut[0]) + 1 if cut.size else n
-    return float(max(1.0, 1.0 + 2.0 * acf[1:m].sum()))
+    return max(1.0, integrated_time(acf / acf[0]))
 
 
 def curvature_analysis(summaries: Sequence[Summary], sigma: float, *, transient: float | None

@@ -12,6 +12,7 @@ What is kept depends on the leader rule (paper section in brackets); all times a
 always            ``steps`` (T,), ``polarization`` Φ(t) (T,), ``mean_heading`` Φ̄(t) (T, 2)
                   (Φ = |Σ h_i|/N, README conventions). For ``bias`` runs only every
                   ``decimate``-th Φ is kept and Φ̄ only from t_I − 1 on (κ needs Φ̄(t−1)).
+                  Optional (``keep_final``): ``final_positions``, ``final_headings`` (N, 2).
 turn   [III]      ``leader_contacts`` (T,) followers within R of the leader; ``follower_angle``
                   (T,) heading angle of the followers' mean heading (unwrapped);
                   ``final_clusters`` (number of connected groups of followers, link < R),
@@ -88,11 +89,13 @@ class RunSummarizer:
     snapshots : steps after t_s at which θ_i and θ̇_i are kept (hold runs).
     keep_tracks : keep all positions (turn runs; for the trajectory plot).
     decimate : keep every k-th Φ(t) of a bias run (its T = 3·10⁴ frames would dominate the cache).
+    keep_final : keep the last frame, ``final_positions`` and ``final_headings`` (N, 2) float32
+        (any rule; a snapshot for a figure).
     """
 
     def __init__(self, params: SimParams, leaders: Iterable[int], *,
                  snapshots: Iterable[int] = DEFAULT_SNAPSHOTS, keep_tracks: bool = False,
-                 decimate: int = 10):
+                 decimate: int = 10, keep_final: bool = False):
         self.params = params
         self.leaders = np.asarray(list(leaders), dtype=np.int64)
         self.rule = params.leader_rule
@@ -100,6 +103,7 @@ class RunSummarizer:
         self.snapshots = tuple(int(s) for s in snapshots)
         self.keep_tracks = bool(keep_tracks)
         self.decimate = max(1, int(decimate))
+        self.keep_final = bool(keep_final)
         self.box = params.box_length if params.periodic else None
         n = params.n_particles
         self.followers = np.setdiff1d(np.arange(n), self.leaders)
@@ -177,7 +181,7 @@ class RunSummarizer:
                     self._dtheta.append(d)
                 if step - self.start in self._snapset:
                     self._snap_theta[step - self.start] = self._theta
-        if self.rule == "turn":
+        if self.rule == "turn" or self.keep_final:
             self._last_pos = np.array(positions, dtype=np.float64)
             self._last_head = np.array(headings, dtype=np.float64)
         self._frames += 1
@@ -203,6 +207,9 @@ class RunSummarizer:
             "seed": np.asarray(p.seed, np.int64),
             "start": np.asarray(self.start, np.int64),
         }
+        if self.keep_final:
+            out["final_positions"] = self._last_pos.astype(np.float32)
+            out["final_headings"] = self._last_head.astype(np.float32)
         if self.rule == "turn":
             out["leader_contacts"] = np.asarray(self._contacts, np.int64)
             fm = np.asarray(self._follower_mean).reshape(-1, 2)

@@ -35,7 +35,7 @@ import numpy as np
 
 from ._checks import check_int, check_real
 
-__all__ = ["coupling", "heading_response", "response_limit", "curvature_response",
+__all__ = ["coupling", "heading_response", "kernel_response", "response_limit", "curvature_response",
            "curvature_autocovariance_kernel", "heading_increment_variance", "heading_diffusion",
            "memory_time", "fluctuation_response_ratio", "simulate_heading"]
 
@@ -60,6 +60,27 @@ def heading_response(n_eff: float, delay: int, steps: int) -> np.ndarray:
     h[1] = 1.0
     for t in range(1, steps):
         h[t + 1] = h[t] / n + g * (h[t - tau] if t - tau >= 0 else 0.0)
+    return h
+
+
+def kernel_response(n_eff: float, weights, steps: int) -> np.ndarray:
+    """h(t) of O(t+1) = O(t)/n + g Σ_k w_k O(t−k) + ξ(t) (h(0) = 0, h(1) = 1): the response for a
+    memory kernel w_k ≥ 0, Σ w_k = 1 shared by every particle — exact in mean field, since the
+    sum over particles then closes in O as in (M) — and, as an approximation, for per-particle
+    delays distributed as w_k. h(∞) = 1/(1 + g Σ k w_k)."""
+    n = _n(n_eff)
+    w = np.asarray(weights, dtype=float)
+    if w.ndim != 1 or w.size < 1 or np.any(w < 0) or abs(w.sum() - 1.0) > 1e-9:
+        raise ValueError("parameter 'weights' must be a 1-D kernel w_k >= 0 that sums to 1")
+    steps = check_int("steps", steps, 1)
+    g = (n - 1.0) / n
+    h = np.zeros(steps + 1)
+    h[1] = 1.0
+    k = np.arange(w.size)
+    for t in range(1, steps):
+        lag = t - k
+        ok = lag >= 0
+        h[t + 1] = h[t] / n + g * float(np.dot(w[ok], h[lag[ok]]))
     return h
 
 

@@ -68,6 +68,7 @@ def _load() -> None:
         return
     from . import (distributed_response, hierarchy, inertia, recovery_law,  # noqa: F401
                    spikes, topological)
+    from . import memory, superspreaders, transition  # noqa: F401
     _LOADED = True
 
 
@@ -83,6 +84,6 @@ def missing_keys(study: StudyDef) -> list[str]:
     return [k for k in study.requires if k not in SCHEMA]
 
 
-# issue 13's order
+# the studies' numbers: 1-6, then the Outlook's three new questions 7-9
 NAMES = ("spikes", "distributed_response", "inertia", "topological", "hierarchy",
-         "recovery_law")
+         "recovery_law", "transition", "memory", "superspreaders")
