@@ -107,6 +107,10 @@ def _study_markdown(doc, image: str | None, level: str = "##", image_prefix: str
     lines.append(f"Size **{doc['size']}**; {runs['realizations']} realizations "
                  f"({runs['computed']} computed, {runs['cached']} from the cache), "
                  f"{secs['total']} s with {doc['jobs']} job(s); code {doc['code_version']}.")
+    if doc["size"] != "full":
+        lines += ["", f"**Provisional** — a `--{doc['size']}` run: the numbers are a first "
+                  "look and the verdicts are pending the `--full` run; the criteria are fixed "
+                  "in the study's code."]
     if doc.get("readings"):
         lines += ["", "Readings: " + " ".join(doc["readings"])]
     lines += ["", render_markdown((Claim(**c) for c in doc["claims"]), criterion=True), ""]

@@ -37,8 +37,8 @@ DENSITY = 4.0
 NOISE = 0.1
 SIGMA = 0.0025           # σ = φ N_L / N: the linear regime of Fig. 8
 SIZES = {
-    "smoke": {"n": 200, "delays": (0, 5), "extras": False, "runs": 2, "t_i": 300,
-              "window": 400, "fit": (20, 100), "late": 0.5},
+    "smoke": {"n": 100, "delays": (0, 2), "extras": False, "runs": 2, "t_i": 200,
+              "window": 300, "fit": (10, 60), "late": 0.5},
     "quick": {"n": 1000, "delays": (0, 1, 2, 5, 10, 20), "extras": True, "runs": 3,
               "t_i": 2000, "window": 2000, "fit": (100, 500), "late": 0.5},
     "full": {"n": 1000, "delays": (0, 1, 2, 5, 10, 20), "extras": True, "runs": 20,

@@ -26,16 +26,16 @@ from ..figures.signal import SMOKE_STEPS, STEPS, _params as _signal_params
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
 from . import StudyDef, _register
-from .variants import WEIGHT_KEYS, leader_weights
+from .variants import WEIGHT_KEYS, WEIGHT_LIST_KEYS, influence_list, leader_weights
 
 WEIGHT = 20.0
 PHI_BIAS = 0.05          # bias per leader and step (rad): σ = φ K / N
 PLACEMENTS = ("random", "connected")
 
 SIZES = {
-    "smoke": {"n": 300, "flock_diameter": 11.0, "runs": 3, "steps": SMOKE_STEPS,
-              "fit_d": (1.5, 4.5), "n_boot": 0, "delays": (0, 5), "speeds": (0.5,),
-              "counts": (5,), "bias_n": 200, "bias_runs": 2, "t_i": 300, "window": 300},
+    "smoke": {"n": 200, "flock_diameter": 9.0, "runs": 2, "steps": SMOKE_STEPS,
+              "fit_d": (1.5, 3.5), "n_boot": 0, "delays": (0,), "speeds": (0.5,),
+              "counts": (5,), "bias_n": 100, "bias_runs": 2, "t_i": 200, "window": 200},
     "quick": {"n": 1000, "flock_diameter": 20.0, "runs": 4, "steps": STEPS,
               "fit_d": (2.0, 8.0), "n_boot": 20, "delays": (0, 5), "speeds": (0.0, 0.5),
               "counts": (1, 5, 20), "bias_n": 1000, "bias_runs": 2, "t_i": 2000,
@@ -71,7 +71,7 @@ def choose(params, count: int, placement: str, seed: int) -> np.ndarray:
 def _weighted(params, idx) -> dict:
     w = np.ones(params.n_particles)
     w[idx] = WEIGHT
-    return {"weights": "list", "weight_list": ",".join(f"{x:g}" for x in w)}
+    return influence_list(w)
 
 
 def _bias(cfg, count, w, tau, sign, seed):
@@ -279,7 +279,7 @@ def plot(cfg, res, path) -> str:
 STUDY = _register(StudyDef(
     "superspreaders", 9, "Superspreaders: a few heavily weighted, well-connected agents",
     "Outlook (Sec. VII, paragraph 2)", EXPECTATION, SIZES, tasks, compute, claims, plot,
-    WEIGHT_KEYS,
+    WEIGHT_KEYS + WEIGHT_LIST_KEYS[1:],
     "Sec. V hold setup (N = 10³, L_F = 20, η = 0, central leader turned by φ = 0.1 and held; "
     "v0 = 0 and 0.5, τ = 0 and 5) with K = 1, 5, 20 agents weighted w = 20 in their neighbours' "
     "sums (weights = list), placed at random or at the K best-connected positions at t = 0: "

@@ -37,8 +37,8 @@ SPEED = 0.5
 SPREAD = ("spread", 5, 5)      # per-particle delays uniform on [0, 10]: mean 5
 
 SIZES = {
-    "smoke": {"sizes": (100, 200), "delays": (0, 5), "spread": False,
-              "noises": (0.3, 1.5, 2.8), "runs": 2, "steps": 600, "every": 5},
+    "smoke": {"sizes": (64, 128), "delays": (0,), "spread": False,
+              "noises": (0.3, 1.5, 2.8), "runs": 2, "steps": 300, "every": 5},
     "quick": {"sizes": (256, 1024, 4096), "delays": (0, 5, 20), "spread": True,
               "noises": (1.2, 1.5, 1.8, 2.1, 2.4, 2.7, 3.0), "runs": 2, "steps": 3000,
               "every": 10},

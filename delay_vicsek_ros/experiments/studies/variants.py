@@ -14,7 +14,8 @@ from typing import Any
 
 __all__ = ["paper_model_only", "DISTRIBUTED_DELAY_KEYS", "KERNEL_KEYS", "TOPOLOGICAL_KEYS", "WEIGHT_KEYS",
            "SPIN_KEYS", "uniform_delays", "geometric_delays", "exponential_kernel",
-           "topological", "leader_weights", "inertial_spin"]
+           "topological", "leader_weights", "influence_list", "WEIGHT_LIST_KEYS",
+           "inertial_spin"]
 
 DISTRIBUTED_DELAY_KEYS = ("delay_distribution", "delay_min", "delay_max", "delay_mean")
 KERNEL_KEYS = ("memory_kernel", "kernel_mean")
@@ -54,6 +55,14 @@ def leader_weights(weight: float) -> dict[str, Any]:
     if weight == 1:
         return {}
     return {"weights": "leaders", "leader_weight": float(weight)}
+
+
+def influence_list(weights) -> dict[str, Any]:
+    """One influence weight w_j per particle (superspreaders)."""
+    return {"weights": "list", "weight_list": ",".join(f"{float(x):g}" for x in weights)}
+
+
+WEIGHT_LIST_KEYS = ("weights", "weight_list")
 
 
 def inertial_spin(inertia: float, coupling: float, friction: float, temperature: float = 0.0,
