@@ -132,6 +132,9 @@ def theory(name, w, cfg) -> dict:
         d = np.array([k * c[0] + 2.0 * float(np.sum((k - t[1:k]) * c[1:k]))
                       for k in range(c.size)])
         out["slope_window"] = _slope(d, lo, hi)
+    # the prediction for what the fit window measures: 2/slope of the theory's D(t) on it
+    # (the transient of a long delay still rises there); the asymptote where it is not computed
+    out["T_mem_window"] = 2.0 / out["slope_window"] if "slope_window" in out else out["T_mem"]
     return out
 
 
@@ -176,7 +179,8 @@ MEMORY_CRITERION = ("T_mem = 2/slope of D(t) on the fit window (jackknife SE ove
                     "2 SE; not supported if it is below by more than 2 SE; inconclusive "
                     "otherwise")
 SCALING_CRITERION = (f"supported if T_mem(τ)/T_mem(0) is within max(2 SE, {int(REL * 100)} %) "
-                     "of the local mean field's (1 + g τ̄)² for every delay configuration; not "
+                     "of the local mean field's ratio (its D(t) fitted on the same window; "
+                     "→ (1 + g τ̄)²) for every delay configuration; not "
                      f"supported if one is outside with 2 SE < {int(REL * 100)} % of the "
                      "prediction; inconclusive otherwise")
 RINF_CRITERION = (f"supported if R(∞) (mean of R over the late window, SE over pairs) is "
@@ -214,23 +218,26 @@ def claims(cfg, res) -> list:
         ", ".join(f"{k}: T_mem {pm(*rows[k]['T_mem'])}" for k in names),
         "supported" if d > 2 * e else ("not supported" if d < -2 * e else "inconclusive"),
         f"D(t) fitted on {cfg['fit'][0]} ≤ t ≤ {cfg['fit'][1]}; {cfg['runs']} runs of "
-        f"{cfg['window']} steps after t_I = {cfg['t_i']}; local mean field: T_mem = "
-        "2(1 + g τ̄)²/q, q = η²/(3N): " + ", ".join(
-            f"{k}: {fmt(rows[k]['theory']['T_mem'])}" for k in names), {}, MEMORY_CRITERION)]
+        f"{cfg['window']} steps after t_I = {cfg['t_i']}; local mean field on the same window "
+        "(asymptote 2(1 + g τ̄)²/q, q = η²/(3N)): " + ", ".join(
+            f"{k}: {fmt(rows[k]['theory']['T_mem_window'])} "
+            f"({fmt(rows[k]['theory']['T_mem'])})" for k in names), {}, MEMORY_CRITERION)]
     ok, bad = [], []
     txt = []
     for k in names:
         v, ve = _ratio_err(rows[k]["T_mem"], first["T_mem"])
-        pred = rows[k]["theory"]["T_mem"] / first["theory"]["T_mem"]
+        pred = rows[k]["theory"]["T_mem_window"] / first["theory"]["T_mem_window"]
         a, b = _band(v, ve, pred)
         ok.append(a)
         bad.append(b)
         txt.append(f"{k}: {pm(v, ve)} (theory {fmt(pred)})")
     out.append(Claim(
-        f"Does T_mem scale as (1 + g τ̄)² (local mean field, g = n̄/(n̄+1) = {fmt(res['g'])})?",
+        "Does T_mem scale as (1 + g τ̄)² (local mean field, g = n̄/(n̄+1) = "
+        f"{fmt(res['g'])}; on the fit window)?",
         "(theory NOTES.md §11)", ", ".join(txt),
         "supported" if all(ok) else ("not supported" if any(bad) else "inconclusive"),
-        "ratios to τ = 0; errors propagated", {}, SCALING_CRITERION))
+        "ratios to τ = 0, errors propagated; theory: the local mean field's D(t) fitted on "
+        "the same window (for the spread and the kernel its asymptote)", {}, SCALING_CRITERION))
     ok, bad, txt = [], [], []
     for k in names:
         pred = rows[k]["theory"]["R_window"]
@@ -267,19 +274,31 @@ def claims(cfg, res) -> list:
     return out
 
 
+def _logbin(y: np.ndarray, first: int = 10, per_decade: int = 12):
+    """(t, y) with y averaged over log-spaced bins of t ≥ ``first`` (t = 1, 2, ... for y[0..])."""
+    t = np.arange(1, y.size + 1)
+    edges = np.unique(np.round(np.logspace(np.log10(first), np.log10(y.size + 1),
+                                           per_decade * 4)).astype(int))
+    tb = list(t[:first - 1])
+    yb = list(y[:first - 1])
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        tb.append(0.5 * (lo + hi - 1))
+        yb.append(float(y[lo - 1:hi - 1].mean()))
+    return np.asarray(tb), np.asarray(yb)
+
+
 def plot(cfg, res, path) -> str:
     fig, axes = panels(1, 4, width=16, height=3.8)
     names, rows = res["names"], res["rows"]
     for c, k in zip(COLORS * 2, names):
         r = rows[k]
-        t = np.arange(1, r["R"].size + 1)
-        axes[0].plot(t, r["R"], color=c, lw=0.8, label=k)
-        axes[0].plot(t, r["theory"]["R"][: t.size], color=c, lw=0.8, ls=":")
+        axes[0].plot(*_logbin(r["R"]), color=c, lw=0.9, label=k)
+        axes[0].plot(*_logbin(r["theory"]["R"][: r["R"].size]), color=c, lw=0.8, ls=":")
         axes[1].plot(np.arange(r["C"].size), r["C"] / r["C"][0], color=c, lw=0.8, label=k)
         axes[2].plot(np.arange(r["D"].size), r["D"], color=c, lw=0.8, label=k)
     axes[0].set_xscale("log")
     axes[0].set_xlabel("t (steps after the bias)")
-    axes[0].set_ylabel("R(t) (dotted: local mean field)")
+    axes[0].set_ylabel("R(t), log-binned (dotted: local mean field)")
     axes[1].set_xlabel("lag ℓ")
     axes[1].set_ylabel("C_κ(ℓ)/C_κ(0)")
     axes[2].set_xlabel("t")
@@ -289,10 +308,10 @@ def plot(cfg, res, path) -> str:
     tm = [rows[k]["T_mem"] for k in ks]
     axes[3].errorbar(ts, [v[0] for v in tm], [v[1] for v in tm], fmt="o", ms=4, capsize=2,
                      color=COLORS[0], label="measured")
-    th = [rows[k]["theory"]["T_mem"] for k in ks]
-    scale = tm[0][0] / th[0] if th[0] > 0 and math.isfinite(tm[0][0]) else 1.0
-    axes[3].plot(ts, np.array(th) * scale, "--", color=COLORS[1],
-                 label="(1 + gτ)², scaled to τ = 0")
+    for key, ls, lab in (("T_mem_window", "-", "local mean field, fit window"),
+                         ("T_mem", "--", "2(1 + gτ)²/q")):
+        th = [rows[k]["theory"][key] for k in ks]
+        axes[3].plot(ts, th, ls, color=COLORS[1], lw=1, label=lab)
     axes[3].set_xlabel("τ")
     axes[3].set_ylabel("T_mem = 1/D_r (steps)")
     axes[3].set_yscale("log")
@@ -313,4 +332,6 @@ STUDY = _register(StudyDef(
     "change D(t) → 2D_r t and the memory time T_mem = 1/D_r (jackknife over runs), the impulse "
     "response R(t) of the heading from the antithetic pairs and R(∞); against the local mean "
     "field of NOTES.md §11 (n = ρ0π + 1) on the same windows, and the fluctuation–response "
-    "relation in Einstein form."))
+    "relation in Einstein form.",
+    readings=("Cost of `--full`: 58 × the particle-steps of `--quick` (1.2·10¹⁰), ≈ 12 min on an "
+    "idle 2-core machine (`--quick`: 25 CPU-seconds).",)))

@@ -44,8 +44,8 @@ SIZES = {
               "every": 10},
     "full": {"sizes": (1000, 4000, 16000, 64000), "delays": (0, 1, 2, 5, 10, 20),
              "spread": True,
-             "noises": tuple(round(1.2 + 0.1 * k, 2) for k in range(20)), "runs": 8,
-             "steps": 100_000, "every": 20},
+             "noises": tuple(round(1.3 + 0.1 * k, 2) for k in range(12)), "runs": 4,
+             "steps": 50_000, "every": 20},
 }
 
 EXPECTATION = ("the results “explain the findings in Refs. [piwowarczyk2019, holubec2021] that "
@@ -296,4 +296,7 @@ STUDY = _register(StudyDef(
     "equilibration time t_eq of Φ(t) (measured; earlier samples dropped), the integrated "
     "correlation time τ_int, ⟨Φ⟩, χ = N(⟨Φ²⟩ − ⟨Φ⟩²) and the Binder cumulant "
     "G = 1 − ⟨Φ⁴⟩/(3⟨Φ²⟩²) with jackknife errors over runs; η_c from the χ peak and from the "
-    "G crossings of consecutive sizes; a snapshot per regime and P(Φ) near η_c."))
+    "G crossings of consecutive sizes; a snapshot per regime and P(Φ) near η_c.",
+    readings=("Cost of `--full`: 1.6·10³ × the particle-steps of `--quick` (1.4·10¹² vs 9.2·10⁸), "
+    "≈ 13 h on an idle 2-core machine (`--quick`: 60 CPU-seconds), days on a loaded one: use "
+    "`--executor dask` on more cores.",)))
