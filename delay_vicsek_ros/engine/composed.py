@@ -16,7 +16,7 @@ constant distribution gives the uniform-delay trajectories bit for bit. The hist
 states, computed at step 0.
 
 The paper's own path (metric, uniform τ, w ≡ 1, Vicsek) is not stepped here but by the fused
-kernel (:mod:`.kernel`) on the position ring, as before: :func:`is_paper_path`.
+kernel (:mod:`.kernel`) on the position ring: :func:`is_paper_path`.
 """
 from __future__ import annotations
 
@@ -196,7 +196,7 @@ def variant_summary(params, leaders: np.ndarray) -> dict:
     elif kern is not None:
         out["kernel_weights"] = [float(v) for v in kern]
     else:
-        from .simulation import variant_stream
+        from .streams import variant_stream
 
         out["particle_delays"] = [int(v) for v in
                                   particle_delays(params, params.n_particles,

@@ -29,7 +29,7 @@ from ...theory.memory import (coupling, curvature_autocovariance_kernel, kernel_
 from ..claims import Claim, close, fmt, pm
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from . import StudyDef, _register
+from .registry import StudyDef, _register
 from .variants import (DISTRIBUTED_DELAY_KEYS, KERNEL_KEYS, exponential_kernel,
                        uniform_delays)
 

@@ -25,7 +25,7 @@ from ..ensemble import signal_ensemble
 from ..figures.signal import SMOKE_STEPS, STEPS, _params as _signal_params
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from . import StudyDef, _register
+from .registry import StudyDef, _register
 from .variants import WEIGHT_KEYS, WEIGHT_LIST_KEYS, influence_list, leader_weights
 
 WEIGHT = 20.0

@@ -29,7 +29,7 @@ from ...params import load_config
 from ..claims import Claim, fmt, pm
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from . import StudyDef, _register
+from .registry import StudyDef, _register
 from .variants import DISTRIBUTED_DELAY_KEYS, uniform_delays
 
 DENSITY = 2.0
