@@ -84,6 +84,7 @@ def _bias(cfg, count, w, tau, sign, seed):
 
 def tasks(cfg) -> dict:
     out = {}
+    chosen = {}     # the t = 0 positions depend on the seed only (not on v0 or τ)
     for v0 in cfg["speeds"]:
         for tau in cfg["delays"]:
             for s in range(cfg["runs"]):
@@ -91,7 +92,9 @@ def tasks(cfg) -> dict:
                 out[("signal", v0, tau, 0, "none", s)] = Task.of(p)
                 for k in cfg["counts"]:
                     for pl in PLACEMENTS:
-                        idx = choose(p, k, pl, s)
+                        if (k, pl, s) not in chosen:
+                            chosen[(k, pl, s)] = choose(p, k, pl, s)
+                        idx = chosen[(k, pl, s)]
                         out[("signal", v0, tau, k, pl, s)] = Task.of(
                             p.replace(**_weighted(p, idx)))
     for k in cfg["counts"]:
@@ -200,6 +203,14 @@ def claims(cfg, res) -> list:
         f"dispersion slope on {cfg['fit_d'][0]:g} R ≤ ⟨d⟩_nn ≤ {cfg['fit_d'][1]:g} R, "
         f"{cfg['runs']} runs, bootstrap errors; placements: random, or the K particles with "
         "the most neighbours at t = 0", {}, SPEED_CRITERION)]
+    out.append(Claim(
+        f"Mean arrival time ⟨T_i⟩ of the particles at {cfg['fit_d'][0]:g} R ≤ d_i ≤ "
+        f"{cfg['fit_d'][1]:g} R", "(no expectation stated)",
+        "; ".join(f"v0={v0:g}, τ={tau}: " + ", ".join(
+            ("unweighted" if k == 0 else f"K={k} {pl}") + " "
+            + pm(*res["T_mean"][(v0, tau, k, pl)]) for k, pl in res["configs"])
+            for v0 in speeds for tau in taus), "info",
+        "T_i = argmax_t θ̇_i(t) (raw rates); mean per run, SE over runs", {}))
     if len(taus) > 1:
         gains, verdicts = [], []
         for v0 in speeds:
