@@ -296,4 +296,6 @@ STUDY = _register(StudyDef(
     "sums (weights = list), placed at random or at the K best-connected positions at t = 0: "
     "arrival times and the dispersion slope against the unweighted flock with the same seeds. "
     "The same K as the biased leaders of Sec. VI (N = 10³, ρ0 = 4, η = 0.1) with weight 20 or "
-    "1: α from antithetic ±σ branches, Var κ at σ = 0."))
+    "1: α from antithetic ±σ branches, Var κ at σ = 0.",
+    readings=("Cost of `--full`: 66 × the particle-steps of `--quick` (1.4·10¹⁰), ≈ 25 min on an "
+              "idle 2-core machine (`--quick`: 43 CPU-seconds).",)))
