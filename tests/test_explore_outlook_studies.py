@@ -11,10 +11,9 @@ from delay_vicsek_ros.theory.memory import response_limit
 
 
 def _run(name, tmp_path):
-    st = get(name)
-    done = run_definition(st, "smoke")
+    # the figures of the three are drawn by test_explore.py::test_explore_all_smoke
+    done = run_definition(get(name), "smoke", cache=False)
     assert all(c.criterion for c in done["claims"] if c.verdict != "info")
-    assert st.plot(done["config"], done["result"], str(tmp_path / "p.png"))
     return done["result"]
 
 
