@@ -24,8 +24,8 @@ import numpy as np
 
 from ...analysis import antithetic_response, autocovariance, increment_variance
 from ...params import load_config
-from ...theory.memory import (coupling, curvature_autocovariance_kernel, kernel_response,
-                              response_limit)
+from ...theory.memory import (coupling, curvature_autocovariance_kernel,
+                              heading_increment_variance, kernel_response, response_limit)
 from ..claims import Claim, close, fmt, pm
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
@@ -128,10 +128,7 @@ def theory(name, w, cfg) -> dict:
            "T_mem": 2.0 * (1.0 + coupling(n) * km) ** 2 / q}
     if np.count_nonzero(w) == 1:
         c = curvature_autocovariance_kernel(n, int(np.flatnonzero(w)[0]), q, hi)
-        t = np.arange(c.size)
-        d = np.array([k * c[0] + 2.0 * float(np.sum((k - t[1:k]) * c[1:k]))
-                      for k in range(c.size)])
-        out["slope_window"] = _slope(d, lo, hi)
+        out["slope_window"] = _slope(heading_increment_variance(c), lo, hi)
     # the prediction for what the fit window measures: 2/slope of the theory's D(t) on it
     # (the transient of a long delay still rises there); the asymptote where it is not computed
     out["T_mem_window"] = 2.0 / out["slope_window"] if "slope_window" in out else out["T_mem"]
