@@ -13,7 +13,8 @@ steps, Φ recorded every ``every`` steps. Per state point (:mod:`delay_vicsek_ro
   settled, the point is flagged and its second half used);
 * the integrated autocorrelation time τ_int of Φ after t_eq (``integrated_time``);
 * ⟨Φ⟩, χ = N(⟨Φ²⟩ − ⟨Φ⟩²), G = 1 − ⟨Φ⁴⟩/(3⟨Φ²⟩²) with jackknife errors over runs;
-* η_c(τ, N) from the susceptibility peak (parabolic vertex; jackknife error over runs) and
+* η_c(τ, N) from the susceptibility peak (parabolic vertex; error: jackknife over runs and the
+  grid resolution Δη/√12 in quadrature) and
   from the crossing of G(η) of consecutive sizes; the signs of a discontinuous transition:
   min_η G < 0, and one snapshot per regime (ordered / near η_c / disordered) at the largest N.
 """
@@ -107,6 +108,9 @@ def point(phi_runs: np.ndarray, steps: np.ndarray, n: int) -> dict:
 
 
 def _peak(noises, pts):
+    """η_c from the χ peak, its error — the jackknife over runs and the grid's resolution
+    Δη/√12 in quadrature (a few runs alone can put the peak on one grid point every time) —
+    and whether the peak sits at an end of the grid."""
     chi = [pts[e]["chi"][0] for e in noises]
     eta_c = peak_location(noises, chi)
     runs = [pts[e]["phi_runs"] for e in noises]
@@ -119,7 +123,11 @@ def _peak(noises, pts):
         cj = [order_stats(np.delete(x, i, axis=0), 1).chi for x in runs]
         jack.append(peak_location(noises, cj))
     jack = np.asarray(jack)
-    return eta_c, float(math.sqrt((r - 1) / r * np.sum((jack - jack.mean()) ** 2))), at_end
+    se = math.sqrt((r - 1) / r * np.sum((jack - jack.mean()) ** 2))
+    k = int(np.argmax(chi))
+    lo, hi = max(k - 1, 0), min(k + 1, len(noises) - 1)
+    spacing = (noises[hi] - noises[lo]) / max(hi - lo, 1)
+    return eta_c, float(math.hypot(se, spacing / math.sqrt(12.0))), at_end
 
 
 def compute(cfg, runs) -> dict:
@@ -158,7 +166,8 @@ def compute(cfg, runs) -> dict:
     return out
 
 
-ETA_C_CRITERION = ("η_c(τ) = the susceptibility peak at the largest N (jackknife SE over runs); "
+ETA_C_CRITERION = ("η_c(τ) = the susceptibility peak at the largest N (SE: jackknife over runs "
+                   "and the grid resolution Δη/√12 in quadrature); "
                    "supported if some intermediate τ has η_c above η_c(0) by more than 2 SE and "
                    "above η_c at the largest τ by more than 2 SE (rise, then fall); not "
                    "supported if no τ > 0 has η_c above η_c(0) by more than 2 SE while every "
