@@ -12,6 +12,7 @@ What is kept depends on the leader rule (paper section in brackets); all times a
 always            ``steps`` (T,), ``polarization`` Φ(t) (T,), ``mean_heading`` Φ̄(t) (T, 2)
                   (Φ = |Σ h_i|/N, README conventions). For ``bias`` runs only every
                   ``decimate``-th Φ is kept and Φ̄ only from t_I − 1 on (κ needs Φ̄(t−1)).
+                  Optional (``keep_final``): ``final_positions``, ``final_headings`` (N, 2).
 turn   [III]      ``leader_contacts`` (T,) followers within R of the leader; ``follower_angle``
                   (T,) heading angle of the followers' mean heading (unwrapped);
                   ``final_clusters`` (number of connected groups of followers, link < R),
@@ -93,11 +94,13 @@ class RunSummarizer:
     partial : the frames are a part of a run (a segment between live changes): when they lack
         what the leader rule's reduction needs (a hold segment after t_s), keep Φ(t) and the mean
         heading only and say why in ``not_analysed``, instead of raising SummaryError.
+    keep_final : keep the last frame, ``final_positions`` and ``final_headings`` (N, 2) float32
+        (any rule; a snapshot for a figure).
     """
 
     def __init__(self, params: SimParams, leaders: Iterable[int], *,
                  snapshots: Iterable[int] = DEFAULT_SNAPSHOTS, keep_tracks: bool = False,
-                 decimate: int = 10, partial: bool = False):
+                 decimate: int = 10, keep_final: bool = False, partial: bool = False):
         self.params = params
         self.partial = bool(partial)
         self.rule_error: str | None = None
@@ -107,6 +110,7 @@ class RunSummarizer:
         self.snapshots = tuple(int(s) for s in snapshots)
         self.keep_tracks = bool(keep_tracks)
         self.decimate = max(1, int(decimate))
+        self.keep_final = bool(keep_final)
         self.box = params.box_length if params.periodic else None
         n = params.n_particles
         self.followers = np.setdiff1d(np.arange(n), self.leaders)
@@ -186,7 +190,7 @@ class RunSummarizer:
                     self._dtheta.append(d)
                 if step - self.start in self._snapset:
                     self._snap_theta[step - self.start] = self._theta
-        if self.rule == "turn":
+        if self.rule == "turn" or self.keep_final:
             self._last_pos = np.array(positions, dtype=np.float64)
             self._last_head = np.array(headings, dtype=np.float64)
         self._frames += 1
@@ -223,6 +227,9 @@ class RunSummarizer:
         }
         if self.rule_error is not None:
             out["not_analysed"] = self.rule_error
+        if self.keep_final:
+            out["final_positions"] = self._last_pos.astype(np.float32)
+            out["final_headings"] = self._last_head.astype(np.float32)
         if self.rule == "turn":
             out["leader_contacts"] = np.asarray(self._contacts, np.int64)
             fm = np.asarray(self._follower_mean).reshape(-1, 2)

@@ -33,4 +33,4 @@ def missing_keys(study: StudyDef) -> list[str]:
 
 # the order of OUTLOOK.md
 NAMES = ("spikes", "distributed_response", "inertia", "topological", "hierarchy",
-         "recovery_law")
+         "recovery_law", "transition", "memory", "superspreaders")
