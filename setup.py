@@ -13,6 +13,9 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["tests", "tests.*", "benchmarks"]),
+    # the packages sit at the root: an editable install (scripts/setup.sh) is then a plain .pth
+    # of the checkout, in setuptools' default mode (no import hook, no warning)
+    package_dir={"": "."},
     package_data={PACKAGE: ["config/*.yaml", "config/foxglove/*.json"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),

@@ -48,20 +48,42 @@ def _overrides(args) -> dict:
 
 
 def _progress(total: int, desc: str, quiet: bool):
-    """A tqdm bar on stderr (steps as the unit); a no-op when quiet."""
+    """A tqdm bar on stderr (steps as the unit) as ``(update(step), close())``; (None, no-op)
+    when quiet. The bar starts at the first step reported, so that its rate and estimate count
+    steps only (not the start-up: imports, compilation, a ROS graph coming up)."""
     if quiet:
         return None, lambda: None
     from tqdm import tqdm
 
-    bar = tqdm(total=total, desc=desc, unit="step", file=sys.stderr, mininterval=0.5,
-               dynamic_ncols=True, leave=False)
-    last = [0]
+    bar = [None]
 
     def update(step: int) -> None:
-        bar.update(step - last[0])
-        last[0] = step
+        if bar[0] is None:
+            bar[0] = tqdm(total=total, initial=step, desc=desc, unit="step", file=sys.stderr,
+                          mininterval=0.5, dynamic_ncols=True, leave=False)
+        elif step > bar[0].n:
+            bar[0].update(step - bar[0].n)
 
-    return update, bar.close
+    def close() -> None:
+        if bar[0] is not None:
+            bar[0].close()
+
+    return update, close
+
+
+def check_output_bag(out: str, force: bool) -> None:
+    """Refuse (one line) an output bag directory ``out`` that exists: with the hint ``--force``
+    if the bag writer would replace it, else saying why not (a file, a directory the bag
+    writer did not write) and to choose another ``--out``."""
+    from msg_tools.bag import overwrite_refusal
+
+    if not os.path.lexists(out):
+        return
+    why = overwrite_refusal(out)
+    if why:
+        raise CliError(f"{why}{' or' if why.endswith('by hand') else ';'} choose another --out")
+    if not force:
+        raise CliError(f"output bag {out} exists; use --force to overwrite it")
 
 
 def cmd_run(args) -> int:
@@ -71,8 +93,7 @@ def cmd_run(args) -> int:
 
     params = load_config(args.config, _overrides(args))
     out = os.path.abspath(args.out)
-    if os.path.exists(out) and not args.force:
-        raise CliError(f"output bag {out} exists; use --force to overwrite it")
+    check_output_bag(out, args.force)
     check_run_memory(params, record=True)
     if args.plot and not args.no_plot:
         _check_image_format(args.plot)
@@ -160,11 +181,29 @@ def cmd_params(args) -> int:
     return 0
 
 
+def scenario_description(name: str) -> str:
+    """The leading comment block of a packaged scenario's YAML, as one paragraph (its lines
+    joined, without the ROS params-file boilerplate line)."""
+    lines = []
+    with open(config_path(name), encoding="utf-8") as fh:
+        for line in fh:
+            if not line.startswith("#"):
+                break
+            text = line.lstrip("#").strip()
+            if text.startswith("ROS params-file layout"):
+                continue
+            lines.append(text)
+    return " ".join(x for x in lines if x)
+
+
 def cmd_scenarios(args) -> int:
+    """Each packaged scenario with its whole description, wrapped under its name."""
+    import textwrap
+
     for name in list_configs():
-        with open(config_path(name), encoding="utf-8") as fh:
-            first = fh.readline().lstrip("# ").rstrip()
-        print(f"{name:22s} {first}")
+        text = textwrap.fill(scenario_description(name), width=100, initial_indent=" " * 22,
+                             subsequent_indent=" " * 22)
+        print(f"{name:21s} {text[22:]}")
     return 0
 
 
@@ -227,9 +266,24 @@ def main(argv: list[str] | None = None) -> int:
     from .engine import CommandError
 
     ap = build_parser()
-    args = ap.parse_args(argv)
+    args, extra = ap.parse_known_args(argv)
+    if extra:
+        # `--set delay 5`: the value went to --set alone, its value is left over
+        bare = [v for v in getattr(args, "set", None) or [] if "=" not in v]
+        if bare:
+            print(f"delay-vicsek: error: --set {bare[0]} {extra[0]}: an override is one word, "
+                  f"--set KEY=VALUE: write --set {bare[0]}={extra[0]}", file=sys.stderr)
+            return EXIT_USAGE
+        ap.error(f"unrecognized arguments: {' '.join(extra)}")
     try:
-        return args.func(args)
+        code = args.func(args)
+        sys.stdout.flush()
+        return code
+    except BrokenPipeError:
+        # the reader of stdout went away (`delay-vicsek params | head`): stop quietly, and keep
+        # Python from reporting the failed flush of stdout at exit
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except (ParameterError, CliError, CommandError, msg_tools.BagError, msg_tools.MsgError,
             UserError) as exc:
         print(f"delay-vicsek: error: {exc}", file=sys.stderr)

@@ -289,6 +289,21 @@ def _not_our_bag(path: Path, library: str) -> str:
     return ""
 
 
+def overwrite_refusal(path: str | os.PathLike, library: str = LIBRARY) -> str:
+    """Why ``BagWriter(path, overwrite=True)`` would refuse to replace the existing ``path``
+    (one sentence), or "" if it would replace it (or ``path`` does not exist)."""
+    path = Path(path)
+    if not (path.exists() or path.is_symlink()):
+        return ""
+    if path.is_symlink() or not path.is_dir():
+        return f"cannot overwrite '{path}': it is not a directory"
+    why = _not_our_bag(path, library)
+    if why:
+        return (f"refusing to overwrite '{path}': it is not a bag directory written by "
+                f"msg_tools ({why}); remove it by hand")
+    return ""
+
+
 def _stamp(value: object, what: str) -> int:
     if isinstance(value, (bool, np.bool_)):
         raise BagError(f"{what} must be an integer number of nanoseconds, got bool {value!r}")
@@ -384,12 +399,9 @@ class BagWriter:
             if not overwrite:
                 raise BagError(f"bag directory '{path}' already exists; choose another path or "
                                f"use --force (overwrite=True) to replace it")
-            if path.is_symlink() or not path.is_dir():
-                raise BagError(f"cannot overwrite '{path}': it is not a directory")
-            why = _not_our_bag(path, self._library)
+            why = overwrite_refusal(path, self._library)
             if why:
-                raise BagError(f"refusing to overwrite '{path}': it is not a bag directory "
-                               f"written by msg_tools ({why}); remove it by hand")
+                raise BagError(why)
             shutil.rmtree(path)
         try:
             path.mkdir(parents=True)

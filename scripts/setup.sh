@@ -18,7 +18,7 @@ want=$(cat requirements.txt requirements-test.txt setup.py | sha256sum | cut -d'
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   .venv/bin/python -m pip install --quiet --upgrade pip
   .venv/bin/python -m pip install --quiet -r requirements-test.txt
-  .venv/bin/python -m pip install --quiet --no-deps -e . --config-settings editable_mode=compat
+  .venv/bin/python -m pip install --quiet --no-deps -e .
   echo "$want" > "$stamp"
 fi
 echo "setup: .venv ready ($(.venv/bin/python --version))"

@@ -227,10 +227,12 @@ def test_reproduce_cli_bad_input_is_one_line(tmp_path):
 
 
 def test_reproduce_cli_runs_a_figure_and_writes_the_report(tmp_path):
-    p = _cli("reproduce", "AnalyticalModel", "--size", "smoke", "--jobs", "1", "--out",
-             str(tmp_path / "figs"), "--quiet", cwd=tmp_path)
+    p = _cli("reproduce", "AnalyticalModel", "--size", "smoke", "--jobs", "1", "--quiet",
+             cwd=tmp_path)     # the default output: runs/reproduce/ under the working directory
     assert p.returncode == 0, p.stderr
-    assert (tmp_path / "figs" / "AnalyticalModel.png").is_file()
-    text = (tmp_path / "REPRODUCTION.md").read_text()
-    assert "figs/AnalyticalModel.png" in text and "| AnalyticalModel" not in text.split("\n")[0]
+    out = tmp_path / "runs" / "reproduce"
+    assert (out / "AnalyticalModel.png").is_file()
+    assert not (tmp_path / "REPRODUCTION.md").exists() and not (tmp_path / "figures").exists()
+    text = (out / "REPRODUCTION.md").read_text()
+    assert "(AnalyticalModel.png)" in text and "| AnalyticalModel" not in text.split("\n")[0]
     assert os.path.isdir(tmp_path / ".cache" / "delay_vicsek_ros") or True

@@ -3,11 +3,13 @@ answers, the frozen history of study 6, the skip of studies whose model variants
 ``explore all --smoke`` end to end."""
 import json
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from delay_vicsek_ros.cli import main
+from delay_vicsek_ros.cli import build_parser, main
 from delay_vicsek_ros.experiments import explore as ex
 from delay_vicsek_ros.experiments.ensemble import spike_amplitudes
 from delay_vicsek_ros.experiments.studies import (NAMES, StudyDef, get, missing_keys,
@@ -216,7 +218,7 @@ def test_studies_needing_unknown_keys_are_skipped_with_the_keys_named():
 
 
 def test_explore_all_smoke(tmp_path, capsys):
-    out = tmp_path / "figures" / "outlook"     # the repository layout: OUTLOOK.md two up
+    out = tmp_path / "figures" / "outlook"     # the repository's layout: OUTLOOK.md in it
     rc = main(["explore", "all", "--smoke", "--out", str(out), "--no-cache", "--jobs", "1",
                "--quiet"])
     assert rc == 0
@@ -234,7 +236,8 @@ def test_explore_all_smoke(tmp_path, capsys):
             assert (out / f"{name}.png").stat().st_size > 1000
         else:
             assert f"{name:22s} skipped" in text and not (out / f"{name}.json").exists()
-    report = (tmp_path / "OUTLOOK.md").read_text()
+    assert not (tmp_path / "OUTLOOK.md").exists()
+    report = (out / "OUTLOOK.md").read_text()
     assert "criterion" in report and "recovery_law" in report
     for name in NAMES:
         if name not in runnable:
@@ -300,6 +303,32 @@ def test_paper_model_only_drops_unknown_keys_and_keeps_variants_apart():
         params.load_config("sudden_turn", unknown)    # outside the block: an error again
 
 
-def test_default_report_is_never_two_levels_above_an_arbitrary_directory(tmp_path):
-    assert ex.default_report(str(tmp_path / "figures" / "outlook")) == str(tmp_path / "OUTLOOK.md")
-    assert ex.default_report(str(tmp_path / "x" / "y")) == str(tmp_path / "x" / "y" / "OUTLOOK.md")
+def test_default_report_is_in_the_output_directory(tmp_path):
+    for out in (tmp_path / "figures" / "outlook", tmp_path / "x" / "y"):
+        assert ex.default_report(str(out)) == str(out / "OUTLOOK.md")
+
+
+@pytest.mark.parametrize("command,label", [("explore", "recovery_law"),
+                                           ("reproduce", "AnalyticalModel")])
+def test_the_committed_results_are_rewritten_only_on_request(command, label, tmp_path,
+                                                             monkeypatch, capsys):
+    """--quick (and the default) never touch the committed OUTLOOK.md / REPRODUCTION.md and
+    figures/: the default output is runs/<command>/ under the working directory;
+    --update-committed needs --full and refuses --out."""
+    from delay_vicsek_ros.experiments import commands
+
+    monkeypatch.chdir(tmp_path)
+    for argv, word in (([], "needs --full"), (["--smoke" if command == "explore" else "--quick"],
+                                              "needs --full"),
+                       (["--full", "--out", "x"], "cannot be combined with --out")):
+        assert main([command, label, "--update-committed", *argv]) == 2
+        assert word in capsys.readouterr().err
+    args = build_parser().parse_args([command, label, "--quick"])
+    report = "OUTLOOK.md" if command == "explore" else "REPRODUCTION.md"
+    out, rep = commands.output_paths(args, "quick", "figures", report, ValueError)
+    assert out == os.path.join("runs", command) and rep == str(tmp_path / "runs" / command / report)
+    args = build_parser().parse_args([command, label, "--full", "--update-committed"])
+    out, rep = commands.output_paths(args, "full", "figures", report, ValueError)
+    root = Path(__file__).resolve().parent.parent
+    assert (out, rep) == (str(root / "figures"), str(root / report))
+    assert not os.listdir(tmp_path)

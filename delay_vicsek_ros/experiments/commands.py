@@ -2,8 +2,8 @@
 
     delay-vicsek analyze BAG [BAG ...] [--out DIR] [--window W] [--no-plots]
     delay-vicsek reproduce FIGURE [--quick | --full] [--jobs N] [--executor local|dask]
-                                  [--scheduler ADDRESS] [--out DIR] [--cache DIR |
-                                  --no-cache] [--report PATH] [--quiet]
+                                  [--scheduler ADDRESS] [--out DIR | --update-committed]
+                                  [--cache DIR | --no-cache] [--report PATH] [--quiet]
 
 Bad input raises ``UserError`` (one line, exit status 2).
 """
@@ -61,6 +61,7 @@ def cmd_reproduce(args) -> int:
         raise _user_error(f"unknown figure {label!r}: expected one of {', '.join(LABELS)} or "
                           "'all'")
     size = "full" if args.full else (args.size or "quick")
+    out, report = output_paths(args, size, "figures", "REPRODUCTION.md", ReproduceError)
     jobs = default_jobs() if args.jobs is None else _positive_int(args.jobs, "--jobs")
     try:
         executor = from_args(args, jobs)
@@ -74,8 +75,8 @@ def cmd_reproduce(args) -> int:
     t0 = time.perf_counter()
     try:
         with executor:
-            outs = reproduce(label, size, jobs=jobs, out=args.out, cache=cache,
-                             quiet=args.quiet, report=args.report, executor=executor)
+            outs = reproduce(label, size, jobs=jobs, out=out, cache=cache,
+                             quiet=args.quiet, report=report, executor=executor)
     except (ReproduceError, ExecutorError) as exc:
         raise _user_error(str(exc)) from None
     for o in outs:
@@ -91,11 +92,39 @@ def cmd_reproduce(args) -> int:
         if not movie_labels(wanted):
             print(f"--movies: no movie for {label} (movies exist for {', '.join(MOVIES)})")
         for name in movie_labels(wanted):
-            figure_movie(name, args.out)
-    report = args.report or os.path.join(os.path.dirname(os.path.abspath(args.out)),
-                                         "REPRODUCTION.md")
+            figure_movie(name, out)
     print(f"total {time.perf_counter() - t0:.1f} s ({size}, {jobs} job(s)); report: {report}")
     return 0
+
+
+def output_paths(args, size: str, subdir: str, report_name: str, error) -> tuple[str, str]:
+    """``(out, report)`` of a ``reproduce``/``explore`` call: ``--out`` (default
+    ``runs/<command>``) and ``--report`` (default ``OUT/<report_name>``), or with
+    ``--update-committed`` the source checkout's committed ``subdir`` and ``report_name``
+    (:func:`~.reproduce.committed_outputs`: ``--full`` only, not with ``--out``/``--report``)."""
+    from .reproduce import committed_outputs
+
+    if args.update_committed:
+        given = [f for f, v in (("--out", args.out), ("--report", args.report)) if v]
+        if given:
+            raise _user_error(f"--update-committed writes the committed {subdir}/ and "
+                              f"{report_name}; it cannot be combined with {given[0]}")
+        try:
+            return committed_outputs(subdir, report_name, size, error=error)
+        except error as exc:
+            raise _user_error(str(exc)) from None
+    out = args.out or os.path.join("runs", args.command)
+    return out, args.report or os.path.join(os.path.abspath(out), report_name)
+
+
+def add_output_arguments(p, subdir: str, report_name: str) -> None:
+    """``--out``, ``--report`` and ``--update-committed`` of ``reproduce`` and ``explore``."""
+    command = p.prog.split()[-1]
+    p.add_argument("--out", help=f"output directory (default: ./runs/{command}, ignored by git)")
+    p.add_argument("--report", help=f"report path (default: OUT/{report_name})")
+    p.add_argument("--update-committed", action="store_true",
+                   help=f"rewrite the committed {subdir}/ and {report_name} of this source "
+                        "checkout (with --full only: they hold the full statistics)")
 
 
 def register(subparsers) -> None:
@@ -115,7 +144,7 @@ def register(subparsers) -> None:
         "reproduce", help="reproduce a figure of the paper (or 'all') with its results table",
         description="Run the realizations a figure needs (in parallel, cached on disk so an "
                     "interrupted run resumes), analyse them, write FIGURE.png, FIGURE.md and "
-                    "FIGURE.json into --out and rebuild REPRODUCTION.md. Figures: "
+                    "FIGURE.json into --out and rebuild OUT/REPRODUCTION.md. Figures: "
                     "trajectories, trajectoriesPol, polarizationvarytau, "
                     "SpatialSignalSpreading2, SpatialSignalSpreading1, ThetaSingle, "
                     "Dispersion, LinearResp, AnalyticalModel, all.")
@@ -128,10 +157,9 @@ def register(subparsers) -> None:
     from .executors import add_arguments as add_executor_arguments
 
     add_executor_arguments(p)
-    p.add_argument("--out", default="figures", help="output directory (default: ./figures)")
+    add_output_arguments(p, "figures", "REPRODUCTION.md")
     p.add_argument("--cache", help="cache directory (default: ./.cache/delay_vicsek_ros)")
     p.add_argument("--no-cache", action="store_true", help="keep realizations in memory only")
-    p.add_argument("--report", help="report path (default: REPRODUCTION.md next to --out)")
     p.add_argument("--cache-version", metavar="VERSION",
                    help="reuse realizations cached under an earlier code version (see a "
                         "figure's JSON) instead of recomputing after an edit that does not "

@@ -1,10 +1,13 @@
-"""``explore``: the paper's open questions as studies; writes figures/outlook/ and OUTLOOK.md.
+"""``explore``: the paper's open questions as studies; writes ``<out>/`` and its OUTLOOK.md.
 
 For every study (:mod:`.studies`): ``<out>/<study>.png`` (the figure), ``<study>.md`` (question,
 expectation, measurements, verdicts with their criteria), ``<study>.json`` (the same,
-machine-readable, with the configuration, run counts, timings and code version). ``OUTLOOK.md``
-is rebuilt from every ``<study>.json`` in ``<out>`` after each call; a study that has not run (or
-cannot run: its model variants are not in the schema) is listed with the reason.
+machine-readable, with the configuration, run counts, timings and code version).
+``<out>/OUTLOOK.md`` is rebuilt from every ``<study>.json`` in ``<out>`` after each call; a study
+that has not run (or cannot run: its model variants are not in the schema) is listed with the
+reason. ``out`` defaults to ``runs/explore`` (ignored by git); the committed, full-statistics
+``figures/outlook/`` and ``OUTLOOK.md`` of a source checkout are rewritten only with
+``--update-committed`` (and ``--full``).
 
 The driver and the writer are the ones ``reproduce`` uses (:func:`~.reproduce.run_definition`,
 :func:`~.reproduce.write_outputs`): same cache, same process pool, same resumability, the same
@@ -77,7 +80,7 @@ def explore_study(label: str, size: str = "quick", *, jobs: int = 1, out: str | 
 
 
 def explore(labels: Iterable[str] | str, size: str = "quick", *, jobs: int = 1,
-            out: str | None = os.path.join("figures", "outlook"), cache=None,
+            out: str | None = os.path.join("runs", "explore"), cache=None,
             quiet: bool = True, report: str | None = None, executor=None) -> list[StudyOutput]:
     """Run several studies (``"all"``: every one) one after the other, then rebuild OUTLOOK.md
     (default: :func:`default_report`). ``executor``: where realizations run
@@ -114,14 +117,9 @@ def _study_markdown(doc, image: str | None, level: str = "##", image_prefix: str
 
 
 def default_report(out: str) -> str:
-    """Where OUTLOOK.md goes for the output directory ``out``: the repository layout
-    ``ROOT/figures/outlook`` puts it at ``ROOT/OUTLOOK.md``; any other directory gets its own
-    ``out/OUTLOOK.md`` (never a file two levels above an arbitrary directory)."""
-    out_abs = os.path.abspath(out)
-    parent = os.path.dirname(out_abs)
-    if os.path.basename(out_abs) == "outlook" and os.path.basename(parent) == "figures":
-        return os.path.join(os.path.dirname(parent), "OUTLOOK.md")
-    return os.path.join(out_abs, "OUTLOOK.md")
+    """Where OUTLOOK.md goes for the output directory ``out``: ``out/OUTLOOK.md`` (the
+    committed ``OUTLOOK.md`` is written only when asked for: ``--update-committed``)."""
+    return os.path.join(os.path.abspath(out), "OUTLOOK.md")
 
 
 def write_outlook(out: str, report: str | None = None) -> str:
@@ -148,8 +146,11 @@ def write_outlook(out: str, report: str | None = None) -> str:
              "is printed beside the verdict. Companion of REPRODUCTION.md (the paper's own "
              "claims).", "",
              "```bash",
-             "delay-vicsek explore all --quick             # every study that can run, minutes",
+             "delay-vicsek explore all --quick             # every study that can run, minutes "
+             "-> runs/explore/",
              "delay-vicsek explore recovery_law --full     # one study at a referee's statistics",
+             "delay-vicsek explore recovery_law --full --update-committed   # rewrite this file "
+             "and figures/outlook/",
              "```", "",
              "| # | study | question | size | realizations | supported | not supported | "
              "inconclusive |", "|---|---|---|---|---|---|---|---|"]
@@ -188,6 +189,10 @@ def cmd_explore(args) -> int:
     if label != "all" and label not in NAMES:
         raise UserError(f"unknown study {label!r}: expected one of {', '.join(NAMES)} or 'all'")
     size = "full" if args.full else ("smoke" if args.smoke else "quick")
+    from .commands import output_paths
+
+    out, report = output_paths(args, size, os.path.join("figures", "outlook"), "OUTLOOK.md",
+                               ExploreError)
     if args.jobs is None:
         jobs = default_jobs()
     else:
@@ -208,8 +213,8 @@ def cmd_explore(args) -> int:
     t0 = time.perf_counter()
     try:
         with executor:
-            outs = explore(label, size, jobs=jobs, out=args.out, cache=cache, quiet=args.quiet,
-                           report=args.report, executor=executor)
+            outs = explore(label, size, jobs=jobs, out=out, cache=cache, quiet=args.quiet,
+                           report=report, executor=executor)
     except (ExploreError, ExecutorError) as exc:
         raise UserError(str(exc)) from None
     for o in outs:
@@ -221,7 +226,6 @@ def cmd_explore(args) -> int:
               f"({o['stats']['cached']} cached)  supported {v.count('supported')}, not supported "
               f"{v.count('not supported')}, inconclusive {v.count('inconclusive')}  -> "
               f"{o['paths'].get('md', '')}")
-    report = args.report or default_report(args.out)
     print(f"total {time.perf_counter() - t0:.1f} s ({size}, {jobs} job(s)); report: {report}")
     return 0
 
@@ -231,7 +235,7 @@ def register(subparsers) -> None:
         "explore", help="measure the paper's open questions (studies), write OUTLOOK.md",
         description="Run the realizations a study needs (in parallel, cached on disk so an "
                     "interrupted run resumes), analyse them, write STUDY.png, STUDY.md and "
-                    "STUDY.json into --out and rebuild OUTLOOK.md. Studies: "
+                    "STUDY.json into --out and rebuild OUT/OUTLOOK.md. Studies: "
                     + ", ".join(NAMES) + ", all. A study whose model variants the parameter "
                     "schema does not know is skipped with a message.")
     p.add_argument("study", metavar="STUDY", help="study name, or 'all'")
@@ -240,12 +244,11 @@ def register(subparsers) -> None:
     g.add_argument("--full", action="store_true", help="a referee's statistics")
     g.add_argument("--smoke", action="store_true", help="seconds (tests)")
     p.add_argument("--jobs", help=f"worker processes (default: {os.cpu_count()})")
-    p.add_argument("--out", default=os.path.join("figures", "outlook"),
-                   help="output directory (default: ./figures/outlook)")
+    from .commands import add_output_arguments
+
+    add_output_arguments(p, "figures/outlook", "OUTLOOK.md")
     p.add_argument("--cache", help="cache directory (default: ./.cache/delay_vicsek_ros)")
     p.add_argument("--no-cache", action="store_true", help="keep realizations in memory only")
-    p.add_argument("--report", help="report path (default: ./OUTLOOK.md for figures/outlook, "
-                                    "else OUT/OUTLOOK.md)")
     from .executors import add_arguments as add_executor_arguments
 
     add_executor_arguments(p)

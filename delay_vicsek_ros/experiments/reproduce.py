@@ -2,8 +2,12 @@
 
 For every figure: ``<out>/<label>.png`` (the figure), ``<label>.md`` (the table of claims),
 ``<label>.json`` (the same, machine-readable, with the configuration, run counts and timings).
-``REPRODUCTION.md`` is rebuilt from every ``<label>.json`` found in ``<out>`` after each call, so
-it always shows what is on disk (and says which size each figure was run at).
+``<out>/REPRODUCTION.md`` is rebuilt from every ``<label>.json`` found in ``<out>`` after each
+call, so it always shows what is on disk (and says which size each figure was run at).
+
+``out`` defaults to ``runs/reproduce`` under the working directory (ignored by git). The
+committed, full-statistics ``figures/`` and ``REPRODUCTION.md`` of a source checkout are
+rewritten only on request (:func:`committed_outputs`, ``--update-committed``).
 """
 from __future__ import annotations
 
@@ -21,7 +25,11 @@ from .executors import Executor
 from .runner import RunStats, run_tasks
 
 __all__ = ["reproduce", "reproduce_figure", "run_definition", "write_outputs", "write_report",
-           "ReproduceError", "FigureOutput"]
+           "ReproduceError", "FigureOutput", "DEFAULT_OUT", "default_report",
+           "committed_outputs"]
+
+#: where ``reproduce`` writes by default (under the working directory; ``/runs/`` is ignored)
+DEFAULT_OUT = os.path.join("runs", "reproduce")
 
 
 class ReproduceError(ValueError):
@@ -45,6 +53,29 @@ def check_request(labels: Iterable[str], size: str, jobs: int, *, known: Iterabl
     if bad:
         raise error(f"unknown {what} {bad[0]!r}: expected one of {', '.join(known)} or 'all'")
     return labels
+
+
+def default_report(out: str) -> str:
+    """Where the report of the output directory ``out`` goes: ``out/REPRODUCTION.md``."""
+    return os.path.join(os.path.abspath(out), "REPRODUCTION.md")
+
+
+def committed_outputs(subdir: str, report: str, size: str, *,
+                      error: type[ValueError]) -> tuple[str, str]:
+    """``(ROOT/subdir, ROOT/report)`` of the source checkout this package runs from: the
+    committed results that only ``--update-committed`` rewrites, and only at ``--full`` (they
+    hold the full statistics). Raises ``error`` for another size or an install that is not a
+    source checkout."""
+    if size != "full":
+        raise error(f"--update-committed rewrites the committed full-statistics {report} and "
+                    f"{subdir}/: it needs --full (got the size {size!r}); without "
+                    "--update-committed the results go to --out")
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    if not (os.path.isfile(os.path.join(root, report))
+            and os.path.isdir(os.path.join(root, subdir))):
+        raise error(f"--update-committed needs a source checkout (a git clone, installed "
+                    f"editable): there is no {report} beside the package in {root}")
+    return os.path.join(root, subdir), os.path.join(root, report)
 
 
 def _check(labels: Iterable[str], size: str, jobs: int) -> list[str]:
@@ -158,12 +189,12 @@ def write_outputs(defn, label: str, size: str, done: Mapping, out: str, *, plot:
 
 
 def reproduce(labels: Iterable[str] | str, size: str = "quick", *, jobs: int = 1,
-              out: str | None = "figures", cache=None, quiet: bool = True,
+              out: str | None = DEFAULT_OUT, cache=None, quiet: bool = True,
               report: str | None = None, executor: Executor | None = None
               ) -> list[FigureOutput]:
     """Reproduce several figures (``"all"``: every label) one after the other, then rebuild the
-    report (default ``<parent of out>/REPRODUCTION.md``). Realizations shared between figures
-    are computed once (same cache)."""
+    report (default ``out/REPRODUCTION.md``). Realizations shared between figures are computed
+    once (same cache)."""
     if isinstance(labels, str):
         labels = list(LABELS) if labels == "all" else [labels]
     labels = _check(labels, size, jobs)
@@ -199,8 +230,9 @@ def _figure_markdown(doc: Mapping, image: str | None, level: str = "##",
 
 
 def write_report(out: str, report: str | None = None) -> str:
-    """Rebuild REPRODUCTION.md from the ``<label>.json`` files in ``out``."""
-    report = report or os.path.join(os.path.dirname(os.path.abspath(out)), "REPRODUCTION.md")
+    """Rebuild the report (default ``out/REPRODUCTION.md``) from the ``<label>.json`` files in
+    ``out``."""
+    report = report or default_report(out)
     prefix = os.path.relpath(os.path.abspath(out), os.path.dirname(os.path.abspath(report)))
     prefix = "" if prefix == "." else prefix.replace(os.sep, "/") + "/"
     docs = []
@@ -218,9 +250,11 @@ def write_report(out: str, report: str | None = None) -> str:
              "realizations (a bootstrap over runs for quantities defined on run averages: t_R, "
              "decay time, dispersion slopes).", "",
              "```bash",
-             "delay-vicsek reproduce all --quick            # every figure, minutes",
+             "delay-vicsek reproduce all --quick            # every figure, minutes -> "
+             "runs/reproduce/",
              "delay-vicsek reproduce LinearResp --full      # the paper's statistics",
-             "delay-vicsek reproduce Dispersion --full --jobs 2 --out figures --cache .cache/dv",
+             "delay-vicsek reproduce Dispersion --full --update-committed   # rewrite this file "
+             "and figures/",
              "```", "",
              "Sizes: `--quick` (few realizations, for a look) and `--full` (the paper's "
              "statistics: 10 realizations for LinearResp, 10² / 10³ runs elsewhere). Runs go to "
@@ -232,7 +266,7 @@ def write_report(out: str, report: str | None = None) -> str:
               "disagrees | reading-dependent |", "|---|---|---|---|---|---|---|---|---|"]
     for d in docs:
         v = [c["verdict"] for c in d["claims"]]
-        lines.append(f"| [{d['label']}](#{d['label'].lower()}) | {d['paper']} | {d['size']} | "
+        lines.append(f"| [{d['label']}](#{_anchor(d['label'])}) | {d['paper']} | {d['size']} | "
                      f"{d['runs']['realizations']} | {d['seconds']['total']} | "
                      f"{v.count('agrees')} | {v.count('partly')} | {v.count('disagrees')} | "
                      f"{v.count('reading')} |")
@@ -247,11 +281,17 @@ def write_report(out: str, report: str | None = None) -> str:
         lines.append("")
     lines += _conventions()
     for d in docs:
+        lines += [f'<a id="{_anchor(d["label"])}"></a>', ""]
         lines.append(_figure_markdown(d, image=f"{d['label']}.png", image_prefix=prefix))
     os.makedirs(os.path.dirname(os.path.abspath(report)), exist_ok=True)
     with open(report, "w", encoding="utf-8") as fh:
         fh.write("\n".join(lines))
     return report
+
+
+def _anchor(label: str) -> str:
+    """The anchor of a figure's section in the report (an ``<a id>`` before its heading)."""
+    return label.lower()
 
 
 def _conventions() -> list[str]:

@@ -149,7 +149,7 @@ def _stop(nodes: dict, names, timeout: float) -> dict:
 
 # --------------------------------------------------------------------------- the run
 def cmd_demo(args) -> int:
-    from ..cli import UserError
+    from ..cli import UserError, _progress, check_output_bag
     from .runtime import ros_env
 
     params = _params(args)
@@ -162,8 +162,7 @@ def cmd_demo(args) -> int:
     if not 0 <= domain <= 232:
         raise UserError(f"--domain-id {domain} must be in [0, 232]")
     out = os.path.abspath(args.out)
-    if os.path.exists(out) and not args.force:
-        raise UserError(f"output bag {out} exists; use --force to overwrite it")
+    check_output_bag(out, args.force)
     logdir = out.rstrip(os.sep) + ".logs"
     os.makedirs(logdir, exist_ok=True)
     os.makedirs(os.path.dirname(out), exist_ok=True)
@@ -177,7 +176,7 @@ def cmd_demo(args) -> int:
           f"ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; logs in {logdir})", flush=True)
 
     nodes: dict[str, _Node] = {}
-    bar = None
+    update, close_bar = _progress(params.steps, "simulating (nodes)", args.quiet)
     t0 = time.monotonic()
     interrupted = False
     try:
@@ -185,12 +184,7 @@ def cmd_demo(args) -> int:
             argv = [sys.executable, "-m", f"delay_vicsek_ros.nodes.{name}", "--ros-args",
                     "--params-file", scenario, "--params-file", node_file]
             nodes[name] = _Node(name, argv, env, logdir)
-        if not args.quiet:
-            from tqdm import tqdm
-            bar = tqdm(total=params.steps, desc="simulating (nodes)", unit="step",
-                       file=sys.stderr, mininterval=0.5, dynamic_ncols=True, leave=False)
         sim_log = open(nodes["simulator"].log_path, encoding="utf-8", errors="replace")
-        shown = 0
         try:
             while True:
                 for name, node in nodes.items():
@@ -200,10 +194,8 @@ def cmd_demo(args) -> int:
                     raise _NodeDied(name, rc, node)
                 for line in sim_log.readlines():
                     m = _PROGRESS.search(line)
-                    if m and bar is not None:
-                        step = int(m.group(1))
-                        bar.update(max(0, step - shown))
-                        shown = max(shown, step)
+                    if m and update is not None:
+                        update(int(m.group(1)))
                 if nodes["simulator"].poll() == 0:
                     break
                 if time.monotonic() - t0 > args.timeout:
@@ -212,8 +204,8 @@ def cmd_demo(args) -> int:
                 time.sleep(0.2)
         finally:
             sim_log.close()
-        if bar is not None:
-            bar.update(params.steps - shown)
+        if update is not None:
+            update(params.steps)
         wall = time.monotonic() - t0
         codes = _stop(nodes, ("leader_controller", "analyzer"), 15.0)
         codes.update(_stop(nodes, ("recorder",), 20.0))
@@ -232,8 +224,7 @@ def cmd_demo(args) -> int:
         print(f"delay-vicsek: error: {exc}", file=sys.stderr)
         return 1
     finally:
-        if bar is not None:
-            bar.close()
+        close_bar()
         for node in nodes.values():
             node.kill()
             node.close()
