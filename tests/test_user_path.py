@@ -12,6 +12,9 @@ from pathlib import Path
 
 import pytest
 
+import msg_tools
+
+from delay_vicsek_ros.batch import POSES_TOPIC
 from delay_vicsek_ros.cli import main, scenario_description
 from delay_vicsek_ros.params import config_path, list_configs
 
@@ -119,3 +122,52 @@ def test_scenarios_print_each_description_whole(capsys):
                     if ln.startswith("#")]
         assert comments[0] in text    # it starts where the file does...
         assert text.endswith(".")     # ... and ends at the end of a sentence
+
+
+RECORDER = r'''
+import sys
+import numpy as np
+import rclpy
+import msg_tools
+from delay_vicsek_ros.batch import POSES_TOPIC
+from delay_vicsek_ros.nodes.recorder import RecorderNode
+
+rclpy.init(args=["rec", "--ros-args", "-p", f"output:={sys.argv[1]}"])
+rec = RecorderNode()
+print(rec.get_parameter("compression").value)
+rng = np.random.default_rng(0)
+rec.writer.add_topic(POSES_TOPIC, "geometry_msgs/msg/PoseArray")
+for k in range(3):
+    pos, ang = rng.uniform(0, 30, (1000, 2)), rng.uniform(-np.pi, np.pi, 1000)
+    rec.writer.write(POSES_TOPIC, k, msg_tools.encode_pose_array(
+        pos, np.stack([np.cos(ang), np.sin(ang)], 1), k, "world"))
+path = rec.output
+rec.close()
+rec.destroy_node()
+rclpy.try_shutdown()
+print(path)
+'''
+
+
+def test_the_recorder_compresses_with_lz4_by_default(tmp_path):
+    """The live recorder's default chunk compression is lz4 (benchmarks/bench_bag_compression.py:
+    0.63 of the size for ~0.06 ms of CPU per N = 1000 frame, inside the live budget; zstd's
+    ~0.3 ms is not); its bags read back with msg_tools and mcap."""
+    from mcap.reader import make_reader
+
+    from conftest import new_domain_id, ros_env_for
+
+    proc = subprocess.run([sys.executable, "-c", RECORDER, str(tmp_path / "bag")], cwd=ROOT,
+                          env=ros_env_for(new_domain_id()), capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    codec, path = proc.stdout.split()[-2:]
+    assert codec == "lz4"
+    (mcap,) = Path(path).glob("*.mcap")
+    with open(mcap, "rb") as fh:
+        chunks = make_reader(fh).get_summary().chunk_indexes
+    assert chunks and {c.compression for c in chunks} == {"lz4"}
+    assert sum(c.compressed_size for c in chunks) < 0.8 * sum(c.uncompressed_size for c in chunks)
+    with msg_tools.BagReader(path) as r:
+        assert r.topics()[POSES_TOPIC][1] == 3
+        assert len(list(r.messages(POSES_TOPIC))) == 3

@@ -109,10 +109,10 @@ class RecorderNode(FlockNode):
                    "table)")
         self.chunk_size = P(self, "chunk_size", 1 << 20, "bytes of messages per MCAP chunk",
                             low=1, high=1 << 40)
-        self.compression = P(self, "compression", "none", "MCAP chunk compression: "
-                             "'none' (rosbag2's default; the fastest pipeline), 'lz4' or 'zstd' "
-                             "(smaller bags, more CPU in the recorder; all read by rosbags and "
-                             "mcap)")
+        self.compression = P(self, "compression", "lz4", "MCAP chunk compression: 'lz4' "
+                             "(0.63 of the size for 0.06 ms of CPU per N = 1000 frame), 'zstd' "
+                             "(0.55, 0.3 ms) or 'none' (rosbag2's default); all read by "
+                             "rosbags, mcap and msg_tools")
         if self.compression not in COMPRESSION:
             raise I.NodeError(f"parameter 'compression' = {self.compression!r} must be one of "
                               f"{', '.join(COMPRESSION)}")
