@@ -1,6 +1,6 @@
 """launch/demo.launch.py with the real ``ros2 launch`` (ros2launch from ROS 2 Jazzy's public
-source; not on PyPI: ``bash ../shared/tools/install-ros2cli.sh .venv``). Skipped cleanly where it
-is not installed."""
+source; not on PyPI: docs/ros-interface.md, "The ros2 command and a colcon build"). Skipped
+cleanly where it is not installed."""
 from __future__ import annotations
 
 import importlib.util
@@ -19,7 +19,7 @@ from conftest import ROOT, new_domain_id, ros_env_for
 pytestmark = pytest.mark.skipif(
     importlib.util.find_spec("ros2launch") is None or shutil.which("ros2") is None
     and not (ROOT / ".venv" / "bin" / "ros2").exists(),
-    reason="ros2 launch is not installed (bash ../shared/tools/install-ros2cli.sh .venv)")
+    reason="ros2 launch is not installed (docs/ros-interface.md#the-ros2-command-and-a-colcon-build)")
 
 
 def _prefix(tmp_path):

@@ -307,8 +307,8 @@ def test_user_commands_always_arrive_and_a_reset_leaves_bags_analyze_reads(tmp_p
                                "--no-plots"],
                               capture_output=True, text=True, timeout=120, cwd=ROOT)
         assert proc.returncode == 0, proc.stdout + proc.stderr
-    # the Go `mcap` CLI, if built (bash ../shared/tools/build-mcap-cli.sh OUT; then
-    # DELAY_VICSEK_MCAP_CLI=OUT): its strict check too
+    # the Go `mcap` CLI, if built (go install github.com/foxglove/mcap/go/cli/mcap@latest; then
+    # DELAY_VICSEK_MCAP_CLI=<its path>): its strict check too
     mcap = Path(os.environ.get("DELAY_VICSEK_MCAP_CLI", "/nonexistent"))
     if mcap.is_file():
         for path in (first, second):

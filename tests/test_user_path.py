@@ -171,3 +171,19 @@ def test_the_recorder_compresses_with_lz4_by_default(tmp_path):
     with msg_tools.BagReader(path) as r:
         assert r.topics()[POSES_TOPIC][1] == 3
         assert len(list(r.messages(POSES_TOPIC))) == 3
+
+
+def test_the_quick_size_variable_is_checked(monkeypatch, capsys):
+    """DELAY_VICSEK_QUICK_SIZE (documented in docs/reproduction.md; the docs test sets it to
+    smoke) takes quick or smoke; anything else is one line before any run."""
+    from delay_vicsek_ros.experiments.commands import quick_size
+
+    monkeypatch.delenv("DELAY_VICSEK_QUICK_SIZE", raising=False)
+    assert quick_size() == "quick"
+    monkeypatch.setenv("DELAY_VICSEK_QUICK_SIZE", "smoke")
+    assert quick_size() == "smoke"
+    monkeypatch.setenv("DELAY_VICSEK_QUICK_SIZE", "huge")
+    for argv in (["reproduce", "AnalyticalModel"], ["explore", "recovery_law", "--quick"]):
+        assert main(argv) == 2
+        assert capsys.readouterr().err == ("delay-vicsek: error: DELAY_VICSEK_QUICK_SIZE = 'huge' "
+                                           "is not valid: expected quick or smoke (or unset)\n")

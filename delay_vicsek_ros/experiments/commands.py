@@ -60,7 +60,7 @@ def cmd_reproduce(args) -> int:
     if label != "all" and label not in LABELS:
         raise _user_error(f"unknown figure {label!r}: expected one of {', '.join(LABELS)} or "
                           "'all'")
-    size = "full" if args.full else (args.size or "quick")
+    size = "full" if args.full else (args.size or quick_size())
     out, report = output_paths(args, size, "figures", "REPRODUCTION.md", ReproduceError)
     jobs = default_jobs() if args.jobs is None else _positive_int(args.jobs, "--jobs")
     try:
@@ -95,6 +95,21 @@ def cmd_reproduce(args) -> int:
             figure_movie(name, out)
     print(f"total {time.perf_counter() - t0:.1f} s ({size}, {jobs} job(s)); report: {report}")
     return 0
+
+
+#: the environment variable that says what ``--quick`` stands for (``quick`` or ``smoke``)
+QUICK_SIZE_VARIABLE = "DELAY_VICSEK_QUICK_SIZE"
+
+
+def quick_size() -> str:
+    """The size ``--quick`` (the default size) of ``reproduce`` and ``explore`` runs at:
+    ``$DELAY_VICSEK_QUICK_SIZE`` — ``quick`` (unset or empty) or ``smoke`` (seconds: for checking
+    that the commands work, as the documentation's test does; its numbers mean nothing)."""
+    value = os.environ.get(QUICK_SIZE_VARIABLE, "").strip() or "quick"
+    if value not in ("quick", "smoke"):
+        raise _user_error(f"{QUICK_SIZE_VARIABLE} = {value!r} is not valid: expected quick or "
+                          "smoke (or unset)")
+    return value
 
 
 def output_paths(args, size: str, subdir: str, report_name: str, error) -> tuple[str, str]:

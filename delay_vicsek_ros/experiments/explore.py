@@ -188,8 +188,9 @@ def cmd_explore(args) -> int:
     label = args.study
     if label != "all" and label not in NAMES:
         raise UserError(f"unknown study {label!r}: expected one of {', '.join(NAMES)} or 'all'")
-    size = "full" if args.full else ("smoke" if args.smoke else "quick")
-    from .commands import output_paths
+    from .commands import output_paths, quick_size
+
+    size = "full" if args.full else ("smoke" if args.smoke else quick_size())
 
     out, report = output_paths(args, size, os.path.join("figures", "outlook"), "OUTLOOK.md",
                                ExploreError)
