@@ -6,7 +6,8 @@ through ``msg_tools.BagWriter`` (the recorder's writer: 1 MiB chunks, the record
 ``--rounds`` times; CPU time is ``time.process_time`` around the writes (less sensitive to the
 shared machine than wall time); the cost of a codec is its CPU per frame minus that of 'none'.
 The live target (docs/performance.md) is >= 1000 frames/s at N = 1000, i.e. < ~0.3 ms of
-recorder work per frame. Records benchmarks/results/bag_compression.json.
+recorder work per frame. Records benchmarks/results/bag_compression.json (with the machine:
+CPU model, vector width, load).
 
     python benchmarks/bench_bag_compression.py [--frames 400] [--rounds 5]
 """
@@ -21,21 +22,9 @@ import time
 import msg_tools
 from delay_vicsek_ros import Simulation, load_config
 from delay_vicsek_ros.batch import POSES_TOPIC
-from delay_vicsek_ros.engine.neighbours.metric_simd import LANES
 from _record import load_average, write_results
 
 CODECS = ("none", "lz4", "zstd")
-
-
-def _cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def frames(n: int, skip: int = 1000) -> list[tuple[int, bytes]]:
@@ -101,8 +90,7 @@ def main(argv=None) -> None:
         "live_budget_ms_per_frame": 0.3,
         "versions": {"lz4": __import__("lz4").__version__,
                      "zstandard": __import__("zstandard").__version__},
-        "machine": f"{platform.machine()} {os.cpu_count()} cores, {platform.python_version()}",
-        "cpu_model": _cpu_model(), "simd_lanes": LANES,
+        "python": platform.python_version(),
         "load_average_before": load_before, "load_average_after": load_average(),
     }
     if not args.no_record:

@@ -51,7 +51,7 @@ def test_progress_times_the_steps_not_the_start_up():
     2 steps / 0.4 s."""
     from tqdm import tqdm
 
-    from delay_vicsek_ros.cli import _progress
+    from delay_vicsek_ros.cli_args import step_progress as _progress
 
     update, close = _progress(4000, "simulating", quiet=False)
     time.sleep(0.4)                 # imports, compilation, a ROS graph coming up
