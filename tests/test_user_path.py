@@ -151,8 +151,8 @@ print(path)
 
 def test_the_recorder_compresses_with_lz4_by_default(tmp_path):
     """The live recorder's default chunk compression is lz4 (benchmarks/bench_bag_compression.py:
-    0.63 of the size for ~0.06 ms of CPU per N = 1000 frame, inside the live budget; zstd's
-    ~0.3 ms is not); its bags read back with msg_tools and mcap."""
+    0.63 of the size for ~0.07 ms of CPU per N = 1000 frame, inside the live budget; zstd's
+    ~0.35 ms is not); its bags read back with msg_tools and mcap."""
     from mcap.reader import make_reader
 
     from conftest import new_domain_id, ros_env_for

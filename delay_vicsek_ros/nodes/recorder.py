@@ -110,8 +110,8 @@ class RecorderNode(FlockNode):
         self.chunk_size = P(self, "chunk_size", 1 << 20, "bytes of messages per MCAP chunk",
                             low=1, high=1 << 40)
         self.compression = P(self, "compression", "lz4", "MCAP chunk compression: 'lz4' "
-                             "(0.63 of the size for 0.06 ms of CPU per N = 1000 frame), 'zstd' "
-                             "(0.55, 0.3 ms) or 'none' (rosbag2's default); all read by "
+                             "(0.63 of the size for ~0.07 ms of CPU per N = 1000 frame), 'zstd' "
+                             "(0.55, ~0.35 ms) or 'none' (rosbag2's default); all read by "
                              "rosbags, mcap and msg_tools")
         if self.compression not in COMPRESSION:
             raise I.NodeError(f"parameter 'compression' = {self.compression!r} must be one of "
