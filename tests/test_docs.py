@@ -389,7 +389,7 @@ def test_command_blocks_are_found_and_split(tmp_path):
                        "{}"], "x")
 
 
-@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
+@pytest.mark.parametrize("page", [p for p in PAGES if command_blocks(p)], ids=lambda p: p.name)
 def test_every_command_block_runs_as_printed(page, tmp_path, monkeypatch):
     """A new user's path: in a fresh copy of the checkout, every ```bash block of the page runs
     as printed, in order (blocks of simple commands line by line, ``delay-vicsek`` through the
@@ -400,8 +400,6 @@ def test_every_command_block_runs_as_printed(page, tmp_path, monkeypatch):
     from conftest import new_domain_id, ros_env_for
 
     blocks = command_blocks(page)
-    if not blocks:
-        pytest.skip(f"{page.name} has no bash block")
     copy = fresh_copy(tmp_path / "clone")
     env = ros_env_for(new_domain_id()) | ENV
     env["PATH"] = f"{copy / '.venv' / 'bin'}{os.pathsep}{env['PATH']}"
