@@ -11,17 +11,17 @@ import os
 import signal
 import sys
 
-from .cli_args import check_output_bag, overrides, step_progress
 from .errors import UserError
-from .params import SCHEMA, DEFAULTS, config_path, list_configs, load_config
 
 EXIT_USAGE = 2
 
 
 def cmd_run(args) -> int:
     from .batch import POSES_TOPIC, record_run
+    from .cli_args import check_output_bag, overrides, step_progress
     from .engine import leader_indices
     from .engine.memory import check_run_memory
+    from .params import load_config
 
     params = load_config(args.config, overrides(args))
     out = os.path.abspath(args.out)
@@ -104,6 +104,8 @@ def _print_polarization(steps, phi, rows: int = 11) -> None:
 
 def cmd_params(args) -> int:
     """Print the parameter table (Markdown) that docs/parameters.md quotes."""
+    from .params import DEFAULTS, SCHEMA
+
     print("| name | symbol | meaning | unit | default | valid range | live |")
     print("|---|---|---|---|---|---|---|")
     for key, spec in SCHEMA.items():
@@ -116,6 +118,8 @@ def cmd_params(args) -> int:
 def scenario_description(name: str) -> str:
     """The leading comment block of a packaged scenario's YAML, as one paragraph (its lines
     joined, without the ROS params-file boilerplate line)."""
+    from .params import config_path
+
     lines = []
     with open(config_path(name), encoding="utf-8") as fh:
         for line in fh:
@@ -131,6 +135,8 @@ def scenario_description(name: str) -> str:
 def cmd_scenarios(args) -> int:
     """Each packaged scenario with its whole description, wrapped under its name."""
     import textwrap
+
+    from .params import list_configs
 
     for name in list_configs():
         text = textwrap.fill(scenario_description(name), width=100, initial_indent=" " * 22,
@@ -173,30 +179,34 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import msg_tools
-
-    ap = build_parser()
-    args, extra = ap.parse_known_args(argv)
-    if extra:
-        # `--set delay 5`: the value went to --set alone, its value is left over
-        bare = [v for v in getattr(args, "set", None) or [] if "=" not in v]
-        if bare:
-            print(f"delay-vicsek: error: --set {bare[0]} {extra[0]}: an override is one word, "
-                  f"--set KEY=VALUE: write --set {bare[0]}={extra[0]}", file=sys.stderr)
-            return EXIT_USAGE
-        ap.error(f"unrecognized arguments: {' '.join(extra)}")
+    """The command: bad input is one line and exit status 2; Ctrl-C (also while the package's
+    modules are still loading, which takes a second or two) is one line and 128 + the signal;
+    a reader of stdout that goes away (``delay-vicsek params | head``) ends it quietly."""
     try:
-        code = args.func(args)
-        sys.stdout.flush()
-        return code
-    except BrokenPipeError:
-        # the reader of stdout went away (`delay-vicsek params | head`): stop quietly, and keep
-        # Python from reporting the failed flush of stdout at exit
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
-    except (UserError, msg_tools.BagError, msg_tools.MsgError) as exc:
-        print(f"delay-vicsek: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+        import msg_tools
+
+        try:
+            ap = build_parser()
+            args, extra = ap.parse_known_args(argv)
+            if extra:
+                # `--set delay 5`: the value went to --set alone, its value is left over
+                bare = [v for v in getattr(args, "set", None) or [] if "=" not in v]
+                if bare:
+                    print(f"delay-vicsek: error: --set {bare[0]} {extra[0]}: an override is one "
+                          f"word, --set KEY=VALUE: write --set {bare[0]}={extra[0]}",
+                          file=sys.stderr)
+                    return EXIT_USAGE
+                ap.error(f"unrecognized arguments: {' '.join(extra)}")
+            code = args.func(args)
+            sys.stdout.flush()
+            return code
+        except BrokenPipeError:
+            # keep Python from reporting the failed flush of stdout at exit
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 0
+        except (UserError, msg_tools.BagError, msg_tools.MsgError) as exc:
+            print(f"delay-vicsek: error: {exc}", file=sys.stderr)
+            return EXIT_USAGE
     except KeyboardInterrupt as exc:
         print("delay-vicsek: interrupted", file=sys.stderr)
         return 128 + getattr(exc, "signum", signal.SIGINT)

@@ -111,6 +111,10 @@ def _study_markdown(doc, image: str | None, level: str = "##", image_prefix: str
     lines.append(f"Size **{doc['size']}**; {runs['realizations']} realizations "
                  f"({runs['computed']} computed, {runs['cached']} from the cache), "
                  f"{secs['total']} s with {doc['jobs']} job(s); code {doc['code_version']}.")
+    if doc["size"] != "full":
+        lines += ["", f"**Provisional** — a `--{doc['size']}` run: the numbers are a first "
+                  "look and the verdicts are pending the `--full` run; the criteria are fixed "
+                  "in the study's code."]
     if doc.get("readings"):
         lines += ["", "Readings: " + " ".join(doc["readings"])]
     lines += ["", render_markdown((Claim(**c) for c in doc["claims"]), criterion=True), ""]
@@ -162,6 +166,10 @@ def write_outlook(out: str, report: str | None = None) -> str:
                      f"{v.count('supported')} | {v.count('not supported')} | "
                      f"{v.count('inconclusive')} |")
     lines.append("")
+    small = [d["label"] for d in sorted(docs, key=lambda x: x["number"]) if d["size"] != "full"]
+    if small:
+        lines += [f"Not at size full: {', '.join(f'`{x}`' for x in small)} — their verdicts await "
+                  "a `--full` rerun (the criteria are fixed; the numbers are a first look).", ""]
     if pending:
         lines += ["## Not run yet", ""]
         for label in pending:
