@@ -1,5 +1,5 @@
 """Helpers shared by the sub-commands of ``delay-vicsek``: the ``--set`` overrides, number
-options checked with their valid range, and progress bars on stderr.
+options checked with their valid range, progress bars on stderr, the check of an output bag.
 
 The sub-command modules (``experiments/commands.py``, ``sweep.py``, ``explore.py``,
 ``viz/commands.py``, ``nodes/demo.py``) import this module, never :mod:`.cli`, which imports
@@ -7,12 +7,14 @@ them; bad input raises :class:`~delay_vicsek_ros.errors.UserError`.
 """
 from __future__ import annotations
 
+import os
 import sys
 
 from .errors import UserError
 from .params import parse_override
 
-__all__ = ["overrides", "positive_int", "number", "step_progress", "phase_progress"]
+__all__ = ["overrides", "positive_int", "number", "step_progress", "phase_progress",
+           "check_output_bag"]
 
 
 def overrides(args) -> dict:
@@ -59,20 +61,42 @@ def number(text, name: str, kind=float):
 
 
 def step_progress(total: int, desc: str, quiet: bool):
-    """A tqdm bar on stderr counting steps: ``(update(step), close())``; no-ops when quiet."""
+    """A tqdm bar on stderr counting steps: ``(update(step), close())``; no-ops when quiet.
+    The bar starts at the first step reported, so that its rate and estimate count steps only
+    (not the start-up: imports, compilation, a ROS graph coming up)."""
     if quiet:
         return None, lambda: None
     from tqdm import tqdm
 
-    bar = tqdm(total=total, desc=desc, unit="step", file=sys.stderr, mininterval=0.5,
-               dynamic_ncols=True, leave=False)
-    last = [0]
+    bar = [None]
 
     def update(step: int) -> None:
-        bar.update(step - last[0])
-        last[0] = step
+        if bar[0] is None:
+            bar[0] = tqdm(total=total, initial=step, desc=desc, unit="step", file=sys.stderr,
+                          mininterval=0.5, dynamic_ncols=True, leave=False)
+        elif step > bar[0].n:
+            bar[0].update(step - bar[0].n)
 
-    return update, bar.close
+    def close() -> None:
+        if bar[0] is not None:
+            bar[0].close()
+
+    return update, close
+
+
+def check_output_bag(out: str, force: bool) -> None:
+    """Refuse (one line) an output bag directory ``out`` that exists: with the hint ``--force``
+    if the bag writer would replace it, else saying why not (a file, a directory the bag
+    writer did not write) and to choose another ``--out``."""
+    from msg_tools.bag import overwrite_refusal
+
+    if not os.path.lexists(out):
+        return
+    why = overwrite_refusal(out)
+    if why:
+        raise UserError(f"{why}{' or' if why.endswith('by hand') else ';'} choose another --out")
+    if not force:
+        raise UserError(f"output bag {out} exists; use --force to overwrite it")
 
 
 def phase_progress(quiet: bool):
