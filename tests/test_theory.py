@@ -239,22 +239,22 @@ def test_relaxation_time_matches_large_n_asymptote():
 # ------------------------------------------------------------------ saturation fit
 def test_fit_saturation_recovers_parameters():
     taus = np.arange(0, 21)
-    a, b, cov = th.fit_saturation(taus, th.saturation_model(taus, 0.17, 0.93))
-    assert a == pytest.approx(0.17, rel=1e-8) and b == pytest.approx(0.93, rel=1e-8)
-    assert cov.shape == (2, 2)
+    fit = th.fit_saturation(taus, th.saturation_model(taus, 0.17, 0.93))
+    assert fit.a == pytest.approx(0.17, rel=1e-8) and fit.b == pytest.approx(0.93, rel=1e-8)
+    assert fit.cov.shape == (2, 2)
 
 
 def test_fit_of_exact_variance():
     taus = np.arange(0, 21)
     # N = 1000, η = 0.1: exact Var = a (τ + c)/(τ + b') with a = N⟨ξ̂²⟩, b' = N/(N−1)
     var = [th.curvature_variance(1000, int(t), 0.1) for t in taus]
-    a, b, _ = th.fit_saturation(taus, var)
-    assert a == pytest.approx(1000 * th.noise_variance(1000, 0.1), rel=1e-3)
-    assert b == pytest.approx(0.999, abs=1e-3)
+    fit = th.fit_saturation(taus, var)
+    assert fit.a == pytest.approx(1000 * th.noise_variance(1000, 0.1), rel=1e-3)
+    assert fit.b == pytest.approx(0.999, abs=1e-3)
     # The paper's (a, b) = (0.17, 0.93) is reproduced by N = 11, η ≈ 0.236
     var = [th.curvature_variance(11, int(t), 0.2363) for t in taus]
-    a, b, _ = th.fit_saturation(taus, var)
-    assert a == pytest.approx(0.17, abs=0.002) and b == pytest.approx(0.93, abs=0.002)
+    fit = th.fit_saturation(taus, var)
+    assert fit.a == pytest.approx(0.17, abs=0.002) and fit.b == pytest.approx(0.93, abs=0.002)
 
 
 # ---------------------------------------------------------------------- Fig. 9 data
@@ -264,7 +264,7 @@ def test_analytical_model_data_and_plot(tmp_path):
     assert res.delays.tolist() == list(range(7))
     assert np.all(np.abs(res.mean - res.mean_exact) < Z_TOL * res.mean_stderr)
     assert np.all(np.abs(res.variance - res.variance_exact) < Z_TOL * res.variance_stderr)
-    a, b, _ = res.fit_exact
+    a, b = res.fit_exact.a, res.fit_exact.b
     assert np.isfinite(a) and np.isfinite(b) and a > 0 and b > 0
     png = th.plot_analytical_model(res, tmp_path / "fig9.png")
     data = open(png, "rb").read()
@@ -420,7 +420,7 @@ def test_bad_mean_field_noise_samples_and_fit_input():
         th.mean_field_curvature_from_noise(5, 1, 0.1, np.zeros((10, 3)))
     with pytest.raises(ValueError, match=r"'noise_samples' must be finite"):
         th.mean_field_curvature_from_noise(5, 1, 0.1, np.full((10, 2), np.nan))
-    with pytest.raises(ValueError, match=r"'values' must be finite"):
+    with pytest.raises(ValueError, match=r"'variances' must be finite"):
         th.fit_saturation([0, 1, 2], [0.0, np.nan, 1.0])
     with pytest.raises(ValueError, match=r"same length"):
         th.fit_saturation([0, 1, 2, 3], [0.0, 0.5, 1.0])

@@ -10,6 +10,7 @@ from delay_vicsek_ros.analysis import batch_means_error
 from delay_vicsek_ros.params import ParameterError
 from delay_vicsek_ros.theory import distributed_delays as dd
 from delay_vicsek_ros.theory import mean_field as mf
+from delay_vicsek_ros.theory.mean_field_simulation import mean_field_curvature_from_noise
 
 
 @pytest.mark.parametrize("n,tau,phi", [(2, 0, 0.5), (5, 1, 0.3), (30, 7, -0.2), (1000, 20, 3.0)])
@@ -76,7 +77,7 @@ def test_uniform_delay_recursion_is_the_appendix_mean():
     kappa = dd.simulate_distributed_mean_field(dd.delay_kernels([tau] * n),
                                                dd.leader_biases(n, phi), 0.0, 5,
                                                np.random.default_rng(0), burn_in=5000)
-    ref = mf.mean_field_curvature_from_noise(n, tau, phi, np.zeros((5000, 2)))[-1]
+    ref = mean_field_curvature_from_noise(n, tau, phi, np.zeros((5000, 2)))[-1]
     assert kappa[-1] == pytest.approx(ref, rel=1e-10)
     assert ref == pytest.approx(mf.curvature_mean(n, tau, phi), rel=1e-10)
 

@@ -8,18 +8,21 @@ dimensionless, ≈ the mean turning angle per step in rad) comes from
 
 * :func:`curvature_stats` — ⟨κ⟩ and (Δκ)² = ⟨κ²⟩ − ⟨κ⟩² after the transient t_I.
 * :func:`response_slope` — α in ⟨κ⟩ = α σ (σ = φ N_L / N), weighted least squares through 0.
-* :func:`fit_saturation` — (Δκ)² ≈ a τ / (τ + b) (Fig. 6d; the paper finds a = 5.57, b = 0.5).
+* :func:`fit_saturation` — (Δκ)² ≈ a τ / (τ + b) (Fig. 6d; the paper finds a = 5.57, b = 0.5):
+  the one fit of :mod:`delay_vicsek_ros.theory.saturation`, re-exported here with
+  :func:`saturation_model` and :class:`SaturationFit` (its bad input raises the theory's
+  ``ParameterError``, a ``ValueError`` like :class:`AnalysisError`).
 * :func:`gaussian_fit` — P(κ) at σ = 0 with its Gaussian fit and normality tests (Fig. 6a).
 * :func:`antithetic_response` — the response to a perturbation ±ε from paired runs.
 """
 from __future__ import annotations
 
 import math
-import warnings
 from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..theory.saturation import SaturationFit, fit_saturation, saturation_model
 from ._checks import AnalysisError, as_float_array, check_int, check_real
 from .timeseries import batch_means_error
 
@@ -57,16 +60,6 @@ class ResponseSlope(NamedTuple):
     alpha_error: float
     chi2_reduced: float
     n_points: int
-
-
-class SaturationFit(NamedTuple):
-    """(Δκ)² ≈ a τ/(τ + b): parameters, their covariance (2, 2) and standard errors."""
-
-    a: float
-    b: float
-    cov: np.ndarray
-    a_error: float
-    b_error: float
 
 
 class GaussianFit(NamedTuple):
@@ -188,67 +181,6 @@ def response_slope(sigmas: Any, mean_kappas: Any, errors: Any = None,
         err = math.sqrt(float(np.sum(resid ** 2)) / (n - 1) / sxx) if n > 1 else math.nan
         chi2 = math.nan
     return ResponseSlope(alpha, err, chi2, n)
-
-
-# --------------------------------------------------------------------------- (Δκ)²(τ)
-def saturation_model(tau: Any, a: float, b: float) -> np.ndarray:
-    """The empirical fit of Fig. 6d: (Δκ)²(τ) = a τ / (τ + b) (τ in steps)."""
-    tau = np.asarray(tau, dtype=np.float64)
-    return a * tau / (tau + b)
-
-
-def fit_saturation(taus: Any, variances: Any, errors: Any = None,
-                   p0: tuple[float, float] | None = None) -> SaturationFit:
-    """Fit (Δκ)² ≈ a τ/(τ + b) to the curvature variance vs delay (Sec. VI, Fig. 6d).
-
-    Non-linear least squares (``scipy.optimize.curve_fit``, b constrained >= 0); with ``errors``
-    (absolute standard errors) the covariance is not rescaled by the residuals. The start point
-    defaults to the Lineweaver-Burk line 1/V = 1/a + (b/a)/τ through the points with τ, V > 0.
-
-    Parameters
-    ----------
-    taus : (K,) delays τ >= 0 (steps). variances : (K,) (Δκ)² at each τ.
-    errors : (K,) positive errors of the variances, or None (then K >= 3 is required).
-    """
-    t = as_float_array("taus", taus, ndim=1)
-    v = as_float_array("variances", variances, ndim=1)
-    if v.shape != t.shape:
-        raise AnalysisError(f"variances has shape {v.shape} but taus has {t.shape}")
-    if np.any(t < 0):
-        raise AnalysisError("taus must be >= 0")
-    e = None
-    if errors is not None:
-        e = as_float_array("errors", errors, ndim=1)
-        if e.shape != t.shape:
-            raise AnalysisError(f"errors has shape {e.shape} but taus has {t.shape}")
-        if np.any(e <= 0):
-            raise AnalysisError("errors must all be > 0")
-    need = 2 if e is not None else 3
-    if np.count_nonzero(t > 0) < need:
-        raise AnalysisError(f"fit_saturation needs at least {need} points with tau > 0 to fit "
-                            f"a and b{'' if e is not None else ' without errors'}; got "
-                            f"{np.count_nonzero(t > 0)}")
-    if p0 is None:
-        pos = (t > 0) & (v > 0)
-        a0, b0 = float(np.max(v)), float(np.median(t[t > 0]))
-        if np.count_nonzero(pos) >= 2:
-            slope, icpt = np.polyfit(1.0 / t[pos], 1.0 / v[pos], 1)
-            if icpt > 0 and slope >= 0:
-                a0, b0 = 1.0 / icpt, slope / icpt
-        p0 = (a0, max(b0, 1e-6))
-    from scipy import optimize   # imported here: scipy costs ~1 s of start-up (analyzer node)
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", optimize.OptimizeWarning)
-        try:
-            popt, pcov = optimize.curve_fit(
-                saturation_model, t, v, p0=p0, sigma=e, absolute_sigma=e is not None,
-                bounds=([-np.inf, 0.0], [np.inf, np.inf]), max_nfev=10_000)
-        except RuntimeError as exc:
-            raise AnalysisError(f"fit_saturation did not converge: {exc}") from None
-    a, b = float(popt[0]), float(popt[1])
-    perr = np.sqrt(np.clip(np.diag(pcov), 0, np.inf))
-    return SaturationFit(a, b, np.asarray(pcov), float(perr[0]), float(perr[1]))
 
 
 # --------------------------------------------------------------------------- P(κ)

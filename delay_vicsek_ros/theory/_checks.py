@@ -12,7 +12,8 @@ import numpy as np
 
 from ..params import ParameterError
 
-__all__ = ["ParameterError", "check_int", "check_real", "check_real_array", "check_generator"]
+__all__ = ["ParameterError", "check_int", "check_real", "check_real_array", "check_generator",
+           "check_n_particles", "check_delay", "check_noise", "check_turn_angle"]
 
 
 def check_int(name: str, value, low: int, high: int | None = None) -> int:
@@ -74,3 +75,25 @@ def check_generator(name: str, value) -> np.random.Generator:
             f"parameter '{name}' must be a numpy.random.Generator (e.g. "
             f"numpy.random.default_rng(seed)), got {type(value).__name__}")
     return value
+
+
+# ------------------------------------------------- the mean-field model's parameters (N, τ, η, φ)
+def check_n_particles(n_particles) -> int:
+    """N, an integer >= 2."""
+    return check_int("n_particles", n_particles, 2)
+
+
+def check_delay(delay) -> int:
+    """τ in steps, an integer >= 0."""
+    return check_int("delay", delay, 0)
+
+
+def check_noise(noise) -> float:
+    """η in rad, in [0, pi]."""
+    return check_real("noise", noise, 0.0, math.pi, high_text="pi")
+
+
+def check_turn_angle(turn_angle) -> float:
+    """φ in rad per step, in [-pi, pi]."""
+    return check_real("turn_angle", turn_angle, -math.pi, math.pi, low_text="-pi",
+                      high_text="pi")

@@ -9,8 +9,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._checks import ParameterError, check_generator, check_int
-from .mean_field import (curvature_mean, curvature_statistics, curvature_variance,
-                         fit_saturation, paper_curvature_mean, paper_curvature_variance)
+from .mean_field import (curvature_mean, curvature_variance, paper_curvature_mean,
+                         paper_curvature_variance)
+from .mean_field_simulation import curvature_statistics
+from .saturation import SaturationFit, fit_saturation
 
 __all__ = ["AnalyticalModelResult", "analytical_model"]
 
@@ -20,10 +22,10 @@ class AnalyticalModelResult:
     """Arrays of shape (T,) over ``delays``.
 
     Simulation: ``mean``, ``mean_stderr``, ``variance``, ``variance_stderr`` (from independent
-    blocks, see :class:`~.mean_field.CurvatureStatistics`). Theory: ``mean_exact``,
+    blocks, see :class:`~.mean_field_simulation.CurvatureStatistics`). Theory: ``mean_exact``,
     ``variance_exact`` (this package's closed forms), ``mean_paper``, ``variance_paper`` (the
     paper's Eq. (anal) and its R_11 formula, "limit" reading). Fits of a τ/(τ+b):
-    ``fit_exact`` = (a, b, cov) to ``variance_exact``, ``fit_simulation`` to ``variance``
+    ``fit_exact`` to ``variance_exact``, ``fit_simulation`` to ``variance``
     weighted by ``variance_stderr``.
     """
 
@@ -41,8 +43,8 @@ class AnalyticalModelResult:
     variance_exact: np.ndarray
     mean_paper: np.ndarray
     variance_paper: np.ndarray
-    fit_exact: tuple[float, float, np.ndarray]
-    fit_simulation: tuple[float, float, np.ndarray]
+    fit_exact: SaturationFit
+    fit_simulation: SaturationFit
 
 
 def analytical_model(rng: np.random.Generator, *, n_particles: int = 1000,
@@ -74,9 +76,10 @@ def analytical_model(rng: np.random.Generator, *, n_particles: int = 1000,
     fit_exact = fit_saturation(taus, var_exact)
     ok = np.isfinite(var_err) & (var_err > 0)
     if ok.sum() >= 3:
-        fit_sim = fit_saturation(taus[ok], var[ok], sigma=var_err[ok])
+        fit_sim = fit_saturation(taus[ok], var[ok], var_err[ok])
     else:
-        fit_sim = (float("nan"), float("nan"), np.full((2, 2), np.nan))
+        nan = float("nan")
+        fit_sim = SaturationFit(nan, nan, np.full((2, 2), nan), nan, nan)
     return AnalyticalModelResult(n, float(turn_angle), float(noise), int(steps),
                                  int(realizations), taus, mean, mean_err, var, var_err,
                                  mean_exact, var_exact, mean_paper, var_paper, fit_exact,

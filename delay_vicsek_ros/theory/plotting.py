@@ -7,7 +7,7 @@ import numpy as np
 
 from .analytical_model import AnalyticalModelResult
 from .dispersion import DispersionCurves
-from .mean_field import saturation_model
+from .saturation import saturation_model
 
 __all__ = ["plot_analytical_model", "plot_dispersion"]
 
@@ -37,7 +37,7 @@ def plot_analytical_model(result: AnalyticalModelResult, path: str | os.PathLike
     ax1.set_ylabel(r"$\langle\kappa\rangle$")
     ax1.set_title(f"a) mean, N = {r.n_particles}, φ = {r.turn_angle:g}")
     ax1.legend(fontsize=8)
-    a, b, _ = r.fit_exact
+    a, b = r.fit_exact.a, r.fit_exact.b
     ax2.errorbar(t, r.variance, yerr=r.variance_stderr, fmt="o", ms=4,
                  label="iteration of (A1)-(A2)")
     ax2.plot(t, r.variance_exact, "-", label="exact")

@@ -16,6 +16,8 @@ import numpy as np
 
 from . import dispersion as dsp
 from . import mean_field as mf
+from .mean_field_simulation import curvature_statistics
+from .saturation import fit_saturation
 from .analytical_model import analytical_model
 from .plotting import plot_analytical_model
 
@@ -33,8 +35,8 @@ def mean_field_table(ns=(2, 5, 30, 1000), taus=(0, 1, 2, 5, 10, 20), *, blocks: 
             steps = max(4_000_000 // realizations,
                         int(math.ceil(blocks * 10 * trel / realizations)))
             t0 = time.perf_counter()
-            st = mf.curvature_statistics(n, tau, phi, noise, steps, rng,
-                                         realizations=realizations, batches=64)
+            st = curvature_statistics(n, tau, phi, noise, steps, rng,
+                                      realizations=realizations, batches=64)
             dt = time.perf_counter() - t0
             m, v = mf.curvature_mean(n, tau, phi), mf.curvature_variance(n, tau, noise)
             mp = mf.paper_curvature_mean(n, tau, phi)
@@ -55,9 +57,9 @@ def fit_table() -> str:
     out = ["| N | η | a | b | N⟨ξ̂²⟩ | N/(N−1) |", "|---|---|---|---|---|---|"]
     for n, eta in [(1000, 0.1), (100, 0.1), (30, 0.1), (11, 0.1), (11, 0.2363), (2, 0.1)]:
         var = [mf.curvature_variance(n, int(t), eta) for t in taus]
-        a, b, cov = mf.fit_saturation(taus, var)
-        out.append(f"| {n} | {eta:g} | {a:.4g} ± {math.sqrt(cov[0, 0]):.1g} | "
-                   f"{b:.4g} ± {math.sqrt(cov[1, 1]):.1g} | {n * mf.noise_variance(n, eta):.4g} | "
+        f = fit_saturation(taus, var)
+        out.append(f"| {n} | {eta:g} | {f.a:.4g} ± {f.a_error:.1g} | "
+                   f"{f.b:.4g} ± {f.b_error:.1g} | {n * mf.noise_variance(n, eta):.4g} | "
                    f"{n / (n - 1):.4g} |")
     return "\n".join(out)
 
@@ -91,9 +93,9 @@ def main(argv=None) -> None:
         res = analytical_model(np.random.default_rng(9), n_particles=1000, turn_angle=3.0,
                                noise=0.1, steps=5_000_000 if not args.quick else 500_000,
                                realizations=8)
-        print(f"\nFig. 9 fit to the simulation: a = {res.fit_simulation[0]:.4g}, "
-              f"b = {res.fit_simulation[1]:.4g}; to the exact curve: a = {res.fit_exact[0]:.4g},"
-              f" b = {res.fit_exact[1]:.4g}")
+        print(f"\nFig. 9 fit to the simulation: a = {res.fit_simulation.a:.4g}, "
+              f"b = {res.fit_simulation.b:.4g}; to the exact curve: a = {res.fit_exact.a:.4g},"
+              f" b = {res.fit_exact.b:.4g}")
         print(plot_analytical_model(res, args.figure))
     print(f"\ntotal {time.perf_counter() - t0:.0f} s")
 

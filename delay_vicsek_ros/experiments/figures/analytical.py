@@ -82,8 +82,8 @@ def claims(cfg, res) -> list:
             {"n": n, "delays": r.delays, "mean": r.mean, "mean_err": r.mean_stderr,
              "paper": r.mean_paper, "exact": r.mean_exact}))
     r = res["big"]
-    a, b, _ = r.fit_simulation
-    ae, be = r.fit_exact[0], r.fit_exact[1]
+    a, b = r.fit_simulation.a, r.fit_simulation.b
+    ae, be = r.fit_exact.a, r.fit_exact.b
     out.append(Claim(
         "Var κ(τ) is well described by a τ/(τ + b), a = 0.17, b = 0.93 (Fig. 9b).",
         "a = 0.17, b = 0.93",
@@ -135,7 +135,7 @@ def plot(cfg, res, path) -> str:
     ax = axes[2]
     ax.errorbar(t, r.variance, r.variance_stderr, fmt="o", ms=4, label="iteration")
     ax.plot(t, r.variance_exact, "-", lw=0.9, label="exact")
-    a, b, _ = r.fit_simulation
+    a, b = r.fit_simulation.a, r.fit_simulation.b
     ax.plot(tt, a * tt / (tt + b), "--", label=f"fit a τ/(τ+b): a={fmt(a)}, b={fmt(b, 2)}")
     ax.plot(t, r.variance_paper, ":", label="paper R₁₁ formula")
     ax.set_ylim(0, 1.3 * np.nanmax(r.variance_exact))
