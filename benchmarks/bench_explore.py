@@ -39,11 +39,9 @@ def _cpu_seconds() -> float:
 
 
 def _cost(study, size: str) -> dict:
-    from delay_vicsek_ros.experiments.studies.variants import paper_model_only
     from delay_vicsek_ros.experiments.tasks import make_units
 
-    with paper_model_only():
-        named = study.tasks(dict(study.sizes[size]))
+    named = study.tasks(dict(study.sizes[size]))
     unique = {t.key: t for t in named.values()}
     units = make_units(unique.values())
     big = sum(u.cost for u in units if u.tasks[0].params.n_particles >= 500)
@@ -58,7 +56,7 @@ def main() -> int:
     ap.add_argument("--variant-factor", type=float, default=2.0)
     args = ap.parse_args()
     from delay_vicsek_ros.experiments.cache import ResultCache, code_version
-    from delay_vicsek_ros.experiments.explore import explore, skip_reason
+    from delay_vicsek_ros.experiments.explore import explore
     from delay_vicsek_ros.experiments.studies import NAMES, get
 
     load0 = load_average()
@@ -68,7 +66,7 @@ def main() -> int:
                        cache=ResultCache(os.path.join(tmp, "cache")), quiet=True)
     wall, cpu = time.perf_counter() - t0, _cpu_seconds() - c0
     load1 = load_average()
-    ran = {o["label"]: o for o in outs if o["status"] == "ran"}
+    ran = {o["label"]: o for o in outs}
     costs = {name: _cost(get(name), "quick") for name in NAMES}
     small_cost = sum(costs[n]["cost_small"] for n in ran)
     rate_small = cpu / small_cost if small_cost else float("nan")     # CPU s per cost unit
@@ -82,8 +80,7 @@ def main() -> int:
         c = costs[name]
         s = args.variant_factor * (c["cost_small"] * rate_small + c["cost_large"] * rate_large)
         est[name] = {"realizations": c["realizations"], "cpu_seconds_estimate": round(s, 1),
-                     "wall_seconds_estimate_on_jobs": round(s / args.jobs, 1),
-                     "skipped_because": skip_reason(name)}
+                     "wall_seconds_estimate_on_jobs": round(s / args.jobs, 1)}
     total_est = wall + sum(e["wall_seconds_estimate_on_jobs"] for e in est.values())
     doc = {
         "command": f"delay-vicsek explore all --quick --jobs {args.jobs}",

@@ -1,6 +1,6 @@
 """``delay-vicsek explore``: the studies' reductions on synthetic inputs with known
-answers, the frozen history of study 6, the skip of studies whose model variants are missing, and
-``explore all --smoke`` end to end."""
+answers, the frozen history of study 6, the report of studies not run, and ``explore all
+--smoke`` end to end."""
 import json
 import math
 
@@ -10,14 +10,13 @@ import pytest
 from delay_vicsek_ros.cli import main
 from delay_vicsek_ros.experiments import explore as ex
 from delay_vicsek_ros.experiments.ensemble import spike_amplitudes
-from delay_vicsek_ros.experiments.studies import (NAMES, StudyDef, get, missing_keys,
-                                                  recovery_law, spikes)
+from delay_vicsek_ros.experiments.studies import NAMES, get, recovery_law, spikes
 from delay_vicsek_ros.experiments.studies import reductions as rd
 from delay_vicsek_ros.experiments.studies.history import (FrozenHistorySimulation,
                                                           FrozenHistoryTask, history_task)
 from delay_vicsek_ros.analysis import AnalysisError
 from delay_vicsek_ros.engine import Simulation
-from delay_vicsek_ros.params import SCHEMA, load_config, make_params
+from delay_vicsek_ros.params import load_config, make_params
 
 
 # ----------------------------------------------------------------------------- synthetic Φ(t)
@@ -339,20 +338,15 @@ def test_frozen_equals_straight_for_an_aligned_flock_but_not_for_random_headings
     np.testing.assert_array_equal(a.headings[0], b.headings[0])
 
 
-# ----------------------------------------------------------------------------- skip + CLI
-def test_studies_needing_unknown_keys_are_skipped_with_the_keys_named():
+# ----------------------------------------------------------------------------- report + CLI
+def test_a_study_not_run_is_listed_as_such(tmp_path):
+    report = ex.write_outlook(str(tmp_path), str(tmp_path / "OUTLOOK.md"))
+    text = open(report, encoding="utf-8").read()
+    assert "## Not run yet" in text
     for name in NAMES:
         st = get(name)
-        miss = missing_keys(st)
-        assert miss == [k for k in st.requires if k not in SCHEMA]
-        out = ex.explore_study(name, "smoke") if miss else None
-        if miss:
-            assert out["status"] == "skipped" and repr(miss[0]) in out["reason"]
-    assert missing_keys(get("recovery_law")) == []
-    fake = StudyDef("x", 0, "q", "s", "e", {}, None, None, None, None, ("delay", "noise"))
-    assert missing_keys(fake) == []
-    fake = StudyDef("x", 0, "q", "s", "e", {}, None, None, None, None, ("delay", "nope_key"))
-    assert missing_keys(fake) == ["nope_key"]
+        assert (f"- **{st.number}. {st.question}** (`{name}`; {st.source}). Expectation: "
+                f"{st.expectation}. Status: not run yet with this output directory.") in text
 
 
 def test_explore_all_smoke(tmp_path, capsys):
@@ -361,24 +355,19 @@ def test_explore_all_smoke(tmp_path, capsys):
                "--quiet"])
     assert rc == 0
     text = capsys.readouterr().out
-    runnable = [n for n in NAMES if not missing_keys(get(n))]
-    assert "recovery_law" in runnable
+    assert all(f"{name:22s} " in text for name in NAMES)          # one line per study
     for name in NAMES:
-        if name in runnable:
-            doc = json.loads((out / f"{name}.json").read_text())
-            assert doc["size"] == "smoke" and doc["claims"]
-            assert doc["executor"] == {"executor": "local", "jobs": 1}   # as reproduce's JSON
-            assert all(c["criterion"] for c in doc["claims"] if c["verdict"] != "info")
-            assert all(c["verdict"] in ("supported", "not supported", "inconclusive", "info")
-                       for c in doc["claims"])
-            assert (out / f"{name}.png").stat().st_size > 1000
-        else:
-            assert f"{name:22s} skipped" in text and not (out / f"{name}.json").exists()
+        doc = json.loads((out / f"{name}.json").read_text())
+        assert doc["size"] == "smoke" and doc["claims"]
+        identity = get(name).identity()
+        assert {k: doc[k] for k in identity} == identity and doc["label"] == name
+        assert doc["executor"] == {"executor": "local", "jobs": 1}   # as reproduce's JSON
+        assert all(c["criterion"] for c in doc["claims"] if c["verdict"] != "info")
+        assert all(c["verdict"] in ("supported", "not supported", "inconclusive", "info")
+                   for c in doc["claims"])
+        assert (out / f"{name}.png").stat().st_size > 1000
     report = (tmp_path / "OUTLOOK.md").read_text()
-    assert "criterion" in report and "recovery_law" in report
-    for name in NAMES:
-        if name not in runnable:
-            assert f"`{name}`" in report and repr(missing_keys(get(name))[0]) in report
+    assert "criterion" in report and "recovery_law" in report and "Not run yet" not in report
 
 
 @pytest.mark.parametrize("argv,match", [
@@ -397,47 +386,6 @@ def test_bad_size_and_jobs_in_the_api():
         ex.explore_study("recovery_law", "huge")
     with pytest.raises(ex.ExploreError, match="jobs = 0"):
         ex.explore("all", "smoke", jobs=0, out=None)
-
-
-# the variant studies' pipelines (tasks -> compute -> claims -> plot) on the paper's model with
-# the variant keys dropped: the plumbing, apart from the variants' physics
-PLUMBING = {
-    "spikes": {"runs": 3, "steps": 120},
-    "distributed_response": {"n": 100, "t_i": 200, "steps": 600},
-    "inertia": {"runs": 2, "kick_runs": 3, "steps": 300, "kick_steps": 150},
-    "topological": {"runs": 2, "speeds": (0.5,)},
-    "hierarchy": {"n": 100, "t_i": 200, "steps": 600, "kick_runs": 3, "kick_steps": 150},
-}
-
-
-@pytest.mark.parametrize("name", sorted(PLUMBING))
-def test_variant_study_pipeline_on_the_paper_model(name, tmp_path):
-    from delay_vicsek_ros.experiments.reproduce import run_definition
-    from delay_vicsek_ros.experiments.studies.variants import paper_model_only
-
-    st = get(name)
-    with paper_model_only():
-        done = run_definition(st, "smoke", overrides=PLUMBING[name])
-    rows = done["claims"]
-    assert rows and all(c.verdict in ("supported", "not supported", "inconclusive", "info")
-                        for c in rows)
-    assert all(c.criterion for c in rows if c.verdict != "info")
-    assert st.plot(done["config"], done["result"], str(tmp_path / "p.png"))
-    assert (tmp_path / "p.png").stat().st_size > 1000
-
-
-def test_paper_model_only_drops_unknown_keys_and_keeps_variants_apart():
-    from delay_vicsek_ros import params
-    from delay_vicsek_ros.experiments.studies.variants import paper_model_only
-
-    unknown = {"no_such_variant": "x", "no_such_level": 3}
-    with paper_model_only():
-        a = params.load_config("sudden_turn", {"delay": 2} | unknown)
-        b = params.load_config("sudden_turn", {"delay": 2})
-    assert a.delay == b.delay == 2 and a.frame_id != b.frame_id
-    assert (a.n_particles, a.steps) == (b.n_particles, b.steps)
-    with pytest.raises(ValueError, match="no_such_level"):
-        params.load_config("sudden_turn", unknown)    # outside the block: an error again
 
 
 def test_default_report_is_never_two_levels_above_an_arbitrary_directory(tmp_path):

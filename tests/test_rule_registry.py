@@ -128,11 +128,13 @@ def test_a_lone_pulsed_leader_turns_by_phi_per_pulse():
     assert res["turn_leader_share"] == 0.5
 
 
-def test_a_rule_without_a_registered_reduction_gets_the_generic_one(monkeypatch, tmp_path):
+def test_a_rule_without_a_registered_reduction_gets_the_generic_one(request, tmp_path):
     """κ(t) = Φ̄(t−1) × Φ̄(t) after t_I, pooled over runs: computed directly from the engine."""
     from delay_vicsek_ros.experiments.offline import _analyze_group, _describe
 
-    monkeypatch.delitem(RA.ANALYSES, "pulse")
+    entry = RA.ANALYSES.remove("pulse")
+    request.addfinalizer(lambda: RA.ANALYSES.register(entry))
+    assert RA.analysis_for("pulse") is None
     p = make_params(n_particles=30, flock_diameter=4.0, noise=0.1, delay=1,
                     leader_rule="pulse", turn_angle=0.8, leader_start=10, pulse_period=15,
                     steps=60)

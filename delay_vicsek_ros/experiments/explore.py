@@ -3,8 +3,8 @@
 For every study (:mod:`.studies`): ``<out>/<study>.png`` (the figure), ``<study>.md`` (question,
 expectation, measurements, verdicts with their criteria), ``<study>.json`` (the same,
 machine-readable, with the configuration, run counts, timings and code version). ``OUTLOOK.md``
-is rebuilt from every ``<study>.json`` in ``<out>`` after each call; a study that has not run (or
-cannot run: its model variants are not in the schema) is listed with the reason.
+is rebuilt from every ``<study>.json`` in ``<out>`` after each call; a study that has not run is
+listed as such.
 
 The driver and the writer are the ones ``reproduce`` uses (:func:`~.reproduce.run_definition`,
 :func:`~.reproduce.write_outputs`): same cache, same process pool, same resumability, the same
@@ -20,7 +20,7 @@ from typing import Iterable
 
 from ..errors import UserError
 from .claims import Claim, render_markdown
-from .studies import NAMES, SIZES, get, missing_keys
+from .studies import NAMES, SIZES, get
 
 __all__ = ["explore", "explore_study", "write_outlook", "ExploreError", "StudyOutput",
            "register"]
@@ -31,8 +31,8 @@ class ExploreError(UserError):
 
 
 class StudyOutput(dict):
-    """What :func:`explore_study` returns: label, status (ran / skipped), result, claims, paths,
-    timings; ``reason`` for a skipped study."""
+    """What :func:`explore_study` returns: label, config, result, claims, paths, run counts,
+    timings."""
 
 
 def _check(labels: Iterable[str], size: str, jobs: int) -> list[str]:
@@ -42,38 +42,23 @@ def _check(labels: Iterable[str], size: str, jobs: int) -> list[str]:
                          what="study")
 
 
-def skip_reason(label: str) -> str | None:
-    """Why study ``label`` cannot run on this code (None: it can)."""
-    missing = missing_keys(get(label))
-    if not missing:
-        return None
-    return (f"study {label!r} needs the model-variant parameter{'s' if len(missing) > 1 else ''}"
-            f" {', '.join(repr(k) for k in missing)}, unknown to the parameter schema "
-            ": skipped")
-
-
 def explore_study(label: str, size: str = "quick", *, jobs: int = 1, out: str | None = None,
                   cache=None, quiet: bool = True, plot: bool = True,
                   overrides=None, executor=None) -> StudyOutput:
-    """Run one study (or skip it, saying why): tasks -> cached realizations -> result -> claims
-    with verdicts (+ PNG/MD/JSON in ``out``)."""
+    """Run one study: tasks -> cached realizations -> result -> claims with verdicts
+    (+ PNG/MD/JSON in ``out``)."""
     _check([label], size, jobs)
     study = get(label)
-    reason = skip_reason(label)
-    if reason is not None:
-        return StudyOutput(label=label, status="skipped", reason=reason, claims=[], paths={},
-                           seconds=0.0, stats={})
     from .reproduce import run_definition, write_outputs
 
     done = run_definition(study, size, jobs=jobs, cache=cache, quiet=quiet,
                           overrides=overrides, desc=label, executor=executor)
     paths = {} if out is None else write_outputs(
         study, label, size, done, out, plot=plot, jobs=jobs, executor=executor,
-        identity={"number": study.number, "question": study.question, "source": study.source,
-                  "expectation": study.expectation, "method": study.method},
+        identity=study.identity(),
         markdown=_study_markdown)
     cfg, result, claims, stats = done["config"], done["result"], done["claims"], done["stats"]
-    return StudyOutput(label=label, status="ran", config=cfg, result=result, claims=claims,
+    return StudyOutput(label=label, config=cfg, result=result, claims=claims,
                        paths=paths, stats=stats.as_dict(), seconds=time.perf_counter() - done["t0"])
 
 
@@ -173,9 +158,9 @@ def write_outlook(out: str, report: str | None = None) -> str:
         lines += ["## Not run yet", ""]
         for label in pending:
             st = get(label)
-            why = skip_reason(label) or "not run yet with this output directory"
             lines.append(f"- **{st.number}. {st.question}** (`{label}`; {st.source}). "
-                         f"Expectation: {st.expectation}. Status: {why}.")
+                         f"Expectation: {st.expectation}. Status: not run yet with this output "
+                         "directory.")
         lines.append("")
     for d in sorted(docs, key=lambda x: x["number"]):
         lines.append(f'<a id="{d["label"].replace("_", "-")}"></a>')
@@ -207,9 +192,6 @@ def cmd_explore(args) -> int:
         outs = explore(label, size, jobs=jobs, out=args.out, cache=cache, quiet=args.quiet,
                        report=args.report, executor=executor)
     for o in outs:
-        if o["status"] == "skipped":
-            print(f"{o['label']:22s} skipped: {o['reason']}")
-            continue
         v = [c.verdict for c in o["claims"]]
         print(f"{o['label']:22s} {o['seconds']:7.1f} s  {o['stats']['realizations']:5d} runs "
               f"({o['stats']['cached']} cached)  supported {v.count('supported')}, not supported "
@@ -226,8 +208,7 @@ def register(subparsers) -> None:
         description="Run the realizations a study needs (in parallel, cached on disk so an "
                     "interrupted run resumes), analyse them, write STUDY.png, STUDY.md and "
                     "STUDY.json into --out and rebuild OUTLOOK.md. Studies: "
-                    + ", ".join(NAMES) + ", all. A study whose model variants the parameter "
-                    "schema does not know is skipped with a message.")
+                    + ", ".join(NAMES) + ", all.")
     p.add_argument("study", metavar="STUDY", help="study name, or 'all'")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--quick", action="store_true", help="a look in minutes (default)")

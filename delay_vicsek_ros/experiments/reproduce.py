@@ -75,8 +75,8 @@ def run_definition(defn, size: str, *, jobs: int = 1, cache=None, quiet: bool = 
                    overrides: Mapping | None = None, desc: str | None = None,
                    executor: Executor | None = None) -> dict:
     """The driver shared by ``reproduce`` and ``explore``: tasks -> (cached) realizations ->
-    result -> claims, for any definition with ``sizes``, ``tasks``, ``compute`` and ``claims``
-    (a :class:`~.figures.FigureDef` or a :class:`~.studies.StudyDef`).
+    result -> claims, for any :class:`~.registry.Definition` (a :class:`~.figures.FigureDef`
+    or a :class:`~.studies.StudyDef`).
 
     This is the one place that calls :func:`~.runner.run_tasks` for both commands, and so the
     one place the executor is passed on. Returns cfg, result, claims, stats and the
@@ -117,7 +117,7 @@ def reproduce_figure(label: str, size: str = "quick", *, jobs: int = 1, out: str
                           desc=label, executor=executor)
     paths = {} if out is None else write_outputs(
         fig, label, size, done, out, plot=plot, jobs=jobs, executor=executor,
-        identity={"paper": fig.paper, "title": fig.title}, markdown=_figure_markdown)
+        identity=fig.identity(), markdown=_figure_markdown)
     cfg, result, claims, stats = done["config"], done["result"], done["claims"], done["stats"]
     return FigureOutput(label=label, config=cfg, result=result, claims=claims, paths=paths,
                         stats=stats.as_dict(), seconds=time.perf_counter() - done["t0"])

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..claims import Claim, fmt, pm, verdict_bool
 from ..plotting import label_panels, panels, save
-from .registry import FigureDef, _register
+from .registry import FigureDef, register
 
 PAPER_A, PAPER_B = 0.17, 0.93
 
@@ -147,7 +147,7 @@ def plot(cfg, res, path) -> str:
     return save(fig, path)
 
 
-FIGURE = _register(FigureDef(
+FIGURE = register(FigureDef(
     "AnalyticalModel", "Fig. 9, Appendix", "Mean-field model: ⟨κ⟩ and Var κ vs τ",
     SIZES, tasks, compute, claims, plot,
     ("N = 10³, η = 0.1 (Sec. VI's values; Fig. 9's are not stated), φ = 3 (N = 5: φ = 0.5); "

@@ -9,7 +9,7 @@ import numpy as np
 from ..claims import Claim, close, fmt, pm, verdict_bool
 from ..ensemble import signal_ensemble
 from ..plotting import COLORS, label_panels, panels, save
-from .registry import FigureDef, _register
+from .registry import FigureDef, register
 from .signal import PHI, READINGS, SIZES, _tasks, _ensembles
 
 
@@ -260,6 +260,6 @@ def plot_disp(cfg, res, path):
 
 
 
-_register(FigureDef("Dispersion", "Fig. 7, Sec. V.B",
+register(FigureDef("Dispersion", "Fig. 7, Sec. V.B",
                     "Dispersion relations ⟨d⟩_nn vs ⟨T⟩_nn for v0 = 0, 0.1, 0.5",
                     SIZES, tasks_disp, compute_disp, claims_disp, plot_disp, READINGS))

@@ -18,7 +18,7 @@ from ..claims import Claim, close, fmt, pm, verdict_bool, verdict_close
 from ..ensemble import curvature_analysis
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from .registry import FigureDef, _register
+from .registry import FigureDef, register
 
 SIGMAS = (0.0, 0.00125, 0.0025, 0.005, 0.01, 0.02)
 PAPER_A, PAPER_B = 5.57, 0.5
@@ -236,7 +236,7 @@ def plot(cfg, res, path) -> str:
     return save(fig, path)
 
 
-FIGURE = _register(FigureDef(
+FIGURE = register(FigureDef(
     "LinearResp", "Fig. 8, Sec. VI", "Linear response of the curvature to biased leaders",
     SIZES, tasks, compute, claims, plot,
     ("κ(t) = Φ̄(t−1) × Φ̄(t) averaged over t ≥ t_I; error bars are SEM over realizations (the "

@@ -15,7 +15,7 @@ from ..claims import Claim, fmt, pm, verdict_bool
 from ..ensemble import maneuver_ensemble
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from .registry import FigureDef, _register
+from .registry import FigureDef, register
 
 SIZES = {
     "smoke": {"delays": (0, 5, 20), "sweep": (0, 5, 20), "runs": 4, "steps": 1000,
@@ -240,9 +240,9 @@ _READINGS = ("Leader on the front rim (L_F/2, 0) (leader_front_factor = 1); the 
              "(L_F, 0) is shown in the table.",
              "History for t < 0: straight motion along +x (conventions in docs/model.md).")
 
-FIGURE_TRAJ = _register(FigureDef(
+FIGURE_TRAJ = register(FigureDef(
     "trajectories", "Fig. 1, Sec. III", "Fate of a flock following a slowly turning leader",
     SIZES, tasks, compute, claims_traj, plot_traj, _READINGS))
-FIGURE_POL = _register(FigureDef(
+FIGURE_POL = register(FigureDef(
     "trajectoriesPol", "Fig. 2, Sec. III", "Polarization of the flocks of Fig. 1 (run average)",
     SIZES, tasks, compute, claims_pol, plot_pol, _READINGS))

@@ -17,7 +17,7 @@ from ..ensemble import READINGS, decay_analysis, relaxation_analysis
 from ..ensemble import fit_line as _fit_line
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from .registry import FigureDef, _register
+from .registry import FigureDef, register
 
 SIZES = {
     "smoke": {"curve": (0, 5), "delays": (0, 1, 3, 5), "runs": 60, "steps": 200,
@@ -207,7 +207,7 @@ def plot(cfg, res, path) -> str:
     return save(fig, path)
 
 
-FIGURE = _register(FigureDef(
+FIGURE = register(FigureDef(
     "polarizationvarytau", "Fig. 3, Sec. IV",
     "Relaxation of Φ after a kick (a, c) and its decay under noise (b, d)",
     SIZES, tasks, compute, claims, plot,

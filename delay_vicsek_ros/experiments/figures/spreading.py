@@ -10,7 +10,7 @@ from scipy import stats as sstats
 
 from ..claims import Claim, fmt, verdict_bool
 from ..plotting import COLORS, label_panels, panels, save
-from .registry import FigureDef, _register
+from .registry import FigureDef, register
 from .signal import READINGS, SIZES, _tasks, _ensembles, _step_index, _jump, _band, _mean_rate_at
 
 
@@ -183,9 +183,9 @@ def plot_moving(cfg, res, path):
 
 
 
-_register(FigureDef("SpatialSignalSpreading2", "Fig. 4, Sec. V.A",
+register(FigureDef("SpatialSignalSpreading2", "Fig. 4, Sec. V.A",
                     "θ_i(t) and θ̇_i(t) vs d_i on a static network (v0 = 0), τ = 0, 1",
                     SIZES, tasks_static, compute_static, claims_static, plot_static, READINGS))
-_register(FigureDef("SpatialSignalSpreading1", "Fig. 5, Sec. V.A",
+register(FigureDef("SpatialSignalSpreading1", "Fig. 5, Sec. V.A",
                     "θ_i(t) and θ̇_i(t) vs d_i in a moving flock (v0 = 0.5), τ = 0, 1",
                     SIZES, tasks_moving, compute_moving, claims_moving, plot_moving, READINGS))

@@ -9,7 +9,7 @@ import numpy as np
 from ..claims import Claim, fmt, verdict_bool
 from ..ensemble import rate_spike_period
 from ..plotting import COLORS, label_panels, panels, save
-from .registry import FigureDef, _register
+from .registry import FigureDef, register
 from .signal import READINGS, SIZES, _tasks, _ensembles
 
 
@@ -141,6 +141,6 @@ def plot_theta(cfg, res, path):
 
 
 
-_register(FigureDef("ThetaSingle", "Fig. 6, Sec. V.B",
+register(FigureDef("ThetaSingle", "Fig. 6, Sec. V.B",
                     "Signal θ̇(t) at two particles (raw, smoothed) and averaged, v0 = 0.5",
                     SIZES, tasks_theta, compute_theta, claims_theta, plot_theta, READINGS))

@@ -16,122 +16,33 @@ A :class:`CrossTable` reduces the results of all groups into one table of the wh
 (``response.csv``: ⟨κ⟩ vs σ; ``relaxation.csv``: t_R vs τ); its value goes into ``summary.json``
 under its ``name`` (in registration order).
 
-Every module of this package is imported on first use and registers its entries: the paper's
+Every module of this package is imported on first use and registers its entries in the
+registries of :mod:`.registry` (:data:`~.registry.ANALYSES`, :data:`~.registry.CROSS_TABLES`,
+each an :class:`~..registry.Registry`, the mechanism of the figures and studies): the paper's
 rules in :mod:`.paper`, ``pulse`` in :mod:`.pulse`. The engine stays free of analysis code: a
 rule (``engine/rules/<name>.py``) and its offline analysis (``experiments/rule_analyses/
 <name>.py``) are two modules, the second optional.
 """
 from __future__ import annotations
 
-import csv
-import importlib
-import os
-import pkgutil
-from dataclasses import dataclass
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 
-from ..claims import dumps, pm
+from ..claims import pm
+from .registry import ANALYSES, CROSS_TABLES, CrossTable, GroupContext, RuleAnalysis, write_csv
 
-__all__ = ["RuleAnalysis", "CrossTable", "GroupContext", "ANALYSES", "CROSS_TABLES",
-           "register", "register_cross", "analysis_for", "cross_tables", "generic_analysis",
-           "describe_generic", "write_csv", "dump_json"]
-
-
-@dataclass(frozen=True)
-class GroupContext:
-    """What a reduction gets for one group (bags whose parameters agree but for the seed).
-
-    ``runs``: the runs' summaries (dicts of arrays, :class:`~..summaries.RunSummarizer`);
-    ``params``: the group's :class:`~delay_vicsek_ros.params.SimParams`; ``window``: the
-    ⟨·⟩_nn window asked for (None: the paper's choice); ``gdir``: the group's output directory
-    (None: write nothing); ``plots``: write PNGs too."""
-
-    runs: Sequence[dict]
-    params: Any
-    window: int | None
-    gdir: str | None
-    plots: bool
-
-    def dump(self, name: str, obj: Any) -> None:
-        dump_json(self.gdir, name, obj)
-
-    def csv(self, name: str, header: Sequence[str], rows: Iterable[Sequence[Any]]) -> None:
-        if self.gdir is not None:
-            write_csv(os.path.join(self.gdir, name), header, rows)
-
-    def path(self, name: str) -> str | None:
-        return None if self.gdir is None else os.path.join(self.gdir, name)
-
-
-@dataclass(frozen=True)
-class RuleAnalysis:
-    """The offline reduction of the groups of one leader rule.
-
-    ``analyse(ctx: GroupContext) -> dict``: the result (stored in the group's entry of
-    ``summary.json`` under ``key``), writing its own files into ``ctx.gdir``;
-    ``describe(result, params_dict) -> str``: the tail of the group's report line (starting
-    with ``"; "``)."""
-
-    rule: str
-    key: str
-    analyse: Callable[[GroupContext], dict]
-    describe: Callable[[dict, dict], str]
-    doc: str = ""
-
-
-@dataclass(frozen=True)
-class CrossTable:
-    """A table over all groups: ``collect(groups) -> value`` (``groups``: the groups' entries of
-    ``summary.json``; an empty value when no group contributes) and ``write(out, value)`` (the
-    file(s) in the analysis directory, called only for a non-empty value)."""
-
-    name: str
-    collect: Callable[[list], Any]
-    write: Callable[[str, Any], None]
-    doc: str = ""
-
-
-ANALYSES: dict[str, RuleAnalysis] = {}
-CROSS_TABLES: dict[str, CrossTable] = {}
-_LOADED: list[bool] = []
-
-
-def register(entry: RuleAnalysis) -> RuleAnalysis:
-    if entry.rule in ANALYSES:
-        raise ValueError(f"an offline analysis of leader rule {entry.rule!r} is registered twice")
-    if entry.key in {e.key for e in ANALYSES.values()} | {"generic"}:
-        raise ValueError(f"offline analysis of {entry.rule!r}: result key {entry.key!r} is "
-                         "taken")
-    ANALYSES[entry.rule] = entry
-    return entry
-
-
-def register_cross(table: CrossTable) -> CrossTable:
-    if table.name in CROSS_TABLES or table.name == "groups":
-        raise ValueError(f"cross-group table {table.name!r} is registered twice")
-    CROSS_TABLES[table.name] = table
-    return table
-
-
-def _load() -> None:
-    if _LOADED:
-        return
-    _LOADED.append(True)
-    for name in sorted(m.name for m in pkgutil.iter_modules(__path__)):
-        importlib.import_module(f"{__name__}.{name}")
+__all__ = ["GroupContext", "ANALYSES", "CROSS_TABLES", "analysis_for", "cross_tables",
+           "generic_analysis", "describe_generic", "write_csv"]
 
 
 def analysis_for(rule: str) -> RuleAnalysis | None:
     """The registered reduction of ``rule`` (None: the generic one applies)."""
-    _load()
-    return ANALYSES.get(rule)
+    return ANALYSES.get(rule, None)
 
 
 def cross_tables() -> tuple[CrossTable, ...]:
-    _load()
-    return tuple(CROSS_TABLES.values())
+    return CROSS_TABLES.values()
 
 
 # ----------------------------------------------------------------- the generic reduction
@@ -164,18 +75,3 @@ def describe_generic(res: dict, params: dict) -> str:
     return (f"; no offline analysis registered for rule {res['rule']!r}: the generic one, "
             f"⟨κ⟩ = {pm(res['mean'], res['mean_err'])}, Var κ = "
             f"{pm(res['var'], res['var_err'])} (t ≥ t_I = {res['transient']})")
-
-
-# ----------------------------------------------------------------- files
-def write_csv(path: str, header: Sequence[str], rows: Iterable[Sequence[Any]]) -> None:
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(header)
-        for r in rows:
-            w.writerow([f"{x:.10g}" if isinstance(x, (float, np.floating)) else x for x in r])
-
-
-def dump_json(gdir: str | None, name: str, obj: Any) -> None:
-    if gdir is not None:
-        with open(os.path.join(gdir, name), "w", encoding="utf-8") as fh:
-            fh.write(dumps(obj))

@@ -20,7 +20,7 @@ from ...analysis import response_slope
 from ..claims import fmt, pm
 from ..ensemble import (READINGS, curvature_analysis, maneuver_ensemble, relaxation_analysis,
                         signal_ensemble)
-from . import CrossTable, GroupContext, RuleAnalysis, register, register_cross, write_csv
+from .registry import CrossTable, GroupContext, RuleAnalysis, register, register_cross, write_csv
 
 
 # ------------------------------------------------------------------------------ kick

@@ -28,7 +28,7 @@ import numpy as np
 from ...analysis import AnalysisError
 from ..claims import fmt, pm
 from ..ensemble import READINGS, EnsembleError, relaxation_analysis, stack
-from . import GroupContext, RuleAnalysis, register, write_csv
+from .registry import GroupContext, RuleAnalysis, register, write_csv
 
 #: bootstrap resamples per pulse (each pulse is one relaxation analysis)
 N_BOOT = 50

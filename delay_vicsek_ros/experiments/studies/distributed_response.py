@@ -23,10 +23,9 @@ from ..claims import Claim, fmt, pm
 from ..ensemble import curvature_analysis
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from .registry import StudyDef, _register
+from .registry import StudyDef, register
 from .reductions import REVISED, critical_z, homogeneity, z_test
-from .variants import (DISTRIBUTED_DELAY_KEYS, KERNEL_KEYS, exponential_kernel,
-                       geometric_delays, lag_law, uniform_delays)
+from .variants import exponential_kernel, geometric_delays, lag_law, uniform_delays
 
 SIGMAS = (0.0, 0.000625, 0.00125, 0.001875, 0.0025)
 SIZES = {
@@ -266,10 +265,9 @@ def plot(cfg, res, path) -> str:
     return save(fig, path)
 
 
-STUDY = _register(StudyDef(
+STUDY = register(StudyDef(
     "distributed_response", 2, "Linear response with distributed delays",
     "Sec. VI, Outlook; theory NOTES.md §10", EXPECTATION, SIZES, tasks, compute, claims, plot,
-    DISTRIBUTED_DELAY_KEYS + KERNEL_KEYS,
     "LinearResp setup (N = 10³, ρ0 = 4, η = 0.1, v0 = 0.5, N_L = 50 random leaders biased after "
     "t_I) at mean delay τ̄ = 5 with per-particle delays uniform on [τ̄ − w, τ̄ + w], geometric of "
     "mean τ̄ and an exponential kernel of mean τ̄; α from the weighted fit ⟨κ⟩ = α σ over four σ "

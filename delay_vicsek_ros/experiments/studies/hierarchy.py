@@ -19,10 +19,10 @@ from ..claims import Claim, fmt, pm
 from ..ensemble import READINGS, curvature_analysis, relaxation_analysis
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from .registry import StudyDef, _register
+from .registry import StudyDef, register
 from .distributed_response import alpha_of
 from .reductions import REVISED, critical_z, z_test
-from .variants import WEIGHT_KEYS, leader_weights
+from .variants import leader_weights
 
 SIGMAS = (0.0, 0.00125, 0.0025)
 SIZES = {
@@ -216,9 +216,9 @@ def plot(cfg, res, path) -> str:
     return save(fig, path)
 
 
-STUDY = _register(StudyDef(
+STUDY = register(StudyDef(
     "hierarchy", 5, "Leadership hierarchies: weighted leaders", "Outlook (Sec. VII, paragraph 2)",
-    EXPECTATION, SIZES, tasks, compute, claims, plot, WEIGHT_KEYS,
+    EXPECTATION, SIZES, tasks, compute, claims, plot,
     "Sec. VI setup (N = 10³, ρ0 = 4, η = 0.1, N_L = 50) with the leaders weighted w_L ∈ {1, 2, 5, "
     "10} in their neighbours' sums, τ = 0 and 5: α from ⟨κ⟩ = α σ, Var κ at σ = 0; sudden-turn "
     "t_R (Fig. 3 setup, τ = 5) with a weighted kicked leader under the readings of "

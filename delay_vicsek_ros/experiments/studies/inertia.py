@@ -78,9 +78,9 @@ from ..claims import Claim, fmt, pm
 from ..ensemble import maneuver_ensemble, relaxation_analysis
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from .registry import StudyDef, _register
+from .registry import StudyDef, register
 from .reductions import REVISED, critical_z, two_proportion_z
-from .variants import SPIN_KEYS, inertial_spin
+from .variants import inertial_spin
 
 TAU_COLORS = ("tab:green", "tab:purple", "tab:brown", "tab:gray")
 V0 = 0.5                                        # the Vicsek speed of both setups (per step)
@@ -452,9 +452,9 @@ def plot(cfg, res, path) -> str:
     return save(fig, path)
 
 
-STUDY = _register(StudyDef(
+STUDY = register(StudyDef(
     "inertia", 3, "Delay versus inertia in collective turns", "Sec. III", EXPECTATION, SIZES,
-    tasks, compute, claims, plot, SPIN_KEYS,
+    tasks, compute, claims, plot,
     "Figs. 1-2 setup (N = 30, L_F = 3, v0 = 0.5, η = 0, leader turning 5·10⁻⁵ rad/step, 10³ "
     "steps): delay Vicsek model at τ = 0, 1, 5, 20 against the inertial spin model (ISM), "
     "both at equal displacement (0.5) and leader turn per step (ISM speed = v0/dt), the step "

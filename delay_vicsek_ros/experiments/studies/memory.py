@@ -29,9 +29,8 @@ from ...theory.memory import (coupling, curvature_autocovariance_kernel,
 from ..claims import Claim, close, fmt, pm
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from .registry import StudyDef, _register
-from .variants import (DISTRIBUTED_DELAY_KEYS, KERNEL_KEYS, exponential_kernel,
-                       uniform_delays)
+from .registry import StudyDef, register
+from .variants import exponential_kernel, uniform_delays
 
 DENSITY = 4.0
 NOISE = 0.1
@@ -318,10 +317,10 @@ def plot(cfg, res, path) -> str:
     return save(fig, path)
 
 
-STUDY = _register(StudyDef(
+STUDY = register(StudyDef(
     "memory", 8, "The collective memory of the flock: correlation, response and the delay",
     "Outlook (Sec. VII); Conclusion; theory NOTES.md §11", EXPECTATION, SIZES, tasks, compute,
-    claims, plot, DISTRIBUTED_DELAY_KEYS + KERNEL_KEYS,
+    claims, plot,
     "Sec. VI steady state (N = 10³, ρ0 = 4, η = 0.1, v0 = 0.5, N_L = 50 random leaders) for "
     "τ = 0, 1, 2, 5, 10, 20, per-particle delays uniform on [2, 8] and an exponential kernel "
     "(mean 5). Three branches per run after t_I (bias 0, ±σ, σ = 0.0025; shared transient and "

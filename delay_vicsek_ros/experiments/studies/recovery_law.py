@@ -23,7 +23,7 @@ from ..claims import Claim, fmt, pm
 from ..ensemble import READINGS, polarization_curve, relaxation_analysis
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from .registry import StudyDef, _register
+from .registry import StudyDef, register
 from .reductions import (FRACTIONS, REVISED, delay_slope, integrated_ensemble,
                          recovery_ensemble,
                          slope_interval)
@@ -189,10 +189,10 @@ def plot(cfg, res, path) -> str:
     return save(fig, path)
 
 
-STUDY = _register(StudyDef(
+STUDY = register(StudyDef(
     "recovery_law", 6,
     "When does t_R(τ) = t_R(0) + τ hold? The law against the reading of t_R", "Sec. IV, Fig. 3c",
-    EXPECTATION, SIZES, tasks, compute, claims, plot, (),
+    EXPECTATION, SIZES, tasks, compute, claims, plot,
     "Sudden-turn setup of Fig. 3 (N = 30, L_F = 6, v0 = 0.5, η = 0, kick φ = 1). Main reading: "
     "the integrated relaxation time T_int = Σ_t (Φ(∞) − Φ(t)) / (Φ(∞) − Φ_min) of the "
     "run-averaged Φ, which shifts by exactly τ under the paper's ansatz Φ_τ(t) = Φ_0(t − τ); "

@@ -7,7 +7,7 @@ from typing import Any, Callable, Mapping
 
 from ..registry import Registry
 
-__all__ = ["StudyDef", "REGISTRY", "SIZES"]
+__all__ = ["StudyDef", "REGISTRY", "SIZES", "register"]
 
 
 SIZES = ("smoke", "quick", "full")
@@ -15,6 +15,10 @@ SIZES = ("smoke", "quick", "full")
 
 @dataclass(frozen=True)
 class StudyDef:
+    """An open question of the paper (a :class:`~..registry.Definition`): its label, number,
+    question, where the expectation is stated and the quoted expectation, its sizes, four
+    functions (see :mod:`.studies`) and how it is measured."""
+
     label: str                      # the study's name on the command line
     number: int                     # its number in OUTLOOK.md
     question: str
@@ -25,20 +29,15 @@ class StudyDef:
     compute: Callable[[Mapping[str, Any], dict], dict]
     claims: Callable[[Mapping[str, Any], dict], list]
     plot: Callable[[Mapping[str, Any], dict, str], str]
-    requires: tuple[str, ...] = ()  # parameter keys of model variants it needs
     method: str = ""                # how it is measured (one paragraph for OUTLOOK.md)
     readings: tuple[str, ...] = field(default=())
 
-    @property
-    def title(self) -> str:
-        return self.question
-
-    @property
-    def paper(self) -> str:
-        return self.source
+    def identity(self) -> dict:
+        return {"number": self.number, "question": self.question, "source": self.source,
+                "expectation": self.expectation, "method": self.method}
 
 
 REGISTRY: Registry[StudyDef] = Registry(
     __package__, ("distributed_response", "hierarchy", "inertia", "recovery_law", "spikes",
                   "topological", "transition", "memory", "superspreaders"))
-_register = REGISTRY.register
+register = REGISTRY.register

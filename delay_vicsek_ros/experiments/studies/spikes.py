@@ -21,11 +21,10 @@ from ..claims import Claim, fmt, pm
 from ..ensemble import READINGS, polarization_curve, relaxation_analysis
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from .registry import StudyDef, _register
+from .registry import StudyDef, register
 from .reductions import REVISED, critical_z, spike_ensemble, z_test
-from .variants import (DISTRIBUTED_DELAY_KEYS, KERNEL_KEYS, binomial_delays, erlang_kernel,
-                       exponential_kernel, gamma_kernel, geometric_delays, lag_law,
-                       uniform_delays)
+from .variants import (binomial_delays, erlang_kernel, exponential_kernel, gamma_kernel,
+                       geometric_delays, lag_law, uniform_delays)
 
 SIZES = {
     "smoke": {"means": (5,), "spreads": (0.0, 1.0), "runs": 6, "steps": 200, "n_boot": 20},
@@ -231,10 +230,9 @@ def plot(cfg, res, path) -> str:
     return save(fig, path)
 
 
-STUDY = _register(StudyDef(
+STUDY = register(StudyDef(
     "spikes", 1, "Do distributed delays average out the spikes?", "Conclusion (Sec. VII), Sec. IV",
     EXPECTATION, SIZES, tasks, compute, claims, plot,
-    DISTRIBUTED_DELAY_KEYS + KERNEL_KEYS,
     "Sudden-turn setup of Fig. 3 (N = 30, L_F = 6, v0 = 0.5, η = 0, kick φ = 1) at mean delay "
     "τ̄ = 5 and 10; per-particle delays uniform on [τ̄ − w, τ̄ + w] and binomial on "
     "[1, 2τ̄ − 1] (peaked at τ̄, no lag 0), geometric of mean τ̄, and memory kernels of mean τ̄: "

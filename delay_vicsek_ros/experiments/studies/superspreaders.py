@@ -25,8 +25,8 @@ from ..ensemble import signal_ensemble
 from ..figures.signal import SMOKE_STEPS, STEPS, _params as _signal_params
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from .registry import StudyDef, _register
-from .variants import WEIGHT_KEYS, WEIGHT_LIST_KEYS, influence_list, leader_weights
+from .registry import StudyDef, register
+from .variants import influence_list, leader_weights
 
 WEIGHT = 20.0
 PHI_BIAS = 0.05          # bias per leader and step (rad): σ = φ K / N
@@ -287,10 +287,9 @@ def plot(cfg, res, path) -> str:
     return save(fig, path)
 
 
-STUDY = _register(StudyDef(
+STUDY = register(StudyDef(
     "superspreaders", 9, "Superspreaders: a few heavily weighted, well-connected agents",
     "Outlook (Sec. VII, paragraph 2)", EXPECTATION, SIZES, tasks, compute, claims, plot,
-    WEIGHT_KEYS + WEIGHT_LIST_KEYS[1:],
     "Sec. V hold setup (N = 10³, L_F = 20, η = 0, central leader turned by φ = 0.1 and held; "
     "v0 = 0 and 0.5, τ = 0 and 5) with K = 1, 5, 20 agents weighted w = 20 in their neighbours' "
     "sums (weights = list), placed at random or at the K best-connected positions at t = 0: "

@@ -21,9 +21,9 @@ from ..ensemble import signal_ensemble
 from ..figures.signal import SMOKE_STEPS, STEPS, _params
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from .registry import StudyDef, _register
+from .registry import StudyDef, register
 from .reductions import REVISED, critical_z, z_test
-from .variants import TOPOLOGICAL_KEYS, topological
+from .variants import topological
 
 SIZES = {
     "smoke": {"n": 300, "flock_diameter": 11.0, "runs": 3, "steps": SMOKE_STEPS,
@@ -257,9 +257,9 @@ def plot(cfg, res, path) -> str:
     return save(fig, path)
 
 
-STUDY = _register(StudyDef(
+STUDY = register(StudyDef(
     "topological", 4, "Topological versus metric signal spreading", "Sec. II", EXPECTATION,
-    SIZES, tasks, compute, claims, plot, TOPOLOGICAL_KEYS,
+    SIZES, tasks, compute, claims, plot,
     "Figs. 5-7 setup (N = 10³, L_F = 20, η = 0, central leader turned by φ = 0.1 and held) with "
     "metric neighbours, with the k = 7 nearest and with k matched to the metric flock's mean "
     "neighbour number n_c = ρπR²; dispersion exponent β and slope of ⟨d⟩ vs ⟨T⟩ fitted on "

@@ -30,8 +30,8 @@ from ...params import load_config
 from ..claims import Claim, fmt, pm
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
-from .registry import StudyDef, _register
-from .variants import DISTRIBUTED_DELAY_KEYS, uniform_delays
+from .registry import StudyDef, register
+from .variants import uniform_delays
 
 DENSITY = 2.0
 SPEED = 0.5
@@ -294,10 +294,10 @@ def plot(cfg, res, path) -> str:
     return save(fig, path)
 
 
-STUDY = _register(StudyDef(
+STUDY = register(StudyDef(
     "transition", 7, "The flocking transition with delay: do short delays facilitate and long "
     "delays hinder flocking?", "Conclusion (Sec. VII); Sec. II", EXPECTATION, SIZES, tasks,
-    compute, claims, plot, DISTRIBUTED_DELAY_KEYS,
+    compute, claims, plot,
     "Periodic box, ρ0 = 2, v0 = 0.5 (Chaté et al. 2008's reference point for the angular-noise "
     "Vicsek model, where the banded, discontinuous transition is documented; ρ0 = 2 gives the "
     "largest L for a given N), no leaders, random initial positions and headings; τ = 0 … 20 "

@@ -1,30 +1,18 @@
-"""The parameter keys of the model variants the studies use — in one table.
+"""The parameters of the model variants the studies run — in one module.
 
-Studies 1-5 run model variants (per-particle delays, memory kernels, topological neighbours,
-leadership weights, the inertial spin model). They name the variants only
-through the functions below, so a renamed key or value is fixed here, once. A study lists the keys
-it needs in ``StudyDef.requires``; while the schema lacks one, ``explore`` skips the study and
-names the missing keys.
+The studies run model variants (per-particle delays, memory kernels, topological neighbours,
+leadership and influence weights, the inertial spin model). They name the variants only through
+the functions below, so a renamed key or value is fixed here, once.
 """
 from __future__ import annotations
 
-import contextlib
-import json
 from typing import Any
 
 import numpy as np
 
-__all__ = ["paper_model_only", "DISTRIBUTED_DELAY_KEYS", "KERNEL_KEYS", "TOPOLOGICAL_KEYS", "WEIGHT_KEYS",
-           "SPIN_KEYS", "uniform_delays", "geometric_delays", "exponential_kernel",
-           "binomial_delays", "erlang_kernel", "gamma_kernel", "lag_law",
-           "topological", "leader_weights", "influence_list", "WEIGHT_LIST_KEYS",
-           "inertial_spin"]
-
-DISTRIBUTED_DELAY_KEYS = ("delay_distribution", "delay_min", "delay_max", "delay_mean")
-KERNEL_KEYS = ("memory_kernel", "kernel_mean")
-TOPOLOGICAL_KEYS = ("neighbours", "n_nearest")
-WEIGHT_KEYS = ("weights", "leader_weight")
-SPIN_KEYS = ("dynamics", "inertia", "coupling", "friction", "temperature", "spin_time_step")
+__all__ = ["uniform_delays", "geometric_delays", "exponential_kernel", "binomial_delays",
+           "erlang_kernel", "gamma_kernel", "lag_law", "topological", "leader_weights",
+           "influence_list", "inertial_spin"]
 
 
 def uniform_delays(mean: int, half_width: int) -> dict[str, Any]:
@@ -103,8 +91,6 @@ def influence_list(weights) -> dict[str, Any]:
     return {"weights": "list", "weight_list": ",".join(f"{float(x):g}" for x in weights)}
 
 
-WEIGHT_LIST_KEYS = ("weights", "weight_list")
-
 
 def inertial_spin(inertia: float, coupling: float, friction: float, temperature: float = 0.0,
                   spin_time_step: float = 1.0) -> dict[str, Any]:
@@ -112,29 +98,3 @@ def inertial_spin(inertia: float, coupling: float, friction: float, temperature:
     return {"dynamics": "inertial_spin", "inertia": float(inertia), "coupling": float(coupling),
             "friction": float(friction), "temperature": float(temperature),
             "spin_time_step": float(spin_time_step)}
-
-
-@contextlib.contextmanager
-def paper_model_only():
-    """Within the block, parameter keys unknown to the schema are dropped (not an error): a
-    variant study's tasks then describe the paper's model with the same N, steps and runs. The
-    dropped keys are kept in ``frame_id`` (which changes neither a run nor its cost), so two
-    variants stay two tasks. For cost estimates (benchmarks/bench_explore.py) and for testing a
-    study's pipeline before its variants exist — never for results."""
-    from ... import params
-
-    original = params.make_params
-
-    def lenient(values=None, /, **kw):
-        merged = dict(values or {}) | kw
-        dropped = {k: v for k, v in merged.items() if k not in params.SCHEMA}
-        kept = {k: v for k, v in merged.items() if k in params.SCHEMA}
-        if dropped:
-            kept["frame_id"] = "variant:" + json.dumps(dropped, sort_keys=True)
-        return original(kept)
-
-    params.make_params = lenient
-    try:
-        yield
-    finally:
-        params.make_params = original
