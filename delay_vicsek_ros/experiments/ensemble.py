@@ -234,8 +234,8 @@ def _fit(times: np.ndarray, dist: np.ndarray, fit_d: tuple[float, float]):
 
 
 def signal_ensemble(summaries: Sequence[Summary], *, window: int | None = None,
-                    fit_d: tuple[float, float] = (2.0, 8.0), n_boot: int = 50,
-                    probe_d: Sequence[float] = (2.0, 5.0)) -> dict[str, Any]:
+                    fit_d: tuple[float, float] = (2.0, 8.0), n_boot: int = 50
+                    ) -> dict[str, Any]:
     """Sec. V, Figs. 4-7 from hold runs: profiles, dispersion relations, fits, ⟨θ̇⟩(t).
 
     * ``profiles``: ⟨θ_i(t)⟩_nn and ⟨θ̇_i(t)⟩_nn vs ⟨d_i⟩_nn at the snapshot steps (window

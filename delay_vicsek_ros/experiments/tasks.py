@@ -134,7 +134,3 @@ def execute_unit(unit: Unit, done: Callable[[Task, dict], None]) -> None:
         for step, pos, head in branch.iterate(p.steps - t_i, every, include_initial=False):
             s.add(step, pos, head)
         done(task, s.result())
-
-
-def estimate_seconds(units: Iterable[Unit], ns_per_particle_step: float = 300.0) -> float:
-    return sum(u.cost for u in units) * ns_per_particle_step * 1e-9

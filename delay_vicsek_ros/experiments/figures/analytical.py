@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from ..claims import Claim, fmt, pm, verdict_bool
+from ..claims import Claim, fmt, verdict_bool
 from ..plotting import label_panels, panels, save
 from .registry import FigureDef, register
 

@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from ...params import load_config
 from ..claims import Claim, fmt, pm
 from ..ensemble import READINGS, curvature_analysis, relaxation_analysis

@@ -20,7 +20,7 @@ import numpy as np
 
 from ...analysis import antithetic_response
 from ...params import load_config
-from ..claims import Claim, fmt, pm
+from ..claims import Claim, pm
 from ..ensemble import signal_ensemble
 from ..figures.signal import SMOKE_STEPS, STEPS, _params as _signal_params
 from ..plotting import COLORS, label_panels, panels, save
