@@ -13,8 +13,8 @@ from delay_vicsek_ros.theory.memory import response_limit
 def _run(name, tmp_path):
     # the figures of the three are drawn by test_explore.py::test_explore_all_smoke
     done = run_definition(get(name), "smoke", cache=False)
-    assert all(c.criterion for c in done["claims"] if c.verdict != "info")
-    return done["result"]
+    assert all(c.criterion for c in done.claims if c.verdict != "info")
+    return done.result
 
 
 def test_transition_orders_at_low_noise_and_not_at_high_noise(tmp_path):

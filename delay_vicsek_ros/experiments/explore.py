@@ -55,11 +55,10 @@ def explore_study(label: str, size: str = "quick", *, jobs: int = 1, out: str | 
                           overrides=overrides, desc=label, executor=executor)
     paths = {} if out is None else write_outputs(
         study, label, size, done, out, plot=plot, jobs=jobs, executor=executor,
-        identity=study.identity(),
         markdown=_study_markdown)
-    cfg, result, claims, stats = done["config"], done["result"], done["claims"], done["stats"]
-    return StudyOutput(label=label, config=cfg, result=result, claims=claims,
-                       paths=paths, stats=stats.as_dict(), seconds=time.perf_counter() - done["t0"])
+    return StudyOutput(label=label, config=done.config, result=done.result, claims=done.claims,
+                       paths=paths, stats=done.stats.as_dict(),
+                       seconds=time.perf_counter() - done.t0)
 
 
 def explore(labels: Iterable[str] | str, size: str = "quick", *, jobs: int = 1,

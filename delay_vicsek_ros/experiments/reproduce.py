@@ -11,7 +11,8 @@ import json
 import os
 import platform
 import time
-from typing import Iterable, Mapping
+from dataclasses import dataclass
+from typing import Any, Iterable, Mapping
 
 from ..errors import UserError
 from .cache import (DEFAULT_CACHE_DIR, MemoryCache, ResultCache, code_version,
@@ -19,10 +20,11 @@ from .cache import (DEFAULT_CACHE_DIR, MemoryCache, ResultCache, code_version,
 from .claims import Claim, dumps, render_markdown, to_jsonable
 from .figures import LABELS, SIZES, get
 from .executors import Executor
+from .registry import Definition
 from .runner import RunStats, run_tasks
 
 __all__ = ["reproduce", "reproduce_figure", "run_definition", "write_outputs", "write_report",
-           "ReproduceError", "FigureOutput"]
+           "ReproduceError", "FigureOutput", "DefinitionRun"]
 
 
 class ReproduceError(UserError):
@@ -31,6 +33,21 @@ class ReproduceError(UserError):
 
 class FigureOutput(dict):
     """What :func:`reproduce_figure` returns: label, result, claims, paths, timings."""
+
+
+@dataclass(frozen=True)
+class DefinitionRun:
+    """What :func:`run_definition` returns: the size configuration used (with the overrides and
+    ``_jobs``), the result of ``compute``, the claims, the run counts, the seconds spent
+    simulating and analysing, and ``t0`` (``time.perf_counter()`` at the start)."""
+
+    config: dict
+    result: Any
+    claims: list[Claim]
+    stats: RunStats
+    simulate: float
+    analyse: float
+    t0: float
 
 
 def check_request(labels: Iterable[str], size: str, jobs: int, *, known: Iterable[str],
@@ -71,16 +88,15 @@ def _check_memory(tasks: list, jobs: int) -> None:
         check_run_memory(big.params, record=False, copies=min(jobs, len(tasks)))
 
 
-def run_definition(defn, size: str, *, jobs: int = 1, cache=None, quiet: bool = True,
+def run_definition(defn: Definition, size: str, *, jobs: int = 1, cache=None, quiet: bool = True,
                    overrides: Mapping | None = None, desc: str | None = None,
-                   executor: Executor | None = None) -> dict:
+                   executor: Executor | None = None) -> DefinitionRun:
     """The driver shared by ``reproduce`` and ``explore``: tasks -> (cached) realizations ->
     result -> claims, for any :class:`~.registry.Definition` (a :class:`~.figures.FigureDef`
     or a :class:`~.studies.StudyDef`).
 
     This is the one place that calls :func:`~.runner.run_tasks` for both commands, and so the
-    one place the executor is passed on. Returns cfg, result, claims, stats and the
-    simulate/analyse seconds.
+    one place the executor is passed on.
     """
     cfg = dict(defn.sizes[size]) | dict(overrides or {}) | {"_jobs": jobs}
     store = _cache(cache)
@@ -96,8 +112,7 @@ def run_definition(defn, size: str, *, jobs: int = 1, cache=None, quiet: bool = 
     result = defn.compute(cfg, runs)
     claims: list[Claim] = defn.claims(cfg, result)
     t2 = time.perf_counter()
-    return {"config": cfg, "result": result, "claims": claims, "stats": stats,
-            "simulate": t1 - t0, "analyse": t2 - t1, "t0": t0}
+    return DefinitionRun(cfg, result, claims, stats, t1 - t0, t2 - t1, t0)
 
 
 def reproduce_figure(label: str, size: str = "quick", *, jobs: int = 1, out: str | None = None,
@@ -117,32 +132,32 @@ def reproduce_figure(label: str, size: str = "quick", *, jobs: int = 1, out: str
                           desc=label, executor=executor)
     paths = {} if out is None else write_outputs(
         fig, label, size, done, out, plot=plot, jobs=jobs, executor=executor,
-        identity=fig.identity(), markdown=_figure_markdown)
-    cfg, result, claims, stats = done["config"], done["result"], done["claims"], done["stats"]
-    return FigureOutput(label=label, config=cfg, result=result, claims=claims, paths=paths,
-                        stats=stats.as_dict(), seconds=time.perf_counter() - done["t0"])
+        markdown=_figure_markdown)
+    return FigureOutput(label=label, config=done.config, result=done.result,
+                        claims=done.claims, paths=paths, stats=done.stats.as_dict(),
+                        seconds=time.perf_counter() - done.t0)
 
 
-def write_outputs(defn, label: str, size: str, done: Mapping, out: str, *, plot: bool, jobs: int,
-                  executor: Executor | None, identity: Mapping, markdown) -> dict:
+def write_outputs(defn: Definition, label: str, size: str, done: DefinitionRun, out: str, *,
+                  plot: bool, jobs: int, executor: Executor | None, markdown) -> dict:
     """The files of a finished :func:`run_definition` (a figure or a study) in ``out``:
-    ``<label>.png`` (``defn.plot``, if ``plot``), ``<label>.json`` (``identity`` — what the
-    definition is — then the size, configuration, readings, claims, run counts, timings, code
+    ``<label>.png`` (``defn.plot``, if ``plot``), ``<label>.json`` (``defn.identity()`` — what
+    the definition is — then the size, configuration, readings, claims, run counts, timings, code
     version, executor and machine) and ``<label>.md`` (``markdown(doc, image)``). Returns
     their paths by extension."""
-    cfg, result, claims, stats = done["config"], done["result"], done["claims"], done["stats"]
-    t0 = done["t0"]
-    t2 = t0 + done["simulate"] + done["analyse"]
+    cfg, result, claims, stats = done.config, done.result, done.claims, done.stats
+    t0 = done.t0
+    t2 = t0 + done.simulate + done.analyse
     os.makedirs(out, exist_ok=True)
     paths = {}
     if plot:
         paths["png"] = defn.plot(cfg, result, os.path.join(out, f"{label}.png"))
     t3 = time.perf_counter()
     doc = to_jsonable({
-        "label": label, **identity, "size": size,
+        "label": label, **defn.identity(), "size": size,
         "config": {k: v for k, v in cfg.items() if not k.startswith("_")},
         "readings": list(defn.readings), "claims": claims, "runs": stats.as_dict(),
-        "seconds": {"simulate": round(done["simulate"], 2), "analyse": round(done["analyse"], 2),
+        "seconds": {"simulate": round(done.simulate, 2), "analyse": round(done.analyse, 2),
                     "plot": round(t3 - t2, 2), "total": round(t3 - t0, 2)},
         "jobs": jobs, "code_version": code_version(),
         "executor": (executor.describe() if executor is not None
