@@ -15,9 +15,9 @@ from scipy.signal import lfilter
 
 from delay_vicsek_ros.analysis import (
     AnalysisError, RunningStats, batch_means_error, curvature_stats, decay_time,
-    diffusive_exponent, dispersion_relation, dispersion_slope, fit_saturation, gaussian_fit,
-    half_plane_masks, initial_distances, nn_average, plateau_value, profile_vs_distance,
-    relaxation_time, response_slope, saturation_model, signal_times, smooth_rates, spike_period)
+    diffusive_exponent, dispersion_relation, dispersion_slope, gaussian_fit, half_plane_masks,
+    initial_distances, nn_average, plateau_value, profile_vs_distance, relaxation_time,
+    response_slope, signal_times, smooth_rates, spike_period)
 
 
 # =========================================================================== Sec. IV time series
@@ -279,24 +279,6 @@ class TestResponseSlope:
         assert abs(lin.alpha - alpha) < 0.01 * alpha and 0 < lin.alpha_error < 1e-2
 
 
-class TestFitSaturation:
-    def test_exact_data_recovers_paper_values(self):
-        taus = np.array([0, 1, 2, 5, 10, 20, 50, 100], float)
-        res = fit_saturation(taus, saturation_model(taus, 5.57, 0.5))
-        assert res.a == pytest.approx(5.57, rel=1e-6)
-        assert res.b == pytest.approx(0.5, rel=1e-6)
-
-    def test_noisy_data_within_errors(self):
-        rng = np.random.default_rng(10)
-        taus = np.array([1, 2, 3, 5, 8, 12, 20, 35, 60, 100], float)
-        err = 0.02 * saturation_model(taus, 5.57, 0.5)
-        var = saturation_model(taus, 5.57, 0.5) + rng.normal(0, err)
-        res = fit_saturation(taus, var, err)
-        assert abs(res.a - 5.57) < 4 * res.a_error
-        assert abs(res.b - 0.5) < 4 * res.b_error
-        assert res.cov.shape == (2, 2) and res.a_error > 0 and res.b_error > 0
-
-
 class TestGaussianFit:
     def test_normal_samples_are_accepted(self):
         # over 20 seeds a valid test rejects at the 5 % level in ~1 of them
@@ -491,8 +473,6 @@ BAD_INPUTS = [
     (lambda: response_slope([0.1, 0.2], [0.1]), "shape"),
     (lambda: response_slope([0.0, 0.0], [0.1, 0.2]), "sigma != 0"),
     (lambda: response_slope([0.1, 0.2], [0.1, 0.2], [0.1, -1]), "errors must all be > 0"),
-    (lambda: fit_saturation([1, 2], [1, 2]), "at least 3 points"),
-    (lambda: fit_saturation([1, 2, -3], [1, 2, 3]), ">= 0"),
     (lambda: gaussian_fit(np.ones(100)), "zero spread"),
     (lambda: gaussian_fit(np.arange(5.0)), "at least 20"),
     (lambda: signal_times(np.ones((4, 3)), axis=2), "axis"),
@@ -536,6 +516,8 @@ def test_plots_write_png(tmp_path):
 
     t = np.arange(100.0)
     g = gaussian_fit(np.random.default_rng(0).normal(size=500), bins=20)
+    from delay_vicsek_ros.theory.saturation import fit_saturation, saturation_model
+
     fit = fit_saturation([1, 2, 5, 10], saturation_model(np.array([1, 2, 5, 10.0]), 5.57, 0.5))
     d = np.linspace(0, 10, 50)
     paths = [

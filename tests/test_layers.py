@@ -144,14 +144,14 @@ def test_no_upward_import():
 
 
 def test_theory_imports_no_analysis():
-    """theory and analysis share layer 2 one way: analysis uses theory's formulas (the
-    saturation law and its fit, the mean-field slope), theory never imports analysis."""
+    """theory and analysis share layer 2 one way: analysis may use theory's formulas (the
+    mean-field slope of the stream analysis), theory never imports analysis."""
     edges = graph()
     back = sorted(f"{a} imports {b}" for a, targets in edges.items() for b in targets
                   if a.startswith("delay_vicsek_ros.theory")
                   and b.startswith("delay_vicsek_ros.analysis"))
     assert not back, "theory imports analysis:\n" + "\n".join(back)
-    assert "delay_vicsek_ros.theory.saturation" in edges["delay_vicsek_ros.analysis.response"]
+    assert "delay_vicsek_ros.theory.mean_field" in edges["delay_vicsek_ros.analysis.stream"]
 
 
 def test_the_checks_find_a_cycle_and_an_upward_import():

@@ -257,6 +257,23 @@ def test_fit_of_exact_variance():
     assert fit.a == pytest.approx(0.17, abs=0.002) and fit.b == pytest.approx(0.93, abs=0.002)
 
 
+def test_fit_saturation_recovers_the_paper_values_of_fig_6d():
+    taus = np.array([0, 1, 2, 5, 10, 20, 50, 100], float)
+    fit = th.fit_saturation(taus, th.saturation_model(taus, 5.57, 0.5))
+    assert fit.a == pytest.approx(5.57, rel=1e-6) and fit.b == pytest.approx(0.5, rel=1e-6)
+
+
+def test_fit_saturation_of_noisy_data_within_errors():
+    rng = np.random.default_rng(10)
+    taus = np.array([1, 2, 3, 5, 8, 12, 20, 35, 60, 100], float)
+    err = 0.02 * th.saturation_model(taus, 5.57, 0.5)
+    var = th.saturation_model(taus, 5.57, 0.5) + rng.normal(0, err)
+    fit = th.fit_saturation(taus, var, err)
+    assert abs(fit.a - 5.57) < 4 * fit.a_error
+    assert abs(fit.b - 0.5) < 4 * fit.b_error
+    assert fit.cov.shape == (2, 2) and fit.a_error > 0 and fit.b_error > 0
+
+
 # ---------------------------------------------------------------------- Fig. 9 data
 def test_analytical_model_data_and_plot(tmp_path):
     res = th.analytical_model(np.random.default_rng(4), n_particles=5, delays=range(0, 7),
@@ -426,6 +443,10 @@ def test_bad_mean_field_noise_samples_and_fit_input():
         th.fit_saturation([0, 1, 2, 3], [0.0, 0.5, 1.0])
     with pytest.raises(ValueError, match=r"'taus' must be >= 0"):
         th.fit_saturation([-1, 1, 2], [0.0, 0.5, 1.0])
+    with pytest.raises(ValueError, match=r"at least 3 points with tau > 0"):
+        th.fit_saturation([1, 2], [1, 2])
+    with pytest.raises(ValueError, match=r"'errors' must all be > 0"):
+        th.fit_saturation([1, 2, 3], [1, 2, 3], [0.1, 0.0, 0.1])
 
 
 @pytest.mark.parametrize("kw,match", [

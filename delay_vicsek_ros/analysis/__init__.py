@@ -6,16 +6,15 @@ helpers live in :mod:`delay_vicsek_ros.analysis.plots`, which is never imported 
 * :mod:`.timeseries` — relaxation / decay times, spike period (Sec. IV), streaming statistics and
   batch-means error bars.
 * :mod:`.order` — ⟨Φ⟩, susceptibility, Binder cumulant, η_c from a peak or a crossing.
-* :mod:`.response` — ⟨κ⟩, (Δκ)², response slope α, the a τ/(τ+b) fit, P(κ) (Sec. VI).
+* :mod:`.response` — ⟨κ⟩, (Δκ)², response slope α, P(κ) (Sec. VI).
 * :mod:`.signal` — ⟨·⟩_nn averages, signal times T_i, smoothing, dispersion relations, half-plane
   resolution, profiles vs distance (Sec. V).
 
 Bad input raises :class:`AnalysisError` (a ``ValueError``) naming the argument and valid range.
 """
 from ._checks import AnalysisError
-from .response import (CurvatureStats, GaussianFit, ResponseSlope, SaturationFit,
-                       antithetic_response, curvature_stats, fit_saturation, gaussian_fit,
-                       response_slope, saturation_model)
+from .response import (CurvatureStats, GaussianFit, ResponseSlope, antithetic_response,
+                       curvature_stats, gaussian_fit, response_slope)
 from .signal import (Dispersion, HalfPlanes, LinearFit, NNAverage, PowerLawFit, Profile,
                      diffusive_exponent, dispersion_relation, dispersion_slope, half_plane_masks,
                      initial_distances, nn_average, profile_vs_distance, signal_times,
@@ -36,8 +35,8 @@ __all__ = [
     # order (the flocking transition)
     "OrderStats", "binder_cumulant", "susceptibility", "order_stats", "peak_location", "crossing",
     # response
-    "CurvatureStats", "ResponseSlope", "SaturationFit", "GaussianFit", "curvature_stats",
-    "response_slope", "saturation_model", "fit_saturation", "gaussian_fit", "antithetic_response",
+    "CurvatureStats", "ResponseSlope", "GaussianFit", "curvature_stats", "response_slope",
+    "gaussian_fit", "antithetic_response",
     # signal
     "NNAverage", "HalfPlanes", "Dispersion", "Profile", "LinearFit", "PowerLawFit",
     "initial_distances", "half_plane_masks", "nn_average", "signal_times", "smooth_rates",

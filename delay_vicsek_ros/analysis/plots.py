@@ -110,7 +110,7 @@ def plot_response(curves: Mapping[str, Any], path: str | os.PathLike, *,
 def plot_saturation(taus: Sequence[float], variances: Sequence[float], path: str | os.PathLike,
                     *, errors: Sequence[float] | None = None, fit: Any = None,
                     title: str | None = None, dpi: int = 120) -> str:
-    """(Δκ)² vs τ with the fit a τ/(τ + b) (Fig. 6d); ``fit`` is a ``SaturationFit``."""
+    """(Δκ)² vs τ with the fit a τ/(τ + b) (Fig. 6d); ``fit`` is a ``theory.SaturationFit``."""
     fig, ax = _new()
     t = np.asarray(taus, float)
     ax.errorbar(t, variances, yerr=errors, fmt="o", ms=3, capsize=2, label="simulation")

@@ -8,12 +8,11 @@ dimensionless, ≈ the mean turning angle per step in rad) comes from
 
 * :func:`curvature_stats` — ⟨κ⟩ and (Δκ)² = ⟨κ²⟩ − ⟨κ⟩² after the transient t_I.
 * :func:`response_slope` — α in ⟨κ⟩ = α σ (σ = φ N_L / N), weighted least squares through 0.
-* :func:`fit_saturation` — (Δκ)² ≈ a τ / (τ + b) (Fig. 6d; the paper finds a = 5.57, b = 0.5):
-  the one fit of :mod:`delay_vicsek_ros.theory.saturation`, re-exported here with
-  :func:`saturation_model` and :class:`SaturationFit` (its bad input raises the theory's
-  ``ParameterError``, a ``ValueError`` like :class:`AnalysisError`).
 * :func:`gaussian_fit` — P(κ) at σ = 0 with its Gaussian fit and normality tests (Fig. 6a).
 * :func:`antithetic_response` — the response to a perturbation ±ε from paired runs.
+
+The fit (Δκ)² ≈ a τ / (τ + b) of Fig. 6d (the paper finds a = 5.57·10⁻⁵, b = 0.5) is the
+theory's: :func:`delay_vicsek_ros.theory.saturation.fit_saturation`.
 """
 from __future__ import annotations
 
@@ -22,13 +21,12 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..theory.saturation import SaturationFit, fit_saturation, saturation_model
 from ._checks import AnalysisError, as_float_array, check_int, check_real
 from .timeseries import batch_means_error
 
 __all__ = [
-    "CurvatureStats", "ResponseSlope", "SaturationFit", "GaussianFit",
-    "curvature_stats", "response_slope", "saturation_model", "fit_saturation", "gaussian_fit",
+    "CurvatureStats", "ResponseSlope", "GaussianFit", "curvature_stats", "response_slope",
+    "gaussian_fit",
     "antithetic_response",
 ]
 

@@ -12,7 +12,8 @@ import math
 
 import numpy as np
 
-from ...analysis import fit_saturation, response_slope, saturation_model
+from ...analysis import response_slope
+from ...theory.saturation import fit_saturation, saturation_model
 from ...params import load_config
 from ..claims import Claim, close, fmt, pm, verdict_bool, verdict_close
 from ..ensemble import curvature_analysis
