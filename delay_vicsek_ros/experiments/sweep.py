@@ -51,6 +51,9 @@ __all__ = ["SweepError", "Axis", "SweepSpec", "SweepResult", "parse_grid", "pars
 
 FORMATS = (".parquet", ".csv")
 MAX_REALIZATIONS = 10 ** 6
+#: most runs (grid points × realizations) one sweep may have: each is a task held in memory
+#: and a cache entry on disk; split a larger study into several sweeps (they share the cache)
+MAX_RUNS = 10 ** 5
 
 
 class SweepError(UserError):
@@ -159,6 +162,13 @@ def plan(spec: SweepSpec) -> list[Point]:
         if name not in measures_mod.MEASURES:
             raise SweepError(f"unknown measure {name!r}; valid: "
                              f"{', '.join(measures_mod.MEASURES)}")
+    n_points = math.prod(len(a.values) for a in spec.axes)
+    if n_points * r > MAX_RUNS:
+        shape = " x ".join(f"{len(a.values)} ({a.key})" for a in spec.axes)
+        raise SweepError(f"the sweep has {n_points * r} runs ({shape} point(s) x {r} "
+                         f"realization(s)), more than the limit of {MAX_RUNS} runs per sweep; "
+                         "use fewer grid values or realizations, or split it into several "
+                         "sweeps (they share the cache)")
     points = []
     for i, values in enumerate(itertools.product(*(a.values for a in spec.axes))):
         where = _point_text(spec.axes, values)
@@ -429,7 +439,14 @@ def cmd_sweep(args) -> int:
                 if cache is not None else "nothing was kept (--no-cache)")
         print(f"delay-vicsek: interrupted; {kept}", file=sys.stderr)
         return 130
-    written = write_outputs(res, args.out, plot=not args.no_plot)
+    try:
+        written = write_outputs(res, args.out, plot=not args.no_plot)
+    except OSError as exc:
+        kept = ("the realizations are cached: rerun the same command to write the tables"
+                if cache is not None else "nothing was kept (--no-cache)")
+        raise SweepError(f"cannot write the sweep's outputs --out {args.out!r}: "
+                         f"{exc.strerror or exc}"
+                         f"{f' ({exc.filename})' if exc.filename else ''}; {kept}") from None
     res_s = res.stats
     print(f"sweep {args.config}: {len(points)} point(s) x {r} realization(s) = {n_runs} runs "
           f"({res_s['computed']} computed, {res_s['cached']} cached) on "
