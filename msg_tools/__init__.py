@@ -25,6 +25,7 @@ from .cdr import (
     STAMP_NS_MAX,
     STAMP_NS_MIN,
     Codec,
+    PoseArrayLayout,
     PoseFrame,
     StampedVector,
     decode_clock,
@@ -44,6 +45,7 @@ from .cdr import (
     encode_pose_array_yaw,
     encode_string,
     encode_vector3_stamped,
+    pose_array_layout,
     split_stamp,
     yaw_quaternion,
 )
@@ -68,6 +70,7 @@ __all__ = [
     "CDR_HEADER", "CODECS", "Codec", "PoseFrame", "StampedVector", "STAMP_NS_MIN", "STAMP_NS_MAX",
     "split_stamp", "yaw_quaternion",
     "encode_pose_array", "encode_pose_array_yaw", "decode_pose_array",
+    "PoseArrayLayout", "pose_array_layout",
     "encode_string", "decode_string", "encode_float64", "decode_float64",
     "encode_int64", "decode_int64", "encode_float64_multi_array", "decode_float64_multi_array",
     "encode_clock", "decode_clock", "encode_vector3_stamped", "decode_vector3_stamped",

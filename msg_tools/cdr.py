@@ -51,6 +51,8 @@ __all__ = [
     "encode_pose_array_yaw",
     "yaw_quaternion",
     "decode_pose_array",
+    "PoseArrayLayout",
+    "pose_array_layout",
     "encode_string",
     "decode_string",
     "encode_float64",
@@ -410,6 +412,37 @@ def encode_pose_array_yaw(positions: np.ndarray, yaw: np.ndarray, stamp_ns: int,
     np.sin(half, out=rows[5])
     np.cos(half, out=rows[6])
     return _pose_array_bytes(pos, rows, stamp_ns, frame_id)
+
+
+class PoseArrayLayout(NamedTuple):
+    """The bytes every PoseArray of ``n`` poses in frame ``frame_id`` shares (see
+    :func:`pose_array_layout`): ``data[STAMP_END:STAMP_END + len(prefix)] == prefix`` and
+    ``len(data) == size``; only the stamp and the poses differ between such messages."""
+
+    prefix: bytes
+    size: int
+
+    def matches(self, data: bytes | bytearray | memoryview) -> bool:
+        """Whether ``data`` is laid out as a PoseArray of these ``n`` poses and frame_id (a
+        length and one short comparison: cheap enough for every frame)."""
+        return len(data) == self.size and data[12:12 + len(self.prefix)] == self.prefix
+
+
+def pose_array_layout(n: int, frame_id: str) -> PoseArrayLayout:
+    """The layout of the CDR of a PoseArray of ``n`` poses with header.frame_id ``frame_id`` as
+    :func:`encode_pose_array` writes it: the bytes after the 8-byte stamp up to the first pose
+    (frame_id, padding, pose count, padding) and the message's length. No pose is allocated
+    (``n`` may be any count up to 2**32 - 1). MsgError for a bad ``n`` or frame_id."""
+    if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) \
+            or not 0 <= n <= 0xFFFFFFFF:
+        raise MsgError(f"pose count must be an integer in [0, {0xFFFFFFFF}], got {n!r}")
+    head = _string(frame_id, "frame_id")
+    header_len = 8 + len(head)
+    count_at = _align(header_len, 4)
+    poses_at = _align(count_at + 4, 8) if n else count_at + 4
+    prefix = head + _PAD[: count_at - header_len] + _S_U32.pack(int(n)) \
+        + _PAD[: poses_at - count_at - 4]
+    return PoseArrayLayout(prefix, 4 + poses_at + 8 * _POSE_DOUBLES * int(n))
 
 
 def decode_pose_array(data: bytes | bytearray | memoryview) -> PoseFrame:

@@ -10,7 +10,7 @@
   effect at the step they name (bytes equal to the engine with those commands), the late one
   at the next step and reported; bad commands are reported on /flock/status and the simulator
   keeps running; services start/reset/step; a bad live η is rejected with the range.
-* run C — the analyzer detects missed frames and rejects a malformed one; a SIGKILLed recorder
+* run C — the analyzer detects missed frames and refuses a malformed one; a SIGKILLed recorder
   leaves a bag readable up to its last chunk.
 * bad parameters end a node with a one-line error; ``delay-vicsek demo`` end to end.
 """
@@ -313,7 +313,7 @@ def run_b(tmp_path_factory):
     ros = write_params(tmp, KICK, {
         "simulator": {"consumers": "recorder", "rate_hz": 60.0},
         "leader_controller": {"script": False, "lead_steps": 80},
-        "recorder": {"output": str(bag)}})
+        "recorder": {"output": str(bag), "follow_runs": True}})
     probe = tmp / "probe_b.py"
     probe.write_text(PROBE_B)
     out = tmp / "probe_b.json"
@@ -480,8 +480,9 @@ def test_missed_frames_are_detected_and_a_killed_recorder_leaves_a_readable_bag(
     assert [(e["first_missing"], e["last_missing"], e["count"]) for e in missed] == \
         [(3, 4, 2), (7, 9, 3)]
     assert missed[-1]["total"] == 5
-    rejected = [e for e in res["events"] if e["event"] == "frame_rejected"]
-    assert len(rejected) == 1 and "PoseArray" in rejected[0]["reason"]
+    # the malformed one is not a frame of any run: refused as another publisher's
+    rejected = [e for e in res["events"] if e["event"] == "conflict"]
+    assert len(rejected) == 1 and "not a frame of the run" in rejected[0]["reason"]
     ros_procs.kill("recorder")                       # SIGKILL: no chance to close the bag
     with pytest.raises(msg_tools.BagError, match="recover=True"):
         msg_tools.BagReader(bag)
@@ -491,9 +492,10 @@ def test_missed_frames_are_detected_and_a_killed_recorder_leaves_a_readable_bag(
     assert len(data) == res["sent"]                  # everything up to the last flush
     # recorded as received (DDS pads the payload to 4 bytes and notes it in the options)
     assert [d[4:11] for d in data if len(d) < 16] == [b"garbage"]
-    # the analyzer (still running) summarises on SIGINT
-    assert ros_procs.stop("analyzer") == 0
-    assert '"missed": 5' in ros_procs.log("analyzer")
+    # the analyzer (still running) summarises on SIGINT, and names the conflict (status 3)
+    assert ros_procs.stop("analyzer") == 3
+    log = ros_procs.log("analyzer")
+    assert '"missed": 5' in log and "\nconflict: " in log and "frame 1" in log
 
 
 # ========================================================== exit_on_finish follows the run

@@ -1,6 +1,8 @@
-"""The nodes' callbacks fed hostile and stray messages directly, in one child process (the
-pytest process never initialises rclpy): each case below killed a node or fooled it before
-(issue 9); now each ends in a status event and changes nothing it should not."""
+"""The nodes' callbacks fed hostile, stray and foreign messages directly, in one child process
+(the pytest process never initialises rclpy): each case below killed a node or fooled it (a
+forged ack, a second simulator's run, a foreign frame, a provenance whose frame_id no header can
+carry, a command with a key given twice); now each ends in a status event and changes nothing it
+should not."""
 from __future__ import annotations
 
 import json
@@ -59,24 +61,51 @@ SCRIPT = textwrap.dedent(r'''
     out["stale_ignored"] = "/analyzer" not in sim._acks
     sim._on_ack(ack("analyzer", "", 5))                  # bare name: not a consumer
     out["bare_name_ignored"] = "analyzer" not in sim._acks and "/analyzer" not in sim._acks
+    sim._published = 10                                  # (frames sent so far)
     sim._on_ack(ack("/analyzer", "", 3))
     sim._on_ack(ack("/other/recorder", sim.run_id, 4))
+    for _ in range(1000):            # forged: more frames than were sent (flow control intact)
+        sim._on_ack(ack("/analyzer", sim.run_id, 2**62))
     out["acks"] = {k: v[0] for k, v in sim._acks.items()}
+    out["acks_rejected"] = sim.status.counts["ack_rejected"]
+    # a key given twice, an unknown message key: refused; a numbered sender's gaps: dropped
+    before = sim.command_messages["rejected"]
+    sim._on_commands(S('{"rule": "kick", "angle": 0.1, "angle": 3.0, "step": 5, "leaders": [0]}'))
+    sim._on_commands(S('{"source": "live", "sauce": 1, "commands": []}'))
+    out["dup_rejected"] = sim.command_messages["rejected"] - before
+    for seq in (1, 2, 7, 8, 6):
+        sim._on_commands(S(json.dumps({"source": "live", "node": "flooder", "seq": seq,
+                                       "commands": []})))
+    out["commands_dropped"] = sim.command_messages["dropped"]
+    out["drop_events"] = sim.status.counts["commands_dropped"]
     out["sim_rejections"] = sorted({e["event"] for e in events})
     events.clear()
 
     # ---------------------------------------------------------------- analyzer
     an = AnalyzerNode()
     capture(an)
-    prov = {"run_id": "r1", "time_step_ns": 10**9,
-            "params": {"record_every": 1, "delay": 2, "leader_start": 0, "n_particles": 20}}
+    R1, R2 = "aaaa00000001", "bbbb00000002"
+    ready = lambda run: S(json.dumps({"node": "simulator", "event": "ready", "run_id": run}))
+    an._on_status(ready(R1))
+    prov = {"run_id": R1, "time_step_ns": 10**9,
+            "params": {"record_every": 1, "delay": 2, "leader_start": 0, "n_particles": 20,
+                       "frame_id": "world", "steps": 100}}
+    # a frame_id no header can carry (a lone surrogate, a NUL): refused, never published
+    for fid in ("\ud800", "a\u0000b"):
+        an._on_provenance(S(json.dumps(dict(prov, params=dict(prov["params"], frame_id=fid)))))
+    out["bad_frame_id_bound"] = an.binding.run_id
     an._on_provenance(S(json.dumps(prov)))
     for text in hostile + [json.dumps(dict(prov, time_step_ns=0)),
                            json.dumps({"params": {}, "time_step_ns": 0})]:
         an._on_provenance(S(text))
         an._on_status(S(text))
+    # a second simulator (or a spoofer): its announcement and provenance of another run
+    an._on_status(ready(R2))
+    an._on_provenance(S(json.dumps(dict(prov, run_id=R2, time_step_ns=5, params=dict(
+        prov["params"], n_particles=5)))))
     out["analyzer_time_step"] = an.time_step_ns
-    applied = lambda cmd, run="r1", step=0: S(json.dumps({
+    out["analyzer_run"] = an.run_id
+    applied = lambda cmd, run=R1, step=0: S(json.dumps({
         "node": "simulator", "event": "command_applied", "run_id": run, "applied_step": step,
         "command": cmd}))
     bias = {"rule": "bias", "angle": 0.1, "step": 0, "leaders": [0, 1]}
@@ -84,10 +113,10 @@ SCRIPT = textwrap.dedent(r'''
                 dict(bias, angle="nan")):
         an._on_status(applied(bad))
     an._on_status(S(json.dumps({"node": "simulator", "event": "command_applied",
-                                "run_id": "r1", "applied_step": 0,
+                                "run_id": R1, "applied_step": 0,
                                 "command": {"rule": "bias", "angle": 1e999, "step": 0,
                                             "leaders": [0]}}).replace("Infinity", "1e999")))
-    an._on_status(applied(dict(bias, angle=0.3), run="another-run"))
+    an._on_status(applied(dict(bias, angle=0.3), run=R2))
     an._on_status(applied(bias))                             # the real one
     rng = np.random.default_rng(0)
     a = rng.random(20)
@@ -99,45 +128,79 @@ SCRIPT = textwrap.dedent(r'''
     bad[-8:] = np.float64(np.nan).tobytes()                  # a NaN quaternion component
     an._on_frame(bytes(bad))
     an._on_frame(b"\x00\x01\x00\x00" + bytes(rng.integers(0, 256, 64, dtype=np.uint8)))
+    # foreign frames: 5 poses, another frame_id, a stamp going back, one off the grid
+    an._on_frame(msg_tools.encode_pose_array(pos[:5], head[:5], 3 * 10**9, "world"))
+    an._on_frame(msg_tools.encode_pose_array(pos, head, 3 * 10**9, "map"))
+    an._on_frame(msg_tools.encode_pose_array(pos, head, 1 * 10**9, "world"))
+    an._on_frame(msg_tools.encode_pose_array(pos, head, 3 * 10**9 + 1, "world"))
     out["analyzer_sigma"] = an.stream.sigma
     out["analyzer_frames"] = an.frames
+    out["analyzer_last_step"] = an.stream.last_step
     out["analyzer_acked"] = an.ack.frames
     out["analyzer_events"] = sorted({e["event"] for e in events})
     out["analyzer_rejected"] = len([e for e in events if e["event"] in
                                     ("message_rejected", "frame_rejected")])
+    out["analyzer_conflicts"] = dict(an.binding.conflicts)
+    out["analyzer_line"] = an.binding.summary()
     events.clear()
 
     # ---------------------------------------------------------------- leader_controller
     lc = LeaderControllerNode()
     capture(lc)
     sent = []
-    lc._send = lambda cmds, source: sent.append(cmds)
+    lc._pub.publish = lambda data: sent.append(json.loads(msg_tools.decode_string(data)))
     for text in hostile:
         lc._on_command(S(text))
     lc._on_clock(b"\x00\x01\x00\x00\x01")
     from std_msgs.msg import Float64
     for value in (math.nan, math.inf, 1e308, -4.0):
         lc._rule_cb("kick", True)(Float64(data=value))
+    lc.now_step = 5
+    # a step the simulator refuses (beyond int64), a key given twice: not sent
+    lc._on_command(S(json.dumps({"rule": "kick", "angle": 0.1, "in": 2**63 - 1})))
+    lc._on_command(S('{"rule": "kick", "angle": 0.1, "angle": 0.2, "in": 1}'))
     out["lc_sent"] = len(sent)
+    lc._on_command(S(json.dumps({"rule": "kick", "angle": 0.1, "in": 1})))
+    lc._on_command(S(json.dumps({"rule": "kick", "angle": 0.2, "in": 2})))
+    out["lc_seq"] = [m["seq"] for m in sent]
     out["lc_events"] = sorted({e["event"] for e in events})
     events.clear()
 
     # ---------------------------------------------------------------- recorder
     rec = RecorderNode()
     capture(rec)
-    rec._learn_runs({"node": "simulator", "event": "ready", "run_id": "real"})
-    stray = S(json.dumps(dict(prov, run_id="stray")))
-    real = S(json.dumps(dict(prov, run_id="real")))
+    REAL, STRAY, LATE = "cccc00000003", "dddd00000004", "eeee00000005"
+    prov = dict(prov)
+    rec._learn_runs({"node": "simulator", "event": "ready", "run_id": REAL})
+    stray = S(json.dumps(dict(prov, run_id=STRAY)))
+    real = S(json.dumps(dict(prov, run_id=REAL)))
     out["stray_accepted"] = rec._provenance(stray)
     out["real_accepted"] = rec._provenance(real)
-    out["custom_run"] = json.loads(rec.writer._custom_data["delay_vicsek_ros.provenance"])["run_id"]
-    # a run whose only announcement the recorder heard is its "finished" (matched late)
-    out["late_accepted_early"] = rec._provenance(S(json.dumps(dict(prov, run_id="late"))))
-    rec._learn_runs({"node": "simulator", "event": "finished", "run_id": "late"})
-    out["late_custom_run"] = json.loads(
-        rec.writer._custom_data["delay_vicsek_ros.provenance"])["run_id"]
+    custom = lambda: json.loads(rec.writer._custom_data["delay_vicsek_ros.provenance"])["run_id"]
+    out["custom_run"] = custom()
+    # another run: announced later (a second simulator, or a forged "ready") -> refused
+    out["late_accepted_early"] = rec._provenance(S(json.dumps(dict(prov, run_id=LATE))))
+    rec._learn_runs({"node": "simulator", "event": "finished", "run_id": LATE})
+    out["late_accepted"] = rec._provenance(S(json.dumps(dict(prov, run_id=LATE))))
+    # the bound simulator's own next run: not followed (follow_runs false), no second bag
+    rec._learn_runs({"node": "simulator", "event": "reset", "run_id": REAL,
+                     "next_run_id": "ffff00000006"})
+    out["next_accepted"] = rec._provenance(S(json.dumps(dict(prov, run_id="ffff00000006"))))
+    out["late_custom_run"] = custom()
+    cb = rec._callback("/flock/poses", "/flock/poses", "header")
+    for step in range(2):
+        cb(msg_tools.encode_pose_array(pos, head, step * 10**9, "world"))
+    cb(msg_tools.encode_pose_array(pos[:5], head[:5], 2 * 10**9, "world"))   # foreign
+    cb(msg_tools.encode_pose_array(pos, head, 0, "world"))                   # going back
+    out["rec_frames"] = rec.counts["/flock/poses"]
+    out["rec_acked"] = rec.ack.frames
+    out["rec_outputs"] = len(rec.outputs)
+    out["rec_conflicts"] = dict(rec.binding.conflicts)
     out["rec_events"] = sorted({e["event"] for e in events})
     rec.close()
+    out["rec_exit"] = rec.exit_status
+    from delay_vicsek_ros.experiments.conflicts import bag_conflicts
+    out["bag_conflicts"] = bag_conflicts(sys.argv[1])
     for node in (sim, an, lc, rec):
         node.destroy_node()
     rclpy.try_shutdown()
@@ -164,27 +227,54 @@ def test_simulator_survives_hostile_commands_and_acks_and_ignores_stale_acks(res
     assert r["consumers"] == ["/analyzer", "/other/recorder"]     # fully qualified
     assert r["sim_rejections"] == ["command_rejected", "message_rejected"]
     assert r["stale_ignored"] and r["bare_name_ignored"]
+    # 1000 forged acks of 2**62 frames: refused (only 10 were sent), counted
     assert r["acks"] == {"/analyzer": 3, "/other/recorder": 4}
+    assert r["acks_rejected"] == 1000
+
+
+def test_commands_with_a_key_twice_are_refused_and_gaps_are_counted_as_dropped(results):
+    assert results["dup_rejected"] == 2
+    # seq 1, 2, 7, 8, 6: 3..6 never arrived before 7 (6 came late: still counted once)
+    assert results["commands_dropped"] == 4 and results["drop_events"] == 4
 
 
 def test_analyzer_validates_commands_as_the_simulator_and_survives_garbage(results):
     r = results
+    assert r["bad_frame_id_bound"] is None           # both refused before binding
     assert r["analyzer_time_step"] == 10**9          # a provenance with 0 was refused
     # only the valid bias of its own run counts: σ = 0.1 · 2 / 20
     assert r["analyzer_sigma"] == pytest.approx(0.01, rel=1e-15)
     assert r["analyzer_frames"] == 3                  # the NaN frame and the garbage rejected
-    assert r["analyzer_acked"] == 5                   # ... but acknowledged (flow control)
+    assert r["analyzer_acked"] == 3                   # ... and not acknowledged
     assert "message_rejected" in r["analyzer_events"] and "frame_rejected" in r["analyzer_events"]
     assert r["analyzer_rejected"] >= 20
 
 
+def test_analyzer_stays_bound_to_its_run_and_names_the_conflicts(results):
+    r = results
+    assert r["analyzer_run"] == "aaaa00000001"       # the second simulator's run never taken
+    assert r["analyzer_last_step"] == 2               # no foreign frame analysed, no restart
+    # the garbage and the 5-pose, 'map', going-back and off-grid frames; the other run
+    assert r["analyzer_conflicts"] == {"frame": 5, "simulator": 1, "provenance": 1}
+    assert r["analyzer_line"].startswith("conflict: ") and "frame 5" in r["analyzer_line"]
+
+
 def test_leader_controller_rejects_what_the_simulator_would(results):
     assert results["lc_sent"] == 0
-    assert results["lc_events"] == ["command_rejected", "message_rejected"]
+    assert results["lc_seq"] == [1, 2]
+    assert results["lc_events"] == ["command_rejected", "command_sent", "message_rejected"]
 
 
-def test_recorder_keeps_the_announced_runs_provenance_not_a_strays(results):
+def test_recorder_keeps_its_run_and_records_foreign_messages_as_conflicts(results):
     r = results
     assert r["stray_accepted"] is False and r["real_accepted"] is True
-    assert r["custom_run"] == "real" and "ignored" in r["rec_events"]
-    assert r["late_accepted_early"] is False and r["late_custom_run"] == "late"
+    assert r["custom_run"] == "cccc00000003" and "ignored" in r["rec_events"]
+    assert r["late_accepted_early"] is False and r["late_accepted"] is False
+    assert r["next_accepted"] is False and "run_not_followed" in r["rec_events"]
+    assert r["late_custom_run"] == "cccc00000003" and r["rec_outputs"] == 1   # never rolled
+    assert r["rec_frames"] == 2 and r["rec_acked"] == 2
+    assert r["rec_conflicts"] == {"provenance": 2, "simulator": 1, "frame": 2}
+    assert r["rec_exit"] == 3
+    # the offline analysis names them (from the bag's closing event)
+    (line,) = r["bag_conflicts"]
+    assert "recorder refused" in line and "frame 2, provenance 2, simulator 1" in line

@@ -10,6 +10,9 @@
   then ``~/reset`` during the recording: one run per bag, and ``delay-vicsek analyze`` reads both;
 * the fuzz: a few thousand generated payloads at every subscribed topic of every node while a
   run goes on: all nodes survive, the bag holds every frame, the analyzer's response is intact;
+* one run, one simulator: a demo with forged acks, a forged run announcement and provenance,
+  foreign frames and a second real simulator on its topics: the bag and the analysis hold
+  exactly the demo's run, and the conflicts are named;
 * the recorder on a full disk (a file-size limit): ``recording_failed``, exit 1, a readable bag.
 """
 from __future__ import annotations
@@ -259,7 +262,7 @@ def test_user_commands_always_arrive_and_a_reset_leaves_bags_analyze_reads(tmp_p
     ros = params_files(tmp_path, p.to_dict(), {
         "/simulator": {"consumers": "recorder", "rate_hz": 60.0},
         "/leader_controller": {"lead_steps": 30},
-        "/recorder": {"output": str(bag), "compression": "lz4"}})
+        "/recorder": {"output": str(bag), "compression": "lz4", "follow_runs": True}})
     once, probe = tmp_path / "once.py", tmp_path / "probe_k.py"
     once.write_text(ONCE)
     probe.write_text(PROBE_K)
@@ -316,6 +319,126 @@ def test_user_commands_always_arrive_and_a_reset_leaves_bags_analyze_reads(tmp_p
                                      str(path / f"{path.name}_0.mcap")],
                                     capture_output=True, text=True, timeout=60)
             assert doctor.returncode == 0, doctor.stdout + doctor.stderr
+
+
+# ===================================================================== one run, one simulator
+HOSTILE = textwrap.dedent(r'''
+    # Everything the issue found that made a bag or an analysis lie, against a running demo:
+    # forged acks of 2**62 frames, a forged "ready" + provenance of a new run, a provenance of
+    # the real run whose frame_id no header can carry, foreign 5-pose frames, and then a second
+    # real simulator (another N) in the same namespace.
+    import json, subprocess, sys, time
+    import numpy as np
+    import rclpy
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from geometry_msgs.msg import PoseArray
+    from std_msgs.msg import String
+    import msg_tools
+    second_params, out_path = sys.argv[1], sys.argv[2]
+    rclpy.init()
+    node = rclpy.create_node("hostile")
+    tl = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    run = {}
+    def on_prov(m):
+        obj = json.loads(m.data)
+        if not run and obj.get("package"):
+            run.update(obj)
+    node.create_subscription(String, "/flock/provenance", on_prov, QoSProfile(
+        depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    status = node.create_publisher(String, "/flock/status", tl)
+    prov = node.create_publisher(String, "/flock/provenance", QoSProfile(
+        depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    acks = node.create_publisher(String, "/flock/ack", QoSProfile(
+        depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    poses = node.create_publisher(PoseArray, "/flock/poses", QoSProfile(depth=10))
+    end = time.monotonic() + 60
+    while not run and time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    end = time.monotonic() + 20            # every subscriber matched (volatile poses too)
+    while poses.get_subscription_count() < 2 and time.monotonic() < end:
+        time.sleep(0.05)
+    rid, forged = run["run_id"], "f0f0f0f0f0f0"
+    status.publish(String(data=json.dumps({"node": "simulator", "event": "ready",
+                                           "run_id": forged})))
+    time.sleep(0.1)
+    prov.publish(String(data=json.dumps(dict(run, run_id=forged))))
+    time.sleep(0.1)
+    bad = dict(run, params=dict(run["params"], frame_id="\ud800"))
+    prov.publish(String(data=json.dumps(bad)))
+    a = np.linspace(0, 6, 5)
+    for k in range(5):
+        poses.publish(msg_tools.encode_pose_array(np.zeros((5, 2)), np.stack(
+            [np.cos(a), np.sin(a)], axis=1), k * 10**9, "world"))
+    for k in range(3000):
+        for name in ("/analyzer", "/recorder"):
+            acks.publish(String(data=json.dumps({"node": name, "run_id": rid,
+                                                 "frames": 2**62, "stamp_ns": 0})))
+    sim = subprocess.run([sys.executable, "-m", "delay_vicsek_ros.nodes.simulator",
+                          "--ros-args", "--params-file", second_params], timeout=60,
+                         capture_output=True, text=True)
+    json.dump({"run_id": rid, "second": sim.returncode}, open(out_path, "w"))
+    node.destroy_node()
+    rclpy.try_shutdown()
+''')
+
+
+def test_a_second_simulator_and_forged_messages_never_enter_the_run(tmp_path):
+    """A bag and an analysis hold exactly their own run however many other publishers are on
+    the topics; the conflicts are named (demo and node exit status, closing events, analyze)."""
+    env = ros_env_for(new_domain_id())
+    out = tmp_path / "demo"
+    second = tmp_path / "second.yaml"
+    second.write_text(yaml.safe_dump({"/**": {"ros__parameters": {
+        "n_particles": 30, "steps": 60, "seed": 5, "exit_on_finish": True}}}))
+    hostile = tmp_path / "hostile.py"
+    hostile.write_text(HOSTILE)
+    procs = RosProcesses(env, tmp_path / "logs")
+    try:
+        procs.script("hostile", hostile, second, tmp_path / "hostile.json")
+        demo = subprocess.run(
+            [sys.executable, "-m", "delay_vicsek_ros.cli", "demo", "--out", str(out), "--quiet",
+             "--no-plot", "--set", "n_particles=60", "--set", "n_leaders=6",
+             "--set", "leader_start=50", "--steps", "300", "--rate", "40",
+             "--domain-id", env["ROS_DOMAIN_ID"]],
+            env=env, capture_output=True, text=True, timeout=150, cwd=ROOT)
+        assert procs.wait("hostile", 60) == 0, procs.log("hostile")[-3000:]
+    finally:
+        procs.stop_all()
+    hostile_out = json.loads((tmp_path / "hostile.json").read_text())
+    assert hostile_out["second"] == 0           # the second simulator ran its run to the end
+    # the demo analysed its run (no nan), then failed with one line naming the conflict
+    assert demo.returncode == 1, demo.stdout + demo.stderr
+    assert "missing 0" in demo.stdout and "<κ>/σ      = nan" not in demo.stdout, demo.stdout
+    err = demo.stderr.strip().splitlines()
+    assert len(err) == 1 and "another publisher" in err[0] and "analyzer and recorder" in err[0]
+    p = make_params(yaml.safe_load((tmp_path / "demo.logs" / "scenario.yaml").read_text())
+                    ["/**"]["ros__parameters"])
+    reader = msg_tools.BagReader(out)
+    assert [m.data for m in reader.messages(B(I.POSES))] == reference_frames(p)
+    clock = [msg_tools.decode_clock(m.data) for m in reader.messages(B(I.CLOCK))]
+    assert clock == [p.stamp_ns(s) for s in range(p.steps + 1)]      # no step lost
+    assert json.loads(reader.custom_data[PROVENANCE_KEY])["run_id"] == hostile_out["run_id"]
+    assert [json.loads(msg_tools.decode_string(m.data))["run_id"]
+            for m in reader.messages(B(I.PROVENANCE))] == [hostile_out["run_id"]]
+    ev = statuses(out)
+    summary = [e for e in ev if e["node"] == "analyzer" and e["event"] == "summary"][-1]
+    assert summary["runs"] == [hostile_out["run_id"]] and summary["frames"] == p.steps + 1
+    assert summary["missed"] == 0
+    assert {"frame", "provenance", "simulator", "publisher"} <= set(summary["conflicts"])
+    closed = [e for e in ev if e["node"] == "recorder" and e["event"] == "bag_closed"][-1]
+    assert {"frame", "provenance", "simulator", "publisher"} <= set(closed["conflicts"])
+    finished = [e for e in ev if e["node"] == "simulator" and e["event"] == "finished"
+                and e["run_id"] == hostile_out["run_id"]]
+    # (the simulator's ack queue is keep-last: of a flood it reads some, and refuses each)
+    assert finished and finished[0]["warnings"]["ack_rejected"] >= 1
+    assert not [e for e in ev if e["event"] in ("bag_rolled", "restart", "consumer_lost")]
+    for name in ("analyzer", "recorder"):
+        log = (tmp_path / "demo.logs" / f"{name}.log").read_text()
+        assert "\nconflict: " in log and "Traceback" not in log
+    proc = subprocess.run([sys.executable, "-m", "delay_vicsek_ros.cli", "analyze", str(out),
+                           "--no-plots"], capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    assert "conflict: bag" in proc.stdout and "recorder refused" in proc.stdout, proc.stdout
 
 
 # ============================================================================== the fuzz
@@ -398,6 +521,71 @@ FUZZ = textwrap.dedent(r'''
         if r < 0.15:
             return '"1"'
         return value(0)
+    # -- the decoded fields: well-formed messages of every topic whose values are hostile
+    # (and never a valid command of the run's steps, a plausible next frame, or a forged reset
+    # of the real run: what no subscriber can tell from the simulator's own, see
+    # docs/errors-and-limits.md)
+    HEX = "0123456789abcdef"
+    TEXTS = ["\ud800", "a\u0000b", "", "world", "x" * 300, "\U0010ffff", "map"]
+    def run_id():
+        return rng.choice(["", "ZZ", "\ud800", "".join(rng.choice(HEX) for _ in range(12))])
+    def big():
+        return rng.choice([0, -1, 1, 2**31, 2**32 - 1, 2**62, 2**63 - 1, 7, 10**12])
+    def field_message():
+        r = rng.random()
+        if r < 0.2:                  # a well-formed PoseArray that is not the run's frame
+            n = rng.choice([0, 1, 5, 100, 101])
+            fid = rng.choice(["world", "map", "", "\U0010ffff"])
+            stamp = rng.choice([0, -10**9, 10**9 + 1, 401 * 10**9, (2**31 - 1) * 10**9])
+            if n == 100 and fid == "world" and stamp in (401 * 10**9,):
+                stamp = 0            # (beyond the end; 0 is behind the run)
+            pos = np.full((n, 2), rng.choice([0.0, 1e308, -1e308, 5e-324]))
+            a = np.linspace(0, 6, n)
+            head = np.stack([np.cos(a), np.sin(a)], axis=1)
+            return raw["/flock/poses"], msg_tools.encode_pose_array(pos, head, stamp, fid)
+        if r < 0.3:
+            stamp = rng.choice([-10**9, 1, 10**9 + 7, (2**31 - 1) * 10**9, 0])
+            return raw["/clock"], msg_tools.encode_clock(stamp)
+        if r < 0.5:
+            params = {"record_every": big() or 1, "delay": big(), "leader_start": big(),
+                      "n_particles": rng.choice([1, 5, 100, 2**32 - 1, 2**32]),
+                      "frame_id": rng.choice(TEXTS), "steps": big()}
+            body = {"run_id": rng.choice([run_id(), run["id"]]), "time_step_ns": big() or 1,
+                    "params": params, "package": "forged"}
+            return pubs["/flock/provenance"], String(data=json.dumps(body))
+        if r < 0.7:
+            rid = rng.choice([run_id(), run["id"]])
+            event = rng.choice(["ready", "started", "finished", "reset", "command_applied",
+                                "summary", "bag_closed", "conflict"])
+            body = {"node": rng.choice(["simulator", "analyzer", "recorder", "\ud800"]),
+                    "event": event, "run_id": rid,
+                    "next_run_id": run_id(), "applied_step": big(),
+                    "conflicts": {"frame": big()}, "kind": "frame", "total": big(),
+                    "command": {"rule": "bias", "angle": rng.choice([100.0, -4.0]),
+                                "step": big(), "leaders": [0]}}
+            if event == "reset" and rid == run["id"]:
+                body["run_id"] = run_id()          # (a forged reset of the real run: see above)
+            return pubs["/flock/status"], String(data=json.dumps(body))
+        if r < 0.85:
+            body = {"node": rng.choice(["/analyzer", "/recorder", "/\ud800"]),
+                    "run_id": rng.choice([run["id"], "", run_id()]),
+                    "frames": rng.choice([2**62, 2**63 - 1, 10**12]),
+                    "stamp_ns": big()}
+            return pubs["/flock/ack"], String(data=json.dumps(body))
+        topic = rng.choice(["/flock/commands", "/flock/script", "/leader/command"])
+        cmd = rng.choice([
+            {"rule": "kick", "angle": 0.5, "in": 2**63 - 1},      # beyond int64 at the sim
+            {"rule": "kick", "angle": 9.0, "step": 50, "leaders": [0]},
+            {"rule": "bias", "angle": 0.1, "step": 50, "leaders": [100]},
+            {"rule": "kick", "angle": 0.5, "step": 10**15, "leaders": [0]},  # never reached
+        ])
+        if rng.random() < 0.5:
+            cmd = {"source": rng.choice(["live", "script"]), "node": rng.choice(TEXTS),
+                   "seq": rng.choice([1, 2**63 - 1, 3]), "commands": [cmd]}
+        text = json.dumps(cmd)
+        if rng.random() < 0.2:                     # a key given twice
+            text = text[:-1] + ', "angle": 0.1}'
+        return pubs[topic], String(data=text)
     applied = []
     def on_status(m):
         try:
@@ -454,7 +642,10 @@ FUZZ = textwrap.dedent(r'''
     t0 = time.monotonic()
     while sent < count:
         r = rng.random()
-        if r < 0.66:
+        if r < 0.4:
+            pub, data = field_message()
+            pub.publish(data)
+        elif r < 0.66:
             pubs[rng.choice(string_topics)].publish(String(data=payload()))
         elif r < 0.7:                # a String of random bytes (invalid UTF-8, bad lengths)
             n = rng.randrange(0, 200)
@@ -520,7 +711,11 @@ def test_fuzz_every_subscribed_topic_of_every_node(tmp_path):
             assert procs.running(name), f"{name} died:\n{procs.log(name)[-3000:]}"
         assert procs.wait("simulator", 120) == 0, procs.log("simulator")[-3000:]
         codes = stop_pipeline(procs, ["leader_controller", "analyzer", "recorder"])
-        assert set(codes.values()) == {0}, {n: procs.log(n)[-1500:] for n in codes}
+        # the frame consumers met another publisher's messages: status 3 and one line
+        assert codes == {"leader_controller": 0, "analyzer": 3, "recorder": 3}, \
+            {n: procs.log(n)[-1500:] for n in codes}
+        for name in ("analyzer", "recorder"):
+            assert "\nconflict: " in procs.log(name) and "Traceback" not in procs.log(name)
     finally:
         procs.stop_all()
     fz = json.loads((tmp_path / "fuzz.json").read_text())
@@ -529,7 +724,7 @@ def test_fuzz_every_subscribed_topic_of_every_node(tmp_path):
     reader = msg_tools.BagReader(bag)
     ref = reference_frames(p)
     frames = [m.data for m in reader.messages(B(I.POSES))]
-    assert all(f in frames for f in ref) and len(set(ref) & set(frames)) == len(ref)
+    assert frames == ref                 # exactly the run's frames: nothing foreign mixed in
     prov = json.loads(reader.custom_data[PROVENANCE_KEY])
     assert prov["run_id"] == fz["run_id"] and prov["seed"] == p.seed
     ev = statuses(bag)
@@ -556,6 +751,15 @@ def test_fuzz_every_subscribed_topic_of_every_node(tmp_path):
     log = (tmp_path / "logs" / "analyzer.log").read_text(errors="replace")
     logged = log.count('"event": "message_rejected"')
     assert summary["warnings"]["message_rejected"] == logged
+    # foreign frames, provenances and announcements never entered the run, and are named
+    assert summary["runs"] == [fz["run_id"]] and summary["frames"] == p.steps + 1
+    assert {"frame", "provenance", "simulator", "publisher"} <= set(summary["conflicts"])
+    closed = [e for e in ev if e["node"] == "recorder" and e["event"] == "bag_closed"][-1]
+    assert closed["messages"]["/flock/poses"] == p.steps + 1
+    assert {"frame", "provenance", "clock", "publisher"} <= set(closed["conflicts"])
+    from delay_vicsek_ros.experiments.conflicts import bag_conflicts
+    (named,) = bag_conflicts(bag)
+    assert "frame" in named and "provenance" in named, named
 
 
 # ========================================================================= recorder failure

@@ -13,7 +13,8 @@ for the seed form an ensemble (a *group*):
 
 Across groups: the registered cross-group tables (⟨κ⟩ vs σ per delay with the response slope α,
 ``response.csv``; t_R vs τ, ``relaxation.csv``). ``summary.json`` collects everything; a short
-text summary goes to stdout.
+text summary goes to stdout. A live bag whose recorder or analyzer refused messages of another
+publisher is named with its conflicts (:mod:`.conflicts`; ``summary.json`` ``conflicts``).
 """
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ import os
 from typing import Any, Sequence
 
 from .claims import dumps, pm
+from .conflicts import bag_conflicts
 from .ensemble import EnsembleError, decay_analysis, polarization_curve
 from .rule_analyses import (GroupContext, analysis_for, cross_tables, describe_generic,
                             generic_analysis, write_csv)
@@ -75,6 +77,7 @@ def analyze(bags: Sequence[str], out: str | None = None, *, window: int | None =
 
 def _analyze(bags, out, window, plots, log) -> dict:
     groups: dict[tuple, dict] = {}
+    conflicts: list[str] = []
     for path in bags:
         run = read_bag_run(path)
         summ = summarize(run.params, run.leaders, bag_frames(run))
@@ -87,11 +90,14 @@ def _analyze(bags, out, window, plots, log) -> dict:
         g["runs"].append(summ)
         g["bags"].append(os.fspath(path))
         g["seeds"].append(run.params.seed)
+        for line in bag_conflicts(path):     # (refused live, never in the run's frames)
+            conflicts.append(f"bag '{path}': {line}")
+            log(f"conflict: {conflicts[-1]}")
         if run.provenance.get("interrupted_at_step") is not None:
             log(f"note: bag '{path}' was interrupted at step "
                 f"{run.provenance['interrupted_at_step']}")
     names: dict[str, int] = {}
-    report: dict[str, Any] = {"groups": []}
+    report: dict[str, Any] = {"groups": [], "conflicts": conflicts}
     for g in groups.values():
         name = _group_name(g["params"])
         names[name] = names.get(name, 0) + 1

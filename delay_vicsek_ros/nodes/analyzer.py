@@ -18,6 +18,12 @@ Outputs (topic names relative to the node's namespace; see docs/ros-interface.md
   analysis/stamped/response (⟨κ⟩/σ, σ, α_MF), analysis/stamped/relaxation
   (t_R − t_kick, t_kick, Φ(∞)).
 
+The node is bound to one simulator for its whole life (:mod:`.identity`): its first announced
+provenance binds the run (later runs of that simulator after a ``reset`` are followed); a frame,
+provenance or announcement of anything else is a ``conflict`` — counted, reported, never
+analysed, never acknowledged, never a reason to restart. With conflicts the node exits with
+status 3 and one line naming them.
+
 Missed frames, restarts, malformed frames and messages are reported on flock/status; the node
 keeps running whatever arrives.
 """
@@ -25,6 +31,7 @@ from __future__ import annotations
 
 import math
 import sys
+from functools import partial
 
 import numpy as np
 
@@ -35,6 +42,7 @@ from ..engine import CommandError
 from . import interface as I
 from .base import FlockNode
 from .events import FrameAck, Status
+from .identity import CONFLICT_STATUS, Foreign, RunBinding
 from .parameters import declare_node_param, declare_sim_params
 from .protocol import ProtocolError, parse_commands, parse_provenance, parse_status
 from .runtime import run_node
@@ -74,20 +82,30 @@ class AnalyzerNode(FlockNode):
             low=0, high=1000)
         self.frame_id = self.params.frame_id
         self.run_id = ""
+        self.exit_status = 0
         self.status = Status(self)
+        self.binding = RunBinding(self, self.status, follow=True)
+        p0 = self.params                # (frames before the provenance: the declared scenario)
+        self.binding.expect(p0.n_particles, p0.frame_id, p0.time_step_ns, p0.record_every,
+                            p0.steps)
+        from rclpy.event_handler import SubscriptionEventCallbacks
         mq = self._qos("metrics")
         self._stamped = {t: self.create_publisher(Vector3Stamped, t, mq)
                          for t in (I.ORDER, I.CURVATURE, I.RESPONSE_STAMPED, I.RELAXATION)}
         self._live = {t: self.create_publisher(Float64, t, mq) for t in I.LIVE_ANALYSIS}
         self._live_on: set[str] = set()
+        def writers(topic):
+            return SubscriptionEventCallbacks(matched=partial(self.binding.matched,
+                                                              self.resolve_topic_name(topic)))
         self.create_subscription(String, I.PROVENANCE, self._on_provenance, self._qos("latched"),
-                                 raw=True)
+                                 raw=True, event_callbacks=writers(I.PROVENANCE))
         # (deeper than the default: σ and the kicks arrive among every node's events, and a
         # keep-last queue drops the oldest when a burst of other events outruns this node)
         self.create_subscription(String, I.STATUS, self._on_status,
                                  self._qos("events", 10 * I.EVENT_DEPTH), raw=True)
         self.create_subscription(PoseArray, I.POSES, self._on_frame,
-                                 self._qos("frames", self.queue_depth), raw=True)
+                                 self._qos("frames", self.queue_depth), raw=True,
+                                 event_callbacks=writers(I.POSES))
         self._configure(self.params.time_step_ns, self.params.record_every, self.params.delay,
                         self.params.leader_start)
         self.frames = 0
@@ -116,14 +134,33 @@ class AnalyzerNode(FlockNode):
         self.status.event("message_rejected", topic=topic, reason=str(exc))
 
     def _on_provenance(self, data: bytes) -> None:
-        """A new run: its parameters, its run id (acks and events of other runs are ignored)."""
-        old = self.stream
+        """The provenance of the bound run (or of its simulator's next run after a reset): its
+        parameters and run id. A provenance of any other run is a conflict."""
         try:
             prov = parse_provenance(data)
             p = prov["params"]
-            stream = (prov["time_step_ns"], p["record_every"], p["delay"], p["leader_start"])
-            self._configure(*stream)
-        except (ProtocolError, StreamError) as exc:
+            rid = prov.get("run_id", "")
+            decision = self.binding.provenance(rid, data)
+        except ProtocolError as exc:
+            self._reject(I.PROVENANCE, exc)
+            return
+        except Foreign as exc:
+            self.binding.conflict("provenance", str(exc), run_id_seen=str(rid)[:40])
+            return
+        if decision == "pending":
+            self.status.event("ignored", topic=I.PROVENANCE, run_id_seen=rid,
+                              reason="no simulator announced this run id on flock/status")
+            return
+        if decision == "same":
+            return
+        old = self.stream
+        try:
+            self._configure(prov["time_step_ns"], p["record_every"], p["delay"],
+                            p["leader_start"])
+            self.binding.expect(p["n_particles"], p.get("frame_id", self.frame_id),
+                                prov["time_step_ns"], p["record_every"],
+                                p.get("steps", self.params.steps))
+        except (StreamError, msg_tools.MsgError) as exc:
             self._reject(I.PROVENANCE, exc)
             return
         if old.last_step is None:
@@ -131,20 +168,24 @@ class AnalyzerNode(FlockNode):
             for cmd in old.pending:
                 self.stream.apply(cmd)
         self.frame_id = p.get("frame_id", self.frame_id)
-        self.run_id = prov.get("run_id", "")
+        self.run_id = rid
         self.status.run_id = self.ack.run_id = self.run_id
         self.n_particles = p["n_particles"]
 
     def _on_status(self, data: bytes) -> None:
-        """The simulator's ``command_applied`` events: σ and kicks."""
+        """The simulators' announcements (the run binding) and ``command_applied`` events of
+        the bound run: σ and kicks."""
         try:
             ev = parse_status(data)
         except ProtocolError as exc:
             self._reject(I.STATUS, exc)
             return
+        pending = self.binding.on_status(ev)
+        if pending is not None:
+            self._on_provenance(pending)        # its run is announced now
         if ev["event"] != "command_applied" or ev["node"] == self.get_name():
             return
-        if self.run_id and ev.get("run_id") != self.run_id:
+        if self.binding.run_id is not None and ev.get("run_id") != self.binding.run_id:
             return      # an event of another run
         try:
             _, (cmd,) = parse_commands(_json_text(ev.get("command")))
@@ -166,17 +207,30 @@ class AnalyzerNode(FlockNode):
     # ------------------------------------------------------------------ frames
     def _on_frame(self, data: bytes) -> None:
         try:
+            stamp = self.binding.frame(data)
+        except Foreign as exc:
+            self.binding.conflict("frame", str(exc))
+            return                   # not the run's: not analysed, not acknowledged
+        try:
             frame = msg_tools.decode_pose_array(data)
-            stamp = frame.stamp_ns
             step, rem = divmod(stamp, self.time_step_ns)
             if rem or stamp < 0:
                 raise StreamError(f"stamp {stamp} ns is not a non-negative multiple of "
                                   f"time_step_ns = {self.time_step_ns}")
             out = self.stream.push(step, frame.headings)
         except (msg_tools.MsgError, StreamError) as exc:
+            # (laid out as the run's frame, but not one a simulator sends: not acknowledged)
             self.status.event("frame_rejected", reason=str(exc))
-            self.ack.frame(-1)       # handled (rejected): flow control goes on
             return
+        try:
+            self._publish(out, stamp)
+        except (msg_tools.MsgError, ValueError, OverflowError) as exc:
+            self.status.event("error", step=step, reason=f"outputs not published: {exc}")
+        self.frames += 1
+        self.ack.frame(stamp)
+
+    def _publish(self, out, stamp: int) -> None:
+        step = out.step
         if out.restart is not None:
             self.status.event("restart", step=step, previous_step=out.restart)
         if out.missed is not None:
@@ -200,8 +254,6 @@ class AnalyzerNode(FlockNode):
                     self._live[topic].publish(self._Float64(data=float(value)))
         if out.relaxation is not None:
             self._relaxation(out.relaxation, stamp)
-        self.frames += 1
-        self.ack.frame(stamp)
 
     def _relaxation(self, r, stamp: int) -> None:
         if r.result is None:
@@ -235,8 +287,14 @@ class AnalyzerNode(FlockNode):
         from rclpy.duration import Duration
 
         self.ack.flush()
+        line = self.binding.summary()
+        if line is not None:
+            self.exit_status = CONFLICT_STATUS
+            print(line, file=sys.stderr, flush=True)
         self.status.event("summary", frames=self.frames, missed=self.stream.missed_total,
                           warnings=self.status.warnings(),
+                          conflicts=dict(sorted(self.binding.conflicts.items())),
+                          runs=self.binding.runs,
                           **{k: (None if isinstance(x, float) and math.isnan(x) else x)
                              for k, x in self.last_values().items()})
         t_end = time.monotonic() + 2.0     # at most 2 s in all

@@ -176,7 +176,10 @@ def cmd_demo(args) -> int:
     print(f"demo: starting {', '.join(NODES)} (ROS_DOMAIN_ID={domain}, "
           f"ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; logs in {logdir})", flush=True)
 
+    from .identity import CONFLICT_STATUS
+
     nodes: dict[str, _Node] = {}
+    conflicts: list[str] = []
     bar = None
     t0 = time.monotonic()
     interrupted = False
@@ -217,7 +220,8 @@ def cmd_demo(args) -> int:
         wall = time.monotonic() - t0
         codes = _stop(nodes, ("leader_controller", "analyzer"), 15.0)
         codes.update(_stop(nodes, ("recorder",), 20.0))
-        bad = {n: c for n, c in codes.items() if c != 0}
+        conflicts = [n for n, c in codes.items() if c == CONFLICT_STATUS]
+        bad = {n: c for n, c in codes.items() if c not in (0, CONFLICT_STATUS)}
         if bad:
             raise _NodeDied(next(iter(bad)), bad[next(iter(bad))], nodes[next(iter(bad))],
                             "did not stop cleanly on SIGINT")
@@ -255,6 +259,11 @@ def cmd_demo(args) -> int:
         print(f"plot: {plot_analysis(result, params, png)}")
     if interrupted:
         return 130
+    if conflicts:
+        print(f"delay-vicsek: error: another publisher sent messages on the run's topics; "
+              f"{' and '.join(conflicts)} refused them (their 'conflict' events are in the bag, "
+              f"their last lines in {logdir})", file=sys.stderr)
+        return 1
     return 0 if result["missing_frames"] == 0 else 1
 
 

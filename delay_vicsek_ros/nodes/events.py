@@ -50,7 +50,8 @@ class Status:
     are complete, and every event is in the node's log."""
 
     WARN = {"command_rejected", "command_late", "missed_frames", "consumer_lost", "error",
-            "frame_rejected", "dropped", "message_rejected", "ignored", "recording_failed"}
+            "frame_rejected", "dropped", "message_rejected", "ignored", "recording_failed",
+            "conflict", "commands_dropped", "ack_rejected"}
 
     def __init__(self, node):
         from std_msgs.msg import String
@@ -59,15 +60,37 @@ class Status:
         self.run_id = ""
         self.counts: Counter[str] = Counter()
         self._pub = node.create_publisher(String, STATUS, _node_qos(node, "events"))
+        self._throttle: dict[tuple[str, str], tuple[float, int]] = {}
 
     @property
     def publisher(self):
         return self._pub
 
     def event(self, event: str, **fields: Any) -> dict:
+        self.counts[event] += 1
+        return self._publish(event, fields)
+
+    def throttled(self, event: str, count: int = 1, *, key: str = "", period: float = 1.0,
+                  **fields: Any) -> dict | None:
+        """Count ``count`` occurrences of ``event`` but publish it at most once per ``period``
+        seconds (steady clock) for each ``key``, with ``total`` = the count of that key so far:
+        a flood of foreign messages does not become a flood of this node's events. Returns the
+        event published, or None."""
+        import time
+
+        self.counts[event] += count
+        last, total = self._throttle.get((event, key), (-1e18, 0))
+        total += count
+        now = time.monotonic()
+        if now - last < period:
+            self._throttle[(event, key)] = (last, total)
+            return None
+        self._throttle[(event, key)] = (now, total)
+        return self._publish(event, dict(fields, total=total))
+
+    def _publish(self, event: str, fields: dict) -> dict:
         import msg_tools
 
-        self.counts[event] += 1
         body = {"node": self._node.get_name(), "event": event, "run_id": self.run_id, **fields}
         text = json.dumps(body, sort_keys=True, default=_json_default)
         try:

@@ -15,8 +15,11 @@ leader/release (Empty); docs/ros-interface.md lists them all. A topic's command 
 at step now + ``lead_steps``.
 
 Names are relative to the node's namespace. "now" is the step of the latest ``clock`` message.
-Every command sent is published on flock/commands (volatile: the QoS of a default
-``ros2 topic pub``) and reported on flock/status; a bad one is rejected there. Only this node
+Every message is checked with ``protocol.simulator_accepts`` (what the simulator accepts) before
+it is sent: a command the simulator would refuse is reported as ``command_rejected`` and not
+sent. Every command sent is published on flock/commands (volatile: the QoS of a default
+``ros2 topic pub``), numbered (``seq``: the simulator counts gaps as dropped messages) and
+reported on flock/status as ``command_sent``. Only this node
 subscribes to leader/*, so ``ros2 topic pub --once leader/kick ...`` (which publishes as soon as
 one subscription matches) always reaches it.
 """
@@ -31,7 +34,8 @@ from . import interface as I
 from .base import FlockNode
 from .events import Status
 from .parameters import declare_node_param, declare_sim_params, scenario_leaders
-from .protocol import command_dict, encode_commands, parse_commands, split_names
+from .protocol import (command_dict, encode_commands, parse_commands, simulator_accepts,
+                       split_names)
 from .runtime import run_node
 
 
@@ -64,6 +68,7 @@ class LeaderControllerNode(FlockNode):
             raise I.NodeError(f"parameter 'live_leaders' has indices {bad} out of range "
                               f"[0, {p.n_particles - 1}]")
         self.now_step = 0
+        self._seq = 0                 # live messages sent
         self._clock_seen = False
         self.status = Status(self)
         self._pub = self.create_publisher(String, I.COMMANDS, self._qos("commands"))
@@ -115,17 +120,21 @@ class LeaderControllerNode(FlockNode):
             self._live(cmd)
 
     def _live(self, cmd: LeaderCommand) -> None:
-        try:
-            cmd.validate(self.params.n_particles)
-        except CommandError as exc:
-            self.status.event("command_rejected", reason=str(exc), now=self.now_step)
-            return
         self._send([cmd], "live")
 
     def _send(self, cmds: list[LeaderCommand], source: str) -> None:
-        text = encode_commands(cmds, source, self.get_name())
-        (self._pub_script if source == "script" else self._pub).publish(
-            msg_tools.encode_string(text))
+        live = source == "live"
+        try:
+            text = encode_commands(cmds, source, self.get_name(),
+                                   self._seq + 1 if live else None)
+            data = msg_tools.encode_string(text)
+            simulator_accepts(data, self.params.n_particles)
+        except (CommandError, msg_tools.MsgError, ValueError) as exc:
+            self.status.event("command_rejected", reason=str(exc), now=self.now_step)
+            return
+        if live:
+            self._seq += 1
+        (self._pub_script if source == "script" else self._pub).publish(data)
         self.status.event("command_sent", source=source, now=self.now_step,
                           commands=[command_dict(c) for c in cmds])
 

@@ -3,7 +3,8 @@ goes through. ROS-free (no rclpy): the formats are tested without a graph.
 
 :func:`load_json` is the single door: a message larger than :data:`MAX_MESSAGE_BYTES`, nested
 deeper than :data:`MAX_DEPTH`, with a non-finite number (``1e400``, ``NaN``, ``Infinity``), an
-integer beyond 64 bits (a 5000-digit ``step``), invalid UTF-8 or invalid JSON raises
+integer beyond 64 bits (a 5000-digit ``step``), a key given twice, invalid UTF-8 or invalid JSON
+raises
 :class:`ProtocolError` naming what is wrong; no other exception leaves it. The typed readers on
 top (commands, acks, provenance, status events) check keys, types and integer ranges, so a
 callback catches exactly one exception class and the node keeps running.
@@ -27,7 +28,8 @@ from typing import Any, Iterable, Mapping, NamedTuple
 from ..engine import CommandError, LeaderCommand
 
 __all__ = ["ProtocolError", "MAX_MESSAGE_BYTES", "MAX_DEPTH", "INT_LIMIT", "load_json",
-           "command_dict", "encode_commands", "parse_commands", "Ack", "encode_ack",
+           "command_dict", "encode_commands", "parse_commands", "CommandMessage",
+           "parse_command_message", "simulator_accepts", "Ack", "encode_ack",
            "parse_ack", "parse_provenance", "parse_status", "split_names", "summarize_indices"]
 
 #: the largest JSON message a node reads (bytes of UTF-8).
@@ -64,6 +66,17 @@ def _parse_constant(text: str):
     raise ProtocolError(f"{text} is not allowed: numbers must be finite")
 
 
+def _unique_keys(pairs: list) -> dict:
+    """A JSON object's pairs -> dict; a key given twice is an error (as in the config files:
+    one of the two values would be dropped without a word)."""
+    obj = dict(pairs)
+    if len(obj) != len(pairs):
+        seen: set = set()
+        key = next(k for k, _ in pairs if k in seen or seen.add(k))
+        raise ProtocolError(f"key {key!r:.40} appears twice; give each key once")
+    return obj
+
+
 def _check_depth(obj: Any) -> None:
     stack = [(obj, 1)]
     while stack:
@@ -95,7 +108,7 @@ def load_json(data: bytes | str, what: str) -> Any:
                             f"{MAX_MESSAGE_BYTES}")
     try:
         obj = json.loads(data, parse_int=_parse_int, parse_float=_parse_float,
-                         parse_constant=_parse_constant)
+                         parse_constant=_parse_constant, object_pairs_hook=_unique_keys)
     except ProtocolError as exc:
         raise ProtocolError(f"{what}: {exc}") from None
     except RecursionError:
@@ -131,21 +144,26 @@ def command_dict(cmd: LeaderCommand) -> dict[str, Any]:
             "leaders": [int(i) for i in cmd.leaders]}
 
 
-def encode_commands(commands: Iterable[LeaderCommand], source: str, node: str) -> str:
+def encode_commands(commands: Iterable[LeaderCommand], source: str, node: str,
+                    seq: int | None = None) -> str:
     """The JSON of flock/commands and flock/script::
 
-        {"source": "script" | "live", "node": "<sender>",
+        {"source": "script" | "live", "node": "<sender>", "seq": 7,
          "commands": [{"rule": "kick", "angle": 1.0, "step": 0, "leaders": [0]}, ...]}
 
     ``rule`` one of turn, kick, hold, bias, release; ``angle`` rad (per step for turn and bias);
     ``step`` the simulation step at which the command takes effect; ``leaders`` particle indices.
-    A "script" message (possibly with no command) tells the simulator the scenario's commands
-    are all there (``wait_for_script``).
+    ``seq`` (optional) counts the sender's messages 1, 2, ...: the simulator counts the gaps in
+    each sender's sequence as dropped messages. A "script" message (possibly with no command)
+    tells the simulator the scenario's commands are all there (``wait_for_script``).
     """
     if source not in ("script", "live"):
         raise CommandError(f"command source {source!r} must be 'script' or 'live'")
-    return json.dumps({"source": source, "node": node,
-                       "commands": [command_dict(c) for c in commands]}, sort_keys=True)
+    body: dict[str, Any] = {"source": source, "node": node,
+                            "commands": [command_dict(c) for c in commands]}
+    if seq is not None:
+        body["seq"] = int(seq)
+    return json.dumps(body, sort_keys=True)
 
 
 def _command_from(obj: Any, default_leaders: tuple[int, ...] | None, where: str,
@@ -189,9 +207,17 @@ def _command_from(obj: Any, default_leaders: tuple[int, ...] | None, where: str,
     return LeaderCommand(rule, float(angle), int(step), tuple(int(i) for i in leaders))
 
 
-def parse_commands(text: bytes | str, *, default_leaders: tuple[int, ...] | None = None,
-                   current_step: int | None = None) -> tuple[str, list[LeaderCommand]]:
-    """Parse a flock/commands, flock/script or leader/command message -> (source, commands).
+class CommandMessage(NamedTuple):
+    """One flock/commands or flock/script message."""
+    source: str                    # "script" or "live"
+    node: str | None               # the sender it names (None: not given)
+    seq: int | None                # its number in the sender's sequence (None: not given)
+    commands: list[LeaderCommand]
+
+
+def parse_command_message(text: bytes | str, *, default_leaders: tuple[int, ...] | None = None,
+                          current_step: int | None = None) -> CommandMessage:
+    """Parse a flock/commands, flock/script or leader/command message.
 
     Accepts the full form of :func:`encode_commands` or one bare command object
     ``{"rule": ..., "angle": ..., "step": ..., "leaders": [...]}`` (source "live"). The
@@ -204,15 +230,42 @@ def parse_commands(text: bytes | str, *, default_leaders: tuple[int, ...] | None
         msg = str(exc).replace("command: not valid JSON", "command is not valid JSON")
         raise ProtocolError(msg) from None
     if isinstance(obj, Mapping) and "commands" in obj:
+        unknown = sorted(set(obj) - {"source", "node", "seq", "commands"})
+        if unknown:
+            raise CommandError(f"unknown command message keys {unknown}; valid keys: source, "
+                               "node, seq, commands")
         source = obj.get("source", "live")
         if source not in ("script", "live"):
             raise CommandError(f"command 'source' must be 'script' or 'live', got {source!r:.40}")
+        node = _str(obj, "node", "command message") if "node" in obj else None
+        seq = _int_in(obj, "seq", 1, INT_LIMIT, "command message") if "seq" in obj else None
         items = obj["commands"]
         if not isinstance(items, list):
             raise CommandError(f"'commands' must be a list, got {items!r:.80}")
-        return source, [_command_from(c, default_leaders, f"command {k}", current_step)
-                        for k, c in enumerate(items)]
-    return "live", [_command_from(obj, default_leaders, "command", current_step)]
+        return CommandMessage(source, node, seq,
+                              [_command_from(c, default_leaders, f"command {k}", current_step)
+                               for k, c in enumerate(items)])
+    return CommandMessage("live", None, None,
+                          [_command_from(obj, default_leaders, "command", current_step)])
+
+
+def parse_commands(text: bytes | str, *, default_leaders: tuple[int, ...] | None = None,
+                   current_step: int | None = None) -> tuple[str, list[LeaderCommand]]:
+    """(source, commands) of :func:`parse_command_message`."""
+    msg = parse_command_message(text, default_leaders=default_leaders,
+                                current_step=current_step)
+    return msg.source, msg.commands
+
+
+def simulator_accepts(data: bytes | str, n_particles: int) -> CommandMessage:
+    """What the simulator accepts on flock/commands and flock/script: the message parsed and
+    every command validated against ``n_particles`` (CommandError naming the first problem).
+    The simulator calls it on every message it receives, the leader_controller on every message
+    before it sends it, so a command the controller reports as sent is one the simulator takes."""
+    msg = parse_command_message(data)
+    for cmd in msg.commands:
+        cmd.validate(n_particles)
+    return msg
 
 
 # ---------------------------------------------------------------------------- acks
@@ -254,8 +307,9 @@ def parse_ack(data: bytes | str) -> Ack:
 # ---------------------------------------------------------------------------- provenance
 def parse_provenance(data: bytes | str) -> dict:
     """The provenance JSON, with the fields the nodes use checked: ``run_id`` (str),
-    ``time_step_ns`` >= 1 and ``params`` with integer ``record_every`` >= 1, ``delay`` >= 0 and
-    ``leader_start`` >= 0; ProtocolError otherwise."""
+    ``time_step_ns`` >= 1 and ``params`` with integer ``record_every`` >= 1, ``delay`` >= 0,
+    ``leader_start`` >= 0, ``n_particles`` >= 1, ``steps`` >= 0 and a ``frame_id`` a message
+    header can carry (UTF-8, no NUL); ProtocolError otherwise."""
     obj = load_json(data, "flock/provenance")
     where = "flock/provenance"
     if not isinstance(obj, Mapping) or not isinstance(obj.get("params"), Mapping):
@@ -263,11 +317,20 @@ def parse_provenance(data: bytes | str) -> dict:
     _str(obj, "run_id", where, "")
     _int_in(obj, "time_step_ns", 1, INT_LIMIT, where)
     p = obj["params"]
-    for key, low in (("record_every", 1), ("delay", 0), ("leader_start", 0),
-                     ("n_particles", 1)):
-        _int_in(p, key, low, INT_LIMIT, f"{where} params")
+    for key, low, high in (("record_every", 1, INT_LIMIT), ("delay", 0, INT_LIMIT),
+                           ("leader_start", 0, INT_LIMIT), ("n_particles", 1, 0xFFFFFFFF),
+                           ("steps", 0, INT_LIMIT)):
+        if key != "steps" or key in p:
+            _int_in(p, key, low, high, f"{where} params")
     if "frame_id" in p:
-        _str(p, "frame_id", f"{where} params")
+        import msg_tools
+
+        fid = _str(p, "frame_id", f"{where} params")
+        try:
+            msg_tools.encode_string(fid)
+        except msg_tools.MsgError as exc:
+            raise ProtocolError(f"{where} params: 'frame_id' cannot be a message header's "
+                                f"frame_id: {exc}") from None
     return dict(obj)
 
 

@@ -18,10 +18,21 @@
   if it is earlier (messages of different topics arrive slightly out of order), so the file is
   in log-time order; a message whose stamp is negative cannot be stored in MCAP and is dropped
   (status "dropped").
-* One run per bag: when the simulator starts a new run (``~/reset``: a provenance with a new
-  run id, or frames whose step goes back) the bag is closed and the next one opened at
-  ``<output>_run2``, ``_run3``, ... (status "bag_rolled"). A provenance whose run id no
-  simulator announced on flock/status (a stray publisher) is not recorded (status "ignored").
+* One run, one simulator (:mod:`.identity`): the first provenance of a run a simulator
+  announced on flock/status binds the recorder to that run for its whole life. Frames, clock
+  messages and provenances that are not the run's (another simulator, a stray or spoofing
+  publisher: a PoseArray of another N or frame_id, a stamp off the run's frame grid or going
+  back, a provenance of another run) are not written to the run's topics and not acknowledged:
+  each is counted and reported as a ``conflict`` event (recorded on flock/status), and the
+  recorder exits with status 3 and one line naming them. A provenance whose run id no simulator
+  announced (before the run is bound) is not recorded (status "ignored").
+* One run per bag: the recorder records the run it was started for. With ``follow_runs`` true
+  it also follows that simulator's next runs (after ``~/reset``: the successor the bound run's
+  ``reset`` event announced): the bag is closed and the next one opened at ``<output>_run2``,
+  ``_run3``, ... (status "bag_rolled"); without it, the next run is not recorded (status
+  "run_not_followed").
+* Each bag ends with the recorder's ``bag_closed`` event on flock/status (written into the bag
+  itself): its message counts, drops, warnings and conflicts.
 * Write errors (full disk, file size limit): status "recording_failed", the bag is closed as
   it is (metadata.yaml counts what was flushed; ``BagReader(path, recover=True)`` reads it),
   and the node exits with status 1.
@@ -36,10 +47,12 @@
 """
 from __future__ import annotations
 
+import json
 import os
 import struct
 import sys
 import time
+from functools import partial
 
 import msg_tools
 
@@ -47,8 +60,9 @@ from ..batch import PROVENANCE_KEY
 from . import interface as I
 from .base import FlockNode
 from .events import FrameAck, Status
+from .identity import CONFLICT_STATUS, Foreign, RunBinding
 from .parameters import declare_node_param
-from .protocol import ProtocolError, load_json, parse_status, split_names
+from .protocol import ProtocolError, parse_provenance, parse_status, split_names
 from .runtime import request_exit, run_node
 
 NAMESPACE_KEY = "delay_vicsek_ros.namespace"
@@ -101,7 +115,11 @@ class RecorderNode(FlockNode):
 
         P = declare_node_param
         self.output = P(self, "output", "bags/live", "bag directory to write (rosbag2 layout); "
-                        "later runs of the simulator (after ~/reset) go to <output>_run2, ...")
+                        "with follow_runs, later runs of the simulator (after ~/reset) go to "
+                        "<output>_run2, ...")
+        self.follow_runs = P(self, "follow_runs", False, "also record the next runs of the "
+                             "bound simulator (after its ~/reset), each in a bag of its own; "
+                             "false: record only the run the recorder was started for")
         self.overwrite = P(self, "overwrite", False, "replace an existing bag directory")
         topics = P(self, "topics", ",".join(I.RECORDED_BY_DEFAULT),
                    "comma-separated topics to record, relative to the node's namespace or "
@@ -169,18 +187,18 @@ class RecorderNode(FlockNode):
         self._dirty = False
         self._closed = False
         self._last_log = 0              # log time of the latest message written
-        self._last_pose = None          # stamp of the latest frame of this bag
-        self._bag_run = None            # run id of the run in this bag
-        self._announced: set[str] = set()   # run ids announced by a simulator on flock/status
-        self._pending_prov: dict[str, bytes] = {}
+        self.binding = RunBinding(self, self.status, follow=self.follow_runs)
         self._prov_cb = None
-        self._next_run = None           # run id announced by a simulator's "reset"
+        self._unfollowed: set[str] = set()
         self.done = False
         full_poses = _resolve(I.POSES, self.namespace)[0]
         self._poses_topic = next((t for t, (f, _) in self._resolved.items() if f == full_poses),
                                  None)
         self._prov_topic = _resolve(I.PROVENANCE, self.namespace)[0]
         self._clock_topic = _resolve(I.CLOCK, self.namespace)[0]
+        self._status_topic = _resolve(I.STATUS, self.namespace)[0]
+        self._simulator_topics = {self._prov_topic, self._clock_topic,
+                                  _resolve(I.POSES, self.namespace)[0]}
         self.ack = FrameAck(self, self.ack_every) if self._poses_topic else None
         if not any(f == self._clock_topic for f, _ in self._resolved.values()):
             # the stamp of unstamped messages, not recorded
@@ -209,6 +227,8 @@ class RecorderNode(FlockNode):
 
     # ------------------------------------------------------------------ subscriptions
     def _subscribe(self, topic: str, msgtype: str, qos) -> None:
+        from rclpy.event_handler import SubscriptionEventCallbacks
+
         cls = I.message_class(msgtype)
         full, stored = self._resolved[topic]
         definition = msg_tools.get_definition(msgtype)
@@ -216,7 +236,11 @@ class RecorderNode(FlockNode):
         mode = "clock" if full == self._clock_topic else ("header" if stamped else "latest")
         self._types[stored] = msgtype
         self.counts[stored] = 0
-        self.create_subscription(cls, full, self._callback(stored, full, mode), qos, raw=True)
+        events = None
+        if full in self._simulator_topics:          # one writer: the simulator
+            events = SubscriptionEventCallbacks(matched=partial(self.binding.matched, full))
+        self.create_subscription(cls, full, self._callback(stored, full, mode), qos, raw=True,
+                                 event_callbacks=events)
         self._subscribed.add(topic)
 
     def _discover(self) -> None:
@@ -274,44 +298,46 @@ class RecorderNode(FlockNode):
             pass
 
     def _learn_runs(self, ev: dict) -> None:
-        """Run ids a simulator announces ("ready", "started", "finished": its run; "reset": the
-        next). ("finished" too: flock/status keeps the last 100 events of each node, so a
-        recorder whose subscription matched late in a long run may have missed the others; the
-        simulator's exit waits for its ack to name the run.)"""
-        ids = []
-        if ev["event"] in ("ready", "started", "finished"):
-            ids.append(ev.get("run_id"))
-        elif ev["event"] == "reset" and ev.get("run_id") in (self._bag_run, None):
-            # (only the simulator of the run being recorded can announce its successor)
-            ids.append(ev.get("next_run_id"))
-            if isinstance(ev.get("next_run_id"), str):
-                self._next_run = ev["next_run_id"]
-        for rid in ids:
-            if isinstance(rid, str) and rid and rid not in self._announced:
-                self._announced.add(rid)
-                data = self._pending_prov.pop(rid, None)
-                if data is not None and self._prov_cb is not None:
-                    self._prov_cb(data)      # now announced: recorded and used
+        """The runs simulators announce (:meth:`RunBinding.on_status`); a provenance that waited
+        for its announcement is recorded and used now."""
+        pending = self.binding.on_status(ev)
+        if pending is not None and self._prov_cb is not None:
+            self._prov_cb(pending)
 
     def _provenance(self, data: bytes) -> bool:
-        """Accept a provenance of an announced run (roll the bag over for a new run)."""
+        """Whether to record a provenance: that of the bound run (or, following runs, of its
+        successor: the bag rolls over). Any other is a conflict or ignored."""
         try:
-            obj = load_json(data, I.PROVENANCE)
-            rid = obj.get("run_id", "") if isinstance(obj, dict) else ""
-            if not isinstance(rid, str):
-                raise ProtocolError("flock/provenance: 'run_id' must be a string")
+            prov = parse_provenance(data)
+            rid = prov.get("run_id", "")
+            decision = self.binding.provenance(rid, data)
         except ProtocolError as exc:
             self.status.event("ignored", topic=I.PROVENANCE, reason=str(exc))
             return False
-        if rid not in self._announced:
-            if len(self._pending_prov) < 16:
-                self._pending_prov[rid] = data
+        except Foreign as exc:
+            self.binding.conflict("provenance", str(exc), run_id_seen=str(rid)[:40])
+            return False
+        if decision == "pending":
             self.status.event("ignored", topic=I.PROVENANCE, run_id_seen=rid,
                               reason="no simulator announced this run id on flock/status")
             return False
-        if self._bag_run is not None and rid != self._bag_run:
+        if decision == "unfollowed":
+            if rid not in self._unfollowed:
+                self._unfollowed.add(rid)
+                self.status.event("run_not_followed", run_id_seen=rid,
+                                  reason="the simulator's next run; follow_runs is false")
+            return False
+        if decision == "next":
             self._roll_over(f"new run {rid}")
-        self._bag_run = rid
+        elif decision == "same":
+            return False            # (the run's own provenance again: in the bag already)
+        p = prov["params"]
+        try:
+            self.binding.expect(p["n_particles"], p.get("frame_id", ""), prov["time_step_ns"],
+                                p["record_every"], p.get("steps", 2**62))
+        except msg_tools.MsgError as exc:
+            self.status.event("ignored", topic=I.PROVENANCE, reason=str(exc))
+            return False
         self.status.run_id = rid
         if self.ack is not None:
             self.ack.run_id = rid
@@ -329,47 +355,57 @@ class RecorderNode(FlockNode):
         self._added = set()
         self.counts = {t: 0 for t in self.counts}
         self._last_log = 0
-        self._last_pose = None
-        self._bag_run = None
         self.clock_ns = 0          # the new run's clock starts at step 0
         self.status.event("bag_rolled", closed=old, output=self.output, reason=reason)
 
     def _callback(self, stored: str, full: str, mode: str):
         poses = full == _resolve(I.POSES, self.namespace)[0]
         provenance = full == self._prov_topic
-        status = full == _resolve(I.STATUS, self.namespace)[0]
+        status = full == self._status_topic
+        clock = full == self._clock_topic
+        binding = self.binding
 
         def cb(data: bytes) -> None:
             if self._closed:
                 return
             try:
-                if mode == "header":
+                if poses:
+                    try:
+                        stamp = binding.frame(data)
+                    except Foreign as exc:
+                        binding.conflict("frame", str(exc))
+                        return      # not the run's: not recorded, not acknowledged
+                    if binding.new_run:      # the successor run of the bound simulator
+                        self._roll_over(f"frame stamp {stamp} ns of the next run "
+                                        f"{binding.run_id}")
+                elif mode == "header":
                     if len(data) >= 12 and data[1] == 1:
                         sec, nsec = _TIME.unpack_from(data, 4)
                         stamp = sec * 1_000_000_000 + nsec
                     else:   # malformed: recorded as received, at the latest clock
                         stamp = self.clock_ns
-                elif mode == "clock":
-                    stamp = self.clock_ns = msg_tools.decode_clock(data)
+                elif clock:
+                    stamp = msg_tools.decode_clock(data)
+                    if not binding.clock_ok(stamp):
+                        binding.conflict("clock", f"clock {stamp} ns is not on the run's "
+                                                  "frame grid")
+                        return
+                    self.clock_ns = stamp
                 else:
                     stamp = self.clock_ns
-                if poses:
-                    # frames going back after a simulator announced a reset: the new run
-                    if (self._last_pose is not None and stamp <= self._last_pose
-                            and self._next_run not in (None, self._bag_run)):
-                        self._roll_over(f"frame stamp {stamp} ns after the reset to run "
-                                        f"{self._next_run}")
-                        self._bag_run = self._next_run
-                    self._last_pose = stamp
-                elif provenance:
+                if provenance:
                     if not self._provenance(data):
                         return
                     stamp = self.clock_ns     # (a roll-over to a new run restarts the clock)
                 elif status:
                     try:
-                        self._learn_runs(parse_status(data))
+                        ev = parse_status(data)
                     except ProtocolError:
-                        pass
+                        ev = None
+                    if ev is not None:
+                        if ev["event"] == "bag_closed" and ev["node"] == self.get_name():
+                            return      # (written into the bag it closed)
+                        self._learn_runs(ev)
                 if stored not in self._added:
                     self._add_topic(stored, full)
                 stamp = max(stamp, self._last_log) if stamp >= 0 else stamp
@@ -436,7 +472,19 @@ class RecorderNode(FlockNode):
         self.close()
 
     def _close_writer(self) -> None:
+        counts = {t: n for t, n in self.counts.items() if n}
+        body = self.status.event("bag_closed", output=self.output, messages=counts,
+                                 dropped=self.dropped, warnings=self.status.warnings(),
+                                 conflicts=dict(sorted(self.binding.conflicts.items())))
+        stored = _resolve(I.STATUS, self.namespace)[1]
         try:
+            if stored in self._types and not self.writer.failed:
+                # (written here: the bag is closed before the event could come back)
+                if stored not in self._added:
+                    self._add_topic(stored, self._status_topic)
+                self.writer.write(stored, self._last_log, msg_tools.encode_string(
+                    json.dumps(body, sort_keys=True)))
+                self.counts[stored] += 1
             self.writer.close()
         except msg_tools.BagError as exc:
             self._failed(exc)
@@ -450,6 +498,11 @@ class RecorderNode(FlockNode):
             return
         self._close_writer()
         self._closed = True
+        line = self.binding.summary()
+        if line is not None:
+            if self.exit_status == 0:
+                self.exit_status = CONFLICT_STATUS
+            print(line, file=sys.stderr, flush=True)
 
     def destroy_node(self):
         self.close()

@@ -12,7 +12,14 @@ namespace, or fully qualified) no frame is published before those nodes are subs
 said hello on flock/ack, and never more than ``max_in_flight`` frames beyond what each of them
 has acknowledged, so a reliable subscriber with a queue of ``queue_depth`` >= ``max_in_flight``
 frames cannot lose a frame however fast the engine runs. Acks of another run (another
-simulator, an earlier process) are ignored.
+simulator, an earlier process) are ignored; an ack of more frames than this node has published
+is refused ("ack_rejected": it would open the flow control).
+
+Commands: every message on flock/commands and flock/script goes through
+``protocol.simulator_accepts`` (the function the leader_controller checks its messages with
+before it sends them). A sender that numbers its messages (``seq``, as the leader_controller
+does) has the gaps in its sequence counted as dropped ("commands_dropped"); ``finished``
+reports the messages received, rejected and dropped.
 
 Pacing (``rate_hz``), timeouts and housekeeping run on the steady clock: with ``use_sim_time``
 true the node's ROS time follows the clock it publishes itself, and nothing waits on it.
@@ -40,7 +47,7 @@ from . import interface as I
 from . import parameters as PR
 from .base import FlockNode
 from .events import Status
-from .protocol import command_dict, parse_ack, parse_commands, split_names
+from .protocol import command_dict, parse_ack, simulator_accepts, split_names
 from .runtime import request_exit, run_node
 
 
@@ -134,6 +141,8 @@ class SimulatorNode(FlockNode):
         # fq node -> (frames acked, wall time, the run its ack names)
         self._acks: dict[str, tuple[int, float, str]] = {}
         self._lost: set[str] = set()
+        self._seq: dict[str, int] = {}    # sender -> the last seq of its command messages
+        self.command_messages = {"received": 0, "rejected": 0, "dropped": 0}
         self._published = 0            # frames published since the node started
         self._run_frames = 0           # frames of the current run
         self._frames = None            # the engine's iterate() generator of the current run
@@ -170,19 +179,37 @@ class SimulatorNode(FlockNode):
 
     # ------------------------------------------------------------------ commands
     def _on_commands(self, data: bytes) -> None:
+        self.command_messages["received"] += 1
         try:
-            source, cmds = parse_commands(data)
-            for cmd in cmds:
-                cmd.validate(self.params.n_particles)
+            msg = simulator_accepts(data, self.params.n_particles)
         except CommandError as exc:
+            self.command_messages["rejected"] += 1
             self.status.event("command_rejected", reason=str(exc), step=self.sim.step_index)
             return
+        if msg.seq is not None and msg.node is not None:
+            self._count_gap(msg.node, msg.seq)
+        source, cmds = msg.source, msg.commands
         if source == "script":
             self._script_seen = True
         for cmd in cmds:
             if source == "script":
                 self._script.append(cmd)
             self._schedule(cmd, source)
+
+    def _count_gap(self, sender: str, seq: int) -> None:
+        """Messages of ``sender`` numbered between its last ``seq`` and this one never arrived
+        (a keep-last queue overflowed under a flood): counted and reported."""
+        last = self._seq.get(sender)
+        if last is not None and seq > last + 1:
+            lost = seq - last - 1
+            self.command_messages["dropped"] += lost
+            self.status.throttled("commands_dropped", lost, key=sender, sender=sender,
+                                  reason=f"messages {last + 1}..{seq - 1} of {sender} never "
+                                         f"arrived (a flood overflowed the {I.COMMANDS} "
+                                         "queue)")
+        if last is None or seq > last or seq == 1:
+            if sender in self._seq or len(self._seq) < 1000:
+                self._seq[sender] = seq
 
     def _schedule(self, cmd: LeaderCommand, source: str) -> None:
         """Schedule ``cmd``; one for a step whose frame is already out takes effect at the next
@@ -206,6 +233,13 @@ class SimulatorNode(FlockNode):
         name, frames = ack.node, ack.frames
         if name not in self.consumers or (ack.run_id and ack.run_id not in self._run_ids):
             return      # not a consumer of ours, or one of another simulator's runs
+        if frames > self._published:
+            # a consumer acks the frames it took of this node's runs: never more than were sent
+            self.status.throttled("ack_rejected", key=name, consumer=name,
+                                  reason=f"an ack of {frames} frames from {name}, but "
+                                         f"{self._published} were published; not a "
+                                         "consumer's (ignored)")
+            return
         self._acks[name] = (frames, time.monotonic(), ack.run_id)
         if name in self._lost:
             self._lost.discard(name)
@@ -389,7 +423,8 @@ class SimulatorNode(FlockNode):
         self._t_finished = time.monotonic()
         self.status.event("finished", step=self._published_through, frames=self._run_frames,
                           wall_s=round(wall, 4), fps=round(self._fps(), 2),
-                          warnings=self.status.warnings())
+                          warnings=self.status.warnings(),
+                          command_messages=dict(self.command_messages))
 
     # ------------------------------------------------------------------ services
     def _srv_start(self, request, response):
