@@ -182,18 +182,21 @@ SCRIPT = textwrap.dedent(r'''
     out["late_accepted_early"] = rec._provenance(S(json.dumps(dict(prov, run_id=LATE))))
     rec._learn_runs({"node": "simulator", "event": "finished", "run_id": LATE})
     out["late_accepted"] = rec._provenance(S(json.dumps(dict(prov, run_id=LATE))))
-    # the bound simulator's own next run: not followed (follow_runs false), no second bag
-    rec._learn_runs({"node": "simulator", "event": "reset", "run_id": REAL,
-                     "next_run_id": "ffff00000006"})
-    out["next_accepted"] = rec._provenance(S(json.dumps(dict(prov, run_id="ffff00000006"))))
-    out["late_custom_run"] = custom()
     cb = rec._callback("/flock/poses", "/flock/poses", "header")
     for step in range(2):
         cb(msg_tools.encode_pose_array(pos, head, step * 10**9, "world"))
     cb(msg_tools.encode_pose_array(pos[:5], head[:5], 2 * 10**9, "world"))   # foreign
     cb(msg_tools.encode_pose_array(pos, head, 0, "world"))                   # going back
+    # the bound simulator's own next run: not followed (follow_runs false), no second bag;
+    # its frames are not recorded but acknowledged (the simulator is not held up), no conflict
+    rec._learn_runs({"node": "simulator", "event": "reset", "run_id": REAL,
+                     "next_run_id": "ffff00000006"})
+    out["next_accepted"] = rec._provenance(S(json.dumps(dict(prov, run_id="ffff00000006"))))
+    out["late_custom_run"] = custom()
+    cb(msg_tools.encode_pose_array(pos, head, 0, "world"))
     out["rec_frames"] = rec.counts["/flock/poses"]
     out["rec_acked"] = rec.ack.frames
+    out["rec_not_followed"] = rec.not_followed
     out["rec_outputs"] = len(rec.outputs)
     out["rec_conflicts"] = dict(rec.binding.conflicts)
     out["rec_events"] = sorted({e["event"] for e in events})
@@ -272,7 +275,7 @@ def test_recorder_keeps_its_run_and_records_foreign_messages_as_conflicts(result
     assert r["late_accepted_early"] is False and r["late_accepted"] is False
     assert r["next_accepted"] is False and "run_not_followed" in r["rec_events"]
     assert r["late_custom_run"] == "cccc00000003" and r["rec_outputs"] == 1   # never rolled
-    assert r["rec_frames"] == 2 and r["rec_acked"] == 2
+    assert r["rec_frames"] == 2 and r["rec_acked"] == 3 and r["rec_not_followed"] == 1
     assert r["rec_conflicts"] == {"provenance": 2, "simulator": 1, "frame": 2}
     assert r["rec_exit"] == 3
     # the offline analysis names them (from the bag's closing event)

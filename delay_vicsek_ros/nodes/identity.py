@@ -34,7 +34,7 @@ from typing import Any
 
 import msg_tools
 
-__all__ = ["CONFLICT_STATUS", "Foreign", "RunBinding", "RUN_ID"]
+__all__ = ["CONFLICT_STATUS", "Foreign", "NotFollowed", "RunBinding", "RUN_ID"]
 
 #: exit status of a consumer that saw conflicting publishers on its topics
 CONFLICT_STATUS = 3
@@ -49,6 +49,10 @@ _ANNOUNCING = ("ready", "started", "finished")
 
 class Foreign(Exception):
     """A message that is not part of the bound run (the message says why)."""
+
+
+class NotFollowed(Foreign):
+    """A frame of the bound simulator's next run, which this node does not follow."""
 
 
 class RunBinding:
@@ -157,12 +161,13 @@ class RunBinding:
         return decision
 
     def _take(self, rid: str) -> None:
+        if self.run_id is not None:
+            self.last_ns = None          # the successor's frames start again from step 0
         self.run_id = rid
         self.runs.append(rid)
         self.successor = None
         self._pending.clear()
         self._payload = None
-        self.last_ns = None
 
     # ------------------------------------------------------------------ frames
     def expect(self, n_particles: int, frame_id: str, time_step_ns: int, record_every: int,
@@ -176,9 +181,10 @@ class RunBinding:
         self._shape = (int(n_particles), frame_id)
 
     def frame(self, data) -> int:
-        """The stamp of a frame of the run; :class:`Foreign` for anything else. A frame at or
-        before the last one after the bound run's simulator announced a successor (that this
-        node follows) begins that run: :attr:`new_run` is then true."""
+        """The stamp of a frame of the run; :class:`Foreign` for anything else. Once the bound
+        run's simulator announced a successor, a frame at or before the last one begins that
+        run if this node follows runs (:attr:`new_run` is then true); a node that does not gets
+        :class:`NotFollowed` for every frame from then on."""
         self.new_run = False
         if len(data) < 12:
             raise Foreign(f"{len(data)} bytes are not a PoseArray")
@@ -194,24 +200,33 @@ class RunBinding:
         if stamp % self._grid or not 0 <= stamp <= self._end:
             raise Foreign(f"stamp {stamp} ns is not on the run's frame grid (multiples of "
                           f"{self._grid} ns up to {self._end} ns)")
+        if self.successor is not None and not self.follow:
+            # (the bound run ended with its simulator's reset: what follows is the next run)
+            raise NotFollowed(f"a frame of run {self.successor}, which this node does not "
+                              "follow")
         last = self.last_ns
         if last is not None and stamp <= last:
-            if not (self.follow and self.successor is not None):
+            if self.successor is None:
                 raise Foreign(f"stamp {stamp} ns is not after the run's last frame ({last} ns)")
             self._take(self.successor)
             self.new_run = True
         self.last_ns = stamp
         return stamp
 
-    def clock_ok(self, stamp: int) -> bool:
-        """Whether a clock value can be the sim time of a frame of the run: on its frame grid,
-        not before its last frame (unless its simulator announced the next run)."""
+    def clock(self, stamp: int) -> None:
+        """Check a clock value: the sim time of a frame of the run, on its frame grid and not
+        before its last frame (:class:`Foreign` otherwise; :class:`NotFollowed` once the next
+        run, not followed, began)."""
         if self._layout is None:
-            return True
+            return
+        if self.successor is not None and not self.follow:
+            raise NotFollowed(f"the clock of run {self.successor}, not followed")
         if stamp % self._grid or not 0 <= stamp <= self._end:
-            return False
+            raise Foreign(f"clock {stamp} ns is not on the run's frame grid (multiples of "
+                          f"{self._grid} ns up to {self._end} ns)")
         last = self.last_ns
-        return last is None or stamp >= last or (self.follow and self.successor is not None)
+        if last is not None and stamp < last and self.successor is None:
+            raise Foreign(f"clock {stamp} ns is before the run's last frame ({last} ns)")
 
     # ------------------------------------------------------------------ writers
     def matched(self, topic: str, info) -> None:

@@ -50,11 +50,13 @@ _FIXED: tuple[Topic, ...] = (
     Topic("clock", "rosgraph_msgs/msg/Clock", "frames", (SIM,), (LC, REC), True,
           "sim time of the latest frame (the source of ROS time for nodes on use_sim_time)"),
     Topic("flock/provenance", "std_msgs/msg/String", "latched", (SIM,), (AN, REC), True,
-          "JSON of batch.provenance(..., 'live') plus run_id, at the start of each run"),
+          "JSON of batch.provenance(..., 'live') plus run_id, at the start of each run (one "
+          "publisher: the simulator; see nodes.identity)"),
     Topic("flock/status", "std_msgs/msg/String", "events", (SIM, LC, AN, REC), (AN, REC), True,
           "JSON events {node, event, run_id, ...} of every node"),
     Topic("flock/commands", "std_msgs/msg/String", "commands", (LC, USER), (SIM,), True,
-          "live leader commands (JSON); the default QoS of `ros2 topic pub` matches"),
+          "live leader commands (JSON, optionally numbered: seq); the default QoS of "
+          "`ros2 topic pub` matches"),
     Topic("flock/script", "std_msgs/msg/String", "latched", (LC,), (SIM,), True,
           "the scenario's scripted commands (JSON), latched for a simulator that starts later"),
     Topic("flock/ack", "std_msgs/msg/String", "ack", (AN, REC), (SIM,), False,

@@ -30,7 +30,7 @@
   it also follows that simulator's next runs (after ``~/reset``: the successor the bound run's
   ``reset`` event announced): the bag is closed and the next one opened at ``<output>_run2``,
   ``_run3``, ... (status "bag_rolled"); without it, the next run is not recorded (status
-  "run_not_followed").
+  "run_not_followed"; its frames are acknowledged, so the simulator is not held up).
 * Each bag ends with the recorder's ``bag_closed`` event on flock/status (written into the bag
   itself): its message counts, drops, warnings and conflicts.
 * Write errors (full disk, file size limit): status "recording_failed", the bag is closed as
@@ -60,7 +60,7 @@ from ..batch import PROVENANCE_KEY
 from . import interface as I
 from .base import FlockNode
 from .events import FrameAck, Status
-from .identity import CONFLICT_STATUS, Foreign, RunBinding
+from .identity import CONFLICT_STATUS, Foreign, NotFollowed, RunBinding
 from .parameters import declare_node_param
 from .protocol import ProtocolError, parse_provenance, parse_status, split_names
 from .runtime import request_exit, run_node
@@ -190,6 +190,7 @@ class RecorderNode(FlockNode):
         self.binding = RunBinding(self, self.status, follow=self.follow_runs)
         self._prov_cb = None
         self._unfollowed: set[str] = set()
+        self.not_followed = 0           # frames of the simulator's next runs, not recorded
         self.done = False
         full_poses = _resolve(I.POSES, self.namespace)[0]
         self._poses_topic = next((t for t, (f, _) in self._resolved.items() if f == full_poses),
@@ -372,6 +373,11 @@ class RecorderNode(FlockNode):
                 if poses:
                     try:
                         stamp = binding.frame(data)
+                    except NotFollowed:
+                        self.not_followed += 1      # the simulator's next run: not recorded,
+                        if self.ack is not None:     # but handled (flow control goes on)
+                            self.ack.frame(self.clock_ns)
+                        return
                     except Foreign as exc:
                         binding.conflict("frame", str(exc))
                         return      # not the run's: not recorded, not acknowledged
@@ -386,9 +392,12 @@ class RecorderNode(FlockNode):
                         stamp = self.clock_ns
                 elif clock:
                     stamp = msg_tools.decode_clock(data)
-                    if not binding.clock_ok(stamp):
-                        binding.conflict("clock", f"clock {stamp} ns is not on the run's "
-                                                  "frame grid")
+                    try:
+                        binding.clock(stamp)
+                    except NotFollowed:
+                        return
+                    except Foreign as exc:
+                        binding.conflict("clock", str(exc))
                         return
                     self.clock_ns = stamp
                 else:
@@ -474,7 +483,8 @@ class RecorderNode(FlockNode):
     def _close_writer(self) -> None:
         counts = {t: n for t, n in self.counts.items() if n}
         body = self.status.event("bag_closed", output=self.output, messages=counts,
-                                 dropped=self.dropped, warnings=self.status.warnings(),
+                                 dropped=self.dropped, not_followed=self.not_followed,
+                                 warnings=self.status.warnings(),
                                  conflicts=dict(sorted(self.binding.conflicts.items())))
         stored = _resolve(I.STATUS, self.namespace)[1]
         try:
