@@ -1,7 +1,7 @@
 """The nodes' callbacks fed hostile, stray and foreign messages directly, in one child process
-(the pytest process never initialises rclpy): each case below killed a node or fooled it (a
-forged ack, a second simulator's run, a foreign frame, a provenance whose frame_id no header can
-carry, a command with a key given twice); now each ends in a status event and changes nothing it
+(the pytest process never initialises rclpy): each case (a forged ack, a second simulator's run,
+a foreign frame, a provenance whose frame_id no header can carry, a command with a key given
+twice, ...) ends in a status event and changes nothing it
 should not."""
 from __future__ import annotations
 
