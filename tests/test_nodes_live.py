@@ -323,7 +323,7 @@ def test_user_commands_always_arrive_and_a_reset_leaves_bags_analyze_reads(tmp_p
 
 # ===================================================================== one run, one simulator
 HOSTILE = textwrap.dedent(r'''
-    # Everything the issue found that made a bag or an analysis lie, against a running demo:
+    # What makes a bag or an analysis lie if a node mixes it into the run, against a demo:
     # forged acks of 2**62 frames, a forged "ready" + provenance of a new run, a provenance of
     # the real run whose frame_id no header can carry, foreign 5-pose frames, and then a second
     # real simulator (another N) in the same namespace.

@@ -106,8 +106,9 @@ class AnalyzerNode(FlockNode):
         self.create_subscription(PoseArray, I.POSES, self._on_frame,
                                  self._qos("frames", self.queue_depth), raw=True,
                                  event_callbacks=writers(I.POSES))
-        self._configure(self.params.time_step_ns, self.params.record_every, self.params.delay,
-                        self.params.leader_start)
+        self.time_step_ns = self.params.time_step_ns
+        self.stream = self._stream(self.params.record_every, self.params.delay,
+                                   self.params.leader_start)
         self.frames = 0
         self.ack = FrameAck(self, self.ack_every, hello=self.wait_for_subscribers == 0)
         self.steady_timer(0.05, self._housekeeping)
@@ -121,14 +122,14 @@ class AnalyzerNode(FlockNode):
         self._live_on = {t for t, p in self._live.items() if p.get_subscription_count()}
 
     # ------------------------------------------------------------------ configuration
-    def _configure(self, time_step_ns: int, every: int, delay: int, leader_start: int) -> None:
-        self.time_step_ns = int(time_step_ns)
+    def _stream(self, every: int, delay: int, leader_start: int) -> StreamAnalysis:
+        """The streaming analysis of a run (StreamError for settings it refuses)."""
         transient = leader_start if self.transient_param < 0 else self.transient_param
-        self.stream = StreamAnalysis(delay=int(delay), record_every=int(every),
-                                     transient=int(transient),
-                                     relaxation_window=self.relaxation_window,
-                                     relaxation_fraction=self.relaxation_fraction,
-                                     relaxation_measure=self.relaxation_measure)
+        return StreamAnalysis(delay=int(delay), record_every=int(every),
+                              transient=int(transient),
+                              relaxation_window=self.relaxation_window,
+                              relaxation_fraction=self.relaxation_fraction,
+                              relaxation_measure=self.relaxation_measure)
 
     def _reject(self, topic: str, exc: Exception) -> None:
         self.status.event("message_rejected", topic=topic, reason=str(exc))
@@ -140,8 +141,9 @@ class AnalyzerNode(FlockNode):
             prov = parse_provenance(data)
             p = prov["params"]
             rid = prov.get("run_id", "")
+            stream = self._stream(p["record_every"], p["delay"], p["leader_start"])
             decision = self.binding.provenance(rid, data)
-        except ProtocolError as exc:
+        except (ProtocolError, StreamError) as exc:
             self._reject(I.PROVENANCE, exc)
             return
         except Foreign as exc:
@@ -153,16 +155,12 @@ class AnalyzerNode(FlockNode):
             return
         if decision == "same":
             return
-        old = self.stream
-        try:
-            self._configure(prov["time_step_ns"], p["record_every"], p["delay"],
-                            p["leader_start"])
-            self.binding.expect(p["n_particles"], p.get("frame_id", self.frame_id),
-                                prov["time_step_ns"], p["record_every"],
-                                p.get("steps", self.params.steps))
-        except (StreamError, msg_tools.MsgError) as exc:
-            self._reject(I.PROVENANCE, exc)
-            return
+        old, self.stream = self.stream, stream
+        self.time_step_ns = prov["time_step_ns"]
+        # (frame_id and n_particles were checked by parse_provenance: a PoseArray carries them)
+        self.binding.expect(p["n_particles"], p.get("frame_id", self.frame_id),
+                            prov["time_step_ns"], p["record_every"],
+                            p.get("steps", self.params.steps))
         if old.last_step is None:
             # command_applied events of this run that came in before its provenance
             for cmd in old.pending:
