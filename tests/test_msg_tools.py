@@ -446,3 +446,20 @@ def test_decoded_non_finite_or_zero_quaternion_raises():
         mt.decode_pose_array(nan)
     with pytest.raises(MsgError, match=r"pose 0 has orientation \(z, w\) = \(0.0, 0.0\)"):
         mt.decode_pose_array(zero)
+
+
+@pytest.mark.parametrize("n", [0, 1, 5, 1000])
+@pytest.mark.parametrize("frame_id", ["", "w", "world", "abcdefgh", "\U0010ffff"])
+def test_pose_array_layout_is_what_the_encoder_writes(n, frame_id):
+    rng = np.random.default_rng(n)
+    a = rng.random(n) * 6
+    data = mt.encode_pose_array(rng.random((n, 2)), np.stack([np.cos(a), np.sin(a)], 1),
+                                       -3 * 10**9 + 7, frame_id)
+    layout = mt.pose_array_layout(n, frame_id)
+    assert layout.matches(data) and layout.size == len(data)
+    assert not mt.pose_array_layout(n + 1, frame_id).matches(data)
+    assert not mt.pose_array_layout(n, frame_id + "x").matches(data)
+    assert not layout.matches(data + b"\x00")
+    with pytest.raises(MsgError, match="not encodable as UTF-8"):
+        mt.pose_array_layout(n, "\ud800")
+    assert mt.pose_array_layout(2**32 - 1, frame_id).size > 2**35   # nothing allocated

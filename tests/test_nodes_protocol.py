@@ -198,3 +198,32 @@ def test_package_xml_declares_what_the_nodes_and_the_launch_file_import():
     names = {d.removeprefix("python3-").removesuffix("-pip") for d in deps}
     for req in reqs:
         assert req.removeprefix("py") in names or req in names, req
+
+
+def test_a_key_given_twice_is_refused_and_the_simulator_check_is_the_senders():
+    with pytest.raises(P.ProtocolError, match="key 'angle' appears twice; give each key once"):
+        P.load_json('{"rule": "kick", "angle": 0.1, "angle": 3.0, "step": 1}', "command")
+    with pytest.raises(P.ProtocolError, match="key 'x' appears twice"):
+        P.load_json('[{"a": {"x": 1, "x": 1}}]', "command")          # nested too
+    text = P.encode_commands([LeaderCommand("kick", 0.5, 7, (0,))], "live", "lc", seq=3)
+    msg = P.simulator_accepts(msg_tools.encode_string(text), 10)
+    assert (msg.source, msg.node, msg.seq, msg.commands) == \
+        ("live", "lc", 3, [LeaderCommand("kick", 0.5, 7, (0,))])
+    with pytest.raises(CommandError, match=r"\[12\] out of range \[0, 9\]"):
+        P.simulator_accepts(P.encode_commands([LeaderCommand("kick", 0.5, 7, (12,))], "live",
+                                              "lc"), 10)
+    # a step the controller could compute from "in" but the simulator cannot read
+    with pytest.raises(P.ProtocolError, match="out of range"):
+        P.simulator_accepts(P.encode_commands([LeaderCommand("kick", 0.5, 2**63 + 4, (0,))],
+                                              "live", "lc"), 10)
+    with pytest.raises(CommandError, match="unknown command message keys"):
+        P.simulator_accepts('{"commands": [], "sauce": 1}', 10)
+
+
+def test_a_provenance_frame_id_no_header_can_carry_is_refused():
+    prov = {"run_id": "abc", "time_step_ns": 1, "params": {
+        "record_every": 1, "delay": 0, "leader_start": 0, "n_particles": 3}}
+    for fid in ("\ud800", "a\x00b"):
+        text = json.dumps(dict(prov, params=dict(prov["params"], frame_id=fid)))
+        with pytest.raises(P.ProtocolError, match="frame_id"):
+            P.parse_provenance(text)

@@ -52,6 +52,7 @@ import os
 import struct
 import sys
 import time
+from collections import Counter
 from functools import partial
 
 import msg_tools
@@ -191,6 +192,7 @@ class RecorderNode(FlockNode):
         self._prov_cb = None
         self._unfollowed: set[str] = set()
         self.not_followed = 0           # frames of the simulator's next runs, not recorded
+        self._conflicts_before: Counter[str] = Counter()   # conflicts before this bag
         self.done = False
         full_poses = _resolve(I.POSES, self.namespace)[0]
         self._poses_topic = next((t for t, (f, _) in self._resolved.items() if f == full_poses),
@@ -485,7 +487,9 @@ class RecorderNode(FlockNode):
         body = self.status.event("bag_closed", output=self.output, messages=counts,
                                  dropped=self.dropped, not_followed=self.not_followed,
                                  warnings=self.status.warnings(),
-                                 conflicts=dict(sorted(self.binding.conflicts.items())))
+                                 conflicts=dict(sorted((self.binding.conflicts
+                                                        - self._conflicts_before).items())))
+        self._conflicts_before = Counter(self.binding.conflicts)    # (the next bag's start)
         stored = _resolve(I.STATUS, self.namespace)[1]
         try:
             if stored in self._types and not self.writer.failed:
