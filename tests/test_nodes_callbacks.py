@@ -133,6 +133,15 @@ SCRIPT = textwrap.dedent(r'''
     an._on_frame(msg_tools.encode_pose_array(pos, head, 3 * 10**9, "map"))
     an._on_frame(msg_tools.encode_pose_array(pos, head, 1 * 10**9, "world"))
     an._on_frame(msg_tools.encode_pose_array(pos, head, 3 * 10**9 + 1, "world"))
+    # a second writer on flock/poses (a second simulator of the same N): while it is there,
+    # a gap is not taken for a loss
+    from types import SimpleNamespace as NS
+    an.binding.matched("/flock/poses", NS(total_count=2, current_count=2), frames=True)
+    an._on_frame(msg_tools.encode_pose_array(pos, head, 5 * 10**9, "world"))   # refused
+    an._on_frame(msg_tools.encode_pose_array(pos, head, 3 * 10**9, "world"))   # the next
+    an.binding.matched("/flock/poses", NS(total_count=2, current_count=1), frames=True)
+    an._on_frame(msg_tools.encode_pose_array(pos, head, 6 * 10**9, "world"))   # a loss
+    out["analyzer_missed"] = an.stream.missed_total
     out["analyzer_sigma"] = an.stream.sigma
     out["analyzer_frames"] = an.frames
     out["analyzer_last_step"] = an.stream.last_step
@@ -247,8 +256,8 @@ def test_analyzer_validates_commands_as_the_simulator_and_survives_garbage(resul
     assert r["analyzer_time_step"] == 10**9          # a provenance with 0 was refused
     # only the valid bias of its own run counts: σ = 0.1 · 2 / 20
     assert r["analyzer_sigma"] == pytest.approx(0.01, rel=1e-15)
-    assert r["analyzer_frames"] == 3                  # the NaN frame and the garbage rejected
-    assert r["analyzer_acked"] == 3                   # ... and not acknowledged
+    assert r["analyzer_frames"] == 5                  # the NaN frame and the garbage rejected
+    assert r["analyzer_acked"] == 5                   # ... and not acknowledged
     assert "message_rejected" in r["analyzer_events"] and "frame_rejected" in r["analyzer_events"]
     assert r["analyzer_rejected"] >= 20
 
@@ -256,10 +265,13 @@ def test_analyzer_validates_commands_as_the_simulator_and_survives_garbage(resul
 def test_analyzer_stays_bound_to_its_run_and_names_the_conflicts(results):
     r = results
     assert r["analyzer_run"] == "aaaa00000001"       # the second simulator's run never taken
-    assert r["analyzer_last_step"] == 2               # no foreign frame analysed, no restart
-    # the garbage and the 5-pose, 'map', going-back and off-grid frames; the other run
-    assert r["analyzer_conflicts"] == {"frame": 5, "simulator": 1, "provenance": 1}
-    assert r["analyzer_line"].startswith("conflict: ") and "frame 5" in r["analyzer_line"]
+    assert r["analyzer_last_step"] == 6               # no foreign frame analysed, no restart
+    assert r["analyzer_missed"] == 2                  # 4, 5: lost while it was alone
+    # the garbage, the 5-pose, 'map', going-back and off-grid frames, the gap while another
+    # writer was there; the other run; that writer
+    assert r["analyzer_conflicts"] == {"frame": 6, "simulator": 1, "provenance": 1,
+                                       "publisher": 1}
+    assert r["analyzer_line"].startswith("conflict: ") and "frame 6" in r["analyzer_line"]
 
 
 def test_leader_controller_rejects_what_the_simulator_would(results):

@@ -95,8 +95,8 @@ class AnalyzerNode(FlockNode):
         self._live = {t: self.create_publisher(Float64, t, mq) for t in I.LIVE_ANALYSIS}
         self._live_on: set[str] = set()
         def writers(topic):
-            return SubscriptionEventCallbacks(matched=partial(self.binding.matched,
-                                                              self.resolve_topic_name(topic)))
+            return SubscriptionEventCallbacks(matched=partial(
+                self.binding.matched, self.resolve_topic_name(topic), frames=topic == I.POSES))
         self.create_subscription(String, I.PROVENANCE, self._on_provenance, self._qos("latched"),
                                  raw=True, event_callbacks=writers(I.PROVENANCE))
         # (deeper than the default: σ and the kicks arrive among every node's events, and a
@@ -218,6 +218,7 @@ class AnalyzerNode(FlockNode):
             out = self.stream.push(step, frame.headings)
         except (msg_tools.MsgError, StreamError) as exc:
             # (laid out as the run's frame, but not one a simulator sends: not acknowledged)
+            self.binding.undo_frame()
             self.status.event("frame_rejected", reason=str(exc))
             return
         try:

@@ -13,7 +13,8 @@ what it can check, once, for its whole life:
 * **every frame.** A frame of the run is laid out as a PoseArray of the run's N poses in its
   frame_id (``msg_tools.pose_array_layout``: a length and a 20-byte comparison), is stamped on
   the run's frame grid (a multiple of record_every x time_step, at most steps x time_step) and
-  later than the run's last frame. Anything else on flock/poses is foreign.
+  later than the run's last frame — while another writer is matched on flock/poses, exactly
+  the next frame. Anything else on flock/poses is foreign.
 * **the writers.** flock/poses and flock/provenance have one publisher, the simulator: a second
   writer matched to the node's subscription (another simulator, ``ros2 topic pub``, a spoofer)
   is a conflict even if each of its messages is refused.
@@ -77,6 +78,8 @@ class RunBinding:
         self._end = None
         self.last_ns: int | None = None
         self.new_run = False                 # the last accepted frame began the successor run
+        self._shared = False                 # more than one writer on the frame topic now
+        self._before: int | None = None
 
     # ------------------------------------------------------------------ conflicts
     def conflict(self, kind: str, reason: str, **fields: Any) -> None:
@@ -210,8 +213,18 @@ class RunBinding:
                 raise Foreign(f"stamp {stamp} ns is not after the run's last frame ({last} ns)")
             self._take(self.successor)
             self.new_run = True
-        self.last_ns = stamp
+        elif last is not None and self._shared and stamp != last + self._grid:
+            # (frames may be lost, but while another writer is on the topic a gap is more
+            # likely its frame than a loss: only the run's next frame is taken)
+            raise Foreign(f"stamp {stamp} ns is not the run's next frame ({last + self._grid} "
+                          "ns) while another publisher is on the topic")
+        self._before, self.last_ns = self.last_ns, stamp
         return stamp
+
+    def undo_frame(self) -> None:
+        """The frame :meth:`frame` just took was not usable after all (it does not decode):
+        the run's last frame is the one before it again."""
+        self.last_ns = self._before
 
     def clock(self, stamp: int) -> None:
         """Check a clock value: the sim time of a frame of the run, on its frame grid and not
@@ -229,9 +242,12 @@ class RunBinding:
             raise Foreign(f"clock {stamp} ns is before the run's last frame ({last} ns)")
 
     # ------------------------------------------------------------------ writers
-    def matched(self, topic: str, info) -> None:
-        """A subscription's ``matched`` event on a simulator-only topic: a writer beyond the
-        first is a conflict."""
+    def matched(self, topic: str, info, *, frames: bool = False) -> None:
+        """A subscription's ``matched`` event on a simulator-only topic (``frames``: the frame
+        topic): a writer beyond the first is a conflict, and while there is more than one on
+        the frame topic only the run's next frame is taken (no gap)."""
+        if frames:
+            self._shared = int(info.current_count) > 1
         total = int(info.total_count)
         if total <= max(1, self.writers.get(topic, 1)):
             return

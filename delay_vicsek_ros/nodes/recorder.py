@@ -200,8 +200,9 @@ class RecorderNode(FlockNode):
         self._prov_topic = _resolve(I.PROVENANCE, self.namespace)[0]
         self._clock_topic = _resolve(I.CLOCK, self.namespace)[0]
         self._status_topic = _resolve(I.STATUS, self.namespace)[0]
+        self._poses_full = _resolve(I.POSES, self.namespace)[0]
         self._simulator_topics = {self._prov_topic, self._clock_topic,
-                                  _resolve(I.POSES, self.namespace)[0]}
+                                  self._poses_full}
         self.ack = FrameAck(self, self.ack_every) if self._poses_topic else None
         if not any(f == self._clock_topic for f, _ in self._resolved.values()):
             # the stamp of unstamped messages, not recorded
@@ -241,7 +242,8 @@ class RecorderNode(FlockNode):
         self.counts[stored] = 0
         events = None
         if full in self._simulator_topics:          # one writer: the simulator
-            events = SubscriptionEventCallbacks(matched=partial(self.binding.matched, full))
+            events = SubscriptionEventCallbacks(matched=partial(
+                self.binding.matched, full, frames=full == self._poses_full))
         self.create_subscription(cls, full, self._callback(stored, full, mode), qos, raw=True,
                                  event_callbacks=events)
         self._subscribed.add(topic)
