@@ -345,18 +345,24 @@ HOSTILE = textwrap.dedent(r'''
             run.update(obj)
     node.create_subscription(String, "/flock/provenance", on_prov, QoSProfile(
         depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    bound = {}
+    def on_ack(m):
+        a = json.loads(m.data)
+        bound[a["node"]] = a["run_id"]
+    node.create_subscription(String, "/flock/ack", on_ack, QoSProfile(
+        depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL))
     status = node.create_publisher(String, "/flock/status", tl)
-    prov = node.create_publisher(String, "/flock/provenance", QoSProfile(
-        depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    prov = node.create_publisher(String, "/flock/provenance", tl)
     acks = node.create_publisher(String, "/flock/ack", QoSProfile(
         depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
     poses = node.create_publisher(PoseArray, "/flock/poses", QoSProfile(depth=10))
+    # the run is on, the analyzer and the recorder have taken it (their acks name it), and
+    # every writer of ours is matched by both
     end = time.monotonic() + 60
-    while not run and time.monotonic() < end:
+    while time.monotonic() < end and not (
+            run and all(bound.get(n) == run["run_id"] for n in ("/analyzer", "/recorder"))
+            and min(p.get_subscription_count() for p in (status, prov, poses)) >= 2):
         rclpy.spin_once(node, timeout_sec=0.05)
-    end = time.monotonic() + 20            # every subscriber matched (volatile poses too)
-    while poses.get_subscription_count() < 2 and time.monotonic() < end:
-        time.sleep(0.05)
     rid, forged = run["run_id"], "f0f0f0f0f0f0"
     status.publish(String(data=json.dumps({"node": "simulator", "event": "ready",
                                            "run_id": forged})))
@@ -436,9 +442,12 @@ def test_a_second_simulator_and_forged_messages_never_enter_the_run(tmp_path):
         log = (tmp_path / "demo.logs" / f"{name}.log").read_text()
         assert "\nconflict: " in log and "Traceback" not in log
     proc = subprocess.run([sys.executable, "-m", "delay_vicsek_ros.cli", "analyze", str(out),
-                           "--no-plots"], capture_output=True, text=True, timeout=120, cwd=ROOT)
+                           "--out", str(tmp_path / "analysis"), "--no-plots"],
+                          capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
     assert "conflict: bag" in proc.stdout and "recorder refused" in proc.stdout, proc.stdout
+    report = json.loads((tmp_path / "analysis" / "summary.json").read_text())
+    assert len(report["conflicts"]) == 1 and "frame" in report["conflicts"][0]
 
 
 # ============================================================================== the fuzz
