@@ -101,6 +101,8 @@ SCRIPT = textwrap.dedent(r'''
         an._on_status(S(text))
     # a second simulator (or a spoofer): its announcement and provenance of another run
     an._on_status(ready(R2))
+    an._on_status(S(json.dumps({"node": "simulator", "event": "reset", "run_id": [R2],
+                                "next_run_id": R2})))        # a malformed run id: counted
     an._on_provenance(S(json.dumps(dict(prov, run_id=R2, time_step_ns=5, params=dict(
         prov["params"], n_particles=5)))))
     out["analyzer_time_step"] = an.time_step_ns
@@ -268,8 +270,9 @@ def test_analyzer_stays_bound_to_its_run_and_names_the_conflicts(results):
     assert r["analyzer_last_step"] == 6               # no foreign frame analysed, no restart
     assert r["analyzer_missed"] == 2                  # 4, 5: lost while it was alone
     # the garbage, the 5-pose, 'map', going-back and off-grid frames, the gap while another
-    # writer was there; the other run; that writer
-    assert r["analyzer_conflicts"] == {"frame": 6, "simulator": 1, "provenance": 1,
+    # writer was there; the other run's announcement and a reset naming a malformed run;
+    # the other provenance; that writer
+    assert r["analyzer_conflicts"] == {"frame": 6, "simulator": 2, "provenance": 1,
                                        "publisher": 1}
     assert r["analyzer_line"].startswith("conflict: ") and "frame 6" in r["analyzer_line"]
 

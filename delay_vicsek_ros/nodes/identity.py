@@ -121,10 +121,11 @@ class RunBinding:
             return None
         return self._announce(rid)
 
-    def _foreign_run(self, rid, reason: str) -> None:
-        if rid not in self._foreign_runs and len(self._foreign_runs) < 1000:
-            self._foreign_runs.add(rid)
-            self.conflict("simulator", reason, run_id_seen=str(rid)[:40])
+    def _foreign_run(self, rid: Any, reason: str) -> None:
+        key = str(rid)[:40]          # (any JSON value: what a stray publisher sent)
+        if key not in self._foreign_runs and len(self._foreign_runs) < 1000:
+            self._foreign_runs.add(key)
+            self.conflict("simulator", reason, run_id_seen=key)
 
     def _announce(self, rid: str) -> Any:
         if rid in self.announced:
