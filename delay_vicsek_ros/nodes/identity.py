@@ -15,9 +15,11 @@ what it can check, once, for its whole life:
   the run's frame grid (a multiple of record_every x time_step, at most steps x time_step) and
   later than the run's last frame — while another writer is matched on flock/poses, exactly
   the next frame. Anything else on flock/poses is foreign.
-* **the writers.** flock/poses and flock/provenance have one publisher, the simulator: a second
-  writer matched to the node's subscription (another simulator, ``ros2 topic pub``, a spoofer)
-  is a conflict even if each of its messages is refused.
+* **the clock** (the recorder): a clock value on the run's frame grid, not before its last
+  frame.
+* **the writers.** flock/poses, flock/provenance (and clock) have one publisher, the
+  simulator: a second writer matched to the node's subscription (another simulator,
+  ``ros2 topic pub``, a spoofer) is a conflict even if each of its messages is refused.
 
 A foreign message never enters the run: it is not analysed, not written to the run's topic, not
 acknowledged (flow control counts the run's frames only), and never rolls a bag or restarts an
