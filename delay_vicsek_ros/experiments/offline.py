@@ -14,7 +14,8 @@ for the seed form an ensemble (a *group*):
 Across groups: the registered cross-group tables (⟨κ⟩ vs σ per delay with the response slope α,
 ``response.csv``; t_R vs τ, ``relaxation.csv``). ``summary.json`` collects everything; a short
 text summary goes to stdout. A live bag whose recorder or analyzer refused messages of another
-publisher is named with its conflicts (:mod:`.conflicts`; ``summary.json`` ``conflicts``).
+publisher is named with its conflicts (:mod:`.conflicts`; ``summary.json`` ``conflicts``, only
+when there are any).
 """
 from __future__ import annotations
 
@@ -98,7 +99,9 @@ def _analyze(bags, out, window, plots, log) -> dict:
             log(f"note: bag '{path}' was interrupted at step "
                 f"{run.provenance['interrupted_at_step']}")
     names: dict[str, int] = {}
-    report: dict[str, Any] = {"groups": [], "conflicts": conflicts}
+    report: dict[str, Any] = {"groups": []}
+    if conflicts:
+        report["conflicts"] = conflicts
     for g in groups.values():
         name = _group_name(g["params"])
         names[name] = names.get(name, 0) + 1
