@@ -7,21 +7,22 @@ range, exit status 2, and no Python traceback.
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import signal
 import sys
 
-from .cli_args import overrides, step_progress
 from .errors import UserError
-from .params import SCHEMA, DEFAULTS, config_path, list_configs, load_config
 
 EXIT_USAGE = 2
 
 
 def cmd_run(args) -> int:
     from .batch import POSES_TOPIC, record_run
+    from .cli_args import overrides, step_progress
     from .engine import leader_indices
     from .engine.memory import check_run_memory
+    from .params import load_config
 
     params = load_config(args.config, overrides(args))
     out = os.path.abspath(args.out)
@@ -105,6 +106,8 @@ def _print_polarization(steps, phi, rows: int = 11) -> None:
 
 def cmd_params(args) -> int:
     """Print the parameter table (Markdown) that docs/parameters.md quotes."""
+    from .params import DEFAULTS, SCHEMA
+
     print("| name | symbol | meaning | unit | default | valid range | live |")
     print("|---|---|---|---|---|---|---|")
     for key, spec in SCHEMA.items():
@@ -115,6 +118,8 @@ def cmd_params(args) -> int:
 
 
 def cmd_scenarios(args) -> int:
+    from .params import config_path, list_configs
+
     for name in list_configs():
         with open(config_path(name), encoding="utf-8") as fh:
             first = fh.readline().lstrip("# ").rstrip()
@@ -155,16 +160,30 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-def main(argv: list[str] | None = None) -> int:
-    import msg_tools
+#: write errors of the machine, not of the program (a full disk, a quota, a file size limit, a
+#: read-only file system): one line, whichever sub-command meets them
+_OUTPUT_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS})
 
-    ap = build_parser()
-    args = ap.parse_args(argv)
+
+def main(argv: list[str] | None = None) -> int:
+    """The command: bad input is one line and exit status 2; Ctrl-C (also while the package's
+    modules are still loading, which takes a second or two) is one line and 128 + the signal."""
     try:
-        return args.func(args)
-    except (UserError, msg_tools.BagError, msg_tools.MsgError) as exc:
-        print(f"delay-vicsek: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+        import msg_tools
+
+        try:
+            args = build_parser().parse_args(argv)
+            return args.func(args)
+        except (UserError, msg_tools.BagError, msg_tools.MsgError) as exc:
+            print(f"delay-vicsek: error: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        except OSError as exc:
+            if exc.errno not in _OUTPUT_ERRNOS:
+                raise
+            where = f" ({exc.filename})" if exc.filename else ""
+            print(f"delay-vicsek: error: cannot write an output: {exc.strerror}{where}",
+                  file=sys.stderr)
+            return EXIT_USAGE
     except KeyboardInterrupt as exc:
         print("delay-vicsek: interrupted", file=sys.stderr)
         return 128 + getattr(exc, "signum", signal.SIGINT)

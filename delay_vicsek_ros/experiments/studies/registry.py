@@ -40,5 +40,5 @@ class StudyDef:
 
 REGISTRY: Registry[StudyDef] = Registry(
     __package__, ("distributed_response", "hierarchy", "inertia", "recovery_law", "spikes",
-                  "topological"))
+                  "topological", "transition", "memory", "superspreaders"))
 _register = REGISTRY.register
