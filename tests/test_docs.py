@@ -331,9 +331,13 @@ def fresh_copy(dest: Path) -> Path:
     subprocess.run(git + ["commit", "-q", "-m", "clone"], cwd=dest, check=True)
     bin_dir = dest / ".venv" / "bin"
     bin_dir.mkdir(parents=True)
+    # the wrappers run this venv's interpreter on the checkout; they refuse pip, which would
+    # install into the real venv (a copy's editable install would replace the checkout's)
+    guard = '[ "$1 $2" = "-m pip" ] && { echo "docs test: pip is not run here" >&2; exit 1; }\n'
     for name, tail in (("python", '"$@"'), ("delay-vicsek", '-m delay_vicsek_ros.cli "$@"')):
         (bin_dir / name).write_text(
-            f'#!/bin/sh\nPYTHONPATH="{ROOT}${{PYTHONPATH:+:$PYTHONPATH}}" '
+            "#!/bin/sh\n" + (guard if name == "python" else "")
+            + f'PYTHONPATH="{ROOT}${{PYTHONPATH:+:$PYTHONPATH}}" '
             f'exec "{sys.executable}" -P {tail}\n')
         (bin_dir / name).chmod(0o755)
     return dest

@@ -13,7 +13,9 @@ for the seed form an ensemble (a *group*):
 
 Across groups: the registered cross-group tables (⟨κ⟩ vs σ per delay with the response slope α,
 ``response.csv``; t_R vs τ, ``relaxation.csv``). ``summary.json`` collects everything; a short
-text summary goes to stdout.
+text summary goes to stdout. A live bag whose recorder refused messages of another publisher
+is named with its conflicts (:mod:`.conflicts`; ``summary.json`` ``conflicts``, only when there
+are any).
 """
 from __future__ import annotations
 
@@ -23,6 +25,7 @@ from typing import Any, Sequence
 
 from ..errors import UserError
 from .claims import dumps, pm
+from .conflicts import bag_conflicts
 from .ensemble import EnsembleError, decay_analysis, polarization_curve
 from .rule_analyses import (GroupContext, analysis_for, cross_tables, describe_generic,
                             generic_analysis, write_csv)
@@ -113,6 +116,7 @@ def _bag_segments(path: str, log) -> tuple[BagRun, list[tuple[Segment, dict]]]:
 
 def _analyze(bags, out, window, plots, log) -> dict:
     groups: dict[tuple, dict] = {}
+    conflicts: list[str] = []
     for path in bags:
         run, pieces = _bag_segments(path, log)
         segmented = len(pieces) > 1 or pieces[0][0].changes
@@ -129,11 +133,16 @@ def _analyze(bags, out, window, plots, log) -> dict:
             g["runs"].append(summ)
             g["bags"].append(os.fspath(path))
             g["seeds"].append(seg.params.seed)
+        for line in bag_conflicts(path):     # (refused live, never in the run's frames)
+            conflicts.append(f"bag '{path}': {line}")
+            log(f"conflict: {conflicts[-1]}")
         if run.provenance.get("interrupted_at_step") is not None:
             log(f"note: bag '{path}' was interrupted at step "
                 f"{run.provenance['interrupted_at_step']}")
     names: dict[str, int] = {}
     report: dict[str, Any] = {"groups": []}
+    if conflicts:
+        report["conflicts"] = conflicts
     for g in groups.values():
         name = _group_name(g["params"])
         if g["segment"] is not None:

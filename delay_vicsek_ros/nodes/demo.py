@@ -285,7 +285,10 @@ def cmd_demo(args) -> int:
     print(f"demo: starting {', '.join(NODES)} (ROS_DOMAIN_ID={domain}, "
           f"ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; logs in {logdir})", flush=True)
 
+    from .identity import CONFLICT_STATUS
+
     nodes: dict[str, _Node] = {}
+    conflicts: list[str] = []
     update, close_bar = step_progress(params.steps, "simulating (nodes)", args.quiet)
     t0 = time.monotonic()
     wall = 0.0
@@ -310,7 +313,8 @@ def cmd_demo(args) -> int:
                 signals.teardown()
                 codes = _stop(nodes, ("leader_controller", "analyzer"), 15.0, signals)
                 codes.update(_stop(nodes, ("recorder",), 20.0, signals))
-                bad = {n: c for n, c in codes.items() if c != 0}
+                conflicts = [n for n, c in codes.items() if c == CONFLICT_STATUS]
+                bad = {n: c for n, c in codes.items() if c not in (0, CONFLICT_STATUS)}
                 if bad and not signals.signum:      # (a signal now: killed, not failed)
                     name = next(iter(bad))
                     raise _NodeDied(name, bad[name], nodes[name], "did not stop cleanly on SIGINT")
@@ -356,6 +360,11 @@ def cmd_demo(args) -> int:
         print(f"plot: {plot_analysis(result, params, png)}")
     if signals.signum:
         return 130
+    if conflicts:
+        print(f"delay-vicsek: error: another publisher sent messages on the run's topics; "
+              f"{' and '.join(conflicts)} refused them (their 'conflict' events are in the bag, "
+              f"their last lines in {logdir})", file=sys.stderr)
+        return 1
     return 0 if result["missing_frames"] == 0 else 1
 
 
