@@ -22,7 +22,8 @@ __all__ = ["Topic", "INTERFACE", "TOPICS", "POSES", "CLOCK", "PROVENANCE", "STAT
            "SCRIPT", "ACK", "ORDER", "CURVATURE", "RESPONSE_STAMPED", "RELAXATION",
            "POLARIZATION", "KAPPA", "KAPPA_MEAN", "KAPPA_VAR", "RESPONSE", "RELAXATION_TIME",
            "SIGMA", "ALPHA_MEAN_FIELD", "LIVE_ANALYSIS", "STAMPED_FIELDS", "LEADER_TURN_RATE", "LEADER_KICK",
-           "LEADER_HOLD", "LEADER_BIAS", "LEADER_RELEASE", "LEADER_COMMAND", "LEADER_TOPICS",
+           "LEADER_HOLD", "LEADER_BIAS", "LEADER_RELEASE", "LEADER_COMMAND", "LEADER_CMD_VEL",
+           "LEADER_TOPICS",
            "ARGUMENT_TYPES", "PROJECT_TOPICS",
            "RECORDED_BY_DEFAULT", "QOS_KINDS", "qos", "qos_for_topic", "QosMixin",
            "message_class", "FRAME_DEPTH", "METRIC_DEPTH", "EVENT_DEPTH", "NodeError"]
@@ -87,6 +88,9 @@ _FIXED: tuple[Topic, ...] = (
 )
 _COMMAND = Topic("leader/command", "std_msgs/msg/String", "input", (USER,), (LC,), False,
                  "JSON {rule, angle, step (absolute) or in (steps from now), leaders (optional)}")
+_CMD_VEL = Topic("leader/cmd_vel", "geometry_msgs/msg/Twist", "input", (USER,), (LC,), False,
+                 "teleop: turn at angular.z x time_step rad per step, held until the next "
+                 "message; released after cmd_vel_timeout s without one")
 
 #: a rule's ``argument`` (engine.parts.Rule) -> the message type of its ``leader/*`` topic
 ARGUMENT_TYPES = {"angle": "std_msgs/msg/Float64", "none": "std_msgs/msg/Empty"}
@@ -113,8 +117,9 @@ def _leader_topics() -> dict[str, Topic]:
 #: rule name -> the hand-published input topic that drives it live (a generated row each)
 LEADER_TOPICS: dict[str, Topic] = _leader_topics()
 
-#: every topic: the fixed ones, one leader/* input per registered rule, leader/command
-INTERFACE: tuple[Topic, ...] = _FIXED + tuple(LEADER_TOPICS.values()) + (_COMMAND,)
+#: every topic: the fixed ones, one leader/* input per registered rule, leader/command,
+#: leader/cmd_vel
+INTERFACE: tuple[Topic, ...] = _FIXED + tuple(LEADER_TOPICS.values()) + (_COMMAND, _CMD_VEL)
 
 TOPICS: dict[str, Topic] = {t.name: t for t in INTERFACE}
 
@@ -122,6 +127,7 @@ TOPICS: dict[str, Topic] = {t.name: t for t in INTERFACE}
  RELAXATION, POLARIZATION, KAPPA, KAPPA_MEAN, KAPPA_VAR, RESPONSE, SIGMA, ALPHA_MEAN_FIELD,
  RELAXATION_TIME) = (t.name for t in _FIXED)
 LEADER_COMMAND = _COMMAND.name
+LEADER_CMD_VEL = _CMD_VEL.name
 #: the paper's rules' topics by name (users' scripts and the README use these names)
 LEADER_TURN_RATE, LEADER_KICK, LEADER_HOLD, LEADER_BIAS, LEADER_RELEASE = (
     LEADER_TOPICS[r].name for r in ("turn", "kick", "hold", "bias", "release"))

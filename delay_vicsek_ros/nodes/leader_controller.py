@@ -14,6 +14,14 @@ The paper's: leader/turn_rate, leader/kick, leader/hold, leader/bias (Float64),
 leader/release (Empty); docs/ros-interface.md lists them all. A topic's command takes effect
 at step now + ``lead_steps``.
 
+Teleop: leader/cmd_vel (geometry_msgs/Twist, what teleop_twist_keyboard, joysticks and
+Foxglove's Teleop panel publish) turns the live leaders at ``angular.z`` rad/s, i.e. a ``turn``
+command of ``angular.z x time_step`` rad per step; the other fields are ignored (the speed is a
+model parameter). A message with the rate already held sends nothing; a new rate sends a new
+turn. When no message came for ``cmd_vel_timeout`` seconds (steady clock) the leaders are
+released (a ``release`` command). Any other live command takes the leaders over: the hold ends
+without a release, and the next leader/cmd_vel message turns them again.
+
 Names are relative to the node's namespace. "now" is the step of the latest ``clock`` message.
 Every command sent is published on flock/commands (volatile: the QoS of a default
 ``ros2 topic pub``) and reported on flock/status; a bad one is rejected there. Only this node
@@ -23,6 +31,7 @@ one subscription matches) always reaches it.
 from __future__ import annotations
 
 import sys
+import time
 
 import msg_tools
 
@@ -39,6 +48,7 @@ class LeaderControllerNode(FlockNode):
     def __init__(self, *, node_name: str = "leader_controller", qos_profiles=None, **kwargs):
         """``qos_profiles``: optional {kind: QoSProfile} replacing interface.qos(kind)."""
         super().__init__(node_name, qos_profiles=qos_profiles, **kwargs)
+        from geometry_msgs.msg import Twist
         from rosgraph_msgs.msg import Clock
         from std_msgs.msg import Empty, Float64, String
 
@@ -52,6 +62,9 @@ class LeaderControllerNode(FlockNode):
                  "topics; empty: the scenario's leaders (particle 0 if it has none)")
         self.script_enabled = P(self, "script", True, "publish the scenario's leader commands "
                                 "at start")
+        self.cmd_vel_timeout = P(self, "cmd_vel_timeout", 0.5, "seconds (steady clock) without "
+                                 "a leader/cmd_vel message before its turn is released",
+                                 low=0.01, high=1e6)
         self.leaders = scenario_leaders(p)
         try:
             self.live_leaders = (tuple(int(s) for s in split_names(live)) if live
@@ -75,6 +88,9 @@ class LeaderControllerNode(FlockNode):
                                      self._rule_cb(rule, angle), self._qos("input"))
         self.create_subscription(String, I.LEADER_COMMAND, self._on_command, self._qos("input"),
                                  raw=True)
+        self._cmd_vel = None         # (angle per step held, steady time of the last message)
+        self.create_subscription(Twist, I.LEADER_CMD_VEL, self._on_cmd_vel, self._qos("input"))
+        self.steady_timer(0.05, self._cmd_vel_watch)
 
         script = scenario_commands(p, self.leaders) if self.script_enabled else []
         self.script = script
@@ -114,13 +130,37 @@ class LeaderControllerNode(FlockNode):
         for cmd in cmds:
             self._live(cmd)
 
-    def _live(self, cmd: LeaderCommand) -> None:
+    def _on_cmd_vel(self, msg) -> None:
+        # (validate() rejects a non-finite rate and one above pi / time_step)
+        angle = float(msg.angular.z) * self.params.time_step
+        if self._cmd_vel is not None and angle == self._cmd_vel[0]:
+            self._cmd_vel = (angle, time.monotonic())      # the rate held: nothing to send
+            return
+        cmd = LeaderCommand("turn", angle, self.now_step + self.lead_steps, self.live_leaders)
+        if self._live(cmd, input=I.LEADER_CMD_VEL):
+            self._cmd_vel = (angle, time.monotonic())
+
+    def _cmd_vel_watch(self) -> None:
+        if self._cmd_vel is None:
+            return
+        idle = time.monotonic() - self._cmd_vel[1]
+        if idle > self.cmd_vel_timeout:
+            self.status.event("cmd_vel_released", idle_s=round(idle, 3),
+                              timeout_s=self.cmd_vel_timeout)
+            self._live(LeaderCommand("release", 0.0, self.now_step + self.lead_steps,
+                                     self.live_leaders))
+
+    def _live(self, cmd: LeaderCommand, input: str | None = None) -> bool:
         try:
             cmd.validate(self.params.n_particles)
         except CommandError as exc:
-            self.status.event("command_rejected", reason=str(exc), now=self.now_step)
-            return
+            self.status.event("command_rejected", reason=str(exc), now=self.now_step,
+                              **({"input": input} if input else {}))
+            return False
+        if input != I.LEADER_CMD_VEL:
+            self._cmd_vel = None      # another command takes the leaders over
         self._send([cmd], "live")
+        return True
 
     def _send(self, cmds: list[LeaderCommand], source: str) -> None:
         text = encode_commands(cmds, source, self.get_name())
