@@ -1,0 +1,461 @@
+"""The Foxglove server node (nodes/foxglove_server.py) over the Foxglove WebSocket protocol.
+
+* Without a browser (a tornado WebSocket client in the test, rclpy probes in child processes):
+  the channels and the scene of a known flock (every arrow, the leader, the forwarded
+  flock/poses byte for byte, stamped with sim time); ROS subscriptions only while a client
+  watches; clients that misbehave (the old subprotocol, connect-and-vanish, garbage, unknown
+  channels and opcodes, wrong topics, encodings and schemas, wrong field types, NaN, a 2 MB
+  message, a flood) are refused, reported at a bounded rate, and the server goes on forwarding
+  the valid leader inputs (Float64, Empty, Twist) — and nothing else — to their ROS topics.
+* With a real client: headless Chromium (Debian's ``chromium``) loads tests/foxglove_client.html
+  from a local HTTP server while the four nodes and the server run a biased flock; the page
+  decodes the scene (every arrow, the leaders) and the Φ channel, misbehaves, sends a kick
+  through client publish and waits for its ``command_applied``; the kick is in the bag, whose
+  frames are the engine's with exactly the applied commands, and the Φ the page decoded is the
+  bag's Φ at the same stamps.
+"""
+from __future__ import annotations
+
+import asyncio
+import http.server
+import json
+import os
+import re
+import shutil
+import signal
+import struct
+import subprocess
+import tempfile
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import msg_tools
+from delay_vicsek_ros import make_params
+from delay_vicsek_ros.engine import LeaderCommand
+from delay_vicsek_ros.nodes import foxglove_server as F
+from delay_vicsek_ros.nodes import interface as I
+from delay_vicsek_ros.nodes.protocol import ProtocolError
+
+from conftest import ROOT, RosProcesses, new_domain_id, ros_env_for, wait_until
+from test_nodes_live import B, params_files, reference_frames, statuses, stop_pipeline
+
+tornado_websocket = pytest.importorskip("tornado.websocket")
+
+
+# ---------------------------------------------------------------------------- helpers
+def _varint(b: bytes, i: int) -> tuple[int, int]:
+    x = s = 0
+    while True:
+        c = b[i]
+        i += 1
+        x |= (c & 0x7F) << s
+        s += 7
+        if c < 0x80:
+            return x, i
+
+
+def pb_fields(b: bytes) -> list[tuple[int, int, object]]:
+    """A protobuf message's (field, wire type, value) list (bytes for length-delimited)."""
+    i, out = 0, []
+    while i < len(b):
+        key, i = _varint(b, i)
+        f, wt = key >> 3, key & 7
+        if wt == 0:
+            v, i = _varint(b, i)
+        elif wt == 1:
+            v, i = b[i:i + 8], i + 8
+        elif wt == 5:
+            v, i = b[i:i + 4], i + 4
+        elif wt == 2:
+            n, i = _varint(b, i)
+            v, i = b[i:i + n], i + n
+        else:
+            raise ValueError(f"wire type {wt}")
+        out.append((f, wt, v))
+    return out
+
+
+def scene_counts(b: bytes) -> dict[str, tuple[int, int, int]]:
+    """entity id -> (arrows, spheres, lines) of a foxglove.SceneUpdate (entities = 2; id = 3,
+    arrows = 7, spheres = 9, lines = 11)."""
+    out = {}
+    for f, _, ent in pb_fields(b):
+        if f == 2:
+            fs = pb_fields(ent)
+            ident = next(v for g, _, v in fs if g == 3).decode()
+            out[ident] = tuple(sum(1 for g, _, _ in fs if g == k) for k in (7, 9, 11))
+    return out
+
+
+def server_port(procs: RosProcesses, name: str) -> int:
+    found = wait_until(lambda: re.search(r"listening on ws://127\.0\.0\.1:(\d+)", procs.log(name)),
+                       60, f"{name} listening")
+    return int(found.group(1))
+
+
+def frame(k: int, n: int = 12) -> bytes:
+    """Frame k of the probe's fake flock (stamp k s, particle i at (i, k/10), heading i/3)."""
+    pos = np.stack([np.arange(n, dtype=float), np.full(n, k / 10)], axis=1)
+    th = np.arange(n) / 3.0 - 2.0
+    return msg_tools.encode_pose_array(pos, np.stack([np.cos(th), np.sin(th)], axis=1),
+                                       k * 10**9, "world")
+
+
+FAKE_FLOCK = textwrap.dedent('''
+    # a fake simulator (provenance, status, frames at 30 Hz) and a listener on the leader
+    # inputs, writing what reaches them and the server's subscriptions to flock/poses
+    import json, sys, time
+    import numpy as np
+    import rclpy
+    from geometry_msgs.msg import PoseArray, Twist
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from std_msgs.msg import Empty, Float64, String
+    import msg_tools
+    sys.path.insert(0, sys.argv[2])
+    from test_foxglove import frame
+    out = open(sys.argv[1], "w", buffering=1)
+    rclpy.init()
+    node = rclpy.create_node("simulator")
+    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    prov = node.create_publisher(String, "/flock/provenance", latched)
+    prov.publish(String(data=json.dumps({"run_id": "abc", "time_step_ns": 10**9, "leaders": [4],
+        "params": {"record_every": 1, "delay": 0, "leader_start": 0, "n_particles": 12,
+                   "periodic": True, "box_length": 20.0}})))
+    poses = node.create_publisher(PoseArray, "/flock/poses", 100)
+    def log(topic, value):
+        out.write(json.dumps({"topic": topic, "value": value}) + "\\n")
+    node.create_subscription(Float64, "/leader/kick", lambda m: log("kick", m.data), 10)
+    node.create_subscription(Empty, "/leader/release", lambda m: log("release", None), 10)
+    node.create_subscription(String, "/leader/command", lambda m: log("command", m.data), 10)
+    node.create_subscription(Twist, "/leader/cmd_vel", lambda m: log("cmd_vel", [
+        m.linear.x, m.linear.y, m.linear.z, m.angular.x, m.angular.y, m.angular.z]), 10)
+    k, last = 0, None
+    end = time.monotonic() + 120
+    while time.monotonic() < end:
+        poses.publish(frame(k))
+        k += 1
+        subs = poses.get_subscription_count()
+        if subs != last:
+            log("poses_subscribers", [subs, k])
+            last = subs
+        t = time.monotonic() + 1 / 30
+        while time.monotonic() < t:
+            rclpy.spin_once(node, timeout_sec=0.005)
+''')
+
+
+class Client:
+    """One Foxglove WebSocket client (tornado): the server's JSON and binary messages."""
+
+    def __init__(self, ws):
+        self.ws = ws
+        self.channels: dict[str, dict] = {}
+        self.status: list[str] = []
+        self.data: list[tuple[int, int, bytes]] = []      # (subscription, log time, payload)
+        self.info = None
+
+    @classmethod
+    async def connect(cls, port: int, protocol: str = F.SUBPROTOCOL) -> "Client":
+        ws = await tornado_websocket.websocket_connect(f"ws://127.0.0.1:{port}/",
+                                                       subprotocols=[protocol])
+        return cls(ws)
+
+    async def pump(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            try:
+                m = await asyncio.wait_for(self.ws.read_message(), end - time.monotonic())
+            except asyncio.TimeoutError:
+                return
+            if m is None:
+                raise AssertionError("the server closed the connection")
+            if isinstance(m, str):
+                msg = json.loads(m)
+                if msg["op"] == "serverInfo":
+                    self.info = msg
+                elif msg["op"] == "advertise":
+                    self.channels.update({c["topic"]: c for c in msg["channels"]})
+                elif msg["op"] == "status":
+                    self.status.append(msg["message"])
+            elif m[0] == 1:
+                sub, t = struct.unpack_from("<IQ", m, 1)
+                self.data.append((sub, t, bytes(m[13:])))
+
+    async def send(self, obj) -> None:
+        await self.ws.write_message(obj if isinstance(obj, (str, bytes)) else json.dumps(obj),
+                                    binary=isinstance(obj, bytes))
+
+    async def publish(self, channel: int, payload: bytes | str) -> None:
+        body = payload.encode() if isinstance(payload, str) else payload
+        await self.send(b"\x01" + struct.pack("<I", channel) + body)
+
+
+def test_input_fields_take_the_types_json_and_nothing_else():
+    assert F.input_fields("std_msgs/msg/Float64", b'{"data": 1}', "k") == {"data": 1.0}
+    assert F.input_fields("std_msgs/msg/Empty", b"{}", "r") == {}
+    assert F.input_fields("geometry_msgs/msg/Twist", b'{"angular": {"z": -0.5}}', "v") == {
+        "linear": {"x": 0.0, "y": 0.0, "z": 0.0}, "angular": {"x": 0.0, "y": 0.0, "z": -0.5}}
+    for msgtype, text, match in (
+            ("std_msgs/msg/Float64", b'{"data": "1"}', "must be a number"),
+            ("std_msgs/msg/Float64", b'{"data": true}', "must be a number"),
+            ("std_msgs/msg/Float64", b"{}", "'data' .* is required"),
+            ("std_msgs/msg/Float64", b'{"data": NaN}', "finite"),
+            ("std_msgs/msg/Float64", b'{"data": 1e999}', "finite"),
+            ("std_msgs/msg/Float64", b'{"data": 1, "x": 2}', "unknown fields"),
+            ("std_msgs/msg/Float64", b"\xff\xfe", "UTF-8"),
+            ("std_msgs/msg/Float64", b"[" * 100 + b"]" * 100, "nested deeper"),
+            ("std_msgs/msg/Empty", b'{"data": 1}', "unknown fields"),
+            ("std_msgs/msg/String", b'{"data": 3}', "must be a string"),
+            ("geometry_msgs/msg/Twist", b'{"angular": {"w": 1}}', "unknown fields"),
+            ("geometry_msgs/msg/Twist", b'{"angular": [1, 2]}', "JSON object"),
+            ("std_msgs/msg/Bool", b'{"data": true}', "not a leader input")):
+        with pytest.raises(ProtocolError, match=match):
+            F.input_fields(msgtype, text, "leader/x")
+    # every leader input has a type input_fields reads
+    assert set(F.INPUTS) >= {I.LEADER_KICK, I.LEADER_RELEASE, I.LEADER_COMMAND, I.LEADER_CMD_VEL}
+    for msgtype in set(F.INPUTS.values()):
+        with pytest.raises(ProtocolError):
+            F.input_fields(msgtype, b'{"bad": 1}', "x")
+
+
+def test_server_scene_subscriptions_and_misbehaving_clients(tmp_path):
+    procs = RosProcesses(ros_env_for(new_domain_id()), tmp_path / "logs")
+    got = tmp_path / "flock.jsonl"
+    try:
+        procs.node("foxglove_server", "-p", "port:=0", "-p", "scene_rate_hz:=10.0",
+                   "-p", "max_arrows:=6")
+        port = server_port(procs, "foxglove_server")
+        (tmp_path / "fake.py").write_text(FAKE_FLOCK)
+        procs.script("fake", tmp_path / "fake.py", got, Path(__file__).parent)
+
+        def received():
+            return [json.loads(line) for line in got.read_text().splitlines()] \
+                if got.exists() else []
+
+        def subscribers():
+            return [r["value"][0] for r in received() if r["topic"] == "poses_subscribers"]
+
+        wait_until(lambda: subscribers(), 60, "the fake flock")
+        asyncio.run(_session(port, procs, received, subscribers))
+        assert procs.running("foxglove_server"), procs.log("foxglove_server")[-3000:]
+        assert procs.stop("foxglove_server") == 0
+    finally:
+        procs.stop_all()
+    log = (tmp_path / "logs" / "foxglove_server.log").read_text()
+    assert "Traceback" not in log, log[-3000:]
+    summary = json.loads(re.findall(r"(\{[^\n]*\"event\": \"summary\"[^\n]*\})", log)[-1])
+    assert summary["forwarded"] == {I.LEADER_KICK: 1, I.LEADER_RELEASE: 1, I.LEADER_CMD_VEL: 1}
+    assert summary["scenes"] >= 3
+
+
+async def _session(port, procs, received, subscribers):
+    # the protocol the SDK does not speak: refused at the handshake, the server unharmed
+    with pytest.raises(Exception, match="400"):
+        await Client.connect(port, "foxglove.websocket.v1")
+    for _ in range(3):                              # connect and vanish
+        c = await Client.connect(port)
+        c.ws.close()
+    c = await Client.connect(port)
+    await c.pump(1.0)
+    assert c.info["capabilities"] == ["clientPublish", "time"]
+    assert c.info["supportedEncodings"] == ["json"]
+    ch = c.channels
+    assert {t: (v["encoding"], v["schemaName"]) for t, v in ch.items()} == {
+        "/flock/scene": ("protobuf", "foxglove.SceneUpdate"),
+        "/flock/scene_tf": ("protobuf", "foxglove.FrameTransforms"),
+        **{"/" + t: ("cdr", I.TOPICS[t].type) for t in F.FORWARDED}}
+    assert ch["/analysis/stamped/order"]["schemaEncoding"] == "ros2msg"
+    assert ch["/analysis/stamped/order"]["schema"] == \
+        msg_tools.get_definition("geometry_msgs/msg/Vector3Stamped").text
+    # nobody watches: no ROS subscription to flock/poses
+    assert subscribers()[-1] == 0
+    await c.send({"op": "subscribe", "subscriptions": [
+        {"id": 1, "channelId": ch["/flock/scene"]["id"]},
+        {"id": 2, "channelId": ch["/flock/poses"]["id"]}]})
+    await c.pump(2.5)
+    assert subscribers()[-1] == 1, "no subscription while a client watches the scene"
+    scenes = [(t, d) for s, t, d in c.data if s == 1]
+    poses = [(t, d) for s, t, d in c.data if s == 2]
+    assert 10 <= len(scenes) <= 30 and len(poses) >= 10       # ~10 Hz of 30 Hz frames
+    # flock/poses: the bytes as published, log time = the frame's sim time
+    for t, d in poses:
+        assert t % 10**9 == 0 and d == frame(t // 10**9)
+    # the scene: max_arrows 6 of 12 particles (every 2nd) plus the leader 4 (already even);
+    # one sphere under the leader; the periodic box's outline
+    assert scene_counts(scenes[-1][1]) == {"flock": (6, 0, 0), "leaders": (0, 1, 0),
+                                           "box": (0, 0, 1)}
+    await c.send({"op": "unsubscribe", "subscriptionIds": [1, 2]})
+    await c.pump(1.0)
+    wait_until(lambda: subscribers()[-1] == 0, 10, "the subscription dropped after unsubscribe")
+
+    # misbehaviour, then the valid inputs
+    await c.send("garbage")
+    await c.send(b"\x07garbage")
+    await c.send({"op": "subscribe", "subscriptions": [{"id": 5, "channelId": 999}]})
+    await c.publish(77, '{"data": 1.0}')                  # never advertised
+    await c.send({"op": "advertise", "channels": [
+        {"id": 1, "topic": "/flock/poses", "encoding": "json", "schemaName": "x"},
+        {"id": 2, "topic": "/leader/kick", "encoding": "cdr",
+         "schemaName": "std_msgs/msg/Float64"},
+        {"id": 3, "topic": "/leader/kick", "encoding": "json",
+         "schemaName": "std_msgs/msg/String"},
+        {"id": 4, "topic": "/leader/kick", "encoding": "json",
+         "schemaName": "std_msgs/msg/Float64"},
+        {"id": 5, "topic": "leader/release", "encoding": "json",
+         "schemaName": "std_msgs/Empty"},
+        {"id": 6, "topic": "/leader/cmd_vel", "encoding": "json",
+         "schemaName": "geometry_msgs/msg/Twist"}]})
+    await c.pump(0.5)
+    for chan in (1, 2, 3):
+        await c.publish(chan, '{"data": 0.9}')            # refused channels: nothing goes out
+    for bad in ('{"data": "x"}', '{"data": NaN}', "{", '{"data": 1, "more": 2}', "\xff",
+                b'{"data": 0.5, "pad": "' + b"x" * 2_000_000 + b'"}'):
+        await c.publish(4, bad)
+    for _ in range(3000):                                  # a flood of wrong ones
+        await c.publish(4, '{"data": [1]}')
+    await c.pump(1.5)
+    await c.publish(4, '{"data": 0.25}')
+    await c.publish(5, "{}")
+    await c.publish(6, json.dumps({"linear": {"x": 0.5}, "angular": {"z": -0.1}}))
+    await c.pump(1.5)
+    assert any("not a leader input" in s for s in c.status)
+    assert any("encoding 'cdr'" in s for s in c.status)
+    assert any("takes std_msgs/msg/Float64" in s for s in c.status)
+    assert any("exceeds max_input_bytes" in s for s in c.status)
+    assert len(c.status) <= 3 * F.REJECT_EVENTS_PER_S + 10, len(c.status)  # reported, bounded
+    wait_until(lambda: len(received()) >= 3 + len(subscribers()), 10, "the valid inputs")
+    inputs = [(r["topic"], r["value"]) for r in received() if r["topic"] != "poses_subscribers"]
+    assert inputs == [("kick", 0.25), ("release", None),
+                      ("cmd_vel", [0.5, 0.0, 0.0, 0.0, 0.0, -0.1])]
+    log = procs.log("foxglove_server")
+    assert '"event": "dropped"' in log, "the flood's rejections are counted, not each reported"
+    # the server still serves a new client
+    c.ws.close()
+    c2 = await Client.connect(port)
+    await c2.pump(0.5)
+    assert "/flock/scene" in c2.channels
+    c2.ws.close()
+
+
+# ------------------------------------------------------------------ headless Chromium
+def _chromium() -> str | None:
+    for name in ("chromium", "chromium-browser"):
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+class _Page(http.server.BaseHTTPRequestHandler):
+    result: dict = {}
+    got = threading.Event()
+
+    def do_GET(self):  # noqa: N802
+        body = (Path(__file__).parent / "foxglove_client.html").read_bytes()
+        self.send_response(200)
+        self.send_header("Content-Type", "text/html; charset=utf-8")
+        self.send_header("Content-Length", str(len(body)))
+        self.end_headers()
+        self.wfile.write(body)
+
+    def do_POST(self):  # noqa: N802
+        data = self.rfile.read(int(self.headers["Content-Length"]))
+        type(self).result = json.loads(data)
+        type(self).got.set()
+        self.send_response(204)
+        self.end_headers()
+
+    def log_message(self, *args):
+        pass
+
+
+KICK = 0.75
+
+
+@pytest.mark.skipif(_chromium() is None, reason="headless browser test: install Debian's "
+                    "chromium (apt-get install chromium) to run it")
+def test_headless_chromium_watches_the_flock_and_kicks_the_leader(tmp_path):
+    p = make_params(dict(n_particles=40, flock_diameter=5.0, speed=0.5, noise=0.1, delay=2,
+                         leader_rule="bias", n_leaders=2, turn_angle=0.05, leader_start=0,
+                         steps=4000, seed=9))
+    bag = tmp_path / "bag"
+    ros = params_files(tmp_path, p.to_dict(), {
+        "/simulator": {"consumers": "analyzer,recorder", "wait_for_script": True,
+                       "rate_hz": 40.0},
+        "/analyzer": {"wait_for_subscribers": 1},
+        "/leader_controller": {"lead_steps": 20},
+        "/recorder": {"output": str(bag)},
+        "/foxglove_server": {"port": 0, "scene_rate_hz": 20.0}})
+    procs = RosProcesses(ros_env_for(new_domain_id()), tmp_path / "logs")
+    httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), _Page)
+    threading.Thread(target=httpd.serve_forever, daemon=True).start()
+    _Page.got.clear()
+    browser = None
+    profile = tempfile.mkdtemp(prefix="chromium-", dir=tmp_path)
+    try:
+        for name in ("foxglove_server", "recorder", "analyzer", "leader_controller",
+                     "simulator"):
+            procs.node(name, *ros)
+        port = server_port(procs, "foxglove_server")
+        url = (f"http://127.0.0.1:{httpd.server_port}/foxglove_client.html?port={port}"
+               f"&kick={KICK}&timeout=60000")
+        blog = open(tmp_path / "logs" / "chromium.log", "wb")
+        browser = subprocess.Popen(
+            [_chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+             "--no-first-run", "--disable-background-networking", "--disable-component-update",
+             "--disable-sync", "--disable-dev-shm-usage", f"--user-data-dir={profile}", url],
+            stdout=blog, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            start_new_session=True)
+        assert _Page.got.wait(75), "the page posted no result; chromium log:\n" + \
+            (tmp_path / "logs" / "chromium.log").read_text(errors="replace")[-3000:]
+        codes = stop_pipeline(procs, ["simulator", "leader_controller", "analyzer",
+                                      "foxglove_server", "recorder"])
+        assert set(codes.values()) == {0}, {n: procs.log(n)[-1500:] for n in codes}
+    finally:
+        if browser is not None:
+            try:
+                os.killpg(browser.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            browser.wait(10)
+        httpd.shutdown()
+        procs.stop_all()
+    r = _Page.result
+    assert r["error"] is None, r
+    assert r["protocol"] == F.SUBPROTOCOL
+    # the scene: every particle an arrow, the two leaders marked, in every update
+    assert r["scenes"] >= 5 and set(r["arrows"]) == {p.n_particles} and set(r["leaders"]) == {2}
+    stamps = [int(s) for s in r["sceneStamps"]]
+    assert stamps == sorted(stamps) and all(s % p.time_step_ns == 0 for s in stamps)
+    # the server refused the bad inputs and said so
+    text = " ".join(r["serverStatus"])
+    assert "not a leader input" in text and "exceeds max_input_bytes" in text
+    assert "must be a number" in text and "not valid JSON" in text
+    # the kick: applied by the simulator (the page saw it), and in the bag
+    kicks = [e for e in r["applied"] if e["command"]["rule"] == "kick"]
+    assert [e["command"]["angle"] for e in kicks] == [KICK]
+    ev = statuses(bag)
+    applied = [e for e in ev if e["event"] == "command_applied"]
+    assert [(e["command"]["rule"], e["command"]["angle"]) for e in applied] == [
+        ("bias", 0.05), ("kick", KICK)]
+    assert applied[1]["applied_step"] == kicks[0]["applied_step"]
+    commands = [json.loads(m.data[8:].rstrip(b"\0").decode()) for m in
+                msg_tools.BagReader(bag).messages(B(I.COMMANDS))]
+    assert [c["commands"][0]["angle"] for c in commands] == [KICK]
+    cmds = [LeaderCommand(e["command"]["rule"], e["command"]["angle"], e["applied_step"],
+                          tuple(e["command"]["leaders"])) for e in applied]
+    got = [m.data for m in msg_tools.BagReader(bag).messages(B(I.POSES))]
+    assert len(got) > cmds[1].step
+    assert got == reference_frames(p, cmds)[:len(got)]
+    # the Φ the page decoded is the bag's, stamp for stamp
+    order = {v.stamp_ns: float(v.xyz[2]) for v in (
+        msg_tools.decode_vector3_stamped(m.data) for m in
+        msg_tools.BagReader(bag).messages(B(I.ORDER)))}
+    seen = {int(o["stamp_ns"]): o["z"] for o in r["order"]}
+    assert len(seen) >= 20
+    assert {t: order.get(t) for t in seen} == seen
