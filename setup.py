@@ -21,7 +21,8 @@ setup(
         (f"share/{PACKAGE}/config", glob(f"{PACKAGE}/config/*.yaml")),
     ],
     install_requires=["setuptools", "numpy", "numba", "scipy", "matplotlib", "mcap",
-                      "mcap-ros2-support", "rosbags", "pyyaml", "tqdm", "av"],
+                      "mcap-ros2-support", "rosbags", "pyyaml", "tqdm", "av",
+                      "foxglove-sdk"],
     zip_safe=False,
     maintainer="delay_vicsek_ros developers",
     maintainer_email="dev@delay-vicsek.invalid",
@@ -35,6 +36,7 @@ setup(
             "leader_controller = delay_vicsek_ros.nodes.leader_controller:main",
             "analyzer = delay_vicsek_ros.nodes.analyzer:main",
             "recorder = delay_vicsek_ros.nodes.recorder:main",
+            "foxglove_server = delay_vicsek_ros.nodes.foxglove_server:main",
         ],
     },
 )

@@ -459,3 +459,36 @@ def test_headless_chromium_watches_the_flock_and_kicks_the_leader(tmp_path):
     seen = {int(o["stamp_ns"]): o["z"] for o in r["order"]}
     assert len(seen) >= 20
     assert {t: order.get(t) for t in seen} == seen
+
+
+def test_live_layout_is_current_and_names_what_the_server_serves():
+    from delay_vicsek_ros.viz import foxglove_layout as FL
+    from delay_vicsek_ros.viz.foxglove_scene import SCENE
+    from test_docs import _leaves
+
+    committed = Path(FL.live_layout_path()).read_text(encoding="utf-8")
+    assert committed == FL.render_live(), \
+        "flock_live.json is stale: run python -m delay_vicsek_ros.viz.foxglove_layout"
+    layout = json.loads(committed)
+    leaves = _leaves(layout["layout"])
+    assert sorted(leaves) == sorted(layout["configById"]) and len(leaves) == len(set(leaves))
+    c = layout["configById"]
+    served = {"/" + t for t in (SCENE, *F.FORWARDED)}
+    assert set(c["3D!flock"]["topics"]) == {"/" + SCENE} and c["3D!flock"]["followTf"] == \
+        "flock_centre"
+    for pid, cfg in c.items():
+        if pid.startswith("Plot"):
+            assert {s["value"].partition(".")[0] for s in cfg["paths"]} <= served
+    assert c["RawMessages!status"]["topicPath"] == "/" + I.STATUS
+    # the inputs: what the server accepts, with the type it takes
+    pub = c["Publish!kick"]
+    assert F.INPUTS[pub["topicName"][1:]] == pub["datatype"] == "std_msgs/msg/Float64"
+    assert F.input_fields(pub["datatype"], pub["value"].encode(), "x") == {"data": FL.KICK}
+    tele = c["Teleop!leader"]
+    assert F.INPUTS[tele["topic"][1:]] == "geometry_msgs/msg/Twist"
+    assert all(c["Teleop!leader"][f"{b}Button"] == {"field": "angular-z", "value": v}
+               for b, v in FL.TELEOP_RATES)
+    assert tele["publishRate"] > 2 / 0.5        # several messages per cmd_vel_timeout (0.5 s)
+    other = json.loads(FL.render_live("/flockA"))
+    assert set(other["configById"]["3D!flock"]["topics"]) == {"/flockA/flock/scene"}
+    assert other["configById"]["Teleop!leader"]["topic"] == "/flockA/leader/cmd_vel"

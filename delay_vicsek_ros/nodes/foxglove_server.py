@@ -54,14 +54,13 @@ from .events import Status
 from .parameters import declare_node_param
 from .protocol import ProtocolError, load_json, parse_provenance, parse_status
 from .runtime import run_node
+from ..viz.foxglove_scene import SCENE, SCENE_TF
 
 __all__ = ["FoxgloveServerNode", "FORWARDED", "INPUTS", "SCENE", "SCENE_TF", "INBOX",
            "input_fields", "SUBPROTOCOL"]
 
 #: the WebSocket subprotocol the pinned SDK speaks
 SUBPROTOCOL = "foxglove.sdk.v1"
-SCENE = "flock/scene"
-SCENE_TF = "flock/scene_tf"
 #: ROS topics forwarded as they are: topic -> QoS of the subscription ("frames": best effort,
 #: keep last 1; "metrics": best effort, keep last 50; "events": reliable, transient local)
 FORWARDED: dict[str, str] = {I.POSES: "frames", I.STATUS: "events", I.ORDER: "metrics",

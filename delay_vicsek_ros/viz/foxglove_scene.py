@@ -23,8 +23,11 @@ import math
 
 import numpy as np
 
-__all__ = ["FLOCK_CENTRE", "shown_indices", "heading_rgba", "scene_update", "centre_transform"]
+__all__ = ["SCENE", "SCENE_TF", "FLOCK_CENTRE", "shown_indices", "heading_rgba", "scene_update", "centre_transform"]
 
+#: the Foxglove channels of the scene and of its transform (relative to the flock's namespace)
+SCENE = "flock/scene"
+SCENE_TF = "flock/scene_tf"
 #: the frame :func:`centre_transform` publishes (child of the flock's frame_id)
 FLOCK_CENTRE = "flock_centre"
 
