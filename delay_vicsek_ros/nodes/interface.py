@@ -3,7 +3,8 @@ type, QoS class, the nodes that publish and subscribe it, and whether the record
 default. The nodes, the recorder's default list and the documentation (docs/ros-interface.md,
 checked by ``tests/test_nodes_protocol.py``) all read this table. Its ``leader/*`` input rows
 are generated from the registered leader rules (:data:`LEADER_TOPICS`): each rule names its
-topic and whether it carries an angle (``engine.parts.Rule``).
+topic and whether it carries an angle (``engine.parts.Rule``); two more inputs take any rule
+(``leader/command``) and a teleop Twist (``leader/cmd_vel``).
 
 Names are *relative* (ROS 2 naming conventions): they resolve in the node's namespace, so
 ``-r __ns:=/flockA`` moves every topic of a flock to ``/flockA/...`` (services are private,
