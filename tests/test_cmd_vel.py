@@ -4,9 +4,10 @@ leader through real node processes (conftest: own domain, loopback).
 The stream holds ω = 0.05 rad/s, carries one NaN, switches to ω = -0.03 rad/s and stops. What
 must follow: one ``turn`` per rate (held, not one per message) of ω × time_step rad per step, the
 NaN rejected at the controller without touching the held rate, a ``release`` after
-``cmd_vel_timeout``; in the bag, those commands as ``command_applied`` events, the frames byte for
-byte the engine's with exactly those commands, and the leader's heading turning by exactly
-ω × time_step per step while each turn holds.
+``cmd_vel_timeout`` (1 s here: a loaded machine cannot stall the stream that long); in the bag,
+those commands as ``command_applied`` events, the frames byte for byte the engine's with exactly
+those commands, and the leader's heading turning by exactly ω × time_step per step while each
+turn holds.
 """
 from __future__ import annotations
 
@@ -74,7 +75,7 @@ def test_a_twist_stream_turns_the_leader_holds_and_releases(tmp_path):
     bag = tmp_path / "bag"
     ros = params_files(tmp_path, p.to_dict(), {
         "/simulator": {"consumers": "recorder", "rate_hz": 100.0},
-        "/leader_controller": {"lead_steps": 5, "live_leaders": "3", "cmd_vel_timeout": 0.3},
+        "/leader_controller": {"lead_steps": 5, "live_leaders": "3", "cmd_vel_timeout": 1.0},
         "/recorder": {"output": str(bag)}})
     probe = tmp_path / "teleop.py"
     probe.write_text(TELEOP)
@@ -94,7 +95,7 @@ def test_a_twist_stream_turns_the_leader_holds_and_releases(tmp_path):
     # the NaN: rejected at the controller, named by its input, the held rate kept
     assert [r["input"] for r in out["rejected"]] == [I.LEADER_CMD_VEL]
     assert "finite" in out["rejected"][0]["reason"]
-    assert len(out["released"]) == 1 and out["released"][0]["idle_s"] > 0.3
+    assert len(out["released"]) == 1 and out["released"][0]["idle_s"] > 1.0
 
     ev = statuses(bag)
     sent = [c for e in ev if e["event"] == "command_sent" and e["source"] == "live"

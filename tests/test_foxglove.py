@@ -277,11 +277,15 @@ async def _session(port, procs, received, subscribers):
     await c.send({"op": "subscribe", "subscriptions": [
         {"id": 1, "channelId": ch["/flock/scene"]["id"]},
         {"id": 2, "channelId": ch["/flock/poses"]["id"]}]})
-    await c.pump(2.5)
+    t0 = time.monotonic()
+    while sum(1 for s, _, _ in c.data if s == 1) < 5 and time.monotonic() - t0 < 20:
+        await c.pump(0.5)
+    elapsed = time.monotonic() - t0
     assert subscribers()[-1] == 1, "no subscription while a client watches the scene"
     scenes = [(t, d) for s, t, d in c.data if s == 1]
     poses = [(t, d) for s, t, d in c.data if s == 2]
-    assert 10 <= len(scenes) <= 30 and len(poses) >= 10       # ~10 Hz of 30 Hz frames
+    # throttled to scene_rate_hz = 10 of the (up to) 30 frames a second
+    assert 5 <= len(scenes) <= 10 * elapsed + 3 and abs(len(poses) - len(scenes)) <= 1
     # flock/poses: the bytes as published, log time = the frame's sim time
     for t, d in poses:
         assert t % 10**9 == 0 and d == frame(t // 10**9)
@@ -294,6 +298,7 @@ async def _session(port, procs, received, subscribers):
     wait_until(lambda: subscribers()[-1] == 0, 10, "the subscription dropped after unsubscribe")
 
     # misbehaviour, then the valid inputs
+    t_bad = time.monotonic()
     await c.send("garbage")
     await c.send(b"\x07garbage")
     await c.send({"op": "subscribe", "subscriptions": [{"id": 5, "channelId": 999}]})
@@ -319,6 +324,7 @@ async def _session(port, procs, received, subscribers):
     for _ in range(3000):                                  # a flood of wrong ones
         await c.publish(4, '{"data": [1]}')
     await c.pump(1.5)
+    bad_s = time.monotonic() - t_bad
     await c.publish(4, '{"data": 0.25}')
     await c.publish(5, "{}")
     await c.publish(6, json.dumps({"linear": {"x": 0.5}, "angular": {"z": -0.1}}))
@@ -327,7 +333,8 @@ async def _session(port, procs, received, subscribers):
     assert any("encoding 'cdr'" in s for s in c.status)
     assert any("takes std_msgs/msg/Float64" in s for s in c.status)
     assert any("exceeds max_input_bytes" in s for s in c.status)
-    assert len(c.status) <= 3 * F.REJECT_EVENTS_PER_S + 10, len(c.status)  # reported, bounded
+    # reported, at a bounded rate (a full bucket, then REJECT_EVENTS_PER_S a second)
+    assert len(c.status) <= F.REJECT_EVENTS_PER_S * (bad_s + 2.5) + 8, (len(c.status), bad_s)
     wait_until(lambda: len(received()) >= 3 + len(subscribers()), 10, "the valid inputs")
     inputs = [(r["topic"], r["value"]) for r in received() if r["topic"] != "poses_subscribers"]
     assert inputs == [("kick", 0.25), ("release", None),

@@ -33,7 +33,8 @@ leader input — ``leader/<rule topic>`` (std_msgs/Float64 ``{"data": φ}`` or s
 ``protocol.load_json`` (size, depth, finite numbers), its fields checked against the message type,
 and published on that ROS topic, where the leader_controller validates it like every input
 (``LeaderCommand.validate``) and turns it into a command; a bad one comes back as
-``command_rejected`` on flock/status. A channel on any other topic or encoding, a message larger
+``command_rejected`` on flock/status. A message for an input nobody subscribes to (no
+leader_controller) is not sent. A channel on any other topic or encoding, a message larger
 than ``max_input_bytes`` or one that is not the type's JSON is refused: ``message_rejected`` on
 flock/status (at most ``REJECT_EVENTS_PER_S`` a second; the rest are counted) and a warning to the
 clients. Client messages wait in a bounded inbox (:data:`INBOX`); a flood beyond it is dropped
@@ -309,6 +310,10 @@ class FoxgloveServerNode(FlockNode):
             fields = input_fields(INPUTS[rel], data, rel)
         except ProtocolError as exc:
             self._reject(client, str(exc))
+            return
+        if self._pubs[rel].get_subscription_count() == 0:
+            self._reject(client, f"{rel}: nobody subscribes to it here (is a leader_controller "
+                                 f"running in namespace {self.get_namespace()}?); not sent")
             return
         msg = self._types[INPUTS[rel]]()
         for key, value in fields.items():
