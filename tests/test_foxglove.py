@@ -247,7 +247,7 @@ def test_server_scene_subscriptions_and_misbehaving_clients(tmp_path):
     finally:
         procs.stop_all()
     log = (tmp_path / "logs" / "foxglove_server.log").read_text()
-    assert "Traceback" not in log, log[-3000:]
+    assert "Traceback" not in log and "Callback failed" not in log, log[-3000:]
     summary = json.loads(re.findall(r"(\{[^\n]*\"event\": \"summary\"[^\n]*\})", log)[-1])
     assert summary["forwarded"] == {I.LEADER_KICK: 1, I.LEADER_RELEASE: 1, I.LEADER_CMD_VEL: 1}
     assert summary["scenes"] >= 3
@@ -314,7 +314,9 @@ async def _session(port, procs, received, subscribers):
         {"id": 5, "topic": "leader/release", "encoding": "json",
          "schemaName": "std_msgs/Empty"},
         {"id": 6, "topic": "/leader/cmd_vel", "encoding": "json",
-         "schemaName": "geometry_msgs/msg/Twist"}]})
+         "schemaName": "geometry_msgs/msg/Twist"},
+        {"id": 7, "topic": "/leader/bias", "encoding": "json",     # nobody listens there
+         "schemaName": "std_msgs/msg/Float64"}]})
     await c.pump(0.5)
     for chan in (1, 2, 3):
         await c.publish(chan, '{"data": 0.9}')            # refused channels: nothing goes out
@@ -328,11 +330,13 @@ async def _session(port, procs, received, subscribers):
     await c.publish(4, '{"data": 0.25}')
     await c.publish(5, "{}")
     await c.publish(6, json.dumps({"linear": {"x": 0.5}, "angular": {"z": -0.1}}))
+    await c.publish(7, '{"data": 0.01}')
     await c.pump(1.5)
     assert any("not a leader input" in s for s in c.status)
     assert any("encoding 'cdr'" in s for s in c.status)
     assert any("takes std_msgs/msg/Float64" in s for s in c.status)
     assert any("exceeds max_input_bytes" in s for s in c.status)
+    assert any("leader/bias: nobody subscribes" in s for s in c.status)
     # reported, at a bounded rate (a full bucket, then REJECT_EVENTS_PER_S a second)
     assert len(c.status) <= F.REJECT_EVENTS_PER_S * (bad_s + 2.5) + 8, (len(c.status), bad_s)
     wait_until(lambda: len(received()) >= 3 + len(subscribers()), 10, "the valid inputs")

@@ -36,9 +36,11 @@ and published on that ROS topic, where the leader_controller validates it like e
 ``command_rejected`` on flock/status. A message for an input nobody subscribes to (no
 leader_controller) is not sent. A channel on any other topic or encoding, a message larger
 than ``max_input_bytes`` or one that is not the type's JSON is refused: ``message_rejected`` on
-flock/status (at most ``REJECT_EVENTS_PER_S`` a second; the rest are counted) and a warning to the
-clients. Client messages wait in a bounded inbox (:data:`INBOX`); a flood beyond it is dropped
-and counted (``dropped``).
+flock/status (at most ``REJECT_EVENTS_PER_S`` a second; the rest are counted) and a warning to
+the clients. Client messages wait in a bounded inbox (:data:`INBOX`); a flood beyond it is dropped
+and counted (``dropped``, at most once a second). The SDK itself answers protocol errors
+(invalid JSON, unknown opcodes or channels) with a status to the client, and disconnects a
+client whose control queue (``client_backlog``) overflows.
 """
 from __future__ import annotations
 
@@ -131,12 +133,22 @@ def _best_effort(depth: int):
                       durability=DurabilityPolicy.VOLATILE)
 
 
-class _Listener:
-    """The SDK's server listener. Its callbacks run on the SDK's threads: they only record what
-    happened (no rclpy); the node's timers act on it."""
+def _listener(node: "FoxgloveServerNode"):
+    """The SDK's server listener (a ``foxglove.websocket.ServerListener``, whose other callbacks
+    do nothing). Its callbacks run on the SDK's threads: they only record what happened (no
+    rclpy); the node's timers act on it."""
+    from foxglove.websocket import ServerListener
 
-    def __init__(self, node: "FoxgloveServerNode"):
-        self.node = node
+    class Listener(_ListenerMethods, ServerListener):
+        pass
+
+    listener = Listener()
+    listener.node = node
+    return listener
+
+
+class _ListenerMethods:
+    node: "FoxgloveServerNode"
 
     def on_client_advertise(self, client, channel) -> None:
         self.node._client_advertised(client.id, channel.id, channel.topic, channel.encoding,
@@ -200,7 +212,9 @@ class FoxgloveServerNode(FlockNode):
         self._inbox: collections.deque = collections.deque()
         self._lock = threading.Lock()
         self._notices: collections.deque = collections.deque(maxlen=INBOX)
-        self.dropped = 0              # client messages beyond the inbox
+        self.dropped = 0              # client messages beyond the inbox (listener side)
+        self._dropped = 0             # ... not yet reported
+        self._last_drop_report = 0.0
         self.forwarded: collections.Counter[str] = collections.Counter()
         self.rejected = 0
         self._reject_budget = float(REJECT_EVENTS_PER_S)
@@ -223,7 +237,7 @@ class FoxgloveServerNode(FlockNode):
             self.server = foxglove.start_server(
                 name=f"delay_vicsek_ros {self.get_fully_qualified_name()}", host=self.host,
                 port=self.port, capabilities=[Capability.ClientPublish, Capability.Time],
-                server_listener=_Listener(self), supported_encodings=["json"],
+                server_listener=_listener(self), supported_encodings=["json"],
                 context=self.ctx, message_backlog_size=self.client_backlog)
         except Exception as exc:   # noqa: BLE001 - the SDK's FoxgloveError (bind, TLS ...)
             raise I.NodeError(f"parameter 'port' = {self.port} (host {self.host!r}): cannot "
@@ -275,15 +289,17 @@ class FoxgloveServerNode(FlockNode):
             self._reject(*self._notices.popleft())
         with self._lock:
             inbox, self._inbox = self._inbox, collections.deque()
-            dropped, self.dropped = self.dropped, 0
+            self._dropped += self.dropped
+            self.dropped = 0
         for client, channel, data in inbox:
             self._input(client, channel, data)
-        if dropped or (self._suppressed and self._reject_budget >= 1):
-            self.status.event("dropped", client_messages=dropped,
+        if (self._dropped or self._suppressed) and now - self._last_drop_report >= 1.0:
+            self._last_drop_report = now          # (one summary a second at most)
+            self.status.event("dropped", client_messages=self._dropped,
                               rejections_not_reported=self._suppressed,
                               reason=f"more than {INBOX} client messages waiting, or more "
                                      f"than {REJECT_EVENTS_PER_S} rejections a second")
-            self._suppressed = 0
+            self._suppressed = self._dropped = 0
         self._subscribe_watched()
 
     def _reject(self, client: int, reason: str) -> None:

@@ -23,7 +23,8 @@ import math
 
 import numpy as np
 
-__all__ = ["SCENE", "SCENE_TF", "FLOCK_CENTRE", "shown_indices", "heading_rgba", "scene_update", "centre_transform"]
+__all__ = ["SCENE", "SCENE_TF", "FLOCK_CENTRE", "shown_indices", "heading_rgba", "scene_update",
+           "centre_transform"]
 
 #: the Foxglove channels of the scene and of its transform (relative to the flock's namespace)
 SCENE = "flock/scene"
