@@ -503,3 +503,65 @@ def test_live_layout_is_current_and_names_what_the_server_serves():
     other = json.loads(FL.render_live("/flockA"))
     assert set(other["configById"]["3D!flock"]["topics"]) == {"/flockA/flock/scene"}
     assert other["configById"]["Teleop!leader"]["topic"] == "/flockA/leader/cmd_vel"
+
+
+def _doubles(msg: bytes) -> dict[int, float]:
+    """field -> value of a protobuf message of doubles (proto3 leaves out zeros)."""
+    return {f: struct.unpack("<d", v)[0] for f, wt, v in pb_fields(msg) if wt == 1}
+
+
+def test_scene_arrows_sit_on_the_particles_along_their_headings_in_the_movies_colours():
+    from delay_vicsek_ros.viz import foxglove_scene as S
+    from delay_vicsek_ros.viz.render import LEADER_RGB, heading_cmap
+
+    rng = np.random.default_rng(3)
+    n, length = 9, 0.8
+    pos, yaw = rng.uniform(-5, 5, (n, 2)), rng.uniform(-np.pi, np.pi, n)
+    data = S.scene_update(pos, yaw, 3 * 10**9 + 7, "world", leaders=[2, 99], max_arrows=100,
+                          arrow_length=length).encode()
+    ents = {next(v for g, _, v in pb_fields(e) if g == 3).decode(): pb_fields(e)
+            for f, _, e in pb_fields(data) if f == 2}
+    assert set(ents) == {"flock", "leaders"}                 # open space: no box
+    stamp = next(v for g, _, v in ents["flock"] if g == 1)
+    assert {f: v for f, _, v in pb_fields(stamp)} == {1: 3, 2: 7}
+    arrows = [v for g, _, v in ents["flock"] if g == 7]
+    assert len(arrows) == n
+    cmap = heading_cmap()
+    for i, arrow in enumerate(arrows):
+        a = {f: v for f, _, v in pb_fields(arrow)}
+        p = {f: v for f, _, v in pb_fields(a[1])}            # pose: position 1, orientation 2
+        xyz, q = _doubles(p[1]), _doubles(p[2])
+        # the arrow's middle is the particle; its yaw quaternion is the heading's
+        h = np.array([np.cos(yaw[i]), np.sin(yaw[i])])
+        np.testing.assert_allclose([xyz.get(1, 0.0), xyz.get(2, 0.0)] + h * length / 2, pos[i],
+                                   atol=1e-12)
+        np.testing.assert_allclose([q.get(3, 0.0), q.get(4, 0.0)],
+                                   [np.sin(yaw[i] / 2), np.cos(yaw[i] / 2)], atol=1e-12)
+        lengths = _doubles(arrow)
+        assert lengths[2] + lengths[4] == pytest.approx(length)   # shaft + head
+        rgba = _doubles(a[6])
+        np.testing.assert_allclose([rgba.get(k, 0.0) for k in (1, 2, 3, 4)],
+                                   [*cmap((yaw[i] + np.pi) / (2 * np.pi))[:3], 1.0])
+    spheres = [v for g, _, v in ents["leaders"] if g == 9]
+    assert len(spheres) == 1                                  # 99 is out of range
+    sph = {f: v for f, _, v in pb_fields(spheres[0])}
+    centre = _doubles({f: v for f, _, v in pb_fields(sph[1])}[1])
+    np.testing.assert_allclose([centre[1], centre[2]], pos[2])
+    colour = _doubles(sph[3])
+    np.testing.assert_allclose([colour.get(k, 0.0) for k in (1, 2, 3)],
+                               [c / 255 for c in LEADER_RGB])
+    # a cap on the arrows: every k-th particle and the leaders
+    assert S.shown_indices(10, [7], 3).tolist() == [0, 4, 7, 8]
+    assert S.shown_indices(5, [1], 5).tolist() == [0, 1, 2, 3, 4]
+    with pytest.raises(ValueError, match="max_arrows"):
+        S.shown_indices(5, [], 0)
+    # the transform: the centre of mass in open space, the box centre in a periodic box
+    tf = S.centre_transform(pos, 0, "world").encode()
+    (t,) = [v for f, _, v in pb_fields(tf) if f == 1]
+    t = {f: v for f, _, v in pb_fields(t)}
+    assert t[2] == b"world" and t[3] == b"flock_centre"
+    c = _doubles(t[4])
+    np.testing.assert_allclose([c.get(1, 0.0), c.get(2, 0.0)], pos.mean(axis=0))
+    tf = S.centre_transform(pos, 0, "world", box_length=20.0).encode()
+    (t,) = [v for f, _, v in pb_fields(tf) if f == 1]
+    assert _doubles({f: v for f, _, v in pb_fields(t)}[4]) == {1: 10.0, 2: 10.0}
