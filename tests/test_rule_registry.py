@@ -37,7 +37,8 @@ def test_the_leader_inputs_are_generated_from_the_rules_with_the_old_names_and_t
     }
     assert set(I.LEADER_TOPICS) == set(RULES.names())      # one input per registered rule
     leader_rows = [t.name for t in I.INTERFACE if t.name.startswith("leader/")]
-    assert leader_rows == [f"leader/{r.topic}" for r in RULES] + ["leader/command"]
+    assert leader_rows == [f"leader/{r.topic}" for r in RULES] + ["leader/command",
+                                                                  "leader/cmd_vel"]
     assert (I.LEADER_TURN_RATE, I.LEADER_KICK, I.LEADER_HOLD, I.LEADER_BIAS,
             I.LEADER_RELEASE, I.LEADER_COMMAND) == (
         "leader/turn_rate", "leader/kick", "leader/hold", "leader/bias", "leader/release",
@@ -51,6 +52,7 @@ def test_a_rule_names_a_valid_topic_and_argument():
     assert Rule("x_1", "d", noop).topic == "x_1"
     assert Rule("x", "a description", noop).topic_doc == "a description"
     for kw, match in (({"topic": "command"}, "other than command"),
+                      ({"topic": "cmd_vel"}, "other than command, cmd_vel"),
                       ({"topic": "Turn"}, r"ROS name token"),
                       ({"topic": "a/b"}, r"ROS name token"),
                       ({"argument": "vector"}, r"argument 'vector' must be one of angle, none"),

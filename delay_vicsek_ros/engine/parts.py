@@ -237,8 +237,9 @@ class Rule:
 
 #: what a rule's live command carries: ``angle`` (φ, rad) or ``none``
 RULE_ARGUMENTS = ("angle", "none")
-#: ``leader/<name>`` topics that are not a rule's (``leader/command`` takes JSON for any rule)
-RESERVED_TOPICS = ("command",)
+#: ``leader/<name>`` topics that are not a rule's (``leader/command`` takes JSON for any rule,
+#: ``leader/cmd_vel`` a teleop Twist)
+RESERVED_TOPICS = ("command", "cmd_vel")
 
 
 NEIGHBOURS: Registry[NeighbourPart] = Registry(
