@@ -107,7 +107,7 @@ def frame(k: int, n: int = 12) -> bytes:
 
 
 FAKE_FLOCK = textwrap.dedent('''
-    # a fake simulator (provenance, status, frames at 30 Hz) and a listener on the leader
+    # a fake simulator (provenance, frames at 30 Hz, some broken) and a listener on the leader
     # inputs, writing what reaches them and the server's subscriptions to flock/poses
     import json, sys, time
     import numpy as np
@@ -137,7 +137,7 @@ FAKE_FLOCK = textwrap.dedent('''
     k, last = 0, None
     end = time.monotonic() + 120
     while time.monotonic() < end:
-        poses.publish(frame(k))
+        poses.publish(frame(k) if k % 7 else frame(k)[:-8])     # every 7th: truncated
         k += 1
         subs = poses.get_subscription_count()
         if subs != last:
@@ -286,9 +286,9 @@ async def _session(port, procs, received, subscribers):
     poses = [(t, d) for s, t, d in c.data if s == 2]
     # throttled to scene_rate_hz = 10 of the (up to) 30 frames a second
     assert 5 <= len(scenes) <= 10 * elapsed + 3 and abs(len(poses) - len(scenes)) <= 1
-    # flock/poses: the bytes as published, log time = the frame's sim time
+    # flock/poses: the bytes as published, log time = the frame's sim time (no broken one)
     for t, d in poses:
-        assert t % 10**9 == 0 and d == frame(t // 10**9)
+        assert t % 10**9 == 0 and (t // 10**9) % 7 and d == frame(t // 10**9)
     # the scene: max_arrows 6 of 12 particles (every 2nd) plus the leader 4 (already even);
     # one sphere under the leader; the periodic box's outline
     assert scene_counts(scenes[-1][1]) == {"flock": (6, 0, 0), "leaders": (0, 1, 0),
@@ -345,6 +345,7 @@ async def _session(port, procs, received, subscribers):
                       ("cmd_vel", [0.5, 0.0, 0.0, 0.0, 0.0, -0.1])]
     log = procs.log("foxglove_server")
     assert '"event": "dropped"' in log, "the flood's rejections are counted, not each reported"
+    assert '"event": "frame_rejected"' in log                 # the truncated frames
     # the server still serves a new client
     c.ws.close()
     c2 = await Client.connect(port)

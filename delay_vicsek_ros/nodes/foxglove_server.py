@@ -302,7 +302,8 @@ class FoxgloveServerNode(FlockNode):
             self._suppressed = self._dropped = 0
         self._subscribe_watched()
 
-    def _reject(self, client: int, reason: str) -> None:
+    def _reject(self, client: int | None, reason: str) -> None:
+        """Report a refused client message (``client``) or frame (None), rate-limited."""
         from foxglove import StatusLevel
 
         self.rejected += 1
@@ -310,6 +311,9 @@ class FoxgloveServerNode(FlockNode):
             self._suppressed += 1
             return
         self._reject_budget -= 1
+        if client is None:
+            self.status.event("frame_rejected", topic=I.POSES, reason=reason)
+            return
         self.status.event("message_rejected", topic="client publish", client=client,
                           reason=reason)
         self.server.publish_status(reason, StatusLevel.Warning)
@@ -420,7 +424,7 @@ class FoxgloveServerNode(FlockNode):
         try:
             frame = msg_tools.decode_pose_array(data)
         except msg_tools.MsgError as exc:
-            self._reject(-1, f"flock/poses: {exc}")
+            self._reject(None, str(exc))
             return
         from ..viz import foxglove_scene
 
