@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 import msg_tools
 from delay_vicsek_ros import make_params
@@ -294,7 +295,7 @@ async def _session(port, procs, received, subscribers):
     assert scene_counts(scenes[-1][1]) == {"flock": (6, 0, 0), "leaders": (0, 1, 0),
                                            "box": (0, 0, 1)}
     await c.send({"op": "unsubscribe", "subscriptionIds": [1, 2]})
-    await c.pump(1.0)
+    await c.pump(0.2)
     wait_until(lambda: subscribers()[-1] == 0, 10, "the subscription dropped after unsubscribe")
 
     # misbehaviour, then the valid inputs
@@ -331,7 +332,9 @@ async def _session(port, procs, received, subscribers):
     await c.publish(5, "{}")
     await c.publish(6, json.dumps({"linear": {"x": 0.5}, "angular": {"z": -0.1}}))
     await c.publish(7, '{"data": 0.01}')
-    await c.pump(1.5)
+    t_end = time.monotonic() + 10
+    while not any("nobody subscribes" in s for s in c.status) and time.monotonic() < t_end:
+        await c.pump(0.2)
     assert any("not a leader input" in s for s in c.status)
     assert any("encoding 'cdr'" in s for s in c.status)
     assert any("takes std_msgs/msg/Float64" in s for s in c.status)
@@ -389,6 +392,14 @@ class _Page(http.server.BaseHTTPRequestHandler):
 KICK = 0.75
 
 
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
 @pytest.mark.skipif(_chromium() is None, reason="headless browser test: install Debian's "
                     "chromium (apt-get install chromium) to run it")
 def test_headless_chromium_watches_the_flock_and_kicks_the_leader(tmp_path):
@@ -402,7 +413,7 @@ def test_headless_chromium_watches_the_flock_and_kicks_the_leader(tmp_path):
         "/analyzer": {"wait_for_subscribers": 1},
         "/leader_controller": {"lead_steps": 20},
         "/recorder": {"output": str(bag)},
-        "/foxglove_server": {"port": 0, "scene_rate_hz": 20.0}})
+        "/foxglove_server": {"port": _free_port(), "scene_rate_hz": 20.0}})
     procs = RosProcesses(ros_env_for(new_domain_id()), tmp_path / "logs")
     httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), _Page)
     threading.Thread(target=httpd.serve_forever, daemon=True).start()
@@ -413,7 +424,9 @@ def test_headless_chromium_watches_the_flock_and_kicks_the_leader(tmp_path):
         for name in ("foxglove_server", "recorder", "analyzer", "leader_controller",
                      "simulator"):
             procs.node(name, *ros)
-        port = server_port(procs, "foxglove_server")
+        # (the browser starts with the nodes: the page retries until the server listens)
+        port = yaml.safe_load((tmp_path / "nodes.yaml").read_text())[
+            "/foxglove_server"]["ros__parameters"]["port"]
         url = (f"http://127.0.0.1:{httpd.server_port}/foxglove_client.html?port={port}"
                f"&kick={KICK}&timeout=60000")
         blog = open(tmp_path / "logs" / "chromium.log", "wb")
@@ -440,6 +453,8 @@ def test_headless_chromium_watches_the_flock_and_kicks_the_leader(tmp_path):
     r = _Page.result
     assert r["error"] is None, r
     assert r["protocol"] == F.SUBPROTOCOL
+    assert f"listening on ws://127.0.0.1:{port}" in (tmp_path / "logs" /
+                                                    "foxglove_server.log").read_text()
     # the scene: every particle an arrow, the two leaders marked, in every update
     assert r["scenes"] >= 5 and set(r["arrows"]) == {p.n_particles} and set(r["leaders"]) == {2}
     stamps = [int(s) for s in r["sceneStamps"]]
