@@ -42,7 +42,7 @@ from delay_vicsek_ros.nodes import foxglove_server as F
 from delay_vicsek_ros.nodes import interface as I
 from delay_vicsek_ros.nodes.protocol import ProtocolError
 
-from conftest import ROOT, RosProcesses, new_domain_id, ros_env_for, wait_until
+from conftest import RosProcesses, new_domain_id, ros_env_for, wait_until
 from test_nodes_live import B, params_files, reference_frames, statuses, stop_pipeline
 
 tornado_websocket = pytest.importorskip("tornado.websocket")

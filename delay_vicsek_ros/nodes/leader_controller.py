@@ -137,7 +137,7 @@ class LeaderControllerNode(FlockNode):
             self._cmd_vel = (angle, time.monotonic())      # the rate held: nothing to send
             return
         cmd = LeaderCommand("turn", angle, self.now_step + self.lead_steps, self.live_leaders)
-        if self._live(cmd, input=I.LEADER_CMD_VEL):
+        if self._live(cmd, topic=I.LEADER_CMD_VEL):
             self._cmd_vel = (angle, time.monotonic())
 
     def _cmd_vel_watch(self) -> None:
@@ -150,14 +150,14 @@ class LeaderControllerNode(FlockNode):
             self._live(LeaderCommand("release", 0.0, self.now_step + self.lead_steps,
                                      self.live_leaders))
 
-    def _live(self, cmd: LeaderCommand, input: str | None = None) -> bool:
+    def _live(self, cmd: LeaderCommand, topic: str | None = None) -> bool:
         try:
             cmd.validate(self.params.n_particles)
         except CommandError as exc:
             self.status.event("command_rejected", reason=str(exc), now=self.now_step,
-                              **({"input": input} if input else {}))
+                              **({"input": topic} if topic else {}))
             return False
-        if input != I.LEADER_CMD_VEL:
+        if topic != I.LEADER_CMD_VEL:
             self._cmd_vel = None      # another command takes the leaders over
         self._send([cmd], "live")
         return True
