@@ -10,9 +10,10 @@
 * With a real client: headless Chromium (Debian's ``chromium``) loads tests/foxglove_client.html
   from a local HTTP server while the four nodes and the server run a biased flock; the page
   decodes the scene (every arrow, the leaders) and the Φ channel, misbehaves, sends a kick
-  through client publish and waits for its ``command_applied``; the kick is in the bag, whose
-  frames are the engine's with exactly the applied commands, and the Φ the page decoded is the
-  bag's Φ at the same stamps.
+  through client publish, waits for its ``command_applied``, then streams a Twist on
+  leader/cmd_vel for 1 s as the Teleop panel does; the kick, the turn and its release are in
+  the bag, whose frames are the engine's with exactly the applied commands, and the Φ the page
+  decoded is the bag's Φ at the same stamps.
 """
 from __future__ import annotations
 
@@ -389,7 +390,7 @@ class _Page(http.server.BaseHTTPRequestHandler):
         pass
 
 
-KICK = 0.75
+KICK, TURN = 0.75, 0.04
 
 
 def _free_port() -> int:
@@ -428,7 +429,7 @@ def test_headless_chromium_watches_the_flock_and_kicks_the_leader(tmp_path):
         port = yaml.safe_load((tmp_path / "nodes.yaml").read_text())[
             "/foxglove_server"]["ros__parameters"]["port"]
         url = (f"http://127.0.0.1:{httpd.server_port}/foxglove_client.html?port={port}"
-               f"&kick={KICK}&timeout=60000")
+               f"&kick={KICK}&turn={TURN}&timeout=60000")
         blog = open(tmp_path / "logs" / "chromium.log", "wb")
         browser = subprocess.Popen(
             [_chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
@@ -455,10 +456,15 @@ def test_headless_chromium_watches_the_flock_and_kicks_the_leader(tmp_path):
     assert r["protocol"] == F.SUBPROTOCOL
     assert f"listening on ws://127.0.0.1:{port}" in (tmp_path / "logs" /
                                                     "foxglove_server.log").read_text()
-    # the scene: every particle an arrow, the two leaders marked, in every update
-    assert r["scenes"] >= 5 and set(r["arrows"]) == {p.n_particles} and set(r["leaders"]) == {2}
+    # the scene: every particle an arrow in every update; the two leaders marked until the
+    # release (which frees them), none after it
+    assert r["scenes"] >= 5 and set(r["arrows"]) == {p.n_particles}
     stamps = [int(s) for s in r["sceneStamps"]]
     assert stamps == sorted(stamps) and all(s % p.time_step_ns == 0 for s in stamps)
+    (release,) = [e["applied_step"] for e in r["applied"] if e["command"]["rule"] == "release"]
+    marked = dict(zip(stamps, r["leaders"]))
+    assert {m for t, m in marked.items() if t < p.stamp_ns(release)} == {2}
+    assert {m for t, m in marked.items() if t > p.stamp_ns(release + 20)} == {0}
     # the server refused the bad inputs and said so
     text = " ".join(r["serverStatus"])
     assert "not a leader input" in text and "exceeds max_input_bytes" in text
@@ -468,16 +474,18 @@ def test_headless_chromium_watches_the_flock_and_kicks_the_leader(tmp_path):
     assert [e["command"]["angle"] for e in kicks] == [KICK]
     ev = statuses(bag)
     applied = [e for e in ev if e["event"] == "command_applied"]
+    # then the Teleop stream: one turn of ω × time_step per step, released when it stopped
     assert [(e["command"]["rule"], e["command"]["angle"]) for e in applied] == [
-        ("bias", 0.05), ("kick", KICK)]
+        ("bias", 0.05), ("kick", KICK), ("turn", TURN * p.time_step), ("release", 0.0)]
     assert applied[1]["applied_step"] == kicks[0]["applied_step"]
+    assert r["teleop"] == 10
     commands = [json.loads(m.data[8:].rstrip(b"\0").decode()) for m in
                 msg_tools.BagReader(bag).messages(B(I.COMMANDS))]
-    assert [c["commands"][0]["angle"] for c in commands] == [KICK]
+    assert [c["commands"][0]["rule"] for c in commands] == ["kick", "turn", "release"]
     cmds = [LeaderCommand(e["command"]["rule"], e["command"]["angle"], e["applied_step"],
                           tuple(e["command"]["leaders"])) for e in applied]
     got = [m.data for m in msg_tools.BagReader(bag).messages(B(I.POSES))]
-    assert len(got) > cmds[1].step
+    assert len(got) > cmds[3].step
     assert got == reference_frames(p, cmds)[:len(got)]
     # the Φ the page decoded is the bag's, stamp for stamp
     order = {v.stamp_ns: float(v.xyz[2]) for v in (
