@@ -542,7 +542,7 @@ def test_scene_arrows_sit_on_the_particles_along_their_headings_in_the_movies_co
     n, length = 9, 0.8
     pos, yaw = rng.uniform(-5, 5, (n, 2)), rng.uniform(-np.pi, np.pi, n)
     data = S.scene_update(pos, yaw, 3 * 10**9 + 7, "world", leaders=[2, 99], max_arrows=100,
-                          arrow_length=length).encode()
+                          arrow_length=length)
     ents = {next(v for g, _, v in pb_fields(e) if g == 3).decode(): pb_fields(e)
             for f, _, e in pb_fields(data) if f == 2}
     assert set(ents) == {"flock", "leaders"}                 # open space: no box
@@ -589,3 +589,41 @@ def test_scene_arrows_sit_on_the_particles_along_their_headings_in_the_movies_co
     tf = S.centre_transform(pos, 0, "world", box_length=20.0).encode()
     (t,) = [v for f, _, v in pb_fields(tf) if f == 1]
     assert _doubles({f: v for f, _, v in pb_fields(t)}[4]) == {1: 10.0, 2: 10.0}
+
+
+def _decoded(msg: bytes) -> dict:
+    """A protobuf message as {field: value}, submessages decoded, doubles as floats."""
+    out = {}
+    for f, wt, v in pb_fields(msg):
+        out[f] = struct.unpack("<d", v)[0] if wt == 1 else _decoded(v) if wt == 2 else v
+    return out
+
+
+def test_the_numpy_arrows_are_the_sdks_arrows():
+    """viz.foxglove_scene writes the arrows with numpy, every field present; decoded with
+    proto3's zero defaults they are what foxglove.messages.ArrowPrimitive encodes."""
+    from foxglove.messages import ArrowPrimitive, Color, Pose, Quaternion, Vector3
+
+    from delay_vicsek_ros.viz import foxglove_scene as S
+
+    def filled(d: dict, shape: dict) -> dict:
+        return {f: filled(d.get(f, {}), sub) if isinstance(sub, dict) else d.get(f, 0.0)
+                for f, sub in shape.items()}
+
+    shape = {1: {1: {1: 0, 2: 0, 3: 0}, 2: {1: 0, 2: 0, 3: 0, 4: 0}}, 2: 0, 3: 0, 4: 0, 5: 0,
+             6: {1: 0, 2: 0, 3: 0, 4: 0}}
+    rng = np.random.default_rng(1)
+    xy, yaw, rgba = rng.normal(size=(5, 2)), rng.uniform(-3, 3, 5), rng.uniform(0, 1, (5, 4))
+    xy[0, 0], yaw[1] = 0.0, 0.0                           # zeros: left out by the SDK
+    mine = [v for f, _, v in pb_fields(S.arrows_field(xy, yaw, rgba, 0.5))]
+    assert len(mine) == 5 and {f for f, _, _ in pb_fields(S.arrows_field(xy, yaw, rgba, 0.5))} \
+        == {7}
+    for k in range(5):
+        sdk = ArrowPrimitive(
+            pose=Pose(position=Vector3(x=xy[k, 0], y=xy[k, 1], z=0.0),
+                      orientation=Quaternion(x=0.0, y=0.0, z=np.sin(yaw[k] / 2),
+                                             w=np.cos(yaw[k] / 2))),
+            shaft_length=0.3, shaft_diameter=0.06, head_length=0.2, head_diameter=0.15,
+            color=Color(r=rgba[k, 0], g=rgba[k, 1], b=rgba[k, 2], a=1.0)).encode()
+        assert filled(_decoded(mine[k]), shape) == filled(_decoded(sdk), shape)
+

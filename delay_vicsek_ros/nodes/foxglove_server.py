@@ -23,7 +23,8 @@ does not wait for it) and subscribes *best effort*, keep last 1 to flock/poses a
 to the metrics (a best-effort reader never makes the reliable writer wait or resend), raw bytes,
 and only while a client is subscribed to a channel that needs the topic: with no client watching
 it costs the graph nothing. A frame is decoded (``msg_tools.decode_pose_array``) only when the
-scene is due; the ones in between are dropped. A slow client loses the oldest data messages
+scene is due; the ones in between are dropped (receiving them is what a subscription to
+flock/poses costs: about 0.5 ms a frame at N = 1000). A slow client loses the oldest data messages
 (the SDK's per-client backlog, ``client_backlog``), never the graph's.
 
 **Client publish.** A client (Foxglove's Publish or Teleop panel) may advertise a channel on a
@@ -166,7 +167,8 @@ class FoxgloveServerNode(FlockNode):
         """``qos_profiles``: optional {kind: QoSProfile} replacing interface.qos(kind)."""
         super().__init__(node_name, qos_profiles=qos_profiles, **kwargs)
         import foxglove
-        from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
+        from foxglove.channels import FrameTransformsChannel
+        from foxglove.messages import SceneUpdate
         from foxglove.websocket import Capability
         from geometry_msgs.msg import Twist
         from std_msgs.msg import Empty, Float64, String
@@ -196,7 +198,11 @@ class FoxgloveServerNode(FlockNode):
         self._names = {self.resolve_topic_name(t): t for t in INPUTS}   # absolute -> relative
 
         self.ctx = foxglove.Context()
-        self._scene = SceneUpdateChannel(self.resolve_topic_name(SCENE), context=self.ctx)
+        # (the scene is encoded by viz.foxglove_scene: a plain channel with the schema of a
+        # SceneUpdateChannel)
+        self._scene = foxglove.Channel(self.resolve_topic_name(SCENE), context=self.ctx,
+                                       message_encoding="protobuf",
+                                       schema=SceneUpdate.get_schema())
         self._scene_tf = FrameTransformsChannel(self.resolve_topic_name(SCENE_TF),
                                                 context=self.ctx)
         self._forward = {t: foxglove.Channel(
