@@ -119,42 +119,82 @@ def test_recovery_law_study_on_synthetic_runs(law, verdict):
     cfg = dict(recovery_law.SIZES["smoke"]) | {"delays": (0, 2, 5, 8, 12), "runs": 6}
     t = np.arange(0.0, 400.0)
     per = _runs_shifted(t, cfg["delays"], law)
-    runs = {(h, tau, s): _summary(t, per[tau][s]) for h in ("straight", "frozen")
-            for tau in cfg["delays"] for s in range(cfg["runs"])}
+    runs = {(tau, s): _summary(t, per[tau][s]) for tau in cfg["delays"]
+            for s in range(cfg["runs"])}
     res = recovery_law.compute(cfg, runs)
     rows = recovery_law.claims(cfg, res)
     assert [c.verdict for c in rows[:4]] == [verdict] * 4
-    assert res["identical"] and rows[6].verdict == "supported"      # same runs: same slope
+    assert res["readings"]["integrated"]["slope"] == pytest.approx(1.0 if law else 0.0,
+                                                                   abs=1e-3)
     assert all(c.criterion for c in rows if c.verdict != "info")
 
 
-def test_spike_study_reduction_on_synthetic_runs():
-    """Spread delays that smear the first drop over w + 1 steps: amplitude falls as 1/(w + 1)."""
+def test_integrated_relaxation_shifts_by_exactly_tau_and_the_slope_interval():
+    """T_int of Φ∞ − D e^{−t/T} is 1/(1 − e^{−1/T}) (the left sum); held at the dip for τ
+    steps it is τ more; the slope interval is slope ± t_{n−2} SE."""
+    t = np.arange(0.0, 600.0)
+    base = rd.integrated_relaxation(t, recovery_curve(t, scale=15.0), plateau=0.99)
+    assert base == pytest.approx(1.0 / (1.0 - math.exp(-1.0 / 15.0)), rel=1e-9)
+    for tau in (1, 4, 11):
+        got = rd.integrated_relaxation(t, recovery_curve(t, scale=15.0, shift=tau))
+        assert got - base == pytest.approx(tau, abs=1e-6)
+    assert math.isnan(rd.integrated_relaxation(t, np.ones_like(t)))
+    lo, hi = rd.slope_interval(rd.DelaySlope(1.1, 0.05, 0.0, 6))
+    assert (lo, hi) == (pytest.approx(1.1 - 2.7764 * 0.05, abs=1e-4),
+                        pytest.approx(1.1 + 2.7764 * 0.05, abs=1e-4))
+    assert recovery_law.verdict({"slope": 1.0, "low": 0.95, "high": 1.05}) == "supported"
+    assert recovery_law.verdict({"slope": 1.1, "low": lo, "high": hi}) == "inconclusive"
+    assert recovery_law.verdict({"slope": 1.5, "low": 1.3, "high": 1.7}) == "not supported"
+    assert recovery_law.verdict({"slope": 0.5, "low": 0.4, "high": 0.6}) == "not supported"
+
+
+def test_echo_strengths_and_spectral_weight_on_known_curves():
+    """E_k of drops a/2^(k−1) at k·P is that, smeared over 3 steps or not (kinematics keeps
+    it); a sinusoidal dΦ/dt of period P has its power in the band, white noise ≈ the band's
+    share of frequencies."""
+    t = np.arange(0.0, 200.0)
+    for smear in (1, 3):
+        e = rd.echo_strengths(t, spiky_curve(t, 6, 3e-3, count=4, base_rise=0.0, smear=smear),
+                              6, 3)
+        np.testing.assert_allclose(e, [3e-3, 1.5e-3, 7.5e-4], rtol=1e-9)
+    sine = np.cumsum(np.sin(2 * np.pi * t / 6))
+    assert rd.spectral_weight(t, sine, 6, 199) > 0.9
+    noise = np.cumsum(np.random.default_rng(1).standard_normal(t.size))
+    assert rd.spectral_weight(t, noise, 6, 199) < 0.15
+
+
+@pytest.mark.parametrize("damped,verdict", [(False, "inconclusive"), (True, "supported")])
+def test_spike_study_on_synthetic_runs(damped, verdict):
+    """Spread laws that only smear each drop over 6 steps: the one-step drop falls as 1/6 but
+    the echoes keep their strength (inconclusive: kinematics is no suppression); laws that
+    also damp the echoes to 30 % → supported."""
     cfg = dict(spikes.SIZES["smoke"]) | {"means": (5,), "spreads": (0.0, 1.0), "runs": 6}
     t = np.arange(0.0, 200.0)
     rng = np.random.default_rng(2)
     runs = {}
     for name in spikes.distributions(cfg, 5):
-        smear = 1 if name == "uniform w=0" else 6
+        one = name == "uniform w=0"
+        amp = 3e-3 if one or not damped else 9e-4
         for s in range(cfg["runs"]):
-            phi = spiky_curve(t, 6, 3e-3, count=20, smear=smear) + 1e-6 * rng.standard_normal(
-                t.size)
+            phi = spiky_curve(t, 6, amp, count=20, smear=1 if one else 6) \
+                + 1e-6 * rng.standard_normal(t.size)
             runs[(5, name, s)] = _summary(t, phi)
     res = spikes.compute(cfg, runs)
     st = res["stats"]
-    assert st[(5, "uniform w=0")]["amplitude"] == pytest.approx(3e-3 - 1e-4, abs=2e-6)
-    assert st[(5, "uniform w=5")]["amplitude"] == pytest.approx(5e-4 - 1e-4, abs=2e-6)
+    assert st[(5, "uniform w=0")]["amplitude"] == pytest.approx(3e-3 - 1e-4, abs=2e-5)
     rows = spikes.claims(cfg, res)
-    assert rows[0].verdict == "supported"                          # 4e-4 < 2.9e-3 / 3
+    assert rows[0].verdict == verdict
     assert st[(5, "uniform w=0")]["period_shows"]
+    assert st[(5, "geometric")]["lag0"] == pytest.approx(1 / 6, abs=0.01)
+    assert st[(5, "binomial w=4")]["lag0"] == 0.0
 
 
 def test_verdict_helpers_of_the_variant_studies():
     from delay_vicsek_ros.experiments.studies import (distributed_response, hierarchy, inertia,
                                                       topological)
-    assert spikes._amp_verdict(3.0, 0.1, 0.5, 0.1) == "supported"
-    assert spikes._amp_verdict(3.0, 0.1, 2.0, 0.1) == "not supported"
-    assert spikes._amp_verdict(3.0, 0.1, 1.0, 0.2) == "inconclusive"
+    assert spikes._lower((3.0, 0.1), (2.0, 0.1), 2.0) == "lower"
+    assert spikes._lower((3.0, 0.1), (3.1, 0.1), 2.0) == "same"
+    assert spikes._lower((3.0, 0.1), (4.0, 0.1), 2.0) == "higher"
     assert inertia.nearest(12.0, {0.5: 5.0, 1.0: 11.0, 2.0: 20.0}) == 1.0
     assert math.isnan(inertia.nearest(math.nan, {1.0: 3.0}))
     assert inertia.kept({"escaped": 0.25, "escaped_err": 0.05}) == (0.75, 0.05)
@@ -162,14 +202,114 @@ def test_verdict_helpers_of_the_variant_studies():
     stats = {s: {"mean": 0.4 * s, "mean_err": 1e-5} for s in sig}
     a, e = distributed_response.alpha_of(stats, sig, 0.0025)
     assert a == pytest.approx(0.4, rel=1e-12) and e > 0
-    assert hierarchy._compare((1.0, 0.1), (0.5, 0.1)) == "up"
-    assert hierarchy._compare((0.5, 0.1), (0.6, 0.1)) == "same"
-    same, resolved = topological._same_beta({"exponent": 0.5, "exponent_err": 0.01},
-                                            {"exponent": 0.9, "exponent_err": 0.01})
-    assert not same and resolved
-    assert recovery_law._verdict([1.0, 0.95], [0.05, 0.05]) == "supported"
-    assert recovery_law._verdict([1.0, 0.3], [0.05, 0.05]) == "not supported"
-    assert recovery_law._verdict([1.0, 0.3], [0.05, 0.5]) == "inconclusive"
+    assert hierarchy.naive_ratio(1.0, 0.05) == 1.0
+    assert hierarchy.naive_ratio(10.0, 0.05) == pytest.approx(10 / 1.45)
+    assert hierarchy.ratio((2.0, 0.2), (1.0, 0.1)) == (2.0, pytest.approx(2 * math.sqrt(0.02)))
+    assert hierarchy.fitness((0.2, 0.0), (4e-6, 4e-7)) == (pytest.approx(100.0),
+                                                          pytest.approx(5.0))
+    assert topological._z({"exponent": 0.5, "exponent_err": 0.03},
+                          {"exponent": 0.9, "exponent_err": 0.04}) == pytest.approx(-8.0)
+    assert topological.mean_neighbours(1001, 20.0) == pytest.approx(10.0)
+    assert topological.matched_k({"n": 1000, "flock_diameter": 20.0}) == 10
+
+
+def test_the_statistical_tests_of_the_verdicts_on_known_answers():
+    t = rd.z_test(1.2, 0.1, 1.0)
+    assert t.z == pytest.approx(2.0) and t.p == pytest.approx(0.0455, abs=1e-4)
+    assert t.excess == pytest.approx(0.2) and t.relative == pytest.approx(0.2)
+    assert rd.z_test(1.0, 0.3, 0.0, 0.4).z == pytest.approx(2.0)
+    assert math.isnan(rd.z_test(1.0, 0.0, 1.0).z)
+    assert rd.two_proportion_z(0.5, 0.5, 10, 30) == 0.0 and rd.two_proportion_z(0, 0, 5, 5) == 0.0
+    assert rd.two_proportion_z(0.75, 0.25, 8, 8) == pytest.approx(2.0)   # pooled p = 1/2
+    assert rd.critical_z(1) == pytest.approx(1.95996, abs=1e-5)
+    assert rd.critical_z(8) == pytest.approx(2.7344, abs=1e-4)
+    h = rd.homogeneity([0.0, 1.0], [0.5, 0.5])
+    assert (h.mean, h.chi2, h.dof) == (0.5, pytest.approx(2.0), 1)
+    assert h.p == pytest.approx(0.1573, abs=1e-4)
+    assert rd.homogeneity([1.0, 1.0, 1.0], [0.1, 0.2, 0.3]).p == pytest.approx(1.0)
+    with pytest.raises(AnalysisError, match="errors"):
+        rd.homogeneity([1.0, 2.0], [0.1, 0.0])
+
+
+def test_distributed_response_reductions_and_verdicts_on_synthetic_results():
+    """α exactly at mean field → supported; one α 8 % above it at 10 SE → not supported (the
+    excess is the effect); a line of ⟨κ⟩ → χ² p large; the lag laws are the engine's."""
+    from delay_vicsek_ros.experiments.studies import distributed_response as dr
+
+    assert dr.linearity_p(1.0, 5) == pytest.approx(0.406, abs=1e-3)
+    cfg = dict(dr.SIZES["quick"])
+    w = dr.lag_weights(cfg, dr.uniform_delays(5, 2))
+    assert np.flatnonzero(w).tolist() == [3, 4, 5, 6, 7]
+    assert np.allclose(w[3:], 0.2, atol=0.005)
+    assert dr.lag_weights(cfg, dr.uniform_delays(5, 0)).tolist() == [0] * 5 + [1.0]
+    names = ["uniform w=0", "uniform w=3", "geometric"]
+    pred = 1 / (1 + 5 * 999 / 1000)
+    lin = {n: {"chi2_reduced": 1.0, "points": 4, "p": 0.4} for n in names}
+    var = {"uniform w=0": (5e-5, 1e-6), "uniform w=3": (7e-6, 1e-7), "geometric": (6e-6, 1e-7)}
+    res = {"names": names, "prediction": pred, "linearity": lin, "var": var,
+           "var_theory": {n: v[0] for n, v in var.items()},
+           "alpha": {n: (pred, 0.001) for n in names}}
+    rows = dr.claims(cfg, res)
+    assert [r.verdict for r in rows] == ["supported"] * 4
+    res["alpha"]["uniform w=3"] = (1.08 * pred, 0.008 * pred)
+    rows = dr.claims(cfg, res)
+    assert rows[0].verdict == "not supported" and rows[1].verdict == "not supported"
+    assert rows[0].values["excess"]["uniform w=3"] == pytest.approx(0.08)
+    res["var"]["geometric"] = (5e-5, 1e-6)
+    assert dr.claims(cfg, res)[3].verdict == "not supported"
+
+
+def test_topological_verdicts_on_synthetic_fits():
+    """Equal β everywhere → supported; a 10-SE difference → not supported; a topological β
+    that moves with density → not supported, a metric one alone → supported."""
+    from delay_vicsek_ros.experiments.studies import topological as tp
+
+    cfg = dict(tp.SIZES["quick"])
+
+    def fit(b, e=0.005):
+        return {"exponent": b, "exponent_err": e, "slope": 0.01, "slope_err": 0.001}
+
+    keys = [(v, t) for v in cfg["speeds"] for t in cfg["delays"]]
+    res = {"speeds": list(cfg["speeds"]), "delays": list(cfg["delays"]), "k_matched": 10,
+           "n_c": 10.0, "n_c_dilute": 5.1,
+           "fits": {(nb, v, t): fit(0.5 + 0.01 * t) for nb in tp.NEIGHBOURS for v, t in keys},
+           "windows": {(nb, v, t): [0.5, 0.5] for nb in tp.NEIGHBOURS for v, t in keys},
+           "dilute": {(nb, v, t): fit(0.5 + 0.01 * t) for nb in ("metric", "topological")
+                      for v, t in cfg["scan"]}}
+    rows = tp.claims(cfg, res)
+    assert [r.verdict for r in rows[:3]] == ["supported"] * 3
+    assert rows[3].verdict == "inconclusive"                      # nothing moves with density
+    res["dilute"][("metric", 0.0, 0)] = fit(0.6)
+    assert tp.claims(cfg, res)[3].verdict == "supported"
+    res["dilute"][("topological", 0.0, 0)] = fit(0.6)
+    assert tp.claims(cfg, res)[3].verdict == "not supported"
+    res["fits"][("topological", 0.5, 5)] = fit(0.5 + 0.05 + 0.1)   # Δβ = 0.1, z = 14
+    rows = tp.claims(cfg, res)
+    assert rows[0].verdict == "not supported" and rows[1].verdict == "supported"
+    res["fits"][("topological", 0.5, 5)] = fit(0.3)                # falls where metric rises
+    assert tp.claims(cfg, res)[2].verdict == "not supported"
+
+
+def test_hierarchy_verdicts_on_synthetic_results():
+    """α growing exactly as the naive estimate, F rising, t_R falling → supported throughout;
+    a ratio 10 % above naive at 10 SE → not supported; t_R settle rising → not supported."""
+    from delay_vicsek_ros.experiments.studies import hierarchy as hi
+
+    cfg = dict(hi.SIZES["quick"])
+    f = 0.05
+    ws, taus = list(cfg["weights"]), list(cfg["delays"])
+    alpha = {(t, w): (0.2 * hi.naive_ratio(w, f), 1e-3) for t in taus for w in ws}
+    var = {(t, w): (1e-5, 1e-7) for t in taus for w in ws}
+    t_r = {w: {r: (30.0 - w, 0.3) for r in ("literal", "recovery", "recovery_settle")}
+           for w in ws}
+    res = {"weights": ws, "delays": taus, "alpha": alpha, "var": var, "t_R": t_r,
+           "leader_fraction": f}
+    rows = hi.claims(cfg, res)
+    assert [r.verdict for r in rows] == ["supported"] * 3 + ["info", "supported"]
+    alpha[(5, 10.0)] = (0.2 * 1.1 * hi.naive_ratio(10.0, f), 1e-3)
+    t_r[10.0]["recovery_settle"] = (35.0, 0.3)
+    rows = hi.claims(cfg, res)
+    assert rows[1].verdict == "not supported" and rows[4].verdict == "not supported"
 
 
 # ----------------------------------------------------------------------------- frozen history

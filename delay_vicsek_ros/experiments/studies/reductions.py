@@ -15,14 +15,19 @@ from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 
-from ...analysis import AnalysisError, relaxation_time, spike_period
+from ...analysis import AnalysisError, plateau_value, relaxation_time, spike_period
 from ..ensemble import bootstrap, fit_line
 
 __all__ = ["FRACTIONS", "spike_amplitude", "PeriodSignal", "period_signal", "recovery_times",
-           "recovery_ensemble", "DelaySlope", "delay_slope", "law_holds", "spike_ensemble"]
+           "recovery_ensemble", "DelaySlope", "delay_slope", "law_holds", "spike_ensemble",
+           "echo_strengths", "spectral_weight", "slope_interval", "integrated_relaxation",
+           "integrated_ensemble", "REVISED", "ZTest", "z_test", "two_proportion_z", "critical_z",
+           "Homogeneity",
+           "homogeneity"]
 
-#: the recovery-threshold family of study 6: fraction f of the dip recovered, 0.5 ... 0.99
-FRACTIONS = (0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99)
+#: the recovery-threshold family of study 6: fraction f of the dip recovered, 0.7 ... 0.99
+#: (not 0.5: the kicked leader alone recovers half the dip in one step, whatever τ)
+FRACTIONS = (0.7, 0.8, 0.9, 0.95, 0.99)
 
 
 def _series(t, phi) -> tuple[np.ndarray, np.ndarray]:
@@ -121,18 +126,61 @@ def recovery_times(t, runs, fractions: Sequence[float] = FRACTIONS, *, rule: str
 
 
 class DelaySlope(NamedTuple):
-    """Fitted t_R(τ) = intercept + slope τ (weighted by the t_R errors)."""
+    """Fitted t_R(τ) = intercept + slope τ (weighted by the t_R errors); ``points``: the finite
+    t_R values fitted."""
 
     slope: float
     error: float
     intercept: float
+    points: int = 0
 
 
 def delay_slope(delays, values, errors) -> DelaySlope:
     """The slope dt_R/dτ of t_R(τ) and its error (``ensemble.fit_line``, ≥ 4 points for an
     error); the paper's law t_R(τ) = t_R(0) + τ has slope 1."""
     a, b, be = fit_line(delays, values, errors)
-    return DelaySlope(b, be, a)
+    return DelaySlope(b, be, a, int(np.isfinite(np.asarray(values, dtype=float)).sum()))
+
+
+def slope_interval(fit: DelaySlope, level: float = 0.95) -> tuple[float, float]:
+    """Two-sided ``level`` confidence interval of the slope: slope ± t_{n−2} · error (Student's
+    t with n − 2 degrees of freedom, the error being scaled by the residuals); NaNs without an
+    error."""
+    from scipy.stats import t as student
+
+    if not (math.isfinite(fit.error) and fit.points >= 3):
+        return math.nan, math.nan
+    h = float(student.isf((1.0 - level) / 2.0, fit.points - 2)) * fit.error
+    return fit.slope - h, fit.slope + h
+
+
+def integrated_relaxation(t, phi, plateau: float | None = None) -> float:
+    """Integrated relaxation time T_int = Σ_k (Φ(∞) − Φ(t_k)) (t_{k+1} − t_k) / (Φ(∞) − Φ_min)
+    of a kicked Φ(t) from the kick (t = 0) to the end of the series (left Riemann sum; the last
+    sample weighs the previous spacing). Φ(∞): ``plateau`` or ``analysis.plateau_value`` (the
+    median of the last 10 %); Φ_min the lowest sample.
+
+    Under the paper's ansatz Φ_τ(t) = Φ_0(max(t − τ, 0)) with Φ_0(0) = Φ_min (nobody reacts for
+    τ steps) T_int shifts by exactly τ: the sum gains τ (Φ(∞) − Φ_min). Overshoots above Φ(∞)
+    count negatively. NaN when there is no dip.
+    """
+    t, phi = _series(t, phi)
+    if t.size < 2:
+        raise AnalysisError("integrated_relaxation needs at least 2 samples")
+    inf = plateau_value(phi) if plateau is None else float(plateau)
+    dip = inf - float(phi.min())
+    if not dip > 0:
+        return math.nan
+    dt = np.diff(t)
+    dt = np.append(dt, dt[-1])
+    return float(np.sum((inf - phi) * dt) / dip)
+
+
+def integrated_ensemble(t, runs, n_boot: int = 200, seed: int = 12345) -> tuple[float, float]:
+    """T_int of the run-averaged Φ (``runs`` (R, T)) and its bootstrap error over runs."""
+    runs = np.asarray(runs, dtype=float)
+    v, e = bootstrap(lambda x: integrated_relaxation(t, x.mean(axis=0)), runs, n_boot, seed)
+    return float(v), float(e)
 
 
 def law_holds(slope: float, error: float, tolerance: float = 0.1) -> bool:
@@ -163,19 +211,146 @@ def recovery_ensemble(t, runs, delays, fractions: Sequence[float] = FRACTIONS, *
             "holds": np.array([law_holds(f.slope, f.error) for f in fits])}
 
 
-def spike_ensemble(t, runs, mean_delay: float, window: float, *, n_boot: int = 200
-                   ) -> dict[str, Any]:
-    """Study 1's reduction of one delay distribution: the spike amplitude of the run-averaged
-    Φ ± bootstrap error, and whether the period τ̄ + 1 shows in the autocorrelation of dΦ/dt.
+def echo_strengths(t, phi, period: float, echoes: int = 3) -> np.ndarray:
+    """The k-th echo's total drop E_k = Σ max(0, Φ(t−1) − Φ(t)) over the one-period window
+    k·P − P/2 < t ≤ k·P + P/2 (P = ``period`` = τ̄ + 1), k = 1..``echoes``.
 
-    ``runs``: (R, T) Φ on consecutive steps ``t`` from the kick; ``window``: the spike search
-    window (see :func:`spike_amplitude`).
+    Unlike the largest one-step drop, E_k does not shrink when the arrivals of an echo are only
+    smeared over several steps inside its window (kinematics): it falls only where drops cancel
+    against rises, i.e. where the oscillation itself is damped. ``t`` consecutive steps from the
+    kick; NaN for an echo beyond the series.
+    """
+    t, phi = _series(t, phi)
+    out = np.full(echoes, np.nan)
+    if t.size >= 2 and np.any(np.diff(t) != 1):
+        raise AnalysisError("echo_strengths needs Φ at every step (spacing 1)")
+    drops = np.maximum(0.0, phi[:-1] - phi[1:])          # drop into t[1:]
+    tt = t[1:]
+    for k in range(1, echoes + 1):
+        lo, hi = k * period - 0.5 * period, k * period + 0.5 * period
+        if hi > t[-1]:
+            break
+        out[k - 1] = float(drops[(tt > lo) & (tt <= hi)].sum())
+    return out
+
+
+def spectral_weight(t, phi, period: float, t_max: float) -> float:
+    """Fraction of the power of dΦ/dt (1 ≤ t ≤ ``t_max``, mean removed) at frequencies within
+    1/(P + ½) ≤ ν ≤ 1/(P − ½) of the spike frequency 1/P (P = τ̄ + 1), from the periodogram
+    zero-padded to 16× (so that the band holds several bins even for short series)."""
+    t, phi = _series(t, phi)
+    keep = (t >= 0) & (t <= t_max)
+    x = np.diff(phi[keep])
+    if x.size < 8:
+        raise AnalysisError(f"spectral_weight needs >= 9 samples in [0, {t_max:g}]")
+    x = x - x.mean()
+    m = 16 * x.size
+    power = np.abs(np.fft.rfft(x, n=m)) ** 2
+    nu = np.fft.rfftfreq(m)
+    band = (nu >= 1.0 / (period + 0.5)) & (nu <= 1.0 / (period - 0.5))
+    total = power[1:].sum()
+    return float(power[band].sum() / total) if total > 0 else math.nan
+
+
+def spike_ensemble(t, runs, mean_delay: float, window: float, *, n_boot: int = 200,
+                   echoes: int = 3, t_spectrum: float | None = None) -> dict[str, Any]:
+    """Study 1's reduction of one delay distribution, of the run-averaged Φ ± bootstrap errors:
+    the largest one-step drop in ``window`` (:func:`spike_amplitude`), the echo strengths E_k
+    (:func:`echo_strengths`), the spectral weight of dΦ/dt near 1/(τ̄ + 1) over
+    0 ≤ t ≤ ``t_spectrum`` (default 8 (τ̄ + 1); :func:`spectral_weight`), and whether the period
+    τ̄ + 1 shows in the autocorrelation of dΦ/dt.
+
+    ``runs``: (R, T) Φ on consecutive steps ``t`` from the kick.
     """
     t = np.asarray(t, dtype=float)
     runs = np.asarray(runs, dtype=float)
-    v, e = bootstrap(lambda x: spike_amplitude(t, x.mean(axis=0), window), runs, n_boot)
     period = int(round(mean_delay)) + 1
+    ts = 8.0 * period if t_spectrum is None else float(t_spectrum)
+    v, e = bootstrap(lambda x: spike_amplitude(t, x.mean(axis=0), window), runs, n_boot)
+    ev, ee = bootstrap(lambda x: echo_strengths(t, x.mean(axis=0), period, echoes), runs,
+                       n_boot)
+    sv, se = bootstrap(lambda x: spectral_weight(t, x.mean(axis=0), period, ts), runs, n_boot)
     ps = period_signal(t, runs.mean(axis=0), period)
     return {"amplitude": float(v), "amplitude_err": float(e), "period": period,
+            "echoes": [float(x) for x in np.atleast_1d(ev)],
+            "echoes_err": [float(x) for x in np.atleast_1d(ee)],
+            "spectral": float(sv), "spectral_err": float(se),
             "period_strength": ps.strength, "period_shows": ps.shows,
             "dominant_period": ps.dominant, "band": ps.band, "n_runs": int(runs.shape[0])}
+
+
+# ------------------------------------------------------------------------ the tests of verdicts
+#: appended to a criterion that was set after a full run of the study had been seen
+REVISED = " (Criterion changed after a full run.)"
+
+class ZTest(NamedTuple):
+    """A measured value against an expected one: z = (m − e)/√(σ_m² + σ_e²), its two-sided p
+    value (normal), and the effect: ``excess`` = m − e ± ``excess_err``, ``relative`` = m/e − 1."""
+
+    z: float
+    p: float
+    excess: float
+    excess_err: float
+    relative: float
+
+
+def z_test(measured: float, error: float, expected: float, expected_error: float = 0.0
+           ) -> ZTest:
+    """z score of ``measured`` ± ``error`` against ``expected`` ± ``expected_error``
+    (NaN when the combined error is not > 0)."""
+    from scipy.stats import norm
+
+    d = float(measured) - float(expected)
+    se = math.hypot(float(error), float(expected_error))
+    z = d / se if se > 0 and math.isfinite(se) else math.nan
+    p = float(2.0 * norm.sf(abs(z))) if math.isfinite(z) else math.nan
+    rel = d / float(expected) if expected else math.nan
+    return ZTest(z, p, d, se, rel)
+
+
+def two_proportion_z(p1: float, p2: float, n1: int, n2: int) -> float:
+    """z of the difference p1 − p2 of two fractions of n1 and n2 runs, with the pooled
+    standard error √(p̄(1 − p̄)(1/n1 + 1/n2)); 0 when both fractions are 0 or both 1."""
+    pool = (p1 * n1 + p2 * n2) / (n1 + n2)
+    se = math.sqrt(pool * (1.0 - pool) * (1.0 / n1 + 1.0 / n2))
+    return (p1 - p2) / se if se > 0 else 0.0
+
+
+def critical_z(tests: int, level: float = 0.05) -> float:
+    """Two-sided critical |z| of ``tests`` simultaneous tests at family-wise ``level``
+    (Bonferroni): Φ⁻¹(1 − level/(2 tests)); 1.96 for one test at 5 %."""
+    from scipy.stats import norm
+
+    if tests < 1 or not 0 < level < 1:
+        raise AnalysisError(f"tests = {tests!r} (valid >= 1) and level = {level!r} (valid "
+                            "(0, 1))")
+    return float(norm.isf(level / (2.0 * tests)))
+
+
+class Homogeneity(NamedTuple):
+    """Are values with errors one common value? Weighted mean ± error, χ², dof, p = P(χ² ≥)."""
+
+    mean: float
+    error: float
+    chi2: float
+    dof: int
+    p: float
+
+
+def homogeneity(values, errors) -> Homogeneity:
+    """χ² test that ``values`` ± ``errors`` (all > 0) share one mean (the weighted mean)."""
+    from scipy.stats import chi2 as chi2_dist
+
+    v = np.asarray(values, dtype=float)
+    e = np.asarray(errors, dtype=float)
+    if v.ndim != 1 or v.shape != e.shape or v.size < 2:
+        raise AnalysisError(f"values and errors must be 1-D of one length >= 2, got shapes "
+                            f"{v.shape} and {e.shape}")
+    if not np.all(e > 0):
+        raise AnalysisError("errors must all be > 0")
+    w = 1.0 / e ** 2
+    m = float(np.sum(w * v) / np.sum(w))
+    c = float(np.sum(w * (v - m) ** 2))
+    dof = v.size - 1
+    return Homogeneity(m, float(1.0 / math.sqrt(np.sum(w))), c, dof,
+                       float(chi2_dist.sf(c, dof)))
