@@ -412,7 +412,9 @@ def test_headless_chromium_watches_the_flock_and_kicks_the_leader(tmp_path):
         "/simulator": {"consumers": "analyzer,recorder", "wait_for_script": True,
                        "rate_hz": 40.0},
         "/analyzer": {"wait_for_subscribers": 1},
-        "/leader_controller": {"lead_steps": 20},
+        # (cmd_vel_timeout 1.5 s: a loaded machine cannot stall the page's 10 Hz stream that
+        # long, so exactly one turn and one release follow)
+        "/leader_controller": {"lead_steps": 20, "cmd_vel_timeout": 1.5},
         "/recorder": {"output": str(bag)},
         "/foxglove_server": {"port": _free_port(), "scene_rate_hz": 20.0}})
     procs = RosProcesses(ros_env_for(new_domain_id()), tmp_path / "logs")
@@ -429,7 +431,7 @@ def test_headless_chromium_watches_the_flock_and_kicks_the_leader(tmp_path):
         port = yaml.safe_load((tmp_path / "nodes.yaml").read_text())[
             "/foxglove_server"]["ros__parameters"]["port"]
         url = (f"http://127.0.0.1:{httpd.server_port}/foxglove_client.html?port={port}"
-               f"&kick={KICK}&turn={TURN}&timeout=60000")
+               f"&kick={KICK}&turn={TURN}&timeout=100000")
         blog = open(tmp_path / "logs" / "chromium.log", "wb")
         browser = subprocess.Popen(
             [_chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
@@ -437,7 +439,7 @@ def test_headless_chromium_watches_the_flock_and_kicks_the_leader(tmp_path):
              "--disable-sync", "--disable-dev-shm-usage", f"--user-data-dir={profile}", url],
             stdout=blog, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             start_new_session=True)
-        assert _Page.got.wait(75), "the page posted no result; chromium log:\n" + \
+        assert _Page.got.wait(110), "the page posted no result; chromium log:\n" + \
             (tmp_path / "logs" / "chromium.log").read_text(errors="replace")[-3000:]
         codes = stop_pipeline(procs, ["simulator", "leader_controller", "analyzer",
                                       "foxglove_server", "recorder"])
@@ -452,7 +454,8 @@ def test_headless_chromium_watches_the_flock_and_kicks_the_leader(tmp_path):
         httpd.shutdown()
         procs.stop_all()
     r = _Page.result
-    assert r["error"] is None, r
+    assert r["error"] is None, {k: r.get(k) for k in ("error", "protocol", "scenes", "sent",
+                                                      "teleop", "applied", "serverStatus")}
     assert r["protocol"] == F.SUBPROTOCOL
     assert f"listening on ws://127.0.0.1:{port}" in (tmp_path / "logs" /
                                                     "foxglove_server.log").read_text()
