@@ -459,15 +459,15 @@ def test_headless_chromium_watches_the_flock_and_kicks_the_leader(tmp_path):
     assert r["protocol"] == F.SUBPROTOCOL
     assert f"listening on ws://127.0.0.1:{port}" in (tmp_path / "logs" /
                                                     "foxglove_server.log").read_text()
-    # the scene: every particle an arrow in every update; the two leaders marked until the
-    # release (which frees them), none after it
+    # the scene: every particle an arrow in every update; the two leaders marked from the
+    # provenance on (the first scenes may come before it) until the release, none after it
     assert r["scenes"] >= 5 and set(r["arrows"]) == {p.n_particles}
     stamps = [int(s) for s in r["sceneStamps"]]
     assert stamps == sorted(stamps) and all(s % p.time_step_ns == 0 for s in stamps)
     (release,) = [e["applied_step"] for e in r["applied"] if e["command"]["rule"] == "release"]
-    marked = dict(zip(stamps, r["leaders"]))
-    assert {m for t, m in marked.items() if t < p.stamp_ns(release)} == {2}
-    assert {m for t, m in marked.items() if t > p.stamp_ns(release + 20)} == {0}
+    before = [m for t, m in zip(stamps, r["leaders"]) if t < p.stamp_ns(release)]
+    assert 2 in before and set(before[before.index(2):]) == {2} and set(before) <= {0, 2}
+    assert {m for t, m in zip(stamps, r["leaders"]) if t > p.stamp_ns(release + 20)} == {0}
     # the server refused the bad inputs and said so
     text = " ".join(r["serverStatus"])
     assert "not a leader input" in text and "exceeds max_input_bytes" in text
