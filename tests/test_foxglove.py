@@ -454,6 +454,7 @@ def test_headless_chromium_watches_the_flock_and_kicks_the_leader(tmp_path):
         httpd.shutdown()
         procs.stop_all()
     r = _Page.result
+    (tmp_path / "logs" / "page.json").write_text(json.dumps(r))     # (for a failure's reader)
     assert r["error"] is None, {k: r.get(k) for k in ("error", "protocol", "scenes", "sent",
                                                       "teleop", "applied", "serverStatus")}
     assert r["protocol"] == F.SUBPROTOCOL
