@@ -328,20 +328,22 @@ async def _session(port, procs, received, subscribers):
     for _ in range(3000):                                  # a flood of wrong ones
         await c.publish(4, '{"data": [1]}')
     await c.pump(1.5)
-    bad_s = time.monotonic() - t_bad
     await c.publish(4, '{"data": 0.25}')
     await c.publish(5, "{}")
     await c.publish(6, json.dumps({"linear": {"x": 0.5}, "angular": {"z": -0.1}}))
-    await c.publish(7, '{"data": 0.01}')
-    t_end = time.monotonic() + 10
-    while not any("nobody subscribes" in s for s in c.status) and time.monotonic() < t_end:
-        await c.pump(0.2)
+    # (refused as well; resent while the flood's rejections may still use up the report rate)
+    for _ in range(10):
+        await c.publish(7, '{"data": 0.01}')
+        await c.pump(1.0)
+        if any("nobody subscribes" in s for s in c.status):
+            break
     assert any("not a leader input" in s for s in c.status)
     assert any("encoding 'cdr'" in s for s in c.status)
     assert any("takes std_msgs/msg/Float64" in s for s in c.status)
     assert any("exceeds max_input_bytes" in s for s in c.status)
     assert any("leader/bias: nobody subscribes" in s for s in c.status)
     # reported, at a bounded rate (a full bucket, then REJECT_EVENTS_PER_S a second)
+    bad_s = time.monotonic() - t_bad
     assert len(c.status) <= F.REJECT_EVENTS_PER_S * (bad_s + 2.5) + 8, (len(c.status), bad_s)
     wait_until(lambda: len(received()) >= 3 + len(subscribers()), 10, "the valid inputs")
     inputs = [(r["topic"], r["value"]) for r in received() if r["topic"] != "poses_subscribers"]
