@@ -279,8 +279,12 @@ async def _session(port, procs, received, subscribers):
     await c.send({"op": "subscribe", "subscriptions": [
         {"id": 1, "channelId": ch["/flock/scene"]["id"]},
         {"id": 2, "channelId": ch["/flock/poses"]["id"]}]})
+    def drawn():    # the scenes so far; the latest drawn once the provenance was in (its box)
+        scenes = [d for s, _, d in c.data if s == 1]
+        return len(scenes) >= 5 and "box" in scene_counts(scenes[-1])
+
     t0 = time.monotonic()
-    while sum(1 for s, _, _ in c.data if s == 1) < 5 and time.monotonic() - t0 < 20:
+    while not drawn() and time.monotonic() - t0 < 30:
         await c.pump(0.5)
     elapsed = time.monotonic() - t0
     assert subscribers()[-1] == 1, "no subscription while a client watches the scene"
