@@ -139,13 +139,14 @@ FAKE_FLOCK = textwrap.dedent('''
     k, last = 0, None
     end = time.monotonic() + 120
     while time.monotonic() < end:
-        poses.publish(frame(k) if k % 7 else frame(k)[:-8])     # every 7th: truncated
+        broken = k % 7 == 0           # every 7th frame truncated, and the latest for 0.3 s
+        poses.publish(frame(k)[:-8] if broken else frame(k))
         k += 1
         subs = poses.get_subscription_count()
         if subs != last:
             log("poses_subscribers", [subs, k])
             last = subs
-        t = time.monotonic() + 1 / 30
+        t = time.monotonic() + (0.3 if broken else 1 / 30)
         while time.monotonic() < t:
             rclpy.spin_once(node, timeout_sec=0.005)
 ''')
