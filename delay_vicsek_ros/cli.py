@@ -19,15 +19,14 @@ EXIT_USAGE = 2
 
 def cmd_run(args) -> int:
     from .batch import POSES_TOPIC, record_run
-    from .cli_args import overrides, step_progress
+    from .cli_args import check_output_bag, overrides, step_progress
     from .engine import leader_indices
     from .engine.memory import check_run_memory
     from .params import load_config
 
     params = load_config(args.config, overrides(args))
     out = os.path.abspath(args.out)
-    if os.path.exists(out) and not args.force:
-        raise UserError(f"output bag {out} exists; use --force to overwrite it")
+    check_output_bag(out, args.force)
     check_run_memory(params, record=True)
     if args.plot and not args.no_plot:
         _check_image_format(args.plot)
@@ -117,13 +116,33 @@ def cmd_params(args) -> int:
     return 0
 
 
+def scenario_description(name: str) -> str:
+    """The leading comment block of a packaged scenario's YAML, as one paragraph (its lines
+    joined, without the ROS params-file boilerplate line)."""
+    from .params import config_path
+
+    lines = []
+    with open(config_path(name), encoding="utf-8") as fh:
+        for line in fh:
+            if not line.startswith("#"):
+                break
+            text = line.lstrip("#").strip()
+            if text.startswith("ROS params-file layout"):
+                continue
+            lines.append(text)
+    return " ".join(x for x in lines if x)
+
+
 def cmd_scenarios(args) -> int:
-    from .params import config_path, list_configs
+    """Each packaged scenario with its whole description, wrapped under its name."""
+    import textwrap
+
+    from .params import list_configs
 
     for name in list_configs():
-        with open(config_path(name), encoding="utf-8") as fh:
-            first = fh.readline().lstrip("# ").rstrip()
-        print(f"{name:22s} {first}")
+        text = textwrap.fill(scenario_description(name), width=100, initial_indent=" " * 22,
+                             subsequent_indent=" " * 22)
+        print(f"{name:21s} {text[22:]}")
     return 0
 
 
@@ -167,13 +186,30 @@ _OUTPUT_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS
 
 def main(argv: list[str] | None = None) -> int:
     """The command: bad input is one line and exit status 2; Ctrl-C (also while the package's
-    modules are still loading, which takes a second or two) is one line and 128 + the signal."""
+    modules are still loading, which takes a second or two) is one line and 128 + the signal;
+    a reader of stdout that goes away (``delay-vicsek params | head``) ends it quietly."""
     try:
         import msg_tools
 
         try:
-            args = build_parser().parse_args(argv)
-            return args.func(args)
+            ap = build_parser()
+            args, extra = ap.parse_known_args(argv)
+            if extra:
+                # `--set delay 5`: the value went to --set alone, its value is left over
+                bare = [v for v in getattr(args, "set", None) or [] if "=" not in v]
+                if bare:
+                    print(f"delay-vicsek: error: --set {bare[0]} {extra[0]}: an override is one "
+                          f"word, --set KEY=VALUE: write --set {bare[0]}={extra[0]}",
+                          file=sys.stderr)
+                    return EXIT_USAGE
+                ap.error(f"unrecognized arguments: {' '.join(extra)}")
+            code = args.func(args)
+            sys.stdout.flush()
+            return code
+        except BrokenPipeError:
+            # keep Python from reporting the failed flush of stdout at exit
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 0
         except (UserError, msg_tools.BagError, msg_tools.MsgError) as exc:
             print(f"delay-vicsek: error: {exc}", file=sys.stderr)
             return EXIT_USAGE

@@ -2,8 +2,12 @@
 
 For every figure: ``<out>/<label>.png`` (the figure), ``<label>.md`` (the table of claims),
 ``<label>.json`` (the same, machine-readable, with the configuration, run counts and timings).
-``REPRODUCTION.md`` is rebuilt from every ``<label>.json`` found in ``<out>`` after each call, so
-it always shows what is on disk (and says which size each figure was run at).
+``<out>/REPRODUCTION.md`` is rebuilt from every ``<label>.json`` found in ``<out>`` after each
+call, so it always shows what is on disk (and says which size each figure was run at).
+
+``out`` defaults to ``runs/reproduce`` under the working directory (ignored by git). The
+committed, full-statistics ``figures/`` and ``REPRODUCTION.md`` of a source checkout are
+rewritten only on request (:func:`committed_outputs`, ``--update-committed``).
 """
 from __future__ import annotations
 
@@ -11,7 +15,8 @@ import json
 import os
 import platform
 import time
-from typing import Iterable, Mapping
+from dataclasses import dataclass
+from typing import Any, Iterable, Mapping
 
 from ..errors import UserError
 from .cache import (DEFAULT_CACHE_DIR, MemoryCache, ResultCache, code_version,
@@ -19,10 +24,15 @@ from .cache import (DEFAULT_CACHE_DIR, MemoryCache, ResultCache, code_version,
 from .claims import Claim, dumps, render_markdown, to_jsonable
 from .figures import LABELS, SIZES, get
 from .executors import Executor
+from .registry import Definition
 from .runner import RunStats, run_tasks
 
 __all__ = ["reproduce", "reproduce_figure", "run_definition", "write_outputs", "write_report",
-           "ReproduceError", "FigureOutput"]
+           "ReproduceError", "FigureOutput", "DefinitionRun", "DEFAULT_OUT", "default_report",
+           "committed_outputs"]
+
+#: where ``reproduce`` writes by default (under the working directory; ``/runs/`` is ignored)
+DEFAULT_OUT = os.path.join("runs", "reproduce")
 
 
 class ReproduceError(UserError):
@@ -31,6 +41,21 @@ class ReproduceError(UserError):
 
 class FigureOutput(dict):
     """What :func:`reproduce_figure` returns: label, result, claims, paths, timings."""
+
+
+@dataclass(frozen=True)
+class DefinitionRun:
+    """What :func:`run_definition` returns: the size configuration used (with the overrides and
+    ``_jobs``), the result of ``compute``, the claims, the run counts, the seconds spent
+    simulating and analysing, and ``t0`` (``time.perf_counter()`` at the start)."""
+
+    config: dict
+    result: Any
+    claims: list[Claim]
+    stats: RunStats
+    simulate: float
+    analyse: float
+    t0: float
 
 
 def check_request(labels: Iterable[str], size: str, jobs: int, *, known: Iterable[str],
@@ -46,6 +71,29 @@ def check_request(labels: Iterable[str], size: str, jobs: int, *, known: Iterabl
     if bad:
         raise error(f"unknown {what} {bad[0]!r}: expected one of {', '.join(known)} or 'all'")
     return labels
+
+
+def default_report(out: str) -> str:
+    """Where the report of the output directory ``out`` goes: ``out/REPRODUCTION.md``."""
+    return os.path.join(os.path.abspath(out), "REPRODUCTION.md")
+
+
+def committed_outputs(subdir: str, report: str, size: str, *,
+                      error: type[ValueError]) -> tuple[str, str]:
+    """``(ROOT/subdir, ROOT/report)`` of the source checkout this package runs from: the
+    committed results that only ``--update-committed`` rewrites, and only at ``--full`` (they
+    hold the full statistics). Raises ``error`` for another size or an install that is not a
+    source checkout."""
+    if size != "full":
+        raise error(f"--update-committed rewrites the committed full-statistics {report} and "
+                    f"{subdir}/: it needs --full (got the size {size!r}); without "
+                    "--update-committed the results go to --out")
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    if not (os.path.isfile(os.path.join(root, report))
+            and os.path.isdir(os.path.join(root, subdir))):
+        raise error(f"--update-committed needs a source checkout (a git clone, installed "
+                    f"editable): there is no {report} beside the package in {root}")
+    return os.path.join(root, subdir), os.path.join(root, report)
 
 
 def _check(labels: Iterable[str], size: str, jobs: int) -> list[str]:
@@ -71,16 +119,15 @@ def _check_memory(tasks: list, jobs: int) -> None:
         check_run_memory(big.params, record=False, copies=min(jobs, len(tasks)))
 
 
-def run_definition(defn, size: str, *, jobs: int = 1, cache=None, quiet: bool = True,
+def run_definition(defn: Definition, size: str, *, jobs: int = 1, cache=None, quiet: bool = True,
                    overrides: Mapping | None = None, desc: str | None = None,
-                   executor: Executor | None = None) -> dict:
+                   executor: Executor | None = None) -> DefinitionRun:
     """The driver shared by ``reproduce`` and ``explore``: tasks -> (cached) realizations ->
-    result -> claims, for any definition with ``sizes``, ``tasks``, ``compute`` and ``claims``
-    (a :class:`~.figures.FigureDef` or a :class:`~.studies.StudyDef`).
+    result -> claims, for any :class:`~.registry.Definition` (a :class:`~.figures.FigureDef`
+    or a :class:`~.studies.StudyDef`).
 
     This is the one place that calls :func:`~.runner.run_tasks` for both commands, and so the
-    one place the executor is passed on. Returns cfg, result, claims, stats and the
-    simulate/analyse seconds.
+    one place the executor is passed on.
     """
     cfg = dict(defn.sizes[size]) | dict(overrides or {}) | {"_jobs": jobs}
     store = _cache(cache)
@@ -96,8 +143,7 @@ def run_definition(defn, size: str, *, jobs: int = 1, cache=None, quiet: bool = 
     result = defn.compute(cfg, runs)
     claims: list[Claim] = defn.claims(cfg, result)
     t2 = time.perf_counter()
-    return {"config": cfg, "result": result, "claims": claims, "stats": stats,
-            "simulate": t1 - t0, "analyse": t2 - t1, "t0": t0}
+    return DefinitionRun(cfg, result, claims, stats, t1 - t0, t2 - t1, t0)
 
 
 def reproduce_figure(label: str, size: str = "quick", *, jobs: int = 1, out: str | None = None,
@@ -117,32 +163,32 @@ def reproduce_figure(label: str, size: str = "quick", *, jobs: int = 1, out: str
                           desc=label, executor=executor)
     paths = {} if out is None else write_outputs(
         fig, label, size, done, out, plot=plot, jobs=jobs, executor=executor,
-        identity={"paper": fig.paper, "title": fig.title}, markdown=_figure_markdown)
-    cfg, result, claims, stats = done["config"], done["result"], done["claims"], done["stats"]
-    return FigureOutput(label=label, config=cfg, result=result, claims=claims, paths=paths,
-                        stats=stats.as_dict(), seconds=time.perf_counter() - done["t0"])
+        markdown=_figure_markdown)
+    return FigureOutput(label=label, config=done.config, result=done.result,
+                        claims=done.claims, paths=paths, stats=done.stats.as_dict(),
+                        seconds=time.perf_counter() - done.t0)
 
 
-def write_outputs(defn, label: str, size: str, done: Mapping, out: str, *, plot: bool, jobs: int,
-                  executor: Executor | None, identity: Mapping, markdown) -> dict:
+def write_outputs(defn: Definition, label: str, size: str, done: DefinitionRun, out: str, *,
+                  plot: bool, jobs: int, executor: Executor | None, markdown) -> dict:
     """The files of a finished :func:`run_definition` (a figure or a study) in ``out``:
-    ``<label>.png`` (``defn.plot``, if ``plot``), ``<label>.json`` (``identity`` — what the
-    definition is — then the size, configuration, readings, claims, run counts, timings, code
+    ``<label>.png`` (``defn.plot``, if ``plot``), ``<label>.json`` (``defn.identity()`` — what
+    the definition is — then the size, configuration, readings, claims, run counts, timings, code
     version, executor and machine) and ``<label>.md`` (``markdown(doc, image)``). Returns
     their paths by extension."""
-    cfg, result, claims, stats = done["config"], done["result"], done["claims"], done["stats"]
-    t0 = done["t0"]
-    t2 = t0 + done["simulate"] + done["analyse"]
+    cfg, result, claims, stats = done.config, done.result, done.claims, done.stats
+    t0 = done.t0
+    t2 = t0 + done.simulate + done.analyse
     os.makedirs(out, exist_ok=True)
     paths = {}
     if plot:
         paths["png"] = defn.plot(cfg, result, os.path.join(out, f"{label}.png"))
     t3 = time.perf_counter()
     doc = to_jsonable({
-        "label": label, **identity, "size": size,
+        "label": label, **defn.identity(), "size": size,
         "config": {k: v for k, v in cfg.items() if not k.startswith("_")},
         "readings": list(defn.readings), "claims": claims, "runs": stats.as_dict(),
-        "seconds": {"simulate": round(done["simulate"], 2), "analyse": round(done["analyse"], 2),
+        "seconds": {"simulate": round(done.simulate, 2), "analyse": round(done.analyse, 2),
                     "plot": round(t3 - t2, 2), "total": round(t3 - t0, 2)},
         "jobs": jobs, "code_version": code_version(),
         "executor": (executor.describe() if executor is not None
@@ -159,12 +205,12 @@ def write_outputs(defn, label: str, size: str, done: Mapping, out: str, *, plot:
 
 
 def reproduce(labels: Iterable[str] | str, size: str = "quick", *, jobs: int = 1,
-              out: str | None = "figures", cache=None, quiet: bool = True,
+              out: str | None = DEFAULT_OUT, cache=None, quiet: bool = True,
               report: str | None = None, executor: Executor | None = None
               ) -> list[FigureOutput]:
     """Reproduce several figures (``"all"``: every label) one after the other, then rebuild the
-    report (default ``<parent of out>/REPRODUCTION.md``). Realizations shared between figures
-    are computed once (same cache)."""
+    report (default ``out/REPRODUCTION.md``). Realizations shared between figures are computed
+    once (same cache)."""
     if isinstance(labels, str):
         labels = list(LABELS) if labels == "all" else [labels]
     labels = _check(labels, size, jobs)
@@ -200,8 +246,9 @@ def _figure_markdown(doc: Mapping, image: str | None, level: str = "##",
 
 
 def write_report(out: str, report: str | None = None) -> str:
-    """Rebuild REPRODUCTION.md from the ``<label>.json`` files in ``out``."""
-    report = report or os.path.join(os.path.dirname(os.path.abspath(out)), "REPRODUCTION.md")
+    """Rebuild the report (default ``out/REPRODUCTION.md``) from the ``<label>.json`` files in
+    ``out``."""
+    report = report or default_report(out)
     prefix = os.path.relpath(os.path.abspath(out), os.path.dirname(os.path.abspath(report)))
     prefix = "" if prefix == "." else prefix.replace(os.sep, "/") + "/"
     docs = []
@@ -219,9 +266,11 @@ def write_report(out: str, report: str | None = None) -> str:
              "realizations (a bootstrap over runs for quantities defined on run averages: t_R, "
              "decay time, dispersion slopes).", "",
              "```bash",
-             "delay-vicsek reproduce all --quick            # every figure, minutes",
+             "delay-vicsek reproduce all --quick            # every figure, minutes -> "
+             "runs/reproduce/",
              "delay-vicsek reproduce LinearResp --full      # the paper's statistics",
-             "delay-vicsek reproduce Dispersion --full --jobs 2 --out figures --cache .cache/dv",
+             "delay-vicsek reproduce Dispersion --full --update-committed   # rewrite this file "
+             "and figures/",
              "```", "",
              "Sizes: `--quick` (few realizations, for a look) and `--full` (the paper's "
              "statistics: 10 realizations for LinearResp, 10² / 10³ runs elsewhere). Runs go to "
@@ -233,7 +282,7 @@ def write_report(out: str, report: str | None = None) -> str:
               "disagrees | reading-dependent |", "|---|---|---|---|---|---|---|---|---|"]
     for d in docs:
         v = [c["verdict"] for c in d["claims"]]
-        lines.append(f"| [{d['label']}](#{d['label'].lower()}) | {d['paper']} | {d['size']} | "
+        lines.append(f"| [{d['label']}](#{_anchor(d['label'])}) | {d['paper']} | {d['size']} | "
                      f"{d['runs']['realizations']} | {d['seconds']['total']} | "
                      f"{v.count('agrees')} | {v.count('partly')} | {v.count('disagrees')} | "
                      f"{v.count('reading')} |")
@@ -248,11 +297,17 @@ def write_report(out: str, report: str | None = None) -> str:
         lines.append("")
     lines += _conventions()
     for d in docs:
+        lines += [f'<a id="{_anchor(d["label"])}"></a>', ""]
         lines.append(_figure_markdown(d, image=f"{d['label']}.png", image_prefix=prefix))
     os.makedirs(os.path.dirname(os.path.abspath(report)), exist_ok=True)
     with open(report, "w", encoding="utf-8") as fh:
         fh.write("\n".join(lines))
     return report
+
+
+def _anchor(label: str) -> str:
+    """The anchor of a figure's section in the report (an ``<a id>`` before its heading)."""
+    return label.lower()
 
 
 def _conventions() -> list[str]:
