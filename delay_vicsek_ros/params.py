@@ -108,6 +108,9 @@ class SimParams:
     time_step: float = _p(1.0, "Δt", "simulation time of one step, for bag and /clock stamps", "s",
                           low=0.0, high=1e6, low_open=True)
     frame_id: str = _p("world", "", "frame_id of the published poses (no NUL)")
+    threads: int = _p(1, "", "threads that step one flock (the trajectory is the same bit for "
+                      "bit for every value; at most one per 2000 particles is used)",
+                      low=1, high=256)
 
     # ------------------------------------------------------------------ derived
     @property

@@ -25,7 +25,7 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 __all__ = ["MULTIPLIER", "BLOCK_BITS", "BLOCK", "JumpTables", "state_of", "set_state", "draws",
-           "advance_state"]
+           "draws_rows", "advance_state"]
 
 #: PCG64's multiplier (PCG_DEFAULT_MULTIPLIER_128 of numpy's pcg64.h)
 MULTIPLIER = 0x2360ED051FC65DA44385DF649FCCF645
@@ -174,6 +174,28 @@ def draws(order, low, high, bases, s_lo, s_hi, out):
                                             high[h, 2], high[h, 3])
     for q in range(out.shape[0]):
         j = order[q] + 1
+        h = j >> BLOCK_BITS
+        l = j & (BLOCK - 1)
+        out[q] = _draw(low[l, 0], low[l, 1], low[l, 2], low[l, 3], bases[h, 0], bases[h, 1])
+
+
+@njit(cache=True)
+def draws_rows(order, lo, hi, low, high, bases, s_lo, s_hi, out):
+    """:func:`draws` for the rows q = lo .. hi−1 only (one thread's share of a step: every
+    number is the same whoever computes it): out[q] = draw number order[q], or draw number q
+    if ``order`` is empty (the public order). ``bases`` (as long as ``high``) is this caller's
+    scratch; only the blocks the rows need are computed."""
+    if hi <= lo:
+        return
+    ids = order.shape[0] == 0
+    h0, h1 = 0, high.shape[0]
+    if ids:
+        h0, h1 = (lo + 1) >> BLOCK_BITS, (hi >> BLOCK_BITS) + 1
+    for h in range(h0, h1):
+        bases[h, 0], bases[h, 1] = _mul_add(high[h, 0], high[h, 1], s_lo, s_hi,
+                                            high[h, 2], high[h, 3])
+    for q in range(lo, hi):
+        j = (q if ids else order[q]) + 1
         h = j >> BLOCK_BITS
         l = j & (BLOCK - 1)
         out[q] = _draw(low[l, 0], low[l, 1], low[l, 2], low[l, 3], bases[h, 0], bases[h, 1])

@@ -37,6 +37,8 @@ from .neighbours.metric_simd import grid_cells
 from .leaders import LeaderCommand, LeaderControls, scenario_commands
 from .parts import RULES
 from .workspace import cells_bound, grow_cells, make_workspace
+from .threaded import effective_threads, make_team_work, team_steps
+from .threads import Team
 
 __all__ = ["State", "Trajectory", "Simulation", "AppliedCommand", "initial_state", "leader_indices",
            "run", "variant_stream"]
@@ -271,6 +273,12 @@ class Simulation:
         self._spare = (np.empty((p.n_particles, 2)), np.empty((p.n_particles, 2)))
         self._spare_ring: tuple[np.ndarray, np.ndarray] | None = None
         self._work = self._workspace()
+        # threads > 1 (the paper's path on the cells backend): a team and its scratch, made on
+        # the first step (a fork makes its own); None: one thread
+        self.threads = (effective_threads(p.threads, p.n_particles)
+                        if self.backend == "cells" else 1)
+        self._team: Team | None = None
+        self._team_work = None
         for cmd in (scenario_commands(p, self.leaders) if commands is None else commands):
             self.schedule(cmd)
 
@@ -308,6 +316,7 @@ class Simulation:
         new._spare = (np.empty_like(self._spare[0]), np.empty_like(self._spare[1]))
         new._spare_ring = None
         new._work = new._workspace(len(self._work.start))
+        new._team = new._team_work = None
         new._noise_rng = copy.deepcopy(self._noise_rng)
         new.applied = list(self.applied)
         new._pending = []
@@ -340,6 +349,53 @@ class Simulation:
 
     def _grow(self, need: int) -> None:
         self._work = grow_cells(self._work, need)
+        if self._team_work is not None:
+            self._team_work = self._make_team_work()
+
+    def _make_team_work(self):
+        p = self.params
+        jumps = self._order.jumps if self._order is not None else self._team_jumps
+        return make_team_work(p.n_particles, self.threads, len(self._work.start),
+                              len(jumps.high))
+
+    def _run_team(self, k: int) -> None:
+        """The steps t .. t+k-1 of the fast path on the team of :attr:`threads` threads
+        (:func:`.threaded.team_steps`; on the cell-order storage if it is engaged): the noise
+        computed from the generator's state, which then moves on by k N draws."""
+        p, st, o = self.params, self.state, self._order
+        if self._team is None:
+            self._team = Team(self.threads)
+            if o is None:
+                self._team_jumps = pcg64.JumpTables(p.n_particles,
+                                                    pcg64.state_of(self._noise_rng)[1])
+                self._team_none = np.zeros(0, np.int32)
+            self._team_work = self._make_team_work()
+        t, done = st.step, 0
+        rp, rh = st.positions_history, st.headings_history
+        state = pcg64.state_of(self._noise_rng)[0]
+        noise_state = np.array([state & 0xFFFFFFFFFFFFFFFF, state >> 64], np.uint64)
+        c = self.controls
+        while done < k:
+            if o is not None:
+                n_done, need = self._team.run(
+                    team_steps, rp, rh, t + done, k - done, noise_state, self._noise_amplitude,
+                    c.driven, c.rotation, p.speed, self._spare[0], self._spare[1], self._work,
+                    o.every, o.far, o.order, o.perm, o.tmp, o.noise, o.driven, o.rotation,
+                    o.stale, o.jumps.low, o.jumps.high, o.jumps.step, self._team_work,
+                    self._team.sync)
+                o.stale = False
+            else:
+                j, none = self._team_jumps, self._team_none
+                n_done, need = self._team.run(
+                    team_steps, rp, rh, t + done, k - done, noise_state, self._noise_amplitude,
+                    c.driven, c.rotation, p.speed, self._spare[0], self._spare[1], self._work,
+                    0, 0.0, none, none, self._spare[0], self._noise_u[0], c.driven,
+                    c.rotation, False, j.low, j.high, j.step, self._team_work, self._team.sync)
+            done += n_done
+            if need:
+                self._grow(need)
+        pcg64.set_state(self._noise_rng, int(noise_state[1]) << 64 | int(noise_state[0]))
+        self.state = _at_step(t + k, rp, rh, st.order)
 
     def _run_cells(self, u: np.ndarray) -> None:
         """The steps t .. t+K-1 of the fast path for noise draws ``u`` (K, N) in public order
@@ -447,6 +503,9 @@ class Simulation:
         t = st.step
         cur = t % depth
         old = (t + 1) % depth            # slot of r(t-τ); overwritten by r(t+1)
+        if self.threads > 1:
+            self._run_team(1)
+            return done
         if self._order is not None:
             self._run_ordered(1)
             return done
@@ -515,6 +574,10 @@ class Simulation:
             k = min(steps, max(1, self._BATCH // n))
             if self._pending:                       # stop where the next command is due
                 k = min(k, self._pending[0].step - t)
+            if self.threads > 1:           # the noise computed from the state (no draws)
+                steps -= k
+                self._run_team(k)
+                continue
             if self._order is not None:    # the noise computed in storage order (no draws)
                 steps -= k
                 self._run_ordered(k)

@@ -172,11 +172,18 @@ def cell_grid(pos, radius, box, periodic, cap):
         while n * n > cap and n > 3:
             n = max(3, n // 2)
         return 0.0, 0.0, box / n, n, n
-    x0 = pos[0, 0]
-    x1 = pos[0, 0]
-    y0 = pos[0, 1]
-    y1 = pos[0, 1]
-    for i in range(pos.shape[0]):
+    x0, x1, y0, y1 = bounds(pos, 0, pos.shape[0])
+    return open_grid(x0, x1, y0, y1, radius, cap)
+
+
+@njit(cache=True, inline="always")
+def bounds(pos, lo, hi):
+    """(x min, x max, y min, y max) of the rows lo .. hi−1 (lo < hi) of ``pos``."""
+    x0 = pos[lo, 0]
+    x1 = pos[lo, 0]
+    y0 = pos[lo, 1]
+    y1 = pos[lo, 1]
+    for i in range(lo, hi):
         x = pos[i, 0]
         y = pos[i, 1]
         if x < x0:
@@ -187,6 +194,13 @@ def cell_grid(pos, radius, box, periodic, cap):
             y0 = y
         if y > y1:
             y1 = y
+    return x0, x1, y0, y1
+
+
+@njit(cache=True, inline="always")
+def open_grid(x0, x1, y0, y1, radius, cap):
+    """The open grid of :func:`cell_grid` over the bounding box [x0, x1] x [y0, y1]."""
+    wide = radius * (1.0 + CELL_MARGIN)
     side = wide
     while True:
         nx = int((x1 - x0) / side) + 1
