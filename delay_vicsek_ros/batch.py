@@ -36,16 +36,22 @@ PROVENANCE_TOPIC = "/flock/provenance"
 PROVENANCE_KEY = "delay_vicsek_ros.provenance"
 
 
+#: parameters the provenance leaves out: how a run is computed, not what (the trajectory is the
+#: same bit for bit whatever their value)
+UNRECORDED = ("threads",)
+
+
 def provenance(params: SimParams, leaders: np.ndarray, commands: list[LeaderCommand],
                source: str = "batch") -> dict:
     """Everything needed to rerun a bag: no wall-clock time, no host names (bags stay
-    byte-identical for the same config and seed)."""
+    byte-identical for the same config and seed), nor the settings that change no bit of the
+    trajectory (:data:`UNRECORDED`: the same bag for every number of threads)."""
     return {
         "package": "delay_vicsek_ros",
         "version": __version__,
         "numpy": np.__version__,
         "source": source,
-        "params": params.to_dict(),
+        "params": {k: v for k, v in params.to_dict().items() if k not in UNRECORDED},
         "seed": params.seed,
         "leaders": [int(i) for i in leaders],
         "variant": variant_summary(params, leaders),

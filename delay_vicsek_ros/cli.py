@@ -36,7 +36,8 @@ def _overrides(args) -> dict:
             raise CliError(f"parameter {key!r} is given twice (--set {given[key]} and --set "
                            f"{text}); give it once")
         values[key], given[key] = value, text
-    for option, key in (("seed", "seed"), ("every", "record_every"), ("steps", "steps")):
+    for option, key in (("seed", "seed"), ("every", "record_every"), ("steps", "steps"),
+                        ("threads", "threads")):
         value = getattr(args, option, None)
         if value is None:
             continue
@@ -180,6 +181,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, help="seed (same as --set seed=S)")
     p.add_argument("--steps", type=int, help="number of steps (same as --set steps=T)")
     p.add_argument("--every", type=int, help="record every k-th step (--set record_every=k)")
+    p.add_argument("--threads", type=int, help="threads for the flock (--set threads=k; the "
+                   "same bag for every k)")
     p.add_argument("--force", action="store_true", help="overwrite an existing bag")
     p.add_argument("--plot", help="PNG path (default: OUT.png)")
     p.add_argument("--no-plot", action="store_true", help="skip the plot")

@@ -28,6 +28,8 @@ from .delays.kernels import history_lags, kernel_recursion, kernel_weights
 from .delays.ring import convolve, gather_by_delay, recurse, store_by_delay
 from .initial import straight_lag
 from .parts import DYNAMICS, NEIGHBOURS
+from .threaded_parts import team_dynamics_step, team_sums
+from .threads import Team
 from .weights import influence_weights
 from .workspace import make_workspace
 
@@ -48,13 +50,17 @@ class ComposedModel:
     ``backend``: "cells" (the parts' compiled kernels) or "brute" (the numpy O(N²) oracles:
     the neighbour part's adjacency, :func:`..brute.delayed_sums_brute`, the dynamics oracle).
     ``leaders``: the scenario's leader indices (weights = leaders). ``variant_rng``: the seed's
-    fourth stream (per-particle delays).
+    fourth stream (per-particle delays). ``threads`` > 1 (cells backend): the neighbour part
+    (metric, topological) and the dynamics part (Vicsek, inertial spin) on a team of that
+    many threads (:mod:`.threaded_parts`: the same numbers for every count); the delay part
+    on one.
     """
 
     def __init__(self, params, leaders: np.ndarray, variant_rng: np.random.Generator,
-                 backend: str = "cells"):
+                 backend: str = "cells", threads: int = 1):
         n = params.n_particles
         self.params, self.backend = params, backend
+        self.team = Team(threads) if backend == "cells" and threads > 1 else None
         self.weights = influence_weights(params, leaders)          # (N,) or None
         part = NEIGHBOURS[params.neighbours]
         dyn = DYNAMICS[params.dynamics]
@@ -62,7 +68,8 @@ class ComposedModel:
             cap = max(4 * n, 64)
             ws = make_workspace(n, cap, params.radius,
                                 params.box_length if params.periodic else 1.0, params.periodic)
-            self._sums = part.build(params, ws)
+            self._ws = ws
+            self._sums = self._team_sums() or part.build(params, ws)
             self.dynamics = dyn.build(params, n)
         else:
             def oracle_sums(positions, vectors, out):
@@ -91,6 +98,13 @@ class ComposedModel:
         self._vec = np.empty((n, 2)) if self.weights is not None else None
 
     # ------------------------------------------------------------------ the parts
+    def _team_sums(self):
+        """The neighbour part on the team (None: one thread, or a part without a team
+        kernel)."""
+        if self.team is None or self.params.neighbours not in team_sums.PARTS:
+            return None
+        return team_sums(self.params, self.team, self._ws)
+
     def _vectors(self, headings: np.ndarray) -> np.ndarray:
         if self.weights is None:
             return headings
@@ -158,8 +172,11 @@ class ComposedModel:
 
     def step(self, t, cur_pos, cur_head, noise, eta, driven, rotation, out_pos, out_head):
         term = self.neighbour_term(t, cur_pos, cur_head)
-        self.dynamics.step(cur_pos, cur_head, term, noise, eta, driven, rotation, out_pos,
-                           out_head)
+        if self.team is None or not team_dynamics_step(self.dynamics, self.team, cur_pos,
+                                                       cur_head, term, noise, eta, driven,
+                                                       rotation, out_pos, out_head):
+            self.dynamics.step(cur_pos, cur_head, term, noise, eta, driven, rotation, out_pos,
+                               out_head)
 
     def copy(self) -> "ComposedModel":
         import copy
@@ -173,9 +190,10 @@ class ComposedModel:
         new.dynamics = self.dynamics.copy()
         if self.backend == "cells":   # own scratch: rebuild the neighbour kernel
             p = self.params
-            ws = make_workspace(p.n_particles, max(4 * p.n_particles, 64), p.radius,
-                                p.box_length if p.periodic else 1.0, p.periodic)
-            new._sums = NEIGHBOURS[p.neighbours].build(p, ws)
+            new._ws = make_workspace(p.n_particles, max(4 * p.n_particles, 64), p.radius,
+                                     p.box_length if p.periodic else 1.0, p.periodic)
+            new.team = None if self.team is None else Team(self.team.size)
+            new._sums = new._team_sums() or NEIGHBOURS[p.neighbours].build(p, new._ws)
         return new
 
 

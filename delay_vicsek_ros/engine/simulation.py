@@ -251,8 +251,15 @@ class Simulation:
         init_rng, leader_rng, self._noise_rng, variant_rng = _streams(p.seed)
         self.state, self.leaders = initial_state(p, init_rng, leader_rng, self._initial)
         self.model: ComposedModel | None = None      # None: the paper's fused path
+        # threads > 1 (the cells backend): the fast path's team and its scratch, made on its
+        # first step (a fork makes its own), or the composed model's team
+        self.threads = (effective_threads(p.threads, p.n_particles)
+                        if self.backend == "cells" else 1)
+        self._team: Team | None = None
+        self._team_work = None
         if not is_paper_path(p):
-            self.model = ComposedModel(p, self.leaders, variant_rng, self.backend)
+            self.model = ComposedModel(p, self.leaders, variant_rng, self.backend,
+                                       self.threads)
             self.model.start(self.state.positions, self.state.headings)
         self.controls = LeaderControls(p.n_particles)
         self._pending: list[LeaderCommand] = []
@@ -273,12 +280,6 @@ class Simulation:
         self._spare = (np.empty((p.n_particles, 2)), np.empty((p.n_particles, 2)))
         self._spare_ring: tuple[np.ndarray, np.ndarray] | None = None
         self._work = self._workspace()
-        # threads > 1 (the paper's path on the cells backend): a team and its scratch, made on
-        # the first step (a fork makes its own); None: one thread
-        self.threads = (effective_threads(p.threads, p.n_particles)
-                        if self.backend == "cells" else 1)
-        self._team: Team | None = None
-        self._team_work = None
         for cmd in (scenario_commands(p, self.leaders) if commands is None else commands):
             self.schedule(cmd)
 

@@ -471,9 +471,11 @@ def _query_block(row, xi, yi, fx, fy, k, side, margin, wrap, lo, hi, col_sx, col
 
 @njit(cache=True)
 def _knn(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy, neighbours,
-         last_d2, hinted, hint_factor, best_d2, pick_d2, pick_j):
-    """neighbours[i] = the k nearest of every particle i, last_d2[i] its k-th d²; queries taken
-    cell by cell (the particles of a cell share their 3 x 3 block).
+         last_d2, hinted, hint_factor, best_d2, pick_d2, pick_j, cx0, cx1):
+    """neighbours[i] = the k nearest of every particle i of the cell columns cx0 … cx1 − 1,
+    last_d2[i] its k-th d²; queries taken cell by cell (the particles of a cell share their
+    3 x 3 block). Any split of the columns gives the same answers (threads: one split each,
+    with scratch ``best_d2``, ``pick_*`` of its own).
 
     The fast path's threshold t is, if ``hinted`` (``last_d2`` holds the previous call's k-th
     d², e.g. of the previous step, in which particles moved a little), ``hint_factor`` x
@@ -494,7 +496,7 @@ def _knn(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy, neighb
     margin = 1e-12 * (abs(x0) + abs(y0) + (nx + ny) * side + (box if periodic else 0.0))
     guess = side * side
     floor = 1e-6 * side * side
-    for cx in range(nx):
+    for cx in range(cx0, cx1):
         for cy in range(ny):
             c0 = cx * ny + cy
             if start[c0] == start[c0 + 1]:
@@ -536,7 +538,7 @@ def _neighbours_kernel(pos, k, box, periodic, max_cells, occupancy, cell, start,
     x0, y0, side, nx, ny = topological_grid(pos, box, periodic, max_cells, occupancy)
     _sort(pos, x0, y0, side, nx, ny, cell, start, order, sorted_xy)
     _knn(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy, neighbours, last_d2,
-         hint[0] != 0, hint_factor, best_d2, pick_d2, pick_j)
+         hint[0] != 0, hint_factor, best_d2, pick_d2, pick_j, 0, nx)
     hint[0] = 1
 
 
