@@ -28,3 +28,21 @@ def write_results(name: str, doc) -> str:
 def load_average() -> list[float]:
     """The 1, 5 and 15 minute load averages, rounded to 0.01."""
     return [round(x, 2) for x in os.getloadavg()]
+
+
+def machine() -> dict:
+    """The CPU model, its logical cores and the vector width the engine's SIMD kernels use
+    (lanes of 64-bit floats: 8 = AVX-512, 4 = AVX2)."""
+    model = ""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    model = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        import platform
+        model = platform.processor()
+    from delay_vicsek_ros.engine.neighbours.metric_simd import LANES
+    return {"cpu": model, "cores": os.cpu_count(), "simd_lanes": LANES,
+            "vector_bits": 64 * LANES}

@@ -28,8 +28,8 @@ from .engine import LeaderCommand, Simulation
 from .engine.composed import variant_summary
 from .params import SimParams
 
-__all__ = ["POSES_TOPIC", "PROVENANCE_TOPIC", "provenance", "record_run", "RunResult",
-           "RunInterrupted"]
+__all__ = ["POSES_TOPIC", "PROVENANCE_TOPIC", "provenance", "recorded_params", "record_run",
+           "RunResult", "RunInterrupted"]
 
 POSES_TOPIC = "/flock/poses"
 PROVENANCE_TOPIC = "/flock/provenance"
@@ -39,6 +39,11 @@ PROVENANCE_KEY = "delay_vicsek_ros.provenance"
 #: parameters the provenance leaves out: how a run is computed, not what (the trajectory is the
 #: same bit for bit whatever their value)
 UNRECORDED = ("threads",)
+
+
+def recorded_params(params: SimParams) -> dict:
+    """The parameters a provenance records: all but :data:`UNRECORDED`."""
+    return {k: v for k, v in params.to_dict().items() if k not in UNRECORDED}
 
 
 def provenance(params: SimParams, leaders: np.ndarray, commands: list[LeaderCommand],
@@ -51,7 +56,7 @@ def provenance(params: SimParams, leaders: np.ndarray, commands: list[LeaderComm
         "version": __version__,
         "numpy": np.__version__,
         "source": source,
-        "params": {k: v for k, v in params.to_dict().items() if k not in UNRECORDED},
+        "params": recorded_params(params),
         "seed": params.seed,
         "leaders": [int(i) for i in leaders],
         "variant": variant_summary(params, leaders),

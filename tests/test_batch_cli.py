@@ -10,7 +10,8 @@ import pytest
 
 import msg_tools
 from delay_vicsek_ros import Simulation, load_config
-from delay_vicsek_ros.batch import POSES_TOPIC, PROVENANCE_KEY, PROVENANCE_TOPIC, record_run
+from delay_vicsek_ros.batch import (POSES_TOPIC, PROVENANCE_KEY, PROVENANCE_TOPIC, record_run,
+                                    recorded_params)
 from delay_vicsek_ros.cli import main
 from conftest import new_domain_id
 
@@ -39,7 +40,7 @@ def test_bag_holds_the_engine_trajectory(tmp_path):
         prov = json.loads(reader.custom_data[PROVENANCE_KEY])
         stamps = [m.log_time_ns for m in reader.messages(POSES_TOPIC)]
     assert stamps == [int(s) * p.time_step_ns for s in traj.steps]
-    assert prov["params"] == p.to_dict() and prov["leaders"] == [0]
+    assert prov["params"] == recorded_params(p) and prov["leaders"] == [0]
     assert prov["commands"] == [{"rule": "kick", "angle": 1.0, "step": 0, "leaders": [0]}]
     series = msg_tools.read_pose_frames(tmp_path / "bag")
     assert np.array_equal(series.positions, traj.positions)       # positions exactly

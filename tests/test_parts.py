@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from delay_vicsek_ros import LeaderCommand, Simulation, make_params
+from delay_vicsek_ros.batch import recorded_params
 from delay_vicsek_ros.engine import parts
 from delay_vicsek_ros.engine.delays.kernels import kernel_weights
 from delay_vicsek_ros.engine.neighbours.metric import metric_sums_plain, metric_sums_simd
@@ -388,7 +389,7 @@ def test_cli_run_with_a_variant_names_it_in_the_bag(tmp_path):
     assert v["particle_delays"] == [0, 1, 2, 3, 4, 5] * 2 and not v["paper_path"]
     assert v["influence_weights"][0] == 3.0 and v["influence_weights"][1:] == [1.0] * 11
     p = load_config(str(cfg), {"weights": "leaders", "leader_weight": 3.0})
-    assert prov["params"] == p.to_dict()
+    assert prov["params"] == recorded_params(p)
     frames = msg_tools.read_pose_frames(bag)
     assert np.array_equal(frames.positions, Simulation(p).run(20).positions)
     bad = subprocess.run([sys.executable, "-m", "delay_vicsek_ros.cli", "run", str(cfg),

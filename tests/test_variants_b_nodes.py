@@ -12,7 +12,7 @@ import numpy as np
 
 import msg_tools
 from delay_vicsek_ros import Simulation
-from delay_vicsek_ros.batch import PROVENANCE_KEY
+from delay_vicsek_ros.batch import PROVENANCE_KEY, recorded_params
 from delay_vicsek_ros.nodes import interface as I
 from delay_vicsek_ros.params import load_config
 
@@ -40,7 +40,7 @@ def test_cli_run_names_topological_and_inertial_spin_in_the_bag(tmp_path):
     assert v["neighbours"] == "topological" and v["dynamics"] == "inertial_spin"
     assert not v["paper_path"]
     p = load_config(str(cfg), {"neighbours": "topological", "n_nearest": 5, "delay": 3})
-    assert prov["params"] == p.to_dict() and prov["params"]["inertia"] == 0.5
+    assert prov["params"] == recorded_params(p) and prov["params"]["inertia"] == 0.5
     frames = msg_tools.read_pose_frames(bag)
     ref = Simulation(p).run(25)
     assert np.array_equal(frames.positions, ref.positions)
