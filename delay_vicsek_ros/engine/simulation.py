@@ -273,6 +273,7 @@ class Simulation:
                        if every > 0 and self.backend == "cells" and self.model is None else None)
         if self._order is not None:
             self.state = replace(self.state, order=self._order.order)
+        self._stepper = self._pick_stepper()
         # at most 4N grid cells (>= 64): the grid's per-step work stays O(N) for small flocks too
         self._cap = max(4 * p.n_particles, 64)
         self._noise_u = np.empty((1, p.n_particles))   # step()'s draws
@@ -305,6 +306,7 @@ class Simulation:
         if self._order is not None:
             new._order = self._order.copy()
             new.state = replace(new.state, order=new._order.order)
+        new._stepper = new._pick_stepper()
         new.controls = self.controls.copy()
         if self.model is not None:
             if params is not None and not all(getattr(params, k) == getattr(self.params, k)
@@ -325,6 +327,14 @@ class Simulation:
         for cmd in (list(self._pending) if commands is None else commands):
             new.schedule(cmd)
         return new
+
+    def _pick_stepper(self):
+        """The fast path's steps other than the plain one-thread loop: on the team
+        (:meth:`_run_team`), on the cell-order storage (:meth:`_run_ordered`), or None (the
+        function, not a bound method: no reference cycle keeps a dropped run's team alive)."""
+        if self.threads > 1 and self.model is None and self.backend == "cells":
+            return Simulation._run_team
+        return Simulation._run_ordered if self._order is not None else None
 
     @property
     def resort_every(self) -> int:
@@ -504,11 +514,8 @@ class Simulation:
         t = st.step
         cur = t % depth
         old = (t + 1) % depth            # slot of r(t-τ); overwritten by r(t+1)
-        if self.threads > 1:
-            self._run_team(1)
-            return done
-        if self._order is not None:
-            self._run_ordered(1)
+        if self._stepper is not None:    # the cell-order storage, or the team
+            self._stepper(self, 1)
             return done
         # ξ = η (2u − 1): the same draws as uniform(-1, 1) * η; (1, N): one step's draws
         u = self._noise_rng.random(out=self._noise_u)
@@ -575,13 +582,9 @@ class Simulation:
             k = min(steps, max(1, self._BATCH // n))
             if self._pending:                       # stop where the next command is due
                 k = min(k, self._pending[0].step - t)
-            if self.threads > 1:           # the noise computed from the state (no draws)
+            if self._stepper is not None:  # the noise computed from the state (no draws)
                 steps -= k
-                self._run_team(k)
-                continue
-            if self._order is not None:    # the noise computed in storage order (no draws)
-                steps -= k
-                self._run_ordered(k)
+                self._stepper(self, k)
                 continue
             if self._noise_batch is None:   # (drawing into fresh pages costs ~7 ns a number)
                 self._noise_batch = np.empty((max(1, self._BATCH // n), n))
