@@ -24,7 +24,8 @@ topological and inertial spin, ≥ 1.5× at 10⁴. The machine's load is recorde
 
     python benchmarks/bench_threads.py [--rounds R] [--quick] [--out threads.json]
 
-Writes benchmarks/results/threads.json (``--quick``: fewer rounds, nothing written).
+Writes benchmarks/results/threads.json, with the machine (CPU model, vector width) and the
+load (``--quick``: fewer rounds, nothing written).
 """
 from __future__ import annotations
 
@@ -185,11 +186,11 @@ def main() -> int:
             continue
         rows.append(measure(name, n, steps, extra, opts, rounds, warm=max(2, steps)))
     idle = idle_effect(max(3, rounds // 2))
-    doc = {"machine": machine(), "load_before": load_before, "load_after": load_average(),
+    doc = {"load_before": load_before, "load_after": load_average(),
            "date": time.strftime("%Y-%m-%d %H:%M"), "rounds": rounds,
            "min_particles_per_thread": MIN_PARTICLES_PER_THREAD, "cases": rows, "idle": idle,
            "command": "python benchmarks/bench_threads.py " + " ".join(sys.argv[1:])}
-    print(f"load {load_before} -> {doc['load_after']}; {doc['machine']}")
+    print(f"load {load_before} -> {doc['load_after']}; {machine()}")
     if not args.quick:
         print("wrote", write_results(args.out, doc))
     return 0 if all(r["identical_states"] for r in rows) else 1

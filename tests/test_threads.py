@@ -15,7 +15,8 @@ import pytest
 
 from delay_vicsek_ros import Simulation, make_params
 from delay_vicsek_ros.batch import record_run
-from delay_vicsek_ros.cli import _overrides, build_parser
+from delay_vicsek_ros.cli import build_parser
+from delay_vicsek_ros.cli_args import overrides
 from delay_vicsek_ros.engine import threaded
 from delay_vicsek_ros.engine.threaded import MIN_PARTICLES_PER_THREAD, effective_threads
 from delay_vicsek_ros.params import ParameterError
@@ -115,7 +116,7 @@ def test_threads_parameter_and_cli():
                                              r"\[1, 256\]"):
         make_params(threads=0)
     args = build_parser().parse_args(["run", "demo", "--out", "x", "--threads", "3"])
-    assert _overrides(args) == {"threads": 3}
+    assert overrides(args) == {"threads": 3}
 
 
 def test_idle_team_uses_no_cpu(few_per_thread):
