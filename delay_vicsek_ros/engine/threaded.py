@@ -67,7 +67,7 @@ def effective_threads(threads: int, n: int) -> int:
 class TeamWork(NamedTuple):
     """The team's scratch for one run of N particles on k threads (besides the
     :class:`~.workspace.Workspace`): ``keys`` (N,) int32 the cell of each particle,
-    ``cols`` (N,) int32 its extended column, ``bucket`` (N,) int32 the particles by owner,
+    ``cols`` (N,) int32 its extended column, ``bucket`` (N,) int32 the particles by owner and ``bucket_keys`` their cells,
     ``counts`` (k, columns, 3) per member: particles per column, in its bottom and its top
     ROW_SPLIT rows; ``owner`` (k, columns) int32 and ``ext`` (k, columns) int64 each member's
     copy of the partition and of the columns' row counts; ``offsets`` (k, 3, k + 1) int64
@@ -78,6 +78,7 @@ class TeamWork(NamedTuple):
     keys: np.ndarray
     cols: np.ndarray
     bucket: np.ndarray
+    bucket_keys: np.ndarray
     counts: np.ndarray
     owner: np.ndarray
     ext: np.ndarray
@@ -95,6 +96,7 @@ def make_team_work(n: int, threads: int, cells: int, blocks: int) -> TeamWork:
     cols = cells // (3 * ROW_SPLIT) + 3
     k = int(threads)
     return TeamWork(np.zeros(n, np.int32), np.zeros(n, np.int32), np.zeros(n, np.int32),
+                    np.zeros(n, np.int32),
                     np.zeros((k, cols, 3), np.int64), np.zeros((k, cols), np.int32),
                     np.zeros((k, cols), np.int64), np.zeros((k, 3, k + 1), np.int64),
                     np.zeros((k, 4)), np.zeros((k, blocks, 2), np.uint64),
@@ -147,11 +149,15 @@ def _keys(dpos, x0, y0, side, nx, ny, tw, m, k):
         cnt[e, 1] = 0
         cnt[e, 2] = 0
     a, b = _share(dpos.shape[0], m, k)
-    for i in range(a, b):
+    keys, cols = tw.keys, tw.cols
+    for i in range(a, b):                  # (vectorized)
         e = _coord_cell(dpos[i, 0], x0, invx, nx) + 1
         r = _coord_cell(dpos[i, 1], y0, invy, nyr)
-        tw.keys[i] = e * ey + r + g
-        tw.cols[i] = e
+        keys[i] = e * ey + r + g
+        cols[i] = e
+    for i in range(a, b):
+        e = cols[i]
+        r = keys[i] - e * ey - g
         cnt[e, 0] += 1
         cnt[e, 1] += 1 if r < g else 0
         cnt[e, 2] += 1 if r >= nyr - g else 0
@@ -211,10 +217,12 @@ def _partition(n, nx, periodic, tw, m, k):
                 slot += tw.counts[j, e, 0]
         off[2, b] = slot
     a, z = _share(n, m, k)
+    bucket, bkeys, keys, cols = tw.bucket, tw.bucket_keys, tw.keys, tw.cols
     for i in range(a, z):
-        b = own[tw.cols[i]]
+        b = own[cols[i]]
         s = off[2, b]
-        tw.bucket[s] = i
+        bucket[s] = i
+        bkeys[s] = keys[i]
         off[2, b] = s + 1
     return width
 
@@ -236,10 +244,12 @@ def _sort(dpos, dhead, nx, ny, periodic, box, ws, perm, window, tw, m):
     for e in range(c0):
         row += ext[e]
     if c1 > c0:
+        bucket, bkeys = tw.bucket, tw.bucket_keys
+        s0, s1 = off[0, m], off[0, m + 1]
         for c in range(c0 * ey, c1 * ey):
             cur[c] = 0
-        for s in range(off[0, m], off[0, m + 1]):
-            cur[tw.keys[tw.bucket[s]]] += 1
+        for s in range(s0, s1):
+            cur[bkeys[s]] += 1
         for e in range(c0, c1):
             base = e * ey
             if periodic:
@@ -251,15 +261,20 @@ def _sort(dpos, dhead, nx, ny, periodic, box, ws, perm, window, tw, m):
                 start[c] = row
                 cur[c] = row
                 row += cnt
-        for s in range(off[0, m], off[0, m + 1]):
-            i = tw.bucket[s]
-            c = tw.keys[i]
-            r = cur[c]
-            cur[c] = r + 1
-            if window:
-                perm[r] = i
-            else:
-                ws.slot[i] = r
+        if window:
+            for s in range(s0, s1):
+                c = bkeys[s]
+                r = cur[c]
+                cur[c] = r + 1
+                perm[r] = bucket[s]
+        else:
+            slot = ws.slot
+            for s in range(s0, s1):
+                i = bucket[s]
+                c = bkeys[s]
+                r = cur[c]
+                cur[c] = r + 1
+                slot[i] = r
                 P[r, 0] = dpos[i, 0]
                 P[r, 1] = dpos[i, 1]
                 P[r, 2] = dhead[i, 0]
