@@ -289,6 +289,21 @@ def _not_our_bag(path: Path, library: str) -> str:
     return ""
 
 
+def overwrite_refusal(path: str | os.PathLike, library: str = LIBRARY) -> str:
+    """Why ``BagWriter(path, overwrite=True)`` would refuse to replace the existing ``path``
+    (one sentence), or "" if it would replace it (or ``path`` does not exist)."""
+    path = Path(path)
+    if not (path.exists() or path.is_symlink()):
+        return ""
+    if path.is_symlink() or not path.is_dir():
+        return f"cannot overwrite '{path}': it is not a directory"
+    why = _not_our_bag(path, library)
+    if why:
+        return (f"refusing to overwrite '{path}': it is not a bag directory written by "
+                f"msg_tools ({why}); remove it by hand")
+    return ""
+
+
 def _stamp(value: object, what: str) -> int:
     if isinstance(value, (bool, np.bool_)):
         raise BagError(f"{what} must be an integer number of nanoseconds, got bool {value!r}")
@@ -384,12 +399,9 @@ class BagWriter:
             if not overwrite:
                 raise BagError(f"bag directory '{path}' already exists; choose another path or "
                                f"use --force (overwrite=True) to replace it")
-            if path.is_symlink() or not path.is_dir():
-                raise BagError(f"cannot overwrite '{path}': it is not a directory")
-            why = _not_our_bag(path, self._library)
+            why = overwrite_refusal(path, self._library)
             if why:
-                raise BagError(f"refusing to overwrite '{path}': it is not a bag directory "
-                               f"written by msg_tools ({why}); remove it by hand")
+                raise BagError(why)
             shutil.rmtree(path)
         try:
             path.mkdir(parents=True)
@@ -511,13 +523,15 @@ class BagWriter:
     def _io_failed(self, exc: OSError, what: str) -> BagError:
         """The package error for an OSError while writing; the writer is then 'failed'."""
         self._failed = True
+        self.failure = f"{what}: {exc.strerror or exc}"
         return BagError(f"cannot write bag '{self.path}' ({what}): "
                         f"{exc.strerror or exc}; what was flushed before stays readable with "
                         "BagReader(path, recover=True)")
 
     @property
     def failed(self) -> bool:
-        """True after a write error (only :meth:`close_incomplete` is useful then)."""
+        """True after a write error (only :meth:`close_incomplete` is useful then; the error is
+        in :attr:`failure`, e.g. "writing a chunk: No space left on device")."""
         return getattr(self, "_failed", False)
 
     def close_incomplete(self) -> dict[str, int]:
@@ -846,6 +860,22 @@ class BagReader:
         if self.metadata is not None and isinstance(self.metadata.get("custom_data"), dict):
             return {str(k): str(v) for k, v in self.metadata["custom_data"].items()}
         return dict(self._mcap_custom)
+
+    def check_custom_data(self) -> None:
+        """metadata.yaml's custom_data must equal the copy in the MCAP file's rosbag2 metadata
+        record (both are written from one dict when the bag is closed); BagError naming the
+        first key that differs. A bag with only one of the two records passes."""
+        if self.metadata is None or not self._mcap_custom:
+            return
+        meta = self.metadata.get("custom_data")
+        meta = {str(k): str(v) for k, v in meta.items()} if isinstance(meta, dict) else {}
+        mcap = {str(k): str(v) for k, v in self._mcap_custom.items()}
+        for key in sorted(set(meta) | set(mcap)):
+            if meta.get(key) != mcap.get(key):
+                raise BagError(f"bag '{self.path}': custom_data[{key!r}] in metadata.yaml "
+                               f"differs from the copy in the MCAP file "
+                               f"('{self.files[0].name}', rosbag2 metadata record): one of the "
+                               "two was altered")
 
     def messages(self, topics: Iterable[str] | str | None = None) -> Iterator[BagMessage]:
         """Messages of ``topics`` (all if None) in log-time order (ties: file order)."""

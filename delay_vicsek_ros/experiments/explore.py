@@ -1,10 +1,12 @@
-"""``explore``: the paper's open questions as studies; writes figures/outlook/ and OUTLOOK.md.
+"""``explore``: the paper's open questions as studies; writes ``<out>/`` and its OUTLOOK.md.
 
 For every study (:mod:`.studies`): ``<out>/<study>.png`` (the figure), ``<study>.md`` (question,
 expectation, measurements, verdicts with their criteria), ``<study>.json`` (the same,
-machine-readable, with the configuration, run counts, timings and code version). ``OUTLOOK.md``
-is rebuilt from every ``<study>.json`` in ``<out>`` after each call; a study that has not run (or
-cannot run: its model variants are not in the schema) is listed with the reason.
+machine-readable, with the configuration, run counts, timings and code version).
+``<out>/OUTLOOK.md`` is rebuilt from every ``<study>.json`` in ``<out>`` after each call; a study
+that has not run is listed as such. ``out`` defaults to ``runs/explore`` (ignored by git); the
+committed, full-statistics ``figures/outlook/`` and ``OUTLOOK.md`` of a source checkout are
+rewritten only with ``--update-committed`` (and ``--full``).
 
 The driver and the writer are the ones ``reproduce`` uses (:func:`~.reproduce.run_definition`,
 :func:`~.reproduce.write_outputs`): same cache, same process pool, same resumability, the same
@@ -20,7 +22,7 @@ from typing import Iterable
 
 from ..errors import UserError
 from .claims import Claim, render_markdown
-from .studies import NAMES, SIZES, get, missing_keys
+from .studies import NAMES, SIZES, get
 
 __all__ = ["explore", "explore_study", "write_outlook", "ExploreError", "StudyOutput",
            "register"]
@@ -31,8 +33,8 @@ class ExploreError(UserError):
 
 
 class StudyOutput(dict):
-    """What :func:`explore_study` returns: label, status (ran / skipped), result, claims, paths,
-    timings; ``reason`` for a skipped study."""
+    """What :func:`explore_study` returns: label, config, result, claims, paths, run counts,
+    timings."""
 
 
 def _check(labels: Iterable[str], size: str, jobs: int) -> list[str]:
@@ -42,43 +44,27 @@ def _check(labels: Iterable[str], size: str, jobs: int) -> list[str]:
                          what="study")
 
 
-def skip_reason(label: str) -> str | None:
-    """Why study ``label`` cannot run on this code (None: it can)."""
-    missing = missing_keys(get(label))
-    if not missing:
-        return None
-    return (f"study {label!r} needs the model-variant parameter{'s' if len(missing) > 1 else ''}"
-            f" {', '.join(repr(k) for k in missing)}, unknown to the parameter schema "
-            ": skipped")
-
-
 def explore_study(label: str, size: str = "quick", *, jobs: int = 1, out: str | None = None,
                   cache=None, quiet: bool = True, plot: bool = True,
                   overrides=None, executor=None) -> StudyOutput:
-    """Run one study (or skip it, saying why): tasks -> cached realizations -> result -> claims
-    with verdicts (+ PNG/MD/JSON in ``out``)."""
+    """Run one study: tasks -> cached realizations -> result -> claims with verdicts
+    (+ PNG/MD/JSON in ``out``)."""
     _check([label], size, jobs)
     study = get(label)
-    reason = skip_reason(label)
-    if reason is not None:
-        return StudyOutput(label=label, status="skipped", reason=reason, claims=[], paths={},
-                           seconds=0.0, stats={})
     from .reproduce import run_definition, write_outputs
 
     done = run_definition(study, size, jobs=jobs, cache=cache, quiet=quiet,
                           overrides=overrides, desc=label, executor=executor)
     paths = {} if out is None else write_outputs(
         study, label, size, done, out, plot=plot, jobs=jobs, executor=executor,
-        identity={"number": study.number, "question": study.question, "source": study.source,
-                  "expectation": study.expectation, "method": study.method},
         markdown=_study_markdown)
-    cfg, result, claims, stats = done["config"], done["result"], done["claims"], done["stats"]
-    return StudyOutput(label=label, status="ran", config=cfg, result=result, claims=claims,
-                       paths=paths, stats=stats.as_dict(), seconds=time.perf_counter() - done["t0"])
+    return StudyOutput(label=label, config=done.config, result=done.result, claims=done.claims,
+                       paths=paths, stats=done.stats.as_dict(),
+                       seconds=time.perf_counter() - done.t0)
 
 
 def explore(labels: Iterable[str] | str, size: str = "quick", *, jobs: int = 1,
-            out: str | None = os.path.join("figures", "outlook"), cache=None,
+            out: str | None = os.path.join("runs", "explore"), cache=None,
             quiet: bool = True, report: str | None = None, executor=None) -> list[StudyOutput]:
     """Run several studies (``"all"``: every one) one after the other, then rebuild OUTLOOK.md
     (default: :func:`default_report`). ``executor``: where realizations run
@@ -119,14 +105,9 @@ def _study_markdown(doc, image: str | None, level: str = "##", image_prefix: str
 
 
 def default_report(out: str) -> str:
-    """Where OUTLOOK.md goes for the output directory ``out``: the repository layout
-    ``ROOT/figures/outlook`` puts it at ``ROOT/OUTLOOK.md``; any other directory gets its own
-    ``out/OUTLOOK.md`` (never a file two levels above an arbitrary directory)."""
-    out_abs = os.path.abspath(out)
-    parent = os.path.dirname(out_abs)
-    if os.path.basename(out_abs) == "outlook" and os.path.basename(parent) == "figures":
-        return os.path.join(os.path.dirname(parent), "OUTLOOK.md")
-    return os.path.join(out_abs, "OUTLOOK.md")
+    """Where OUTLOOK.md goes for the output directory ``out``: ``out/OUTLOOK.md`` (the
+    committed ``OUTLOOK.md`` is written only when asked for: ``--update-committed``)."""
+    return os.path.join(os.path.abspath(out), "OUTLOOK.md")
 
 
 def write_outlook(out: str, report: str | None = None) -> str:
@@ -153,8 +134,11 @@ def write_outlook(out: str, report: str | None = None) -> str:
              "is printed beside the verdict. Companion of REPRODUCTION.md (the paper's own "
              "claims).", "",
              "```bash",
-             "delay-vicsek explore all --quick             # every study that can run, minutes",
+             "delay-vicsek explore all --quick             # every study that can run, minutes "
+             "-> runs/explore/",
              "delay-vicsek explore recovery_law --full     # one study at a referee's statistics",
+             "delay-vicsek explore recovery_law --full --update-committed   # rewrite this file "
+             "and figures/outlook/",
              "```", "",
              "| # | study | question | size | realizations | supported | not supported | "
              "inconclusive |", "|---|---|---|---|---|---|---|---|"]
@@ -173,9 +157,9 @@ def write_outlook(out: str, report: str | None = None) -> str:
         lines += ["## Not run yet", ""]
         for label in pending:
             st = get(label)
-            why = skip_reason(label) or "not run yet with this output directory"
             lines.append(f"- **{st.number}. {st.question}** (`{label}`; {st.source}). "
-                         f"Expectation: {st.expectation}. Status: {why}.")
+                         f"Expectation: {st.expectation}. Status: not run yet with this output "
+                         "directory.")
         lines.append("")
     for d in sorted(docs, key=lambda x: x["number"]):
         lines.append(f'<a id="{d["label"].replace("_", "-")}"></a>')
@@ -196,7 +180,11 @@ def cmd_explore(args) -> int:
     label = args.study
     if label != "all" and label not in NAMES:
         raise UserError(f"unknown study {label!r}: expected one of {', '.join(NAMES)} or 'all'")
-    size = "full" if args.full else ("smoke" if args.smoke else "quick")
+    from .commands import output_paths, quick_size
+
+    size = "full" if args.full else ("smoke" if args.smoke else quick_size())
+    out, report = output_paths(args, size, os.path.join("figures", "outlook"), "OUTLOOK.md",
+                               ExploreError)
     jobs = default_jobs() if args.jobs is None else positive_int(args.jobs, "--jobs")
     from .executors import from_args
 
@@ -204,18 +192,14 @@ def cmd_explore(args) -> int:
     cache = None if args.no_cache else ResultCache(args.cache or DEFAULT_CACHE_DIR)
     t0 = time.perf_counter()
     with executor:
-        outs = explore(label, size, jobs=jobs, out=args.out, cache=cache, quiet=args.quiet,
-                       report=args.report, executor=executor)
+        outs = explore(label, size, jobs=jobs, out=out, cache=cache, quiet=args.quiet,
+                       report=report, executor=executor)
     for o in outs:
-        if o["status"] == "skipped":
-            print(f"{o['label']:22s} skipped: {o['reason']}")
-            continue
         v = [c.verdict for c in o["claims"]]
         print(f"{o['label']:22s} {o['seconds']:7.1f} s  {o['stats']['realizations']:5d} runs "
               f"({o['stats']['cached']} cached)  supported {v.count('supported')}, not supported "
               f"{v.count('not supported')}, inconclusive {v.count('inconclusive')}  -> "
               f"{o['paths'].get('md', '')}")
-    report = args.report or default_report(args.out)
     print(f"total {time.perf_counter() - t0:.1f} s ({size}, {jobs} job(s)); report: {report}")
     return 0
 
@@ -225,21 +209,19 @@ def register(subparsers) -> None:
         "explore", help="measure the paper's open questions (studies), write OUTLOOK.md",
         description="Run the realizations a study needs (in parallel, cached on disk so an "
                     "interrupted run resumes), analyse them, write STUDY.png, STUDY.md and "
-                    "STUDY.json into --out and rebuild OUTLOOK.md. Studies: "
-                    + ", ".join(NAMES) + ", all. A study whose model variants the parameter "
-                    "schema does not know is skipped with a message.")
+                    "STUDY.json into --out and rebuild OUT/OUTLOOK.md. Studies: "
+                    + ", ".join(NAMES) + ", all.")
     p.add_argument("study", metavar="STUDY", help="study name, or 'all'")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--quick", action="store_true", help="a look in minutes (default)")
     g.add_argument("--full", action="store_true", help="a referee's statistics")
     g.add_argument("--smoke", action="store_true", help="seconds (tests)")
     p.add_argument("--jobs", help=f"worker processes (default: {os.cpu_count()})")
-    p.add_argument("--out", default=os.path.join("figures", "outlook"),
-                   help="output directory (default: ./figures/outlook)")
+    from .commands import add_output_arguments
+
+    add_output_arguments(p, "figures/outlook", "OUTLOOK.md")
     p.add_argument("--cache", help="cache directory (default: ./.cache/delay_vicsek_ros)")
     p.add_argument("--no-cache", action="store_true", help="keep realizations in memory only")
-    p.add_argument("--report", help="report path (default: ./OUTLOOK.md for figures/outlook, "
-                                    "else OUT/OUTLOOK.md)")
     from .executors import add_arguments as add_executor_arguments
 
     add_executor_arguments(p)

@@ -258,6 +258,7 @@ def _say(text: str, file=None) -> None:
 
 # --------------------------------------------------------------------------- the run
 def cmd_demo(args) -> int:
+    from ..cli_args import check_output_bag, step_progress
     from ..errors import UserError
     from .runtime import launcher_env, ros_env, stop_signals_held
 
@@ -271,8 +272,7 @@ def cmd_demo(args) -> int:
     if not 0 <= domain <= 232:
         raise UserError(f"--domain-id {domain} must be in [0, 232]")
     out = os.path.abspath(args.out)
-    if os.path.exists(out) and not args.force:
-        raise UserError(f"output bag {out} exists; use --force to overwrite it")
+    check_output_bag(out, args.force)
     logdir = out.rstrip(os.sep) + ".logs"
     os.makedirs(logdir, exist_ok=True)
     os.makedirs(os.path.dirname(out), exist_ok=True)
@@ -286,7 +286,7 @@ def cmd_demo(args) -> int:
           f"ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; logs in {logdir})", flush=True)
 
     nodes: dict[str, _Node] = {}
-    bar = None
+    update, close_bar = step_progress(params.steps, "simulating (nodes)", args.quiet)
     t0 = time.monotonic()
     wall = 0.0
     signals = _Signals()
@@ -305,12 +305,7 @@ def cmd_demo(args) -> int:
                                 node_file]
                         nodes[name] = _Node(name, argv, env, logdir, group)
                         group = group or nodes[name].proc.pid
-                if not args.quiet:
-                    from tqdm import tqdm
-                    bar = tqdm(total=params.steps, desc="simulating (nodes)", unit="step",
-                               file=sys.stderr, mininterval=0.5, dynamic_ncols=True,
-                               leave=False)
-                _follow(nodes, bar, params.steps, t0, args.timeout)
+                _follow(nodes, update, params.steps, t0, args.timeout)
                 wall = time.monotonic() - t0
                 signals.teardown()
                 codes = _stop(nodes, ("leader_controller", "analyzer"), 15.0, signals)
@@ -331,8 +326,7 @@ def cmd_demo(args) -> int:
                 return 1
             finally:
                 signals.teardown()
-                if bar is not None:
-                    bar.close()
+                close_bar()
                 for node in nodes.values():
                     node.kill()
                     node.close()
@@ -365,11 +359,10 @@ def cmd_demo(args) -> int:
     return 0 if result["missing_frames"] == 0 else 1
 
 
-def _follow(nodes: dict, bar, steps: int, t0: float, timeout: float) -> None:
-    """Until the simulator has finished: the progress bar from its log; _NodeDied when a node
-    exits early or the run takes longer than ``timeout`` s."""
+def _follow(nodes: dict, update, steps: int, t0: float, timeout: float) -> None:
+    """Until the simulator has finished: the progress (``update(step)``, None: none) from its
+    log; _NodeDied when a node exits early or the run takes longer than ``timeout`` s."""
     sim_log = open(nodes["simulator"].log_path, encoding="utf-8", errors="replace")
-    shown = 0
     try:
         while True:
             for name, node in nodes.items():
@@ -379,10 +372,8 @@ def _follow(nodes: dict, bar, steps: int, t0: float, timeout: float) -> None:
                 raise _NodeDied(name, rc, node)
             for line in sim_log.readlines():
                 m = _PROGRESS.search(line)
-                if m and bar is not None:
-                    step = int(m.group(1))
-                    bar.update(max(0, step - shown))
-                    shown = max(shown, step)
+                if m and update is not None:
+                    update(int(m.group(1)))
             if nodes["simulator"].poll() == 0:
                 break
             if time.monotonic() - t0 > timeout:
@@ -391,8 +382,8 @@ def _follow(nodes: dict, bar, steps: int, t0: float, timeout: float) -> None:
             time.sleep(0.2)
     finally:
         sim_log.close()
-    if bar is not None:
-        bar.update(steps - shown)
+    if update is not None:
+        update(steps)
 
 
 class _NodeDied(Exception):
