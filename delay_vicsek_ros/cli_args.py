@@ -28,7 +28,8 @@ def overrides(args) -> dict:
             raise UserError(f"parameter {key!r} is given twice (--set {given[key]} and --set "
                             f"{text}); give it once")
         values[key], given[key] = value, text
-    for option, key in (("seed", "seed"), ("every", "record_every"), ("steps", "steps")):
+    for option, key in (("seed", "seed"), ("every", "record_every"), ("steps", "steps"),
+                        ("threads", "threads")):
         value = getattr(args, option, None)
         if value is None:
             continue

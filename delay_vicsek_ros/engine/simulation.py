@@ -38,6 +38,8 @@ from .leaders import LeaderCommand, LeaderControls, scenario_commands
 from .parts import RULES
 from .streams import streams
 from .workspace import cells_bound, grow_cells, make_workspace
+from .threaded import effective_threads, make_team_work, team_steps
+from .threads import Team
 
 __all__ = ["State", "Trajectory", "Simulation", "AppliedCommand", "initial_state", "leader_indices",
            "run"]
@@ -240,8 +242,15 @@ class Simulation:
         init_rng, leader_rng, self._noise_rng, variant_rng = streams(p.seed)
         self.state, self.leaders = initial_state(p, init_rng, leader_rng, self._initial)
         self.model: ComposedModel | None = None      # None: the paper's fused path
+        # threads > 1 (the cells backend): the fast path's team and its scratch, made on its
+        # first step (a fork makes its own), or the composed model's team
+        self.threads = (effective_threads(p.threads, p.n_particles)
+                        if self.backend == "cells" else 1)
+        self._team: Team | None = None
+        self._team_work = None
         if not is_paper_path(p):
-            self.model = ComposedModel(p, self.leaders, variant_rng, self.backend)
+            self.model = ComposedModel(p, self.leaders, variant_rng, self.backend,
+                                       self.threads)
             self.model.start(self.state.positions, self.state.headings)
         self.controls = LeaderControls(p.n_particles)
         self._pending: list[LeaderCommand] = []
@@ -255,6 +264,7 @@ class Simulation:
                        if every > 0 and self.backend == "cells" and self.model is None else None)
         if self._order is not None:
             self.state = replace(self.state, order=self._order.order)
+        self._stepper = self._pick_stepper()
         # at most 4N grid cells (>= 64): the grid's per-step work stays O(N) for small flocks too
         self._cap = max(4 * p.n_particles, 64)
         self._noise_u = np.empty((1, p.n_particles))   # step()'s draws
@@ -287,6 +297,7 @@ class Simulation:
         if self._order is not None:
             new._order = self._order.copy()
             new.state = replace(new.state, order=new._order.order)
+        new._stepper = new._pick_stepper()
         new.controls = self.controls.copy()
         if self.model is not None:
             if params is not None and not all(getattr(params, k) == getattr(self.params, k)
@@ -299,6 +310,7 @@ class Simulation:
         new._spare = (np.empty_like(self._spare[0]), np.empty_like(self._spare[1]))
         new._spare_ring = None
         new._work = new._workspace(len(self._work.start))
+        new._team = new._team_work = None
         new._noise_rng = copy.deepcopy(self._noise_rng)
         new.applied = list(self.applied)
         new._pending = []
@@ -306,6 +318,14 @@ class Simulation:
         for cmd in (list(self._pending) if commands is None else commands):
             new.schedule(cmd)
         return new
+
+    def _pick_stepper(self):
+        """The fast path's steps other than the plain one-thread loop: on the team
+        (:meth:`_run_team`), on the cell-order storage (:meth:`_run_ordered`), or None (the
+        function, not a bound method: no reference cycle keeps a dropped run's team alive)."""
+        if self.threads > 1 and self.model is None and self.backend == "cells":
+            return Simulation._run_team
+        return Simulation._run_ordered if self._order is not None else None
 
     @property
     def resort_every(self) -> int:
@@ -331,6 +351,53 @@ class Simulation:
 
     def _grow(self, need: int) -> None:
         self._work = grow_cells(self._work, need)
+        if self._team_work is not None:
+            self._team_work = self._make_team_work()
+
+    def _make_team_work(self):
+        p = self.params
+        jumps = self._order.jumps if self._order is not None else self._team_jumps
+        return make_team_work(p.n_particles, self.threads, len(self._work.start),
+                              len(jumps.high))
+
+    def _run_team(self, k: int) -> None:
+        """The steps t .. t+k-1 of the fast path on the team of :attr:`threads` threads
+        (:func:`.threaded.team_steps`; on the cell-order storage if it is engaged): the noise
+        computed from the generator's state, which then moves on by k N draws."""
+        p, st, o = self.params, self.state, self._order
+        if self._team is None:
+            self._team = Team(self.threads)
+            if o is None:
+                self._team_jumps = pcg64.JumpTables(p.n_particles,
+                                                    pcg64.state_of(self._noise_rng)[1])
+                self._team_none = np.zeros(0, np.int32)
+            self._team_work = self._make_team_work()
+        t, done = st.step, 0
+        rp, rh = st.positions_history, st.headings_history
+        state = pcg64.state_of(self._noise_rng)[0]
+        noise_state = np.array([state & 0xFFFFFFFFFFFFFFFF, state >> 64], np.uint64)
+        c = self.controls
+        while done < k:
+            if o is not None:
+                n_done, need = self._team.run(
+                    team_steps, rp, rh, t + done, k - done, noise_state, self._noise_amplitude,
+                    c.driven, c.rotation, p.speed, self._spare[0], self._spare[1], self._work,
+                    o.every, o.far, o.order, o.perm, o.tmp, o.noise, o.driven, o.rotation,
+                    o.stale, o.jumps.low, o.jumps.high, o.jumps.step, self._team_work,
+                    self._team.sync)
+                o.stale = False
+            else:
+                j, none = self._team_jumps, self._team_none
+                n_done, need = self._team.run(
+                    team_steps, rp, rh, t + done, k - done, noise_state, self._noise_amplitude,
+                    c.driven, c.rotation, p.speed, self._spare[0], self._spare[1], self._work,
+                    0, 0.0, none, none, self._spare[0], self._noise_u[0], c.driven,
+                    c.rotation, False, j.low, j.high, j.step, self._team_work, self._team.sync)
+            done += n_done
+            if need:
+                self._grow(need)
+        pcg64.set_state(self._noise_rng, int(noise_state[1]) << 64 | int(noise_state[0]))
+        self.state = _at_step(t + k, rp, rh, st.order)
 
     def _run_cells(self, u: np.ndarray) -> None:
         """The steps t .. t+K-1 of the fast path for noise draws ``u`` (K, N) in public order
@@ -438,8 +505,8 @@ class Simulation:
         t = st.step
         cur = t % depth
         old = (t + 1) % depth            # slot of r(t-τ); overwritten by r(t+1)
-        if self._order is not None:
-            self._run_ordered(1)
+        if self._stepper is not None:    # the cell-order storage, or the team
+            self._stepper(self, 1)
             return done
         # ξ = η (2u − 1): the same draws as uniform(-1, 1) * η; (1, N): one step's draws
         u = self._noise_rng.random(out=self._noise_u)
@@ -506,9 +573,9 @@ class Simulation:
             k = min(steps, max(1, self._BATCH // n))
             if self._pending:                       # stop where the next command is due
                 k = min(k, self._pending[0].step - t)
-            if self._order is not None:    # the noise computed in storage order (no draws)
+            if self._stepper is not None:  # the noise computed from the state (no draws)
                 steps -= k
-                self._run_ordered(k)
+                self._stepper(self, k)
                 continue
             if self._noise_batch is None:   # (drawing into fresh pages costs ~7 ns a number)
                 self._noise_batch = np.empty((max(1, self._BATCH // n), n))
