@@ -130,6 +130,30 @@ def test_ack_messages_parse_and_reject_garbage():
         PR.parse_ack(b"\x00\x01\x00\x00")
 
 
+def test_demo_analysis_stops_at_a_live_change(tmp_path, capsys):
+    """A live noise change in the bag ends the scenario's parameters: the demo's κ statistics
+    cover the frames before it only (a pooled Var κ would mix η = 0.1 and 0.4), it says so, and
+    the analyzer's pooled live values are not reported."""
+    import test_offline_trust as trust          # its live bag, written as the recorder does
+
+    from delay_vicsek_ros.analysis import curvature_stats
+    from delay_vicsek_ros.nodes.demo import analyse_bag, print_analysis
+
+    p = make_params(trust.BIAS)
+    frames = trust._engine_frames(p, trust.CHANGE_AT, trust.NEW_NOISE)
+    event = {"node": "simulator", "event": "noise_changed", "noise": trust.NEW_NOISE,
+             "from_step": trust.CHANGE_AT}
+    bag = trust._write_live_bag(tmp_path / "live", p, frames, [(trust.CHANGE_AT - 1, event)])
+    r = analyse_bag(bag, p)
+    ref = curvature_stats(trust._kappa(frames, 0, trust.CHANGE_AT))
+    assert r["stats"].n == ref.n and r["stats"].var == pytest.approx(ref.var, rel=1e-9)
+    assert [s.first_step for s in r["segments"]] == [0, trust.CHANGE_AT]
+    assert r["response"] == pytest.approx(ref.mean / p.bias_strength, rel=1e-9)
+    print_analysis(r, p)
+    out = capsys.readouterr().out
+    assert "noise -> 0.4 from step 120" in out and f"before step {trust.CHANGE_AT}" in out, out
+
+
 def test_demo_analysis_of_a_batch_bag(tmp_path):
     """The demo's offline analysis (bag -> msg_tools -> observables) on a batch bag."""
     from delay_vicsek_ros.batch import record_run

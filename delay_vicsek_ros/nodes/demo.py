@@ -413,9 +413,15 @@ def analyse_bag(path: str, params) -> dict:
     ``analysis.stream.StreamAnalysis`` (the analyzer node's class) with the scenario's leader
     commands (as the simulator applies them), plus batch-means error bars.
 
+    A live parameter change recorded in the bag (``<key>_changed`` on flock/status) ends the
+    scenario's parameters: the κ statistics cover the frames before the first change only
+    (``segments`` lists them all; ``delay-vicsek analyze`` analyses each), and the analyzer's
+    live values, which pool across the change, are not reported.
+
     Returns a dict: steps (T,), phi (T,), kappa (T-1,) (kappa[k] at steps[k+1]), the κ
     statistics after t_I, σ, ⟨κ⟩/σ, the mean-field slopes, the message counts, the frames
-    missing from the step sequence, and the analyzer's last live values from the bag.
+    missing from the step sequence, the segments of constant parameters, and the analyzer's
+    last live values from the bag.
     """
     import numpy as np
 
@@ -424,6 +430,7 @@ def analyse_bag(path: str, params) -> dict:
     from ..analysis import curvature_stats
     from ..analysis.stream import StreamAnalysis, alpha_mean_field
     from ..engine import leader_indices, scenario_commands
+    from ..experiments.summaries import read_bag_run, run_segments
     from ..theory.mean_field import paper_curvature_mean
     from . import interface as I
 
@@ -445,22 +452,27 @@ def analyse_bag(path: str, params) -> dict:
         phi[k] = out.polarization
         if k:
             kappa[k - 1] = out.kappa
+    segments = run_segments(read_bag_run(path))
+    end = segments[0].end_step                  # the first live change (None: none)
+    kept = steps[1:] < (end if end is not None else np.inf)
     stats = None
-    if np.count_nonzero(steps[1:] >= t_i) >= 2:
-        stats = curvature_stats(kappa, transient=t_i, steps=steps[1:])
+    if np.count_nonzero(steps[1:][kept] >= t_i) >= 2:
+        stats = curvature_stats(kappa[kept], transient=t_i, steps=steps[1:][kept])
     sigma = params.bias_strength
     live = {}
     for topic in (I.CURVATURE, I.RESPONSE_STAMPED):
         name = _bag_topic(topic)
-        if counts.get(name):
+        if counts.get(name) and end is None:
             last = None
             for m in reader.messages(name):
                 last = m
             v = msg_tools.decode_vector3_stamped(last.data)
             live[topic] = (v.stamp_ns // params.time_step_ns, v.xyz.copy())
     response = float("nan")
-    if stream.last is not None and sigma:
-        response = stream.last.response
+    if end is None and stream.last is not None and sigma:
+        response = stream.last.response         # the analyzer's own running ⟨κ⟩/σ
+    elif stats is not None and sigma:
+        response = stats.mean / sigma           # before the first live change only
     return {
         "steps": steps, "phi": phi, "kappa": kappa, "stats": stats, "sigma": sigma,
         "response": response,
@@ -469,7 +481,7 @@ def analyse_bag(path: str, params) -> dict:
         "alpha_mean_field": alpha_mean_field(n, tau),
         "alpha_paper": n * paper_curvature_mean(n, tau, 1.0),
         "counts": counts, "missing_frames": missing, "expected_frames": int(expected.size),
-        "live": live,
+        "live": live, "segments": segments,
     }
 
 
@@ -489,12 +501,24 @@ def print_analysis(r: dict, params) -> None:
         print("   step   polarization Φ")
         for i in idx:
             print(f"{steps[i]:7d}   {phi[i]:.6f}")
+    segments = r.get("segments") or []
+    end = segments[0].end_step if segments else None
+    if end is not None:
+        changes = "; ".join(f"{c.key} -> {c.value:g} from step {c.step}"
+                            for seg in segments[1:] for c in seg.changes)
+        print(f"live changes: {changes}: the statistics below cover steps < {end} (the "
+              f"scenario's parameters); `delay-vicsek analyze BAG` analyses each of the "
+              f"{len(segments)} segments")
     s = r["stats"]
     if s is None:
-        print(f"κ statistics: fewer than 2 frames after t_I = {params.leader_start}")
+        print(f"κ statistics: fewer than 2 frames after t_I = {params.leader_start}"
+              + (f" before step {end}" if end is not None else ""))
         return
-    print(f"after t_I = {params.leader_start} ({s.n} frames):")
-    print(f"  <Φ>        = {phi[steps >= params.leader_start].mean():.4f}")
+    span = f"after t_I = {params.leader_start}" + (f", before step {end}" if end is not None
+                                                   else "")
+    print(f"{span} ({s.n} frames):")
+    sel = (steps >= params.leader_start) & (steps < (end if end is not None else np.inf))
+    print(f"  <Φ>        = {phi[sel].mean():.4f}")
     print(f"  <κ>        = {s.mean:.4e} ± {s.mean_error:.1e} (batch means)")
     print(f"  Var κ      = {s.var:.4e} ± {s.var_error:.1e}")
     if r["sigma"]:
