@@ -45,7 +45,7 @@ from _record import load_average, write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-TARGETS = {1000: 500.0, 10000: 100.0}
+TARGETS = {1000: 1000.0, 10000: 300.0, 100000: 30.0}
 
 
 # ------------------------------------------------------------------------------ the probe
@@ -160,7 +160,7 @@ def engine_only(params) -> float:
 
 def run_case(n: int, frames: int, window: int, ack_every: int, domain: int,
              workdir: str, tag: str = "", headings: str = "aligned", root: str = ROOT,
-             compression: str | None = None) -> dict:
+             compression: str | None = None, profile: bool = False) -> dict:
     import yaml
 
     import msg_tools
@@ -186,6 +186,9 @@ def run_case(n: int, frames: int, window: int, ack_every: int, domain: int,
                 **({"compression": compression} if compression else {}))},
         }, fh)
     env = _env(domain, root)
+    prof_dir = os.path.join(case, "profile")
+    if profile:     # each node writes its per-frame CPU breakdown (nodes/profile.py)
+        env["DELAY_VICSEK_PROFILE"] = prof_dir
     logs = {}
     procs = {}
 
@@ -235,6 +238,13 @@ def run_case(n: int, frames: int, window: int, ack_every: int, domain: int,
     with open(probe_out) as fh:
         probe = json.load(fh)
     lags = np.asarray(probe["lags"], dtype=float)
+    breakdown = {}
+    if profile:
+        for name in ("simulator", "analyzer", "recorder"):
+            path = os.path.join(prof_dir, f"{name}.json")
+            if os.path.exists(path):
+                with open(path) as fh:
+                    breakdown[name] = json.load(fh)
     return {
         "n_particles": n,
         "frames_published": fin["frames"],
@@ -256,6 +266,7 @@ def run_case(n: int, frames: int, window: int, ack_every: int, domain: int,
         "cpu_s_per_process_whole_run_incl_startup": {k: round(v, 2) for k, v in cpu.items()},
         "frame_bytes": 32 + 56 * n,
         "bag_bytes": sum(os.path.getsize(os.path.join(bag, f)) for f in os.listdir(bag)),
+        **({"profile_cpu_per_frame": breakdown} if profile else {}),
     }
 
 
@@ -356,6 +367,11 @@ def main() -> None:
     ap.add_argument("--compression", metavar="LIST",
                     help="this tree's recorder chunk compression: zstd, lz4 or none, or a "
                     "comma-separated list (one variant each; default: the recorder's default)")
+    ap.add_argument("--profile", action="store_true",
+                    help="each node records its CPU per frame by section (thread CPU clock; "
+                    "DELAY_VICSEK_PROFILE); written into the results (nodes_profile.json)")
+    ap.add_argument("--out", help="results file name (default nodes.json, with --profile "
+                    "nodes_profile.json)")
     ap.add_argument("--probe", help=argparse.SUPPRESS)
     ap.add_argument("--seconds", type=float, default=600, help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -363,7 +379,7 @@ def main() -> None:
         probe_main(args.probe, args.seconds)
         return
     scale = 0.2 if args.quick else 1.0
-    plan = [(1000, int(5000 * scale)), (10000, int(1000 * scale))]
+    plan = [(1000, int(5000 * scale)), (10000, int(1000 * scale)), (100000, int(200 * scale))]
     if args.only:
         plan = [(n, f) for n, f in plan if n == args.only]
     work = tempfile.mkdtemp(prefix="bench_nodes_")
@@ -397,7 +413,7 @@ def main() -> None:
             for r in range(args.repeats):
                 domain = _domain(37 * k + 11 * r)
                 row = run_case(n, frames, args.window, args.ack_every, domain, work, f"_{r}",
-                               args.headings)
+                               args.headings, profile=args.profile)
                 row["load_average_1min_after"] = load_average()[0]
                 runs.append(row)
                 lag = row["analyzer_lag_frames"]
@@ -408,6 +424,9 @@ def main() -> None:
                       f"lag max {lag['max']:.0f}, p99 {lag['p99']:.1f}, mean {lag['mean']:.2f} "
                       f"frames; CPU s {row['cpu_s_per_process_whole_run_incl_startup']}; load "
                       f"{row['load_average_1min_after']}", flush=True)
+                for name, prof in row.get("profile_cpu_per_frame", {}).items():
+                    print(f"    {name}: {prof['cpu_ms_per_frame_total']} ms CPU/frame "
+                          f"{prof['cpu_ms_per_frame']}", flush=True)
             best = max(runs, key=lambda x: x["fps"])
             eng = engine_only(bench_params(n, frames, args.headings))
             best = dict(best, all_fps=[x["fps"] for x in runs],
@@ -435,7 +454,8 @@ def main() -> None:
         "results": rows,
     }
     if not args.no_write:
-        print(f"wrote {write_results('nodes.json', out)}")
+        name = args.out or ("nodes_profile.json" if args.profile else "nodes.json")
+        print(f"wrote {write_results(name, out)}")
 
 
 if __name__ == "__main__":

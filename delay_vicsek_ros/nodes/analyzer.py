@@ -204,18 +204,23 @@ class AnalyzerNode(FlockNode):
 
     # ------------------------------------------------------------------ frames
     def _on_frame(self, data: bytes) -> None:
+        prof = self.prof
+        prof.start()
         try:
             stamp = self.binding.frame(data)
         except Foreign as exc:
             self.binding.conflict("frame", str(exc))
             return                   # not the run's: not analysed, not acknowledged
+        prof.mark("identity")
         try:
             frame = msg_tools.decode_pose_array(data)
+            prof.mark("decode")
             step, rem = divmod(stamp, self.time_step_ns)
             if rem or stamp < 0:
                 raise StreamError(f"stamp {stamp} ns is not a non-negative multiple of "
                                   f"time_step_ns = {self.time_step_ns}")
             out = self.stream.push(step, frame.headings)
+            prof.mark("analysis")
         except (msg_tools.MsgError, StreamError) as exc:
             # (laid out as the run's frame, but not one a simulator sends: not acknowledged)
             self.binding.undo_frame()
@@ -225,8 +230,11 @@ class AnalyzerNode(FlockNode):
             self._publish(out, stamp)
         except (msg_tools.MsgError, ValueError, OverflowError) as exc:
             self.status.event("error", step=step, reason=f"outputs not published: {exc}")
+        prof.mark("publish_outputs")
         self.frames += 1
         self.ack.frame(stamp)
+        prof.mark("acks")
+        prof.frame()
 
     def _publish(self, out, stamp: int) -> None:
         step = out.step

@@ -7,6 +7,7 @@ import os
 from rclpy.node import Node
 
 from .interface import QosMixin
+from .profile import profile_for
 from .runtime import DISCOVERY
 
 __all__ = ["FlockNode"]
@@ -30,6 +31,7 @@ class FlockNode(QosMixin, Node):
 
         self._qos_profiles = dict(qos_profiles or {})
         self.steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
+        self.prof = profile_for(self)       # (a no-op unless DELAY_VICSEK_PROFILE is set)
         if not os.environ.get(DISCOVERY, "").strip():
             self.get_logger().warning(
                 f"{DISCOVERY} is not set: rcl discovers over the SUBNET; set it to LOCALHOST "

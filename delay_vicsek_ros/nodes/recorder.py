@@ -370,9 +370,12 @@ class RecorderNode(FlockNode):
         clock = full == self._clock_topic
         binding = self.binding
 
+        prof = self.prof
+
         def cb(data: bytes) -> None:
             if self._closed:
                 return
+            prof.start()
             try:
                 if poses:
                     try:
@@ -422,7 +425,9 @@ class RecorderNode(FlockNode):
                 if stored not in self._added:
                     self._add_topic(stored, full)
                 stamp = max(stamp, self._last_log) if stamp >= 0 else stamp
+                prof.mark("identity_stamp" if poses or clock else "other_topics")
                 self.writer.write(stored, stamp, data)
+                prof.mark("bag_write" if poses else "bag_write_other_topics")
                 self._last_log = stamp
             except msg_tools.MsgError as exc:
                 self._drop(stored, exc)
@@ -440,6 +445,8 @@ class RecorderNode(FlockNode):
             self._dirty = True
             if poses and self.ack is not None:
                 self.ack.frame(stamp)
+                prof.mark("acks")
+                prof.frame()
         if provenance:
             self._prov_cb = cb
         return cb

@@ -259,6 +259,8 @@ def _run(factory, args, stop) -> int:
             executor.spin_until_future_complete(stop, timeout_sec=1.0)
         if hasattr(node, "shutdown"):
             node.shutdown(executor)
+        if getattr(node, "prof", None) is not None:
+            node.prof.write()
         status = int(getattr(node, "exit_status", 0))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -225,11 +225,14 @@ class SimulatorNode(FlockNode):
 
     # ------------------------------------------------------------------ flow control
     def _on_ack(self, data: bytes) -> None:
+        self.prof.start()
         try:
             ack = parse_ack(data)
         except CommandError as exc:
             self.status.event("message_rejected", topic=I.ACK, reason=str(exc))
             return
+        finally:
+            self.prof.mark("acks")
         name, frames = ack.node, ack.frames
         if name not in self.consumers or (ack.run_id and ack.run_id not in self._run_ids):
             return      # not a consumer of ours, or one of another simulator's runs
@@ -247,6 +250,7 @@ class SimulatorNode(FlockNode):
         if self._state == "running" and self._timer is not None and self._timer.is_canceled() \
                 and self._may_publish():
             self._timer.reset()
+        self.prof.mark("acks")
 
     def _may_publish(self) -> bool:
         now = time.monotonic()
@@ -377,31 +381,40 @@ class SimulatorNode(FlockNode):
             self._timer.cancel()
 
     def _tick(self) -> None:
+        self.prof.start()
         if self._state != "running":
             self._halt()
             return
         if not self._may_publish():
             if self.rate_hz == 0:
                 self._halt()      # resumed by the next ack (no busy loop)
+            self.prof.mark("flow_control")
             return
+        self.prof.mark("flow_control")
         self._publish_frame()
 
     def _publish_frame(self) -> bool:
         """Advance to the next frame and publish it; False when the run is over."""
-        sim, p = self.sim, self.params
+        sim, p, prof = self.sim, self.params, self.prof
         n_applied = len(sim.applied)
         try:
             step, pos, head = next(self._frames)
         except StopIteration:
             self._finish()
             return False
+        prof.mark("engine")
         stamp = p.stamp_ns(step)
         # the events first: the analyzer learns σ and the kicks from them before the frame
         for a in sim.applied[n_applied:]:
             self.status.event("command_applied", command=command_dict(a.command),
                               applied_step=a.applied_step)
-        self._pub_poses.publish(msg_tools.encode_pose_array(pos, head, stamp, p.frame_id))
+        frame = msg_tools.encode_pose_array(pos, head, stamp, p.frame_id)
+        prof.mark("events_encode")
+        self._pub_poses.publish(frame)
+        prof.mark("publish_poses")
         self._pub_clock.publish(msg_tools.encode_clock(stamp))
+        prof.mark("publish_clock")
+        prof.frame()
         self._published += 1
         self._run_frames += 1
         self._published_through = step
