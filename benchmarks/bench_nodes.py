@@ -1,15 +1,18 @@
 """Node throughput: simulator -> analyzer + recorder over DDS (loopback), with zero lost frames.
 
-For N = 10³ and N = 10⁴ (the linear-response setup of Sec. VI: periodic box, ρ0 = 4, η = 0.1,
-τ = 5, uniform positions, aligned headings) the simulator runs as fast as the flow control lets
-it (``consumers: analyzer,recorder``, ``max_in_flight`` 2), and we
+For N = 10³, 10⁴ and 10⁵ (the linear-response setup of Sec. VI: periodic box, ρ0 = 4,
+η = 0.1, τ = 5, uniform positions, aligned headings) the simulator runs as fast as the flow
+control lets it (``consumers: analyzer,recorder``, ``max_in_flight`` 8, the consumers acking
+every 4 frames), and we
 report the sustained frames/s (the simulator's own "finished" event: frames / wall time of
 the run), the frames the recorder wrote and the analyzer analysed (both must equal the frames
 published, with no gap), and the analyzer lag: a probe process subscribed to /clock and
 /analysis/order notes, whenever the analyzer's output for frame k arrives, the latest step on
 /clock (published by the simulator with each frame): lag = that step − k, in frames (it is at
 most ``max_in_flight`` by construction). For comparison the engine alone (no ROS, same config
-and steps, in this process) is timed too.
+and steps, in this process) is timed too. ``--profile``: each node also records its CPU time
+per frame by section (``nodes/profile.py``; CPU time, which a loaded machine distorts far less
+than frames/s), written into the results.
 
 ``--headings random`` starts disordered instead: the flock then coarsens into dense clusters
 and the engine step at N = 10⁴ slows from ~2 ms to ~15 ms within a few hundred steps, so that
@@ -353,11 +356,12 @@ def compare(args, plan, work) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer frames (smoke run)")
-    ap.add_argument("--window", type=int, default=2,
-                    help="simulator max_in_flight (default 2: analyzer lag <= 2 by construction)")
+    ap.add_argument("--window", type=int, default=8,
+                    help="simulator max_in_flight (default 8: analyzer lag <= 8 by construction)")
     ap.add_argument("--repeats", type=int, default=1,
                     help="runs per N; the best (highest frames/s) is reported, all are kept")
-    ap.add_argument("--ack-every", type=int, default=1, help="consumers' ack_every")
+    ap.add_argument("--ack-every", type=int, default=4,
+                    help="consumers' ack_every (default 4: acks in batches)")
     ap.add_argument("--headings", choices=("aligned", "random"), default="aligned",
                     help="initial headings (random: the engine-bound coarsening case)")
     ap.add_argument("--only", type=int, help="run only this N")

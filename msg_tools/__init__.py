@@ -34,6 +34,7 @@ from .cdr import (
     decode_int64,
     decode_point_stamped,
     decode_pose_array,
+    pose_array_mean_heading,
     decode_string,
     decode_vector3_stamped,
     encode_clock,
@@ -69,7 +70,7 @@ __all__ = [
     # cdr
     "CDR_HEADER", "CODECS", "Codec", "PoseFrame", "StampedVector", "STAMP_NS_MIN", "STAMP_NS_MAX",
     "split_stamp", "yaw_quaternion",
-    "encode_pose_array", "encode_pose_array_yaw", "decode_pose_array",
+    "encode_pose_array", "encode_pose_array_yaw", "decode_pose_array", "pose_array_mean_heading",
     "PoseArrayLayout", "pose_array_layout",
     "encode_string", "decode_string", "encode_float64", "decode_float64",
     "encode_int64", "decode_int64", "encode_float64_multi_array", "decode_float64_multi_array",

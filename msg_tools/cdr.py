@@ -428,6 +428,51 @@ class PoseArrayLayout(NamedTuple):
         return len(data) == self.size and data[12:12 + len(self.prefix)] == self.prefix
 
 
+def pose_array_mean_heading(data: bytes | bytearray | memoryview) -> tuple[int, int, np.ndarray]:
+    """(stamp_ns, n, mean heading) of the CDR of a geometry_msgs/PoseArray, without building
+    the frame: the live analyzer's path, which needs only Φ̄ = (1/N) Σ h_i.
+
+    Checks what :func:`decode_pose_array` checks (the same MsgError for truncated or malformed
+    bytes, a non-finite value, a quaternion with z = w = 0) and returns the same mean, bit for
+    bit, as ``decode_pose_array(data).headings.mean(axis=0)``: each heading component is formed
+    with the same operations and summed in the same (sequential) order, then divided by n. No
+    yaw, no positions and no (n, 2) array: the z and w columns are read in place."""
+    cur = _Cursor(data, "PoseArray")
+    stamp_ns = cur.time_ns("header.stamp")
+    cur.string("header.frame_id")
+    n = cur.u32("poses length")
+    if n:
+        cur.align(8)
+    poses = cur.f64_array(n * _POSE_DOUBLES, f"{n} poses").reshape(n, _POSE_DOUBLES)
+    cur.finish()
+    if not math.isfinite(poses.sum()):      # (as decode_pose_array: the message's own words)
+        finite = np.isfinite(poses).all(axis=1)
+        if not finite.all():
+            bad = int(np.flatnonzero(~finite)[0])
+            raise MsgError(f"PoseArray: pose {bad} has a non-finite value: {poses[bad].tolist()}")
+    if n == 0:
+        return stamp_ns, 0, np.full(2, np.nan)
+    z = poses[:, 5]
+    w = poses[:, 6]
+    ww = w * w
+    zz = z * z
+    norm = ww + zz
+    if not (norm.min() > 0.0 and norm.max() < np.inf):
+        bad = int(np.flatnonzero(~((norm > 0.0) & (norm < np.inf)))[0])
+        raise MsgError(f"PoseArray: pose {bad} has orientation (z, w) = ({z[bad]}, {w[bad]}), "
+                       f"whose squared norm {norm[bad]} is not in (0, inf), so no yaw")
+    hx = ww - zz
+    hx /= norm
+    hy = w * z
+    hy *= 2.0
+    hy /= norm
+    # numpy reduces an (n, 2) array over axis 0 row after row: a running sum, which is what
+    # cumsum computes (mean = that sum / n)
+    mean = np.array([np.cumsum(hx)[-1], np.cumsum(hy)[-1]])
+    mean /= n
+    return stamp_ns, n, mean
+
+
 def pose_array_layout(n: int, frame_id: str) -> PoseArrayLayout:
     """The layout of the CDR of a PoseArray of ``n`` poses with header.frame_id ``frame_id`` as
     :func:`encode_pose_array` writes it: the bytes after the 8-byte stamp up to the first pose

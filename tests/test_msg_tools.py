@@ -463,3 +463,33 @@ def test_pose_array_layout_is_what_the_encoder_writes(n, frame_id):
     with pytest.raises(MsgError, match="not encodable as UTF-8"):
         mt.pose_array_layout(n, "\ud800")
     assert mt.pose_array_layout(2**32 - 1, frame_id).size > 2**35   # nothing allocated
+
+
+@pytest.mark.parametrize("n", [1, 3, 1000, 40001])
+def test_pose_array_mean_heading_is_the_decoded_mean_bit_for_bit(n):
+    """The analyzer's path (mean heading straight from the bytes) equals decoding the frame and
+    averaging its headings, to the last bit (the live outputs equal the bag's analysis), and it
+    refuses what the decoder refuses, with the same message."""
+    rng = np.random.default_rng(n)
+    theta = rng.uniform(-np.pi, np.pi, n) * (0.05 if n > 1000 else 1.0)   # (a polar flock too)
+    heads = np.stack([np.cos(theta), np.sin(theta)], axis=1) * rng.uniform(0.5, 2.0, (n, 1))
+    data = mt.encode_pose_array(rng.uniform(0, 50, (n, 2)), heads, 7_000_000_123, "map")
+    stamp, count, mean = mt.pose_array_mean_heading(data)
+    assert (stamp, count) == (7_000_000_123, n)
+    assert mean.tobytes() == mt.decode_pose_array(data).headings.mean(axis=0).tobytes()
+    poses_at = len(data) - 56 * n
+    for k, value in ((0, np.nan), (6, np.inf)):          # position x; orientation w
+        bad = bytearray(data)
+        at = poses_at + 56 * (n - 1) + 8 * k
+        bad[at:at + 8] = np.float64(value).tobytes()
+        with pytest.raises(MsgError) as want:
+            mt.decode_pose_array(bytes(bad))
+        with pytest.raises(MsgError, match=f"pose {n - 1} has a non-finite value") as got:
+            mt.pose_array_mean_heading(bytes(bad))
+        assert str(got.value) == str(want.value)
+    zero = bytearray(data)
+    zero[poses_at + 40:poses_at + 56] = bytes(16)            # pose 0: z = w = 0
+    with pytest.raises(MsgError, match="pose 0 has orientation"):
+        mt.pose_array_mean_heading(bytes(zero))
+    with pytest.raises(MsgError, match="truncated"):
+        mt.pose_array_mean_heading(data[:-8])

@@ -52,6 +52,24 @@ def test_stream_equals_the_vectorised_observables_and_the_response():
     assert a * sigma == pytest.approx(mean_field.curvature_mean(
         p.n_particles, p.delay, p.turn_angle * p.n_leaders), rel=1e-14)
     assert all(o.restart is None and o.missed is None for o in outs)
+    # the analyzer's path: the mean heading taken from the frame's bytes, pushed as Φ̄ and N,
+    # gives what decoding the frame and pushing its headings gives (the bag's analysis)
+    import msg_tools
+
+    ref, fast = (StreamAnalysis(delay=p.delay, transient=p.leader_start) for _ in range(2))
+    for c in cmds:
+        ref.apply(c)
+        fast.apply(c)
+    pos = np.zeros((p.n_particles, 2))
+    for s, h in fr:
+        data = msg_tools.encode_pose_array(pos, h, s, "m")
+        want = ref.push(s, msg_tools.decode_pose_array(data).headings)
+        _, n, mean_from_bytes = msg_tools.pose_array_mean_heading(data)
+        got = fast.push_mean(s, mean_from_bytes, n)
+        assert got.mean_heading.tobytes() == want.mean_heading.tobytes()
+        assert np.array_equal(np.array(got[2:9], float), np.array(want[2:9], float),
+                              equal_nan=True)
+    assert fast.last.kappa_mean == ref.last.kappa_mean and fast.last.sigma > 0
 
 
 def test_kick_relaxation_late_command_restart_gaps_and_bad_frames():

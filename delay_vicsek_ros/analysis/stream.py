@@ -157,12 +157,20 @@ class StreamAnalysis:
         heads = np.asarray(headings, dtype=np.float64)
         if heads.ndim != 2 or heads.shape[1] != 2 or heads.shape[0] == 0:
             raise StreamError(f"headings must have shape (N >= 1, 2), got {heads.shape}")
-        mean = observables.mean_heading(heads)
+        return self.push_mean(step, observables.mean_heading(heads), heads.shape[0])
+
+    def push_mean(self, step: int, mean: np.ndarray, n: int) -> StreamOutput:
+        """:meth:`push` of a frame given by its mean heading Φ̄ (the (2,) array
+        ``observables.mean_heading`` gives) and its particle count ``n``: every output of the
+        stream depends on the headings only through Φ̄ (the live analyzer computes it straight
+        from the frame's bytes, ``msg_tools.pose_array_mean_heading``)."""
         if not (math.isfinite(mean[0]) and math.isfinite(mean[1])):
             # (a NaN or an infinity anywhere makes the mean non-finite)
             raise StreamError("headings hold non-finite values")
+        if n < 1:
+            raise StreamError(f"a frame needs N >= 1 particles, got {n}")
         step = int(step)
-        n = heads.shape[0]
+        n = int(n)
         restart = missed = None
         if self.last_step is not None:
             expected = self.last_step + self.record_every

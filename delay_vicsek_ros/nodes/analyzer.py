@@ -1,7 +1,9 @@
 """analyzer: live observables of the flock, from the one streaming analysis.
 
-Subscribes flock/poses raw, decodes each frame with ``msg_tools.decode_pose_array`` and pushes
-it into ``analysis.stream.StreamAnalysis`` — the class the demo's bag report uses too, so the
+Subscribes flock/poses raw, takes each frame's mean heading straight from its bytes
+(``msg_tools.pose_array_mean_heading``: the same value, bit for bit, as decoding the frame and
+averaging its headings) and pushes it into ``analysis.stream.StreamAnalysis`` — the class the
+demo's bag report uses too, so the
 published values equal those computed from the recorded bag. σ and the kicks are learnt from
 the simulator's ``command_applied`` events on flock/status (validated with the engine's
 ``LeaderCommand.validate``, as the simulator validates them), never re-derived.
@@ -213,13 +215,13 @@ class AnalyzerNode(FlockNode):
             return                   # not the run's: not analysed, not acknowledged
         prof.mark("identity")
         try:
-            frame = msg_tools.decode_pose_array(data)
+            _, n, mean = msg_tools.pose_array_mean_heading(data)
             prof.mark("decode")
             step, rem = divmod(stamp, self.time_step_ns)
             if rem or stamp < 0:
                 raise StreamError(f"stamp {stamp} ns is not a non-negative multiple of "
                                   f"time_step_ns = {self.time_step_ns}")
-            out = self.stream.push(step, frame.headings)
+            out = self.stream.push_mean(step, mean, n)
             prof.mark("analysis")
         except (msg_tools.MsgError, StreamError) as exc:
             # (laid out as the run's frame, but not one a simulator sends: not acknowledged)

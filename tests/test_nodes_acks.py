@@ -1,0 +1,75 @@
+"""Batched flow-control acks, driven through the simulator's and a consumer's callbacks in one
+child process (no graph traffic: the frames a consumer would take are counted directly):
+with acks every k frames, some of them lost, the simulator never has more than max_in_flight
+frames beyond a consumer's acknowledged count, and a lost batch does not stall the run."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import textwrap
+
+from conftest import ROOT
+
+SCRIPT = textwrap.dedent(r'''
+    import json, sys
+    import rclpy
+    import msg_tools
+    from delay_vicsek_ros.nodes.events import FrameAck
+    from delay_vicsek_ros.nodes.simulator import SimulatorNode
+
+    rclpy.init(args=["acks", "--ros-args", "-p", "n_particles:=20", "-p", "steps:=59",
+                     "-p", "consumers:=analyzer", "-p", "max_in_flight:=6"])
+    sim = SimulatorNode()
+    consumer = rclpy.create_node("analyzer")
+    ack = FrameAck(consumer, 3, hello=False)    # the consumers' acks, every 3 frames
+    sent = []
+    ack._pub.publish = sent.append              # (delivered by hand below, or lost)
+    deliver = lambda: sim._on_ack(sent[-1])
+    ack.hello()
+    deliver()
+    sim._begin_run()
+    sim._state = "running"
+    taken = 0                                   # frames the consumer has handled
+    worst, rounds, lost = 0, 0, 0
+    while sim._state != "finished" and rounds < 1000:
+        rounds += 1
+        while sim._state == "running" and sim._may_publish():
+            sim._publish_frame()
+            worst = max(worst, sim._published - sim._acks["/analyzer"][0])
+        while taken < sim._published:          # the consumer takes what was published
+            taken += 1
+            before = len(sent)
+            ack.frame(taken * 10**9)
+            if len(sent) > before and len(sent) % 4 == 0:
+                lost += 1                       # every 4th ack message is lost
+            elif len(sent) > before:
+                deliver()
+        if not sim._may_publish() or sim._state == "finished":
+            before = len(sent)
+            ack.flush()                         # the consumer's idle timer
+            if len(sent) > before:
+                deliver()
+    out = {"published": sim._published, "worst": worst, "lost": lost, "rounds": rounds,
+           "state": sim._state, "acked": sim._acks["/analyzer"][0],
+           "batches": len(sent), "pending": sim._not_done()}
+    sim.destroy_node(); consumer.destroy_node(); rclpy.try_shutdown()
+    print(json.dumps(out))
+''')
+
+
+def test_batched_acks_keep_the_bound_and_a_lost_batch_does_not_stall(tmp_path):
+    from conftest import new_domain_id, ros_env_for
+
+    script = tmp_path / "acks.py"
+    script.write_text(SCRIPT)
+    proc = subprocess.run([sys.executable, str(script)], env=ros_env_for(new_domain_id()),
+                          capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    r = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert r["state"] == "finished" and r["published"] == 60 and r["acked"] == 60
+    assert r["pending"] == []                   # nothing left unacknowledged at the end
+    assert r["worst"] <= 6                      # never beyond max_in_flight
+    assert r["worst"] == 6                      # ... and the window is used
+    assert r["lost"] >= 3                       # acks were lost, and the run went on
+    assert r["batches"] < 60 // 3 + 20          # batches, not one ack per frame
