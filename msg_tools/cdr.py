@@ -428,51 +428,6 @@ class PoseArrayLayout(NamedTuple):
         return len(data) == self.size and data[12:12 + len(self.prefix)] == self.prefix
 
 
-def pose_array_mean_heading(data: bytes | bytearray | memoryview) -> tuple[int, int, np.ndarray]:
-    """(stamp_ns, n, mean heading) of the CDR of a geometry_msgs/PoseArray, without building
-    the frame: the live analyzer's path, which needs only Φ̄ = (1/N) Σ h_i.
-
-    Checks what :func:`decode_pose_array` checks (the same MsgError for truncated or malformed
-    bytes, a non-finite value, a quaternion with z = w = 0) and returns the same mean, bit for
-    bit, as ``decode_pose_array(data).headings.mean(axis=0)``: each heading component is formed
-    with the same operations and summed in the same (sequential) order, then divided by n. No
-    yaw, no positions and no (n, 2) array: the z and w columns are read in place."""
-    cur = _Cursor(data, "PoseArray")
-    stamp_ns = cur.time_ns("header.stamp")
-    cur.string("header.frame_id")
-    n = cur.u32("poses length")
-    if n:
-        cur.align(8)
-    poses = cur.f64_array(n * _POSE_DOUBLES, f"{n} poses").reshape(n, _POSE_DOUBLES)
-    cur.finish()
-    if not math.isfinite(poses.sum()):      # (as decode_pose_array: the message's own words)
-        finite = np.isfinite(poses).all(axis=1)
-        if not finite.all():
-            bad = int(np.flatnonzero(~finite)[0])
-            raise MsgError(f"PoseArray: pose {bad} has a non-finite value: {poses[bad].tolist()}")
-    if n == 0:
-        return stamp_ns, 0, np.full(2, np.nan)
-    z = poses[:, 5]
-    w = poses[:, 6]
-    ww = w * w
-    zz = z * z
-    norm = ww + zz
-    if not (norm.min() > 0.0 and norm.max() < np.inf):
-        bad = int(np.flatnonzero(~((norm > 0.0) & (norm < np.inf)))[0])
-        raise MsgError(f"PoseArray: pose {bad} has orientation (z, w) = ({z[bad]}, {w[bad]}), "
-                       f"whose squared norm {norm[bad]} is not in (0, inf), so no yaw")
-    hx = ww - zz
-    hx /= norm
-    hy = w * z
-    hy *= 2.0
-    hy /= norm
-    # numpy reduces an (n, 2) array over axis 0 row after row: a running sum, which is what
-    # cumsum computes (mean = that sum / n)
-    mean = np.array([np.cumsum(hx)[-1], np.cumsum(hy)[-1]])
-    mean /= n
-    return stamp_ns, n, mean
-
-
 def pose_array_layout(n: int, frame_id: str) -> PoseArrayLayout:
     """The layout of the CDR of a PoseArray of ``n`` poses with header.frame_id ``frame_id`` as
     :func:`encode_pose_array` writes it: the bytes after the 8-byte stamp up to the first pose
@@ -490,14 +445,9 @@ def pose_array_layout(n: int, frame_id: str) -> PoseArrayLayout:
     return PoseArrayLayout(prefix, 4 + poses_at + 8 * _POSE_DOUBLES * int(n))
 
 
-def decode_pose_array(data: bytes | bytearray | memoryview) -> PoseFrame:
-    """Decode the CDR of a geometry_msgs/PoseArray into a :class:`PoseFrame`.
-
-    headings = (w² − z², 2wz) / (w² + z²) = (cos θ, sin θ) for the yaw-only quaternion
-    (0, 0, sin(θ/2), cos(θ/2)); the x, y quaternion components and Point.z are ignored.
-    Raises MsgError on truncated or malformed bytes, a non-finite value or a quaternion with
-    z = w = 0. positions is a read-only view into ``data``; headings and yaw are new arrays.
-    """
+def _checked_poses(data: bytes | bytearray | memoryview) -> tuple[int, str, np.ndarray]:
+    """(stamp_ns, frame_id, the (n, 7) poses as a read-only view into ``data``) of the CDR of
+    a PoseArray, every value checked finite (MsgError otherwise, or for malformed bytes)."""
     cur = _Cursor(data, "PoseArray")
     stamp_ns = cur.time_ns("header.stamp")
     frame_id = cur.string("header.frame_id")
@@ -511,11 +461,16 @@ def decode_pose_array(data: bytes | bytearray | memoryview) -> PoseFrame:
         if not finite.all():
             bad = int(np.flatnonzero(~finite)[0])
             raise MsgError(f"PoseArray: pose {bad} has a non-finite value: {poses[bad].tolist()}")
-    z, w = poses[:, 5:7].T.copy()
+    return stamp_ns, frame_id, poses
+
+
+def _heading_components(poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(cos θ, sin θ) = (w² − z², 2wz) / (w² + z²) of checked poses; MsgError for z = w = 0."""
+    z, w = poses[:, 5], poses[:, 6]
     ww = w * w
     zz = z * z
     norm = ww + zz
-    if n and not (norm.min() > 0.0 and norm.max() < np.inf):
+    if poses.shape[0] and not (norm.min() > 0.0 and norm.max() < np.inf):
         bad = int(np.flatnonzero(~((norm > 0.0) & (norm < np.inf)))[0])
         raise MsgError(f"PoseArray: pose {bad} has orientation (z, w) = ({z[bad]}, {w[bad]}), "
                        f"whose squared norm {norm[bad]} is not in (0, inf), so no yaw")
@@ -524,15 +479,45 @@ def decode_pose_array(data: bytes | bytearray | memoryview) -> PoseFrame:
     hy = w * z
     hy *= 2.0
     hy /= norm
-    headings = np.empty((n, 2), dtype=np.float64)
+    return hx, hy
+
+
+def decode_pose_array(data: bytes | bytearray | memoryview) -> PoseFrame:
+    """Decode the CDR of a geometry_msgs/PoseArray into a :class:`PoseFrame`.
+
+    headings = (w² − z², 2wz) / (w² + z²) = (cos θ, sin θ) for the yaw-only quaternion
+    (0, 0, sin(θ/2), cos(θ/2)); the x, y quaternion components and Point.z are ignored.
+    Raises MsgError on truncated or malformed bytes, a non-finite value or a quaternion with
+    z = w = 0. positions is a read-only view into ``data``; headings and yaw are new arrays.
+    """
+    stamp_ns, frame_id, poses = _checked_poses(data)
+    hx, hy = _heading_components(poses)
+    headings = np.empty((poses.shape[0], 2), dtype=np.float64)
     headings[:, 0] = hx
     headings[:, 1] = hy
     yaw = np.arctan2(hy, hx)
     return PoseFrame(stamp_ns, frame_id, poses[:, 0:2], headings, yaw)
 
 
-# --------------------------------------------------------------------------------------------
-# std_msgs/String, Float64, Int64, Float64MultiArray
+def pose_array_mean_heading(data: bytes | bytearray | memoryview) -> tuple[int, int, np.ndarray]:
+    """(stamp_ns, n, mean heading) of the CDR of a geometry_msgs/PoseArray, without building
+    the frame: the live analyzer's path, which needs only Φ̄ = (1/N) Σ h_i.
+
+    Checks what :func:`decode_pose_array` checks (the same MsgError for truncated or malformed
+    bytes, a non-finite value, a quaternion with z = w = 0) and returns the same mean, bit for
+    bit, as ``decode_pose_array(data).headings.mean(axis=0)``: the same heading components,
+    summed in the same (sequential) order, divided by n (NaN for n = 0). No yaw, no positions
+    and no (n, 2) array."""
+    stamp_ns, _, poses = _checked_poses(data)
+    n = poses.shape[0]
+    if n == 0:
+        return stamp_ns, 0, np.full(2, np.nan)
+    hx, hy = _heading_components(poses)
+    # numpy reduces an (n, 2) array over axis 0 row after row: a running sum, which is what
+    # cumsum computes (mean = that sum / n)
+    mean = np.array([np.cumsum(hx)[-1], np.cumsum(hy)[-1]])
+    mean /= n
+    return stamp_ns, n, mean
 
 
 def encode_string(text: str) -> bytes:
