@@ -1,15 +1,18 @@
 """Node throughput: simulator -> analyzer + recorder over DDS (loopback), with zero lost frames.
 
-For N = 10³ and N = 10⁴ (the linear-response setup of Sec. VI: periodic box, ρ0 = 4, η = 0.1,
-τ = 5, uniform positions, aligned headings) the simulator runs as fast as the flow control lets
-it (``consumers: analyzer,recorder``, ``max_in_flight`` 2), and we
+For N = 10³, 10⁴ and 10⁵ (the linear-response setup of Sec. VI: periodic box, ρ0 = 4,
+η = 0.1, τ = 5, uniform positions, aligned headings) the simulator runs as fast as the flow
+control lets it (``consumers: analyzer,recorder``, ``max_in_flight`` 8, the consumers acking
+every 4 frames), and we
 report the sustained frames/s (the simulator's own "finished" event: frames / wall time of
 the run), the frames the recorder wrote and the analyzer analysed (both must equal the frames
 published, with no gap), and the analyzer lag: a probe process subscribed to /clock and
 /analysis/order notes, whenever the analyzer's output for frame k arrives, the latest step on
 /clock (published by the simulator with each frame): lag = that step − k, in frames (it is at
 most ``max_in_flight`` by construction). For comparison the engine alone (no ROS, same config
-and steps, in this process) is timed too.
+and steps, in this process) is timed too. ``--profile``: each node also records its CPU time
+per frame by section (``nodes/profile.py``; CPU time, which a loaded machine distorts far less
+than frames/s), written into the results.
 
 ``--headings random`` starts disordered instead: the flock then coarsens into dense clusters
 and the engine step at N = 10⁴ slows from ~2 ms to ~15 ms within a few hundred steps, so that
@@ -45,7 +48,7 @@ from _record import load_average, write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-TARGETS = {1000: 500.0, 10000: 100.0}
+TARGETS = {1000: 1000.0, 10000: 300.0, 100000: 30.0}
 
 
 # ------------------------------------------------------------------------------ the probe
@@ -160,7 +163,7 @@ def engine_only(params) -> float:
 
 def run_case(n: int, frames: int, window: int, ack_every: int, domain: int,
              workdir: str, tag: str = "", headings: str = "aligned", root: str = ROOT,
-             compression: str | None = None) -> dict:
+             compression: str | None = None, profile: bool = False) -> dict:
     import yaml
 
     import msg_tools
@@ -186,6 +189,9 @@ def run_case(n: int, frames: int, window: int, ack_every: int, domain: int,
                 **({"compression": compression} if compression else {}))},
         }, fh)
     env = _env(domain, root)
+    prof_dir = os.path.join(case, "profile")
+    if profile:     # each node writes its per-frame CPU breakdown (nodes/profile.py)
+        env["DELAY_VICSEK_PROFILE"] = prof_dir
     logs = {}
     procs = {}
 
@@ -235,6 +241,13 @@ def run_case(n: int, frames: int, window: int, ack_every: int, domain: int,
     with open(probe_out) as fh:
         probe = json.load(fh)
     lags = np.asarray(probe["lags"], dtype=float)
+    breakdown = {}
+    if profile:
+        for name in ("simulator", "analyzer", "recorder"):
+            path = os.path.join(prof_dir, f"{name}.json")
+            if os.path.exists(path):
+                with open(path) as fh:
+                    breakdown[name] = json.load(fh)
     return {
         "n_particles": n,
         "frames_published": fin["frames"],
@@ -256,6 +269,7 @@ def run_case(n: int, frames: int, window: int, ack_every: int, domain: int,
         "cpu_s_per_process_whole_run_incl_startup": {k: round(v, 2) for k, v in cpu.items()},
         "frame_bytes": 32 + 56 * n,
         "bag_bytes": sum(os.path.getsize(os.path.join(bag, f)) for f in os.listdir(bag)),
+        **({"profile_cpu_per_frame": breakdown} if profile else {}),
     }
 
 
@@ -342,11 +356,12 @@ def compare(args, plan, work) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer frames (smoke run)")
-    ap.add_argument("--window", type=int, default=2,
-                    help="simulator max_in_flight (default 2: analyzer lag <= 2 by construction)")
+    ap.add_argument("--window", type=int, default=8,
+                    help="simulator max_in_flight (default 8: analyzer lag <= 8 by construction)")
     ap.add_argument("--repeats", type=int, default=1,
                     help="runs per N; the best (highest frames/s) is reported, all are kept")
-    ap.add_argument("--ack-every", type=int, default=1, help="consumers' ack_every")
+    ap.add_argument("--ack-every", type=int, default=4,
+                    help="consumers' ack_every (default 4: acks in batches)")
     ap.add_argument("--headings", choices=("aligned", "random"), default="aligned",
                     help="initial headings (random: the engine-bound coarsening case)")
     ap.add_argument("--only", type=int, help="run only this N")
@@ -356,6 +371,11 @@ def main() -> None:
     ap.add_argument("--compression", metavar="LIST",
                     help="this tree's recorder chunk compression: zstd, lz4 or none, or a "
                     "comma-separated list (one variant each; default: the recorder's default)")
+    ap.add_argument("--profile", action="store_true",
+                    help="each node records its CPU per frame by section (thread CPU clock; "
+                    "DELAY_VICSEK_PROFILE); written into the results (nodes_profile.json)")
+    ap.add_argument("--out", help="results file name (default nodes.json, with --profile "
+                    "nodes_profile.json)")
     ap.add_argument("--probe", help=argparse.SUPPRESS)
     ap.add_argument("--seconds", type=float, default=600, help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -363,7 +383,7 @@ def main() -> None:
         probe_main(args.probe, args.seconds)
         return
     scale = 0.2 if args.quick else 1.0
-    plan = [(1000, int(5000 * scale)), (10000, int(1000 * scale))]
+    plan = [(1000, int(5000 * scale)), (10000, int(1000 * scale)), (100000, int(200 * scale))]
     if args.only:
         plan = [(n, f) for n, f in plan if n == args.only]
     work = tempfile.mkdtemp(prefix="bench_nodes_")
@@ -397,7 +417,7 @@ def main() -> None:
             for r in range(args.repeats):
                 domain = _domain(37 * k + 11 * r)
                 row = run_case(n, frames, args.window, args.ack_every, domain, work, f"_{r}",
-                               args.headings)
+                               args.headings, profile=args.profile)
                 row["load_average_1min_after"] = load_average()[0]
                 runs.append(row)
                 lag = row["analyzer_lag_frames"]
@@ -408,6 +428,9 @@ def main() -> None:
                       f"lag max {lag['max']:.0f}, p99 {lag['p99']:.1f}, mean {lag['mean']:.2f} "
                       f"frames; CPU s {row['cpu_s_per_process_whole_run_incl_startup']}; load "
                       f"{row['load_average_1min_after']}", flush=True)
+                for name, prof in row.get("profile_cpu_per_frame", {}).items():
+                    print(f"    {name}: {prof['cpu_ms_per_frame_total']} ms CPU/frame "
+                          f"{prof['cpu_ms_per_frame']}", flush=True)
             best = max(runs, key=lambda x: x["fps"])
             eng = engine_only(bench_params(n, frames, args.headings))
             best = dict(best, all_fps=[x["fps"] for x in runs],
@@ -435,7 +458,8 @@ def main() -> None:
         "results": rows,
     }
     if not args.no_write:
-        print(f"wrote {write_results('nodes.json', out)}")
+        name = args.out or ("nodes_profile.json" if args.profile else "nodes.json")
+        print(f"wrote {write_results(name, out)}")
 
 
 if __name__ == "__main__":
