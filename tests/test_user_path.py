@@ -42,7 +42,8 @@ def test_the_editable_install_is_a_plain_path_in_setuptools_default_mode():
     assert set(dist.package_dir) == {""} and _simple_layout(dist.packages, dist.package_dir,
                                                              str(ROOT))
     scripts = {e.split(" = ")[0] for e in dist.entry_points["console_scripts"]}
-    assert scripts == {"delay-vicsek", "simulator", "leader_controller", "analyzer", "recorder"}
+    assert scripts == {"delay-vicsek", "simulator", "leader_controller", "analyzer", "recorder",
+                       "foxglove_server"}
 
 
 def test_progress_times_the_steps_not_the_start_up():
