@@ -1,7 +1,9 @@
 """The documented live change (``ros2 param set /simulator noise ...``) with real nodes: the
 bag records it (the simulator's ``noise_changed`` event), its frames are the engine's with η
-changed at the event's ``from_step``, and ``delay-vicsek analyze`` of the bag, offline, reports
-two segments of constant parameters, each labelled and analysed with its own η."""
+changed at the event's ``from_step``, ``delay-vicsek analyze`` of the bag, offline, reports
+two segments of constant parameters, each labelled and analysed with its own η, and the live
+analyzer restarts its κ statistics at the change: its last ⟨κ⟩ and Var κ are the offline
+second segment's."""
 from __future__ import annotations
 
 import json
@@ -78,19 +80,21 @@ def test_a_live_noise_change_is_recorded_and_analysed_as_two_segments(tmp_path):
     scen, nodes = tmp_path / "scenario.yaml", tmp_path / "nodes.yaml"
     scen.write_text(yaml.safe_dump({"/**": {"ros__parameters": p.to_dict()}}))
     nodes.write_text(yaml.safe_dump({
-        "/simulator": {"ros__parameters": {"consumers": "recorder", "rate_hz": 100.0,
+        "/simulator": {"ros__parameters": {"consumers": "recorder,analyzer", "rate_hz": 100.0,
                                            "exit_on_finish": True, "schedule_scenario": True}},
+        "/analyzer": {"ros__parameters": {"wait_for_subscribers": 1}},
         "/recorder": {"ros__parameters": {"output": str(bag)}}}))
     ros = ["--params-file", str(scen), "--params-file", str(nodes)]
     probe = tmp_path / "probe.py"
     probe.write_text(PROBE)
     procs = RosProcesses(ros_env_for(new_domain_id()), tmp_path / "logs")
     try:
-        for name in ("recorder", "simulator"):
+        for name in ("recorder", "analyzer", "simulator"):
             procs.node(name, *ros)
         procs.script("probe", probe, NEW_NOISE, tmp_path / "probe.json")
         assert procs.wait("probe", 120) == 0, procs.log("probe") + procs.log("simulator")[-2000:]
         assert procs.wait("simulator", 60) == 0, procs.log("simulator")[-2000:]
+        assert procs.stop("analyzer") == 0, procs.log("analyzer")[-2000:]
         assert procs.stop("recorder", 30) == 0, procs.log("recorder")[-2000:]
     finally:
         procs.stop_all()
@@ -123,4 +127,20 @@ def test_a_live_noise_change_is_recorded_and_analysed_as_two_segments(tmp_path):
                               steps=steps)
         assert math.isclose(g["kappa"]["var"], ref.var, rel_tol=1e-9), g["name"]
     assert rep["groups"][1]["kappa"]["var"] > 5 * rep["groups"][0]["kappa"]["var"]
+    # live: the analyzer starts a segment at the change, and its κ statistics are that
+    # segment's (the frames at steps >= change + 1: both frames of each κ after the change)
+    (seg,) = [e for e in events if e["event"] == "segment_started"]
+    assert (seg["node"], seg["from_step"], seg["noise"], seg["segment"]) == \
+        ("analyzer", change, NEW_NOISE, 1) and "late" not in seg
+    (summary,) = [e for e in events if e["event"] == "summary" and e["node"] == "analyzer"]
+    assert summary["segments"] == [{"from_step": 0, "noise": 0.1},
+                                   {"from_step": change, "noise": NEW_NOISE}]
+    last = msg_tools.decode_vector3_stamped(
+        list(reader.messages("/analysis/stamped/curvature"))[-1].data)
+    assert last.stamp_ns == p.stamp_ns(p.steps)
+    m = np.array(heads[change:])
+    kappa = m[:-1, 0] * m[1:, 1] - m[:-1, 1] * m[1:, 0]
+    assert math.isclose(last.xyz[1], kappa.mean(), rel_tol=1e-9, abs_tol=1e-15)
+    assert math.isclose(last.xyz[2], kappa.var(), rel_tol=1e-9)
+    assert math.isclose(last.xyz[2], rep["groups"][1]["kappa"]["var"], rel_tol=1e-9)
     assert Path(tmp_path / "analysis" / "summary.json").is_file()

@@ -72,6 +72,29 @@ def test_stream_equals_the_vectorised_observables_and_the_response():
     assert fast.last.kappa_mean == ref.last.kappa_mean and fast.last.sigma > 0
 
 
+def test_a_live_change_starts_a_segment_of_the_kappa_statistics():
+    """new_segment(s): ⟨κ⟩, Var κ and ⟨κ⟩/σ restart with the κ of frames both at steps >= s
+    (the segment ``analyze`` cuts); an announcement after such frames restarts at once."""
+    p = make_params(BIAS)
+    cmds, fr = frames(p)
+    heads = np.stack([h for _, h in fr])
+    kappa = observables.curvature(observables.mean_heading(heads))   # kappa[k] at step k + 1
+    for change, announce in ((120, 100), (120, 150)):
+        st = StreamAnalysis(delay=p.delay, transient=p.leader_start)
+        for c in cmds:
+            st.apply(c)
+        for s, h in fr:
+            if s == announce:
+                assert st.new_segment(change) is (announce <= change)
+            out = st.push(s, h)
+        first = change + 1 if announce <= change else announce
+        seg = kappa[first - 1:]
+        assert out.kappa_mean == pytest.approx(seg.mean(), rel=1e-12)
+        assert out.kappa_var == pytest.approx(seg.var(), rel=1e-9)
+        assert out.response == pytest.approx(seg.mean() / out.sigma, rel=1e-12)
+        assert st.segment_start == change
+
+
 def test_kick_relaxation_late_command_restart_gaps_and_bad_frames():
     p = make_params(n_particles=60, flock_diameter=4.0, speed=0.5, noise=0.05, delay=3,
                     leader_rule="kick", turn_angle=1.0, leader_start=0, steps=120, seed=3)

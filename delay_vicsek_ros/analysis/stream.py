@@ -21,6 +21,10 @@ Per frame at step t (headings h_i, shape (N, 2), unit vectors):
   pulse of pulse), once a frame at step >= t_k + ``relaxation_window`` arrives: the
   relaxation time t_R of Φ over [t_k, t_k + window] (``analysis.relaxation_time``).
 
+A live parameter change from step s (:meth:`new_segment`) starts a segment: ⟨κ⟩, Var κ and
+⟨κ⟩/σ restart with the first κ whose two frames are both at steps >= s, so no statistic pools
+across the change (``delay-vicsek analyze`` cuts a recorded run the same way).
+
 A step that does not advance (``step <= last step``) starts a new run (``restart``): the
 statistics and the applied commands are cleared. A gap (step > last + record_every) is reported
 as missed frames. Frames with non-finite or no headings raise :class:`StreamError` and change
@@ -114,6 +118,26 @@ class StreamAnalysis:
         self._phi_history: collections.deque = collections.deque(
             maxlen=self.relaxation_window + 1)
         self.last: StreamOutput | None = None
+        self.segment_start = 0              # the step the current segment starts at
+        self._next_segment: int | None = None
+
+    def new_segment(self, step: int) -> bool:
+        """A live parameter change takes effect from ``step``: the κ statistics restart there
+        (κ at steps t with t - record_every >= ``step``). Returns False when frames at steps >=
+        ``step`` were analysed already: the statistics restart at once, and those frames'
+        κ are in neither segment."""
+        step = int(step)
+        if self.last_step is None or step > self.last_step:
+            self._next_segment = step
+            return True
+        self._start_segment(step)
+        return False
+
+    def _start_segment(self, step: int) -> None:
+        self.segment_start = step
+        self._next_segment = None
+        self.kappa_stats = RunningStats()
+        self.response_stats = RunningStats()
 
     # ------------------------------------------------------------------ commands
     @property
@@ -184,13 +208,15 @@ class StreamAnalysis:
                 self.missed_total += count
                 missed = (count, expected, step - self.record_every)
         self._apply_due(step, n)
+        if self._next_segment is not None and step >= self._next_segment:
+            self._start_segment(self._next_segment)
         phi = float(np.hypot(mean[0], mean[1]))       # observables.polarization(heads)
         consecutive = (self.last_step is not None and self.prev_mean is not None
                        and step - self.last_step == self.record_every)
         kappa = math.nan
         if consecutive:
             kappa = float(observables.curvature(np.stack([self.prev_mean, mean]))[0])
-            if step >= self.transient:
+            if step >= self.transient and self.last_step >= self.segment_start:
                 self.kappa_stats.update(kappa)
                 if self.sigma != 0.0:
                     self.response_stats.update(kappa)

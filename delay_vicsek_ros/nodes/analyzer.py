@@ -26,6 +26,11 @@ provenance or announcement of anything else is a ``conflict`` — counted, repor
 analysed, never acknowledged, never a reason to restart. With conflicts the node exits with
 status 3 and one line naming them.
 
+A live parameter change of the bound run (``noise_changed`` on flock/status) starts a segment:
+⟨κ⟩, Var κ and ⟨κ⟩/σ restart at its ``from_step`` (``StreamAnalysis.new_segment``; the cut
+``delay-vicsek analyze`` makes in the bag), announced as ``segment_started`` and listed in the
+closing ``summary``.
+
 Missed frames, restarts, malformed frames and messages are reported on flock/status; the node
 keeps running whatever arrives.
 """
@@ -41,6 +46,7 @@ import msg_tools
 
 from ..analysis.stream import StreamAnalysis, StreamError
 from ..engine import CommandError
+from ..engine.schema import SCHEMA
 from . import interface as I
 from .base import FlockNode
 from .events import FrameAck, Status
@@ -48,6 +54,9 @@ from .identity import CONFLICT_STATUS, Foreign, RunBinding
 from .parameters import declare_node_param, declare_sim_params
 from .protocol import ProtocolError, parse_commands, parse_provenance, parse_status
 from .runtime import run_node
+
+#: the flock/status events of a live parameter change -> the parameter
+LIVE_CHANGES = {f"{k}_changed": k for k, spec in SCHEMA.items() if spec.live}
 
 
 class AnalyzerNode(FlockNode):
@@ -112,6 +121,7 @@ class AnalyzerNode(FlockNode):
         self.stream = self._stream(self.params.record_every, self.params.delay,
                                    self.params.leader_start)
         self.frames = 0
+        self.segments = self._first_segment(vars(self.params))
         self.ack = FrameAck(self, self.ack_every, hello=self.wait_for_subscribers == 0)
         self.steady_timer(0.05, self._housekeeping)
 
@@ -168,6 +178,7 @@ class AnalyzerNode(FlockNode):
             for cmd in old.pending:
                 self.stream.apply(cmd)
         self.frame_id = p.get("frame_id", self.frame_id)
+        self.segments = self._first_segment(p)
         self.run_id = rid
         self.status.run_id = self.ack.run_id = self.run_id
         self.n_particles = p["n_particles"]
@@ -183,10 +194,14 @@ class AnalyzerNode(FlockNode):
         pending = self.binding.on_status(ev)
         if pending is not None:
             self._on_provenance(pending)        # its run is announced now
-        if ev["event"] != "command_applied" or ev["node"] == self.get_name():
+        if ev["node"] == self.get_name() or ev["event"] not in ("command_applied",
+                                                                 *LIVE_CHANGES):
             return
         if self.binding.run_id is not None and ev.get("run_id") != self.binding.run_id:
             return      # an event of another run
+        if ev["event"] in LIVE_CHANGES:
+            self._on_live_change(ev)
+            return
         try:
             _, (cmd,) = parse_commands(_json_text(ev.get("command")))
             step = ev.get("applied_step")
@@ -203,6 +218,34 @@ class AnalyzerNode(FlockNode):
                               last_step=self.stream.last_step,
                               reason="the frame of the command's step was analysed before the "
                                      "event arrived; it counts from the next frame")
+
+    @staticmethod
+    def _first_segment(params: dict) -> list[dict]:
+        """The segments of a run that has just started: one, from step 0, with the live
+        parameters' values of its provenance (or of the declared scenario)."""
+        return [{"from_step": 0, **{k: params.get(k) for k in LIVE_CHANGES.values()}}]
+
+    def _on_live_change(self, ev: dict) -> None:
+        """``<key>_changed`` of the bound run: a segment of the new value starts at its
+        ``from_step`` (the κ statistics restart there, as ``analyze`` cuts the bag)."""
+        key = LIVE_CHANGES[ev["event"]]
+        step, value = ev.get("from_step"), ev.get(key)
+        try:
+            if isinstance(step, bool) or not isinstance(step, int) or step < 0:
+                raise ValueError(f"'from_step' must be an integer >= 0, got {step!r:.40}")
+            value = getattr(self.params.replace(**{key: value}), key)
+        except (ValueError, TypeError) as exc:
+            self._reject(I.STATUS, exc)
+            return
+        if self.segments[-1][key] == value:
+            return                  # the value that holds already: no new segment
+        in_time = self.stream.new_segment(step)
+        self.segments.append({**self.segments[-1], "from_step": step, key: value})
+        self.status.event("segment_started", from_step=step, **{key: value},
+                          segment=len(self.segments) - 1,
+                          **({} if in_time else {"late": True, "reason": (
+                              "frames after the change were analysed before its event "
+                              "arrived; their κ are in neither segment")}))
 
     # ------------------------------------------------------------------ frames
     def _on_frame(self, data: bytes) -> None:
@@ -303,7 +346,7 @@ class AnalyzerNode(FlockNode):
         self.status.event("summary", frames=self.frames, missed=self.stream.missed_total,
                           warnings=self.status.warnings(),
                           conflicts=dict(sorted(self.binding.conflicts.items())),
-                          runs=self.binding.runs,
+                          runs=self.binding.runs, segments=self.segments,
                           **{k: (None if isinstance(x, float) and math.isnan(x) else x)
                              for k, x in self.last_values().items()})
         t_end = time.monotonic() + 2.0     # at most 2 s in all

@@ -416,7 +416,7 @@ def analyse_bag(path: str, params) -> dict:
     A live parameter change recorded in the bag (``<key>_changed`` on flock/status) ends the
     scenario's parameters: the κ statistics cover the frames before the first change only
     (``segments`` lists them all; ``delay-vicsek analyze`` analyses each), and the analyzer's
-    live values, which pool across the change, are not reported.
+    live values, which are the last segment's, are not reported.
 
     Returns a dict: steps (T,), phi (T,), kappa (T-1,) (kappa[k] at steps[k+1]), the κ
     statistics after t_I, σ, ⟨κ⟩/σ, the mean-field slopes, the message counts, the frames
