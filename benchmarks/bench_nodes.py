@@ -19,14 +19,14 @@ and the engine step at N = 10⁴ slows from ~2 ms to ~15 ms within a few hundred
 case measures the engine, not the nodes.
 
     python benchmarks/bench_nodes.py [--quick] [--window W]
-    python benchmarks/bench_nodes.py --compare main --repeats 3
+    python benchmarks/bench_nodes.py --only 10000 --repeats 3 --compression lz4,none
+    python benchmarks/compare.py --rev main --rounds 3 bench_nodes.py --only 1000
 
-``--compare REV`` runs the nodes of git revision REV (extracted with ``git archive`` into a
-temporary directory and put first on PYTHONPATH) and of this tree in alternating rounds on the
-same machine, so the ratio of their frame rates is measured under the same load (the machine is
-shared); both, their ratio and the load averages are recorded. ``--compression`` sets the
-recorder's chunk compression of this tree (default: its own default, none). Before measuring,
-each tree's compiled kernel is built once, and the order of the variants rotates per round.
+``--compression LIST`` runs each of the recorder's chunk compressions (zstd, lz4, none) in
+alternating order, ``--repeats`` times per N (default: the recorder's default, once); the
+best run per N and compression is reported, every run's frames/s kept. Against a git
+revision: ``benchmarks/compare.py`` (the node processes import the package from this
+process's environment, which the harness sets to the revision's tree).
 
 Every process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a ROS_DOMAIN_ID of its own.
 Prints a table and writes benchmarks/results/nodes.json.
@@ -47,7 +47,6 @@ import time
 from _record import load_average, write_results
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
 TARGETS = {1000: 1000.0, 10000: 300.0, 100000: 30.0}
 
 
@@ -62,7 +61,7 @@ def probe_main(out_path: str, seconds: float) -> None:
     from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
 
     import msg_tools
-    try:        # the probe runs in the environment of the tree measured (see --compare)
+    try:        # the probe runs in the environment of the tree measured (benchmarks/compare.py)
         from delay_vicsek_ros.nodes.interface import ORDER
     except ImportError:           # a revision before the interface table
         ORDER = "/analysis/order"
@@ -83,7 +82,7 @@ def probe_main(out_path: str, seconds: float) -> None:
     q = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                    reliability=ReliabilityPolicy.RELIABLE)
     node.create_subscription(Clock, "/clock", on_clock, q, raw=True)
-    # this tree's name, and the name before the interface table (for --compare)
+    # this tree's name, and the name before the interface table (a revision's, compare.py)
     for topic in {"/" + ORDER.lstrip("/"), "/analysis/order"}:
         node.create_subscription(Vector3Stamped, topic, on_order, q, raw=True)
     ex = EventsExecutor()   # the C++ executor: the probe should cost the nodes little CPU
@@ -103,14 +102,11 @@ def probe_main(out_path: str, seconds: float) -> None:
 
 
 # ------------------------------------------------------------------------------ one run
-def _env(domain: int, root: str = ROOT) -> dict:
-    sys.path.insert(0, ROOT)
+def _env(domain: int) -> dict:
+    """The environment of the node processes: this process's (``benchmarks/compare.py`` puts
+    a revision's package first on PYTHONPATH) with a domain of their own."""
     from delay_vicsek_ros.nodes.runtime import ros_env
-    env = ros_env(domain)
-    if root != ROOT:     # the other tree's packages first (they shadow the editable install)
-        env["PYTHONPATH"] = os.pathsep.join([root] + [p for p in env.get("PYTHONPATH", "")
-                                                      .split(os.pathsep) if p])
-    return env
+    return ros_env(domain)
 
 
 def _exited(proc: subprocess.Popen) -> bool:
@@ -162,7 +158,7 @@ def engine_only(params) -> float:
 
 
 def run_case(n: int, frames: int, window: int, ack_every: int, domain: int,
-             workdir: str, tag: str = "", headings: str = "aligned", root: str = ROOT,
+             workdir: str, tag: str = "", headings: str = "aligned",
              compression: str | None = None, profile: bool = False) -> dict:
     import yaml
 
@@ -188,7 +184,7 @@ def run_case(n: int, frames: int, window: int, ack_every: int, domain: int,
                 {"output": bag, "chunk_size": 4 << 20, "ack_every": ack_every},
                 **({"compression": compression} if compression else {}))},
         }, fh)
-    env = _env(domain, root)
+    env = _env(domain)
     prof_dir = os.path.join(case, "profile")
     if profile:     # each node writes its per-frame CPU breakdown (nodes/profile.py)
         env["DELAY_VICSEK_PROFILE"] = prof_dir
@@ -198,7 +194,7 @@ def run_case(n: int, frames: int, window: int, ack_every: int, domain: int,
     def start(name, argv):
         logs[name] = open(os.path.join(case, f"{name}.log"), "wb")
         procs[name] = subprocess.Popen(argv, env=env, stdout=logs[name],
-                                       stderr=subprocess.STDOUT, cwd=root)
+                                       stderr=subprocess.STDOUT, cwd=case)
 
     ros = ["--ros-args", "--params-file", scen, "--params-file", nodes_file]
     probe_out = os.path.join(case, "probe.json")
@@ -284,75 +280,6 @@ def _domain(offset: int) -> int:
     return lo + (os.getpid() + offset) % (hi - lo + 1)
 
 
-def _checkout(rev: str) -> str:
-    """The tree of git revision ``rev`` in a temporary directory (git archive)."""
-    dest = tempfile.mkdtemp(prefix=f"bench_nodes_{rev.replace('/', '_')}_")
-    archive = subprocess.run(["git", "-C", ROOT, "archive", rev], check=True,
-                             capture_output=True).stdout
-    subprocess.run(["tar", "-x", "-C", dest], input=archive, check=True)
-    return dest
-
-
-def compare(args, plan, work) -> dict:
-    """Alternating rounds: REV's nodes, then this tree's, ``--repeats`` times per N."""
-    import statistics
-
-    other = _checkout(args.compare)
-    rev = subprocess.run(["git", "-C", ROOT, "rev-parse", "--short", args.compare],
-                         capture_output=True, text=True).stdout.strip()
-    here = subprocess.run(["git", "-C", ROOT, "rev-parse", "--short", "HEAD"],
-                          capture_output=True, text=True).stdout.strip()
-    comps = args.compression.split(",") if args.compression else [None]
-    variants = [(f"{args.compare} ({rev})", other, None)] + [
-        (f"this tree (HEAD {here}{', ' + c if c else ''})", ROOT, c) for c in comps]
-    rows = []
-    for _, root, _ in variants:   # compile (and cache) each tree's kernel before measuring
-        subprocess.run([sys.executable, "-c", "from delay_vicsek_ros import Simulation, "
-                        "make_params; Simulation(make_params(n_particles=200, steps=3)).step()"],
-                       env=_env(_domain(0), root), cwd=root, check=True)
-    try:
-        for k, (n, frames) in enumerate(plan):
-            runs = {name: [] for name, _, _ in variants}
-            for r in range(args.repeats):
-                # rotate the order: no variant is always the first of a round
-                order = variants[r % len(variants):] + variants[:r % len(variants)]
-                for name, root, comp in order:
-                    v = variants.index((name, root, comp))
-                    domain = _domain(37 * k + 11 * r + 5 * v)
-                    row = run_case(n, frames, args.window, args.ack_every, domain, work,
-                                   f"_{r}_{v}", args.headings, root, comp)
-                    row["load_average_1min_after"] = load_average()[0]
-                    runs[name].append(row)
-                    print(f"N={n:>6} round {r} {name}: {row['fps']:7.1f} frames/s, recorder "
-                          f"{row['recorder_frames']} (missing {row['recorder_missing_steps']}),"
-                          f" analyzer {row['analyzer_frames']}, bag "
-                          f"{row['bag_bytes'] / 2**20:.1f} MiB, load "
-                          f"{row['load_average_1min_after']}", flush=True)
-            (a, ra), *others = runs.items()
-            ratios = {b: [y["fps"] / x["fps"] for x, y in zip(ra, rb)] for b, rb in others}
-            entry = {"n_particles": n, "frames": frames,
-                     "runs": {name: [{key: x[key] for key in (
-                         "fps", "recorder_frames", "recorder_missing_steps", "analyzer_frames",
-                         "analyzer_missed", "bag_bytes", "load_average_1min_after",
-                         "cpu_s_per_process_whole_run_incl_startup")} for x in rs]
-                         for name, rs in runs.items()},
-                     "best_fps": {name: max(x["fps"] for x in rs) for name, rs in runs.items()},
-                     "median_fps": {name: statistics.median(x["fps"] for x in rs)
-                                    for name, rs in runs.items()},
-                     "ratio_over_rev_per_round": {b: [round(x, 3) for x in r]
-                                                  for b, r in ratios.items()},
-                     "ratio_over_rev_median": {b: round(statistics.median(r), 3)
-                                               for b, r in ratios.items()}}
-            print(f"N={n:>6}: median {entry['median_fps']}, ratio over {a} per round "
-                  f"{entry['ratio_over_rev_per_round']} (median "
-                  f"{entry['ratio_over_rev_median']})", flush=True)
-            rows.append(entry)
-    finally:
-        shutil.rmtree(other, ignore_errors=True)
-    return {"compare": args.compare, "compare_commit": rev, "this_commit": here,
-            "results": rows}
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer frames (smoke run)")
@@ -366,11 +293,10 @@ def main() -> None:
                     help="initial headings (random: the engine-bound coarsening case)")
     ap.add_argument("--only", type=int, help="run only this N")
     ap.add_argument("--no-write", action="store_true", help="do not write the JSON")
-    ap.add_argument("--compare", metavar="REV",
-                    help="alternate rounds with the nodes of git revision REV (e.g. main)")
     ap.add_argument("--compression", metavar="LIST",
-                    help="this tree's recorder chunk compression: zstd, lz4 or none, or a "
-                    "comma-separated list (one variant each; default: the recorder's default)")
+                    help="the recorder's chunk compression: zstd, lz4 or none, or a "
+                    "comma-separated list run in alternating order (default: the recorder's "
+                    "default)")
     ap.add_argument("--profile", action="store_true",
                     help="each node records its CPU per frame by section (thread CPU clock; "
                     "DELAY_VICSEK_PROFILE); written into the results (nodes_profile.json)")
@@ -390,54 +316,29 @@ def main() -> None:
     ok = False
     rows = []
     load_start = load_average()[0]
-    if args.compare:
-        try:
-            res = compare(args, plan, work)
-        except BaseException:
-            print(f"logs kept in {work}", file=sys.stderr)
-            raise
-        shutil.rmtree(work, ignore_errors=True)
-        res.update({
-            "benchmark": "node throughput, alternating rounds: --compare REV vs this tree "
-                         f"(periodic rho0=4, eta=0.1, tau=5, uniform, {args.headings} headings, "
-                         f"max_in_flight {args.window})",
-            "machine": f"{platform.machine()} {os.cpu_count()} cores, "
-                       f"{platform.python_version()}",
-            "load_average_1min_at_start": round(load_start, 2),
-            "load_average_1min_at_end": load_average()[0],
-            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "quick": args.quick,
-            "repeats": args.repeats})
-        if not args.no_write:
-            suffix = f"_{args.compression.replace(',', '_')}" if args.compression else ""
-            print(f"wrote {write_results(f'nodes_vs_{args.compare}{suffix}.json', res)}")
-        return
+    variants = args.compression.split(",") if args.compression else [None]
     try:
         for k, (n, frames) in enumerate(plan):
-            runs = []
+            runs = {v: [] for v in variants}
             for r in range(args.repeats):
-                domain = _domain(37 * k + 11 * r)
-                row = run_case(n, frames, args.window, args.ack_every, domain, work, f"_{r}",
-                               args.headings, profile=args.profile)
-                row["load_average_1min_after"] = load_average()[0]
-                runs.append(row)
-                lag = row["analyzer_lag_frames"]
-                print(f"N={n:>6}: {row['fps']:7.1f} frames/s (target {row['target_fps']:.0f}) "
-                      f"over {row['frames_published']} frames; recorder {row['recorder_frames']}"
-                      f" (missing {row['recorder_missing_steps']}), analyzer "
-                      f"{row['analyzer_frames']} (missed {row['analyzer_missed']}); analyzer "
-                      f"lag max {lag['max']:.0f}, p99 {lag['p99']:.1f}, mean {lag['mean']:.2f} "
-                      f"frames; CPU s {row['cpu_s_per_process_whole_run_incl_startup']}; load "
-                      f"{row['load_average_1min_after']}", flush=True)
-                for name, prof in row.get("profile_cpu_per_frame", {}).items():
-                    print(f"    {name}: {prof['cpu_ms_per_frame_total']} ms CPU/frame "
-                          f"{prof['cpu_ms_per_frame']}", flush=True)
-            best = max(runs, key=lambda x: x["fps"])
+                # the compression variants in alternating order: none is always first
+                order = variants[r % len(variants):] + variants[:r % len(variants)]
+                for comp in order:
+                    v = variants.index(comp)
+                    row = run_case(n, frames, args.window, args.ack_every,
+                                   _domain(37 * k + 11 * r + 5 * v), work, f"_{r}_{v}",
+                                   args.headings, compression=comp, profile=args.profile)
+                    row["load_average_1min_after"] = load_average()[0]
+                    row["compression"] = comp or "recorder default"
+                    runs[comp].append(row)
+                    _print_row(n, row)
             eng = engine_only(bench_params(n, frames, args.headings))
-            best = dict(best, all_fps=[x["fps"] for x in runs],
-                        engine_only_steps_per_s=round(eng, 1))
             print(f"N={n:>6}: engine alone (+ encoding), same steps: {eng:7.1f} steps/s",
                   flush=True)
-            rows.append(best)
+            for comp, rs in runs.items():
+                best = max(rs, key=lambda x: x["fps"])
+                rows.append(dict(best, all_fps=[x["fps"] for x in rs],
+                                 engine_only_steps_per_s=round(eng, 1)))
         ok = True
     finally:
         if ok:
@@ -447,19 +348,33 @@ def main() -> None:
     out = {
         "benchmark": "simulator -> analyzer + recorder over DDS (loopback), flow control, "
                      f"periodic rho0=4, eta=0.1, tau=5, uniform, {args.headings} headings",
-        "machine": f"{platform.machine()} {os.cpu_count()} cores, {platform.python_version()}",
+        "python": platform.python_version(),
         "load_average_1min_at_start": round(load_start, 2),
-        "note": "2 cores shared with the other processes of the machine; best of --repeats",
+        "note": "best of --repeats per N and compression (all_fps: every repeat)",
         "lag_note": "analyzer lag = latest /clock step seen by the probe minus the step of the "
                     "analyzer output just received; <= max_in_flight by construction; a "
                     "negative mean means the probe's own /clock queue lagged",
-        "date": time.strftime("%Y-%m-%d"),
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
         "quick": args.quick,
         "results": rows,
     }
     if not args.no_write:
         name = args.out or ("nodes_profile.json" if args.profile else "nodes.json")
         print(f"wrote {write_results(name, out)}")
+
+
+def _print_row(n: int, row: dict) -> None:
+    lag = row["analyzer_lag_frames"]
+    print(f"N={n:>6} ({row['compression']}): {row['fps']:7.1f} frames/s (target "
+          f"{row['target_fps']:.0f}) over {row['frames_published']} frames; recorder "
+          f"{row['recorder_frames']} (missing {row['recorder_missing_steps']}), analyzer "
+          f"{row['analyzer_frames']} (missed {row['analyzer_missed']}); analyzer lag max "
+          f"{lag['max']:.0f}, p99 {lag['p99']:.1f}, mean {lag['mean']:.2f} frames; CPU s "
+          f"{row['cpu_s_per_process_whole_run_incl_startup']}; load "
+          f"{row['load_average_1min_after']}", flush=True)
+    for name, prof in row.get("profile_cpu_per_frame", {}).items():
+        print(f"    {name}: {prof['cpu_ms_per_frame_total']} ms CPU/frame "
+              f"{prof['cpu_ms_per_frame']}", flush=True)
 
 
 if __name__ == "__main__":
