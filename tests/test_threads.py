@@ -27,6 +27,7 @@ KS = (1, 2, 3)
 @pytest.fixture
 def few_per_thread(monkeypatch):
     monkeypatch.setattr(threaded, "MIN_PARTICLES_PER_THREAD", 10)
+    monkeypatch.setattr(threaded, "MIN_PARTICLES_PER_THREAD_METRIC_VARIANT", 10)
 
 
 def _bytes(path: Path) -> dict[str, bytes]:
@@ -108,6 +109,15 @@ def test_small_flocks_fall_back_to_one_thread():
     sim = Simulation(make_params(n_particles=300, threads=8))
     sim.advance(5)
     assert sim.threads == 1 and sim._team is None and threading.active_count() == before
+    # a variant with metric neighbours: one thread per 10⁵ particles (no faster below);
+    # the topological part keeps the paper path's minimum
+    m = threaded.MIN_PARTICLES_PER_THREAD_METRIC_VARIANT
+    assert effective_threads(2, 2 * m - 1, metric_variant=True) == 1
+    assert effective_threads(2, 2 * m, metric_variant=True) == 2
+    ism = dict(n_particles=10_000, dynamics="inertial_spin", temperature=0.1, threads=2)
+    assert Simulation(make_params(ism)).model.team is None
+    topo = Simulation(make_params(ism, neighbours="topological"))
+    assert topo.threads == 2 and topo.model.team.size == 2
 
 
 def test_threads_parameter_and_cli():

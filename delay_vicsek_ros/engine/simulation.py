@@ -244,7 +244,8 @@ class Simulation:
         self.model: ComposedModel | None = None      # None: the paper's fused path
         # threads > 1 (the cells backend): the fast path's team and its scratch, made on its
         # first step (a fork makes its own), or the composed model's team
-        self.threads = (effective_threads(p.threads, p.n_particles)
+        self.threads = (effective_threads(p.threads, p.n_particles, metric_variant=not
+                                          is_paper_path(p) and p.neighbours == "metric")
                         if self.backend == "cells" else 1)
         self._team: Team | None = None
         self._team_work = None

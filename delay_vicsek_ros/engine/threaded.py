@@ -50,18 +50,30 @@ from .simd import prefetch_row, prefetch_row_for_write
 from .threads import barrier_wait
 
 __all__ = ["TeamWork", "make_team_work", "team_steps", "MIN_PARTICLES_PER_THREAD",
-           "effective_threads"]
+           "MIN_PARTICLES_PER_THREAD_METRIC_VARIANT", "effective_threads"]
 
 #: a step is split among threads only while every thread gets at least this many particles:
 #: below, the four barriers of a step (≈ 5-40 µs each on a 2-core VM) cost more than the
 #: work they share (≈ 30 ns per particle-step, so 2000 particles ≈ 60 µs)
 MIN_PARTICLES_PER_THREAD = 2000
 
+#: the same for a model variant with metric neighbours (:mod:`.threaded_parts`): its step is
+#: two team calls with the delay part and the noise on one thread between them, and on two
+#: cores it was no faster on 2 threads than on 1 up to 10⁵ particles (inertial spin 0.4-0.65×
+#: at 10⁴, 1.0-1.09× at 10⁵, 1.33× at 10⁶; per-particle delays 0.35× / 0.86× / 1.02×;
+#: docs/performance.md). The topological part, whose k-nearest queries are most of its
+#: step, keeps MIN_PARTICLES_PER_THREAD.
+MIN_PARTICLES_PER_THREAD_METRIC_VARIANT = 100_000
 
-def effective_threads(threads: int, n: int) -> int:
+
+def effective_threads(threads: int, n: int, metric_variant: bool = False) -> int:
     """The threads a flock of ``n`` particles is stepped on when ``threads`` are asked for:
-    at most one per MIN_PARTICLES_PER_THREAD particles, at least 1."""
-    return max(1, min(int(threads), n // MIN_PARTICLES_PER_THREAD))
+    at most one per MIN_PARTICLES_PER_THREAD particles (per
+    MIN_PARTICLES_PER_THREAD_METRIC_VARIANT for a model variant with metric neighbours), at
+    least 1."""
+    per = MIN_PARTICLES_PER_THREAD_METRIC_VARIANT if metric_variant else \
+        MIN_PARTICLES_PER_THREAD
+    return max(1, min(int(threads), n // per))
 
 
 class TeamWork(NamedTuple):
