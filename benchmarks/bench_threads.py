@@ -12,7 +12,9 @@ Cases (periodic box, ρ0 = 4, v0 = 0.5, τ = 5, polarized start):
   window of columns), N = 10⁵, 10⁶;
 * ``topological``: k = 7 nearest neighbours (η = 0.1), N = 10⁴;
 * ``inertial_spin``: the inertial spin model (T = 0.01, dt = 0.1) with the metric sums,
-  N = 10⁴.
+  N = 10⁶ (a variant with metric neighbours runs on one thread per 10⁵ particles:
+  ``threaded.MIN_PARTICLES_PER_THREAD_METRIC_VARIANT``);
+* ``particle_delays``: per-particle delays uniform on [0, 10], N = 10⁶.
 
 Then the **idle effect**: a process that loaded the engine and stepped a flock on 2 threads
 sleeps for 2 s; its CPU time over the sleep is recorded (a spinning pool would use ≈ 1 s per
@@ -52,8 +54,10 @@ CASES = [
     ("large", 100_000, 6, {}, {}),
     ("large", 1_000_000, 1, {}, {}),
     ("topological", 10_000, 8, {"neighbours": "topological"}, {}),
-    ("inertial_spin", 10_000, 30, {"dynamics": "inertial_spin", "noise": 0.0,
-                                   "temperature": 0.01}, {}),
+    ("inertial_spin", 1_000_000, 1, {"dynamics": "inertial_spin", "noise": 0.0,
+                                     "temperature": 0.01}, {}),
+    ("particle_delays", 1_000_000, 1, {"delay_distribution": "uniform", "delay": 0,
+                                       "delay_min": 0, "delay_max": 10}, {}),
 ]
 
 
