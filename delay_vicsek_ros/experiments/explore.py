@@ -72,9 +72,9 @@ def explore(labels: Iterable[str] | str, size: str = "quick", *, jobs: int = 1,
     if isinstance(labels, str):
         labels = list(NAMES) if labels == "all" else [labels]
     labels = _check(labels, size, jobs)
-    from .reproduce import _cache
+    from .reproduce import result_store
 
-    store = _cache(cache)
+    store = result_store(cache)
     outs = [explore_study(x, size, jobs=jobs, out=out, cache=store, quiet=quiet,
                           executor=executor) for x in labels]
     if out is not None:

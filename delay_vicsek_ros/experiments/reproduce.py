@@ -101,7 +101,9 @@ def _check(labels: Iterable[str], size: str, jobs: int) -> list[str]:
                          what="figure")
 
 
-def _cache(cache) -> ResultCache | MemoryCache:
+def result_store(cache) -> ResultCache | MemoryCache:
+    """The store realizations go to: ``cache`` itself, a :class:`ResultCache` at a path, or a
+    :class:`MemoryCache` for None/False."""
     if cache is None or cache is False:
         return MemoryCache()
     if isinstance(cache, (ResultCache, MemoryCache)):
@@ -130,7 +132,7 @@ def run_definition(defn: Definition, size: str, *, jobs: int = 1, cache=None, qu
     one place the executor is passed on.
     """
     cfg = dict(defn.sizes[size]) | dict(overrides or {}) | {"_jobs": jobs}
-    store = _cache(cache)
+    store = result_store(cache)
     stats = RunStats()
     t0 = time.perf_counter()
     named = defn.tasks(cfg)
@@ -214,7 +216,7 @@ def reproduce(labels: Iterable[str] | str, size: str = "quick", *, jobs: int = 1
     if isinstance(labels, str):
         labels = list(LABELS) if labels == "all" else [labels]
     labels = _check(labels, size, jobs)
-    store = _cache(cache)
+    store = result_store(cache)
     outs = [reproduce_figure(x, size, jobs=jobs, out=out, cache=store, quiet=quiet,
                              executor=executor) for x in labels]
     if out is not None:

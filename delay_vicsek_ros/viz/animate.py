@@ -132,7 +132,8 @@ def style_options(args) -> dict:
                 strip=not args.no_strip)
 
 
-def _check(opts: AnimateOptions) -> None:
+def check_options(opts: AnimateOptions) -> None:
+    """AnimateError naming the option and its valid values for a style option out of range."""
     if opts.color not in COLOR_MODES:
         raise AnimateError(f"--color = {opts.color!r} is not valid: expected one of "
                            f"{', '.join(COLOR_MODES)}")
@@ -163,7 +164,7 @@ def _rates(prev_head: np.ndarray, head: np.ndarray, gap: int) -> np.ndarray:
     return observables.turning_rates(observables.heading_angles(pair))[0] / max(gap, 1)
 
 
-def _break_wraps(track: np.ndarray, box: float | None) -> np.ndarray:
+def break_wraps(track: np.ndarray, box: float | None) -> np.ndarray:
     """(K, F, 2) positions -> the same with NaN rows where a particle jumps across the periodic
     box (so a trail is not drawn through the box)."""
     if box is None or len(track) < 2:
@@ -287,7 +288,7 @@ def animate(bag: str | os.PathLike, out: str | os.PathLike, options: AnimateOpti
     from ..experiments.summaries import bag_frames, read_bag_run
 
     opts = options or AnimateOptions()
-    _check(opts)
+    check_options(opts)
     out = os.path.abspath(os.fspath(out))
     check_writable(out)
     if os.path.exists(out) and not overwrite:
@@ -337,7 +338,7 @@ def animate(bag: str | os.PathLike, out: str | os.PathLike, options: AnimateOpti
     box = p.box_length if p.periodic else None
     trail_all = None
     if opts.trail:  # comoving trails when the camera moves: r(t') - centre(t')
-        trail_all = _break_wraps(first.followed_xy, box)
+        trail_all = break_wraps(first.followed_xy, box)
         if relative:
             trail_all = trail_all - first.centres[:, None, :]
     render_set = set(int(i) for i in first.rendered)

@@ -232,7 +232,7 @@ def _parse(text, kind=int) -> float:
 
 def run_view(args) -> int:
     """The ``view`` sub-command (see :mod:`.commands` for the flags)."""
-    from .animate import AnimateError, AnimateOptions, _check, style_options
+    from .animate import AnimateError, AnimateOptions, check_options, style_options
     from .movie import MovieError, MovieWriter, check_writable
 
     try:
@@ -240,7 +240,7 @@ def run_view(args) -> int:
         frames_max = _parse(args.frames)
         stride = _parse(args.stride)
         timeout = _parse(args.timeout, float)
-        _check(AnimateOptions(stride=max(stride, 1), **style_kw))
+        check_options(AnimateOptions(stride=max(stride, 1), **style_kw))
     except AnimateError as exc:
         raise ViewError(str(exc)) from None
     if frames_max < 0 or frames_max > 10 ** 9:
@@ -358,9 +358,9 @@ def run_view(args) -> int:
                     if style_kw["trail"] and len(trail) > 1:
                         tr = np.asarray(trail)
                         if picture.box is not None:
-                            from .animate import _break_wraps
+                            from .animate import break_wraps
 
-                            tr = _break_wraps(tr, picture.box)
+                            tr = break_wraps(tr, picture.box)
                     rgba = picture.canvas.render(
                         step, pos, head, rates=rates, origin=origin, trail=tr,
                         phi=(np.asarray(history_steps), phi),

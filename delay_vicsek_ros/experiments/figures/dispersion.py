@@ -10,7 +10,7 @@ from ..claims import Claim, close, fmt, pm, verdict_bool
 from ..ensemble import signal_ensemble
 from ..plotting import COLORS, label_panels, panels, save
 from .registry import FigureDef, register
-from .signal import PHI, READINGS, SIZES, _tasks, _ensembles
+from .signal import PHI, READINGS, SIZES, signal_tasks, signal_ensembles
 
 
 def _pairs_disp(cfg):
@@ -18,13 +18,13 @@ def _pairs_disp(cfg):
 
 
 def tasks_disp(cfg):
-    return _tasks(cfg, _pairs_disp(cfg))
+    return signal_tasks(cfg, _pairs_disp(cfg))
 
 
 def compute_disp(cfg, runs):
     from ...theory import SpinWaveParams, dispersion_curves
 
-    ens = _ensembles(cfg, runs, _pairs_disp(cfg), n_boot=cfg["n_boot"])
+    ens = signal_ensembles(cfg, runs, _pairs_disp(cfg), n_boot=cfg["n_boot"])
     quarter = max(2, cfg["runs"] // 4)       # convergence of the fits with N_runs
     sub = {(v0, tau): signal_ensemble([runs[(v0, tau, s)] for s in range(quarter)],
                                       fit_d=tuple(cfg["fit_d"]), n_boot=0)["dispersion"]["total"]

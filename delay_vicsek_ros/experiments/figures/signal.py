@@ -37,31 +37,31 @@ SIZES = {
 }
 
 
-def _params(cfg, v0: float, tau: int, seed: int):
+def signal_params(cfg, v0: float, tau: int, seed: int):
     return load_config("signal_propagation", {
         "speed": v0, "delay": tau, "seed": seed, "n_particles": cfg["n"],
         "flock_diameter": cfg["flock_diameter"], "steps": cfg["steps"][v0][tau]})
 
 
-def _tasks(cfg, pairs) -> dict:
-    return {(v0, tau, s): Task.of(_params(cfg, v0, tau, s))
+def signal_tasks(cfg, pairs) -> dict:
+    return {(v0, tau, s): Task.of(signal_params(cfg, v0, tau, s))
             for v0, tau in pairs for s in range(cfg["runs"])}
 
 
-def _ensembles(cfg, runs, pairs, n_boot=0) -> dict:
+def signal_ensembles(cfg, runs, pairs, n_boot=0) -> dict:
     return {(v0, tau): signal_ensemble([runs[(v0, tau, s)] for s in range(cfg["runs"])],
                                        fit_d=tuple(cfg["fit_d"]), n_boot=n_boot)
             for v0, tau in pairs}
 
 
-def _step_index(ens, step: int) -> int:
+def step_index(ens, step: int) -> int:
     hits = np.flatnonzero(ens["profiles"]["steps"] == step)
     return int(hits[0]) if hits.size else -1
 
 
-def _jump(ens, step: int, radius: float = 1.0, delta: float = 0.1, half: str = "all") -> float:
+def jump_at(ens, step: int, radius: float = 1.0, delta: float = 0.1, half: str = "all") -> float:
     """⟨θ⟩_nn just inside R minus just outside (the discontinuity of Figs. 4-5)."""
-    k = _step_index(ens, step)
+    k = step_index(ens, step)
     if k < 0:
         return math.nan
     p = ens["profiles"][half]
@@ -71,8 +71,8 @@ def _jump(ens, step: int, radius: float = 1.0, delta: float = 0.1, half: str = "
     return float(a.mean() - b.mean()) if a.size and b.size else math.nan
 
 
-def _band(ens, step: int, lo: float, hi: float, half: str = "all", what: str = "rate") -> float:
-    k = _step_index(ens, step)
+def band_at(ens, step: int, lo: float, hi: float, half: str = "all", what: str = "rate") -> float:
+    k = step_index(ens, step)
     if k < 0:
         return math.nan
     p = ens["profiles"][half]
@@ -80,7 +80,7 @@ def _band(ens, step: int, lo: float, hi: float, half: str = "all", what: str = "
     return float(p[what][sel, k].mean()) if sel.any() else math.nan
 
 
-def _mean_rate_at(ens, t: int) -> float:
+def mean_rate_at(ens, t: int) -> float:
     hit = np.flatnonzero(ens["rate_steps"] == t)
     return float(ens["mean_rate"][hit[0]]) if hit.size else math.nan
 

@@ -11,7 +11,8 @@ from scipy import stats as sstats
 from ..claims import Claim, fmt, verdict_bool
 from ..plotting import COLORS, label_panels, panels, save
 from .registry import FigureDef, register
-from .signal import READINGS, SIZES, _tasks, _ensembles, _step_index, _jump, _band, _mean_rate_at
+from .signal import (READINGS, SIZES, band_at, jump_at, mean_rate_at, signal_ensembles,
+                     signal_tasks, step_index)
 
 
 PROFILE_STEPS = (1, 2, 3, 4, 5)
@@ -26,23 +27,23 @@ def _pairs_moving(cfg):
 
 
 def tasks_static(cfg):
-    return _tasks(cfg, _pairs_static(cfg))
+    return signal_tasks(cfg, _pairs_static(cfg))
 
 
 def tasks_moving(cfg):
-    return _tasks(cfg, _pairs_moving(cfg))
+    return signal_tasks(cfg, _pairs_moving(cfg))
 
 
 def compute_static(cfg, runs):
-    return {"ens": _ensembles(cfg, runs, _pairs_static(cfg)), "v0": 0.0}
+    return {"ens": signal_ensembles(cfg, runs, _pairs_static(cfg)), "v0": 0.0}
 
 
 def compute_moving(cfg, runs):
-    return {"ens": _ensembles(cfg, runs, _pairs_moving(cfg)), "v0": 0.5}
+    return {"ens": signal_ensembles(cfg, runs, _pairs_moving(cfg)), "v0": 0.5}
 
 
 def _spearman(ens, step: int) -> float:
-    k = _step_index(ens, step)
+    k = step_index(ens, step)
     p = ens["profiles"]["all"]
     front = ens["front"][k]
     sel = (p["distance"] > 0.05) & (p["distance"] < front)
@@ -53,9 +54,9 @@ def _spearman(ens, step: int) -> float:
 
 def claims_static(cfg, res) -> list:
     e0, e1 = res["ens"][(0.0, 0)], res["ens"][(0.0, 1)]
-    steps = [s for s in PROFILE_STEPS if _step_index(e0, s) >= 0]
+    steps = [s for s in PROFILE_STEPS if step_index(e0, s) >= 0]
     out = []
-    fm = [float(e0["front_max"][_step_index(e0, s)]) for s in steps]
+    fm = [float(e0["front_max"][step_index(e0, s)]) for s in steps]
     out.append(Claim(
         "τ = 0: after the first step the signal fills the interaction disc d < R and nothing "
         "beyond; it then spreads in steps of width R (Fig. 4a,c).",
@@ -76,7 +77,7 @@ def claims_static(cfg, res) -> list:
         "ρ = −1 is a strictly decreasing profile, ρ ≈ 0 a flat one (t = 1: every particle "
         "within R sees the same single turned neighbour); judged on t ≥ 2; ⟨·⟩_nn window N_runs",
         {"steps": steps, "spearman": rho}))
-    fm1 = [float(e1["front_max"][_step_index(e1, s)]) for s in steps]
+    fm1 = [float(e1["front_max"][step_index(e1, s)]) for s in steps]
     out.append(Claim(
         "τ = 1: the information starts spreading only at t = τ + 1 = 2 (Fig. 4b).",
         "first change at t = 2",
@@ -85,7 +86,7 @@ def claims_static(cfg, res) -> list:
         verdict_bool([fm1[0] == 0.0, fm1[1] > 0.9] if len(fm1) > 1 else [False]),
         "the leader itself (d = 0) holds its heading and is excluded by construction",
         {"steps": steps, "front_max": fm1}))
-    mr = [_mean_rate_at(e1, s) for s in steps]
+    mr = [mean_rate_at(e1, s) for s in steps]
     even = [m for s, m in zip(steps, mr) if s % 2 == 0]
     odd = [m for s, m in zip(steps, mr) if s % 2 == 1]
     out.append(Claim(
@@ -97,8 +98,8 @@ def claims_static(cfg, res) -> list:
         f"ratio min(even)/max|odd| = {fmt(min(even) / max(abs(x) for x in odd))}"
         if even and odd and max(abs(x) for x in odd) > 0 else "",
         {"steps": steps, "mean_rate": mr}))
-    jumps0 = [_jump(e0, s) for s in steps]
-    jumps1 = [_jump(e1, s) for s in steps]
+    jumps0 = [jump_at(e0, s) for s in steps]
+    jumps1 = [jump_at(e1, s) for s in steps]
     inc0 = all(b > a for a, b in zip(jumps0, jumps0[1:]))
     j1 = [j for j in jumps1 if math.isfinite(j) and j > 0]
     inc1 = all(b >= a for a, b in zip(j1, j1[1:]))
@@ -115,10 +116,10 @@ def claims_static(cfg, res) -> list:
 def claims_moving(cfg, res) -> list:
     out = []
     ens = res["ens"]
-    steps = [s for s in PROFILE_STEPS if _step_index(ens[(0.5, 0)], s) >= 0]
+    steps = [s for s in PROFILE_STEPS if step_index(ens[(0.5, 0)], s) >= 0]
     for tau in (0, 1):
-        js = [_jump(ens[(0.0, tau)], s) for s in steps]
-        jm = [_jump(ens[(0.5, tau)], s) for s in steps]
+        js = [jump_at(ens[(0.0, tau)], s) for s in steps]
+        jm = [jump_at(ens[(0.5, tau)], s) for s in steps]
         ratio = [m / s_ if s_ else math.nan for m, s_ in zip(jm, js)]
         ok = [r < 1 for s, r in zip(steps, ratio) if math.isfinite(r) and s >= tau + 2]
         out.append(Claim(
@@ -132,8 +133,8 @@ def claims_moving(cfg, res) -> list:
             "signal yet",
             {"steps": steps, "jump_static": js, "jump_moving": jm}))
     e = ens[(0.5, 0)]
-    up = [_band(e, s, 1.0, 1.3, "upper") for s in steps]
-    lo = [_band(e, s, 1.0, 1.3, "lower") for s in steps]
+    up = [band_at(e, s, 1.0, 1.3, "upper") for s in steps]
+    lo = [band_at(e, s, 1.0, 1.3, "lower") for s in steps]
     out.append(Claim(
         "v0 = 0.5: kinks in θ̇_i at d_i = R: particles ahead of the moving leader enter its "
         "zone (upward kink), those behind leave it (downward kink).",
@@ -155,7 +156,7 @@ def _plot_profiles(res, v0, path, title):
         e = res["ens"][(v0, tau)]
         p = e["profiles"]["all"]
         for c, s in zip(COLORS, PROFILE_STEPS):
-            k = _step_index(e, s)
+            k = step_index(e, s)
             if k < 0:
                 continue
             axes[col].plot(p["distance"], p["theta"][:, k], color=c, lw=1, label=f"t = {s}")

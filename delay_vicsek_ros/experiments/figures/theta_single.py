@@ -10,14 +10,14 @@ from ..claims import Claim, fmt, verdict_bool
 from ..ensemble import rate_spike_period
 from ..plotting import COLORS, label_panels, panels, save
 from .registry import FigureDef, register
-from .signal import READINGS, SIZES, _tasks, _ensembles
+from .signal import READINGS, SIZES, signal_tasks, signal_ensembles
 
 
 THETA_DELAYS = (0, 1, 5)
 
 
 def tasks_theta(cfg):
-    return _tasks(cfg, [(0.5, t) for t in THETA_DELAYS])
+    return signal_tasks(cfg, [(0.5, t) for t in THETA_DELAYS])
 
 
 def _envelope_decay(t, x, tau):
@@ -32,7 +32,7 @@ SHOWN = 200       # Fig. 6's window (steps after the turn) for the probe smoothi
 
 
 def compute_theta(cfg, runs):
-    ens = _ensembles(cfg, runs, [(0.5, t) for t in THETA_DELAYS])
+    ens = signal_ensembles(cfg, runs, [(0.5, t) for t in THETA_DELAYS])
     out = {"ens": ens, "rows": {}}
     for tau in THETA_DELAYS:
         e = ens[(0.5, tau)]

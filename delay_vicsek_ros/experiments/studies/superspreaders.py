@@ -22,7 +22,7 @@ from ...analysis import antithetic_response
 from ...params import load_config
 from ..claims import Claim, pm
 from ..ensemble import signal_ensemble
-from ..figures.signal import SMOKE_STEPS, STEPS, _params as _signal_params
+from ..figures.signal import SMOKE_STEPS, STEPS, signal_params
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
 from .registry import StudyDef, register
@@ -88,7 +88,7 @@ def tasks(cfg) -> dict:
     for v0 in cfg["speeds"]:
         for tau in cfg["delays"]:
             for s in range(cfg["runs"]):
-                p = _signal_params(cfg, v0, tau, s)
+                p = signal_params(cfg, v0, tau, s)
                 out[("signal", v0, tau, 0, "none", s)] = Task.of(p)
                 for k in cfg["counts"]:
                     for pl in PLACEMENTS:

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..claims import Claim, fmt, pm
 from ..ensemble import signal_ensemble
-from ..figures.signal import SMOKE_STEPS, STEPS, _params
+from ..figures.signal import SMOKE_STEPS, STEPS, signal_params
 from ..plotting import COLORS, label_panels, panels, save
 from ..tasks import Task
 from .registry import StudyDef, register
@@ -71,13 +71,13 @@ def tasks(cfg) -> dict:
     for v0 in cfg["speeds"]:
         for tau in cfg["delays"]:
             for s in range(cfg["runs"]):
-                p = _params(cfg, v0, tau, s)
+                p = signal_params(cfg, v0, tau, s)
                 for nb in NEIGHBOURS:
                     out[(nb, v0, tau, s)] = Task.of(_variant(cfg, nb, p))
     dil = cfg["dilute_diameter"]
     for v0, tau in cfg["scan"]:
         for s in range(cfg["runs"]):
-            p = _params(cfg | {"flock_diameter": dil}, v0, tau, s)
+            p = signal_params(cfg | {"flock_diameter": dil}, v0, tau, s)
             for nb in ("metric", "topological"):
                 out[(f"{nb}@dilute", v0, tau, s)] = Task.of(_variant(cfg, nb, p, dil))
     return out
