@@ -1,4 +1,5 @@
-"""Plots for single runs (the CLI's ``run`` and the demo): trajectories and Φ(t).
+"""Plots for single runs: the CLI's ``run`` (:func:`plot_run`: trajectories and Φ(t)) and
+``delay-vicsek demo`` (:func:`plot_analysis`: Φ(t) and κ(t) of the recorded bag).
 
 matplotlib with the Agg canvas only (no pyplot state, no display needed).
 """
@@ -10,7 +11,7 @@ import numpy as np
 
 from .params import SimParams
 
-__all__ = ["plot_run"]
+__all__ = ["plot_run", "plot_analysis", "analysis_figure"]
 
 
 def _unwrap_tracks(tracks: np.ndarray, box: float | None) -> np.ndarray:
@@ -62,3 +63,65 @@ def plot_run(params: SimParams, track_steps: np.ndarray, tracks: np.ndarray,
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     fig.savefig(path)
     return path
+
+
+def plot_analysis(r: dict, params, path: str) -> str:
+    """The demo's analysis of its bag (the dict of ``nodes.demo_report.analyse_bag``) as a PNG
+    at ``path`` (:func:`analysis_figure`)."""
+    fig = analysis_figure(r, params)
+    path = os.fspath(path)
+    if os.path.dirname(path):
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+    fig.savefig(path, format="png")
+    return path
+
+
+def analysis_figure(r: dict, params):
+    """Φ(t) (left) and κ(t) (right: its moving average, the running ⟨κ⟩ after t_I, the
+    mean-field level), t_I marked and labelled in both, the κ axis holding every curve."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    steps, phi, kappa = r["steps"], r["phi"], r["kappa"]
+    fig = Figure(figsize=(10, 4.2), dpi=110, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax, bx = fig.subplots(1, 2)
+    ax.plot(steps, phi, lw=0.8)
+    ax.set_xlabel("t [steps]")
+    ax.set_ylabel(r"$\Phi(t)$")
+    ax.set_title(f"polarization, N={params.n_particles}, τ={params.delay}, η={params.noise:g}")
+    t_i = params.leader_start
+    if len(kappa):
+        ks = steps[1:]
+        w = max(1, min(100, len(kappa) // 20))
+        smooth = np.convolve(kappa, np.ones(w) / w, mode="valid")
+        bx.plot(ks[w - 1:], smooth, lw=0.8, color="C0",
+                label=rf"$\kappa(t)$, {w}-step moving average")
+        shown = [smooth, [0.0]]
+        keep = ks >= t_i
+        if keep.sum() >= w:
+            # the running mean over its first frames is the noise of one frame (tens of times
+            # the mean): drawn, like the moving average, once it averages w frames
+            run = (np.cumsum(kappa[keep]) / np.arange(1, keep.sum() + 1))[w - 1:]
+            bx.plot(ks[keep][w - 1:], run, lw=1.8, color="C1",
+                    label=rf"running $\langle\kappa\rangle$ since $t_I$ (from {w} frames)")
+            shown.append(run)
+        if r["sigma"]:
+            level = r["alpha_mean_field"] * r["sigma"]
+            bx.axhline(level, color="C3", ls="--", lw=1,
+                       label=r"mean field $\sigma/(1+\tau(N-1)/N)$")
+            shown.append([level])
+        bx.axhline(0.0, color="k", lw=0.5)
+        lo = min(float(np.min(v)) for v in shown)
+        hi = max(float(np.max(v)) for v in shown)
+        pad = 0.08 * (hi - lo) or 1e-6
+        bx.set_ylim(lo - pad, hi + pad)          # every curve whole, nothing clipped
+    if 0 < t_i <= params.steps:
+        for a in (ax, bx):
+            a.axvline(t_i, color="k", ls=":", lw=0.8, label=rf"$t_I$ = {t_i}: leaders start")
+        ax.legend(fontsize="small", loc="best")
+    bx.set_xlabel("t [steps]")
+    bx.set_ylabel(r"$\kappa(t)$")
+    bx.set_title(r"curvature; bias from $t_I$" if r["sigma"] else "curvature")
+    bx.legend(fontsize="small", loc="best")
+    return fig

@@ -137,7 +137,7 @@ def test_demo_analysis_stops_at_a_live_change(tmp_path, capsys):
     import test_offline_trust as trust          # its live bag, written as the recorder does
 
     from delay_vicsek_ros.analysis import curvature_stats
-    from delay_vicsek_ros.nodes.demo import analyse_bag, print_analysis
+    from delay_vicsek_ros.nodes.demo_report import analyse_bag, print_analysis
 
     p = make_params(trust.BIAS)
     frames = trust._engine_frames(p, trust.CHANGE_AT, trust.NEW_NOISE)
@@ -157,7 +157,8 @@ def test_demo_analysis_stops_at_a_live_change(tmp_path, capsys):
 def test_demo_analysis_of_a_batch_bag(tmp_path):
     """The demo's offline analysis (bag -> msg_tools -> observables) on a batch bag."""
     from delay_vicsek_ros.batch import record_run
-    from delay_vicsek_ros.nodes.demo import analyse_bag, plot_analysis
+    from delay_vicsek_ros.nodes.demo_report import analyse_bag
+    from delay_vicsek_ros.report import plot_analysis
 
     p = make_params(n_particles=200, boundary="periodic", init="uniform", noise=0.1,
                     delay=1, leader_rule="bias", n_leaders=10, turn_angle=0.1,
@@ -178,7 +179,7 @@ def test_demo_analysis_of_a_batch_bag(tmp_path):
 def test_demo_plot_labels_t_i_and_holds_every_curve():
     """runs/demo.png: the t_I line is in the legends, and the κ axis holds the whole running
     ⟨κ⟩ (whose first frames after t_I are one frame's noise, ~10x the mean)."""
-    from delay_vicsek_ros.nodes.demo import analysis_figure
+    from delay_vicsek_ros.report import analysis_figure
 
     p = make_params(n_particles=1000, leader_rule="bias", n_leaders=50, turn_angle=0.1,
                     leader_start=1000, steps=4000)

@@ -1,16 +1,17 @@
-"""``delay-vicsek demo``: the four nodes as separate processes, then the analysis of the bag.
+"""``delay-vicsek demo``: the launcher of the four nodes as separate processes.
 
 What a launch file would do, without ``launch``: start recorder, analyzer, leader_controller and
 simulator (``python -m delay_vicsek_ros.nodes.<name>``) with loopback-only discovery on a ROS
 domain of their own, run the scenario (default ``config/demo.yaml``: linear response to 50
-biased leaders at N = 1000, τ = 2, 4000 steps), stop the nodes with SIGINT once the simulator has
-finished, then read the recorded MCAP bag with msg_tools and print Φ(t), ⟨κ⟩, Var κ and
-⟨κ⟩/σ against the mean-field slope, and write a PNG.
+biased leaders at N = 1000, τ = 2, 4000 steps), show its progress, stop the nodes with SIGINT
+once the simulator has finished, then hand the recorded MCAP bag to :mod:`.demo_report`
+(``analyse_bag``, ``print_analysis``: Φ(t), ⟨κ⟩, Var κ and ⟨κ⟩/σ against the mean-field slope)
+and its result to ``report.plot_analysis`` (the PNG).
 
 The simulator runs with flow control (``consumers: analyzer,recorder``): every frame reaches
 both, and the demo checks that the bag holds every step. Node logs go to ``OUT.logs/``. The ROS
 domain is ``--domain-id``, else an exported ``ROS_DOMAIN_ID``, else one derived from the process
-id. The bag's report comes from ``analysis.stream.StreamAnalysis``, the analyzer's own class.
+id.
 
 The demo owns its nodes: they form a process group of their own (a terminal's Ctrl-C reaches the
 demo only), start with the stop signals blocked until their handlers are in
@@ -30,7 +31,8 @@ import subprocess
 import sys
 import time
 
-__all__ = ["register", "cmd_demo", "NODES", "analyse_bag", "node_parameters", "launch_settings"]
+__all__ = ["register", "cmd_demo", "NODES", "node_parameters", "launch_settings",
+           "default_domain_id"]
 
 NODES = ("recorder", "analyzer", "leader_controller", "simulator")   # start order
 _PROGRESS = re.compile(r"progress step=(\d+)/(\d+)")
@@ -260,6 +262,8 @@ def _say(text: str, file=None) -> None:
 def cmd_demo(args) -> int:
     from ..cli_args import check_output_bag, step_progress
     from ..errors import UserError
+    from ..report import plot_analysis
+    from .demo_report import analyse_bag, print_analysis
     from .runtime import launcher_env, ros_env, stop_signals_held
 
     params = _params(args)
@@ -401,199 +405,3 @@ class _NodeDied(Exception):
         tail = node.tail()
         super().__init__(f"node {name} {what}; log {node.log_path}"
                          + (f", last lines:\n{tail}" if tail else ""))
-
-
-# --------------------------------------------------------------------------- analysis
-def _bag_topic(name: str) -> str:
-    return "/" + name      # the recorder stores names relative to its namespace
-
-
-def analyse_bag(path: str, params) -> dict:
-    """Offline analysis of a recorded bag: its frames pushed through
-    ``analysis.stream.StreamAnalysis`` (the analyzer node's class) with the scenario's leader
-    commands (as the simulator applies them), plus batch-means error bars.
-
-    A live parameter change recorded in the bag (``<key>_changed`` on flock/status) ends the
-    scenario's parameters: the κ statistics cover the frames before the first change only
-    (``segments`` lists them all; ``delay-vicsek analyze`` analyses each), and the analyzer's
-    live values, which are the last segment's, are not reported.
-
-    Returns a dict: steps (T,), phi (T,), kappa (T-1,) (kappa[k] at steps[k+1]), the κ
-    statistics after t_I, σ, ⟨κ⟩/σ, the mean-field slopes, the message counts, the frames
-    missing from the step sequence, the segments of constant parameters, and the analyzer's
-    last live values from the bag.
-    """
-    import numpy as np
-
-    import msg_tools
-
-    from ..analysis import curvature_stats
-    from ..analysis.stream import StreamAnalysis, alpha_mean_field
-    from ..engine import leader_indices, scenario_commands
-    from ..experiments.summaries import read_bag_run, run_segments
-    from ..theory.mean_field import paper_curvature_mean
-    from . import interface as I
-
-    reader = msg_tools.BagReader(path)
-    counts = reader.check_counts()
-    series = msg_tools.read_pose_frames(path)
-    steps = series.stamps_ns // params.time_step_ns
-    expected = np.arange(0, params.steps + 1, params.record_every)
-    missing = int(np.setdiff1d(expected, steps).size)
-    t_i = params.leader_start
-    n, tau = params.n_particles, params.delay
-    stream = StreamAnalysis(delay=tau, record_every=params.record_every, transient=t_i)
-    for cmd in scenario_commands(params, leader_indices(params)):
-        stream.apply(cmd)
-    phi = np.empty(len(steps))
-    kappa = np.empty(max(len(steps) - 1, 0))
-    for k, step in enumerate(steps):
-        out = stream.push(int(step), series.headings[k])
-        phi[k] = out.polarization
-        if k:
-            kappa[k - 1] = out.kappa
-    segments = run_segments(read_bag_run(path))
-    end = segments[0].end_step                  # the first live change (None: none)
-    kept = steps[1:] < (end if end is not None else np.inf)
-    stats = None
-    if np.count_nonzero(steps[1:][kept] >= t_i) >= 2:
-        stats = curvature_stats(kappa[kept], transient=t_i, steps=steps[1:][kept])
-    sigma = params.bias_strength
-    live = {}
-    for topic in (I.CURVATURE, I.RESPONSE_STAMPED):
-        name = _bag_topic(topic)
-        if counts.get(name) and end is None:
-            last = None
-            for m in reader.messages(name):
-                last = m
-            v = msg_tools.decode_vector3_stamped(last.data)
-            live[topic] = (v.stamp_ns // params.time_step_ns, v.xyz.copy())
-    response = float("nan")
-    if end is None and stream.last is not None and sigma:
-        response = stream.last.response         # the analyzer's own running ⟨κ⟩/σ
-    elif stats is not None and sigma:
-        response = stats.mean / sigma           # before the first live change only
-    return {
-        "steps": steps, "phi": phi, "kappa": kappa, "stats": stats, "sigma": sigma,
-        "response": response,
-        "response_error": (stats.mean_error / sigma if stats is not None and sigma
-                           else float("nan")),
-        "alpha_mean_field": alpha_mean_field(n, tau),
-        "alpha_paper": n * paper_curvature_mean(n, tau, 1.0),
-        "counts": counts, "missing_frames": missing, "expected_frames": int(expected.size),
-        "live": live, "segments": segments,
-    }
-
-
-def print_analysis(r: dict, params) -> None:
-    import numpy as np
-
-    from . import interface as I
-
-    steps, phi = r["steps"], r["phi"]
-    poses = _bag_topic(I.POSES)
-    print(f"bag: {r['counts'].get(poses, 0)} frames on {poses} (expected "
-          f"{r['expected_frames']}, missing {r['missing_frames']}); "
-          f"{sum(r['counts'].values())} messages on {len(r['counts'])} topics "
-          "(counts equal metadata.yaml)")
-    if len(steps):
-        idx = np.unique(np.linspace(0, len(steps) - 1, 9).round().astype(int))
-        print("   step   polarization Φ")
-        for i in idx:
-            print(f"{steps[i]:7d}   {phi[i]:.6f}")
-    segments = r.get("segments") or []
-    end = segments[0].end_step if segments else None
-    if end is not None:
-        changes = "; ".join(f"{c.key} -> {c.value:g} from step {c.step}"
-                            for seg in segments[1:] for c in seg.changes)
-        print(f"live changes: {changes}: the statistics below cover steps < {end} (the "
-              f"scenario's parameters); `delay-vicsek analyze BAG` analyses each of the "
-              f"{len(segments)} segments")
-    s = r["stats"]
-    if s is None:
-        print(f"κ statistics: fewer than 2 frames after t_I = {params.leader_start}"
-              + (f" before step {end}" if end is not None else ""))
-        return
-    span = f"after t_I = {params.leader_start}" + (f", before step {end}" if end is not None
-                                                   else "")
-    print(f"{span} ({s.n} frames):")
-    sel = (steps >= params.leader_start) & (steps < (end if end is not None else np.inf))
-    print(f"  <Φ>        = {phi[sel].mean():.4f}")
-    print(f"  <κ>        = {s.mean:.4e} ± {s.mean_error:.1e} (batch means)")
-    print(f"  Var κ      = {s.var:.4e} ± {s.var_error:.1e}")
-    if r["sigma"]:
-        print(f"  σ = φ N_L/N = {r['sigma']:.4g}")
-        print(f"  <κ>/σ      = {r['response']:.4f} ± {r['response_error']:.4f}")
-        print(f"  mean field   1/(1 + τ(N−1)/N) = {r['alpha_mean_field']:.4f} "
-              "(theory.mean_field.curvature_mean / σ)")
-        print(f"  paper (printed) 1/((N−1)/N + τ) = {r['alpha_paper']:.4f}")
-    live = r["live"]
-    if I.CURVATURE in live:
-        step, v = live[I.CURVATURE]
-        print(f"analyzer (live, step {step}): <κ> = {v[1]:.4e}, Var κ = {v[2]:.4e}", end="")
-        if I.RESPONSE_STAMPED in live:
-            print(f", <κ>/σ = {live[I.RESPONSE_STAMPED][1][0]:.4f}")
-        else:
-            print()
-
-
-def plot_analysis(r: dict, params, path: str) -> str:
-    """The analysis of :func:`analyse_bag` as a PNG at ``path`` (:func:`analysis_figure`)."""
-    fig = analysis_figure(r, params)
-    path = os.fspath(path)
-    if os.path.dirname(path):
-        os.makedirs(os.path.dirname(path), exist_ok=True)
-    fig.savefig(path, format="png")
-    return path
-
-
-def analysis_figure(r: dict, params):
-    """Φ(t) (left) and κ(t) (right: its moving average, the running ⟨κ⟩ after t_I, the
-    mean-field level), t_I marked and labelled in both, the κ axis holding every curve."""
-    import numpy as np
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    steps, phi, kappa = r["steps"], r["phi"], r["kappa"]
-    fig = Figure(figsize=(10, 4.2), dpi=110, layout="constrained")
-    FigureCanvasAgg(fig)
-    ax, bx = fig.subplots(1, 2)
-    ax.plot(steps, phi, lw=0.8)
-    ax.set_xlabel("t [steps]")
-    ax.set_ylabel(r"$\Phi(t)$")
-    ax.set_title(f"polarization, N={params.n_particles}, τ={params.delay}, η={params.noise:g}")
-    t_i = params.leader_start
-    if len(kappa):
-        ks = steps[1:]
-        w = max(1, min(100, len(kappa) // 20))
-        smooth = np.convolve(kappa, np.ones(w) / w, mode="valid")
-        bx.plot(ks[w - 1:], smooth, lw=0.8, color="C0",
-                label=rf"$\kappa(t)$, {w}-step moving average")
-        shown = [smooth, [0.0]]
-        keep = ks >= t_i
-        if keep.sum() >= w:
-            # the running mean over its first frames is the noise of one frame (tens of times
-            # the mean): drawn, like the moving average, once it averages w frames
-            run = (np.cumsum(kappa[keep]) / np.arange(1, keep.sum() + 1))[w - 1:]
-            bx.plot(ks[keep][w - 1:], run, lw=1.8, color="C1",
-                    label=rf"running $\langle\kappa\rangle$ since $t_I$ (from {w} frames)")
-            shown.append(run)
-        if r["sigma"]:
-            level = r["alpha_mean_field"] * r["sigma"]
-            bx.axhline(level, color="C3", ls="--", lw=1,
-                       label=r"mean field $\sigma/(1+\tau(N-1)/N)$")
-            shown.append([level])
-        bx.axhline(0.0, color="k", lw=0.5)
-        lo = min(float(np.min(v)) for v in shown)
-        hi = max(float(np.max(v)) for v in shown)
-        pad = 0.08 * (hi - lo) or 1e-6
-        bx.set_ylim(lo - pad, hi + pad)          # every curve whole, nothing clipped
-    if 0 < t_i <= params.steps:
-        for a in (ax, bx):
-            a.axvline(t_i, color="k", ls=":", lw=0.8, label=rf"$t_I$ = {t_i}: leaders start")
-        ax.legend(fontsize="small", loc="best")
-    bx.set_xlabel("t [steps]")
-    bx.set_ylabel(r"$\kappa(t)$")
-    bx.set_title(r"curvature; bias from $t_I$" if r["sigma"] else "curvature")
-    bx.legend(fontsize="small", loc="best")
-    return fig
