@@ -5,8 +5,8 @@ simulator (``python -m delay_vicsek_ros.nodes.<name>``) with loopback-only disco
 domain of their own, run the scenario (default ``config/demo.yaml``: linear response to 50
 biased leaders at N = 1000, τ = 2, 4000 steps), show its progress, stop the nodes with SIGINT
 once the simulator has finished, then hand the recorded MCAP bag to :mod:`.demo_report`
-(``analyse_bag``, ``print_analysis``: Φ(t), ⟨κ⟩, Var κ and ⟨κ⟩/σ against the mean-field slope)
-and its result to ``report.plot_analysis`` (the PNG).
+(``analyse_bag``, ``print_analysis``: Φ(t), ⟨κ⟩, Var κ and ⟨κ⟩/σ against the mean-field
+slope) and its result to ``report.plot_analysis`` (the PNG).
 
 The simulator runs with flow control (``consumers: analyzer,recorder``): every frame reaches
 both, and the demo checks that the bag holds every step. Node logs go to ``OUT.logs/``. The ROS
