@@ -16,7 +16,7 @@ SCRIPT = textwrap.dedent(r'''
     import rclpy
     import msg_tools
     from delay_vicsek_ros.nodes.events import FrameAck
-    from delay_vicsek_ros.nodes.simulator import SimulatorNode
+    from delay_vicsek_ros.nodes.simulator import RunState, SimulatorNode
 
     rclpy.init(args=["acks", "--ros-args", "-p", "n_particles:=20", "-p", "steps:=59",
                      "-p", "consumers:=analyzer", "-p", "max_in_flight:=6"])
@@ -29,15 +29,15 @@ SCRIPT = textwrap.dedent(r'''
     ack.hello()
     deliver()
     sim._begin_run()
-    sim._state = "running"
+    sim._state = RunState.RUNNING
     taken = 0                                   # frames the consumer has handled
     worst, rounds, lost = 0, 0, 0
-    while sim._state != "finished" and rounds < 1000:
+    while sim._state is not RunState.FINISHED and rounds < 1000:
         rounds += 1
-        while sim._state == "running" and sim._may_publish():
+        while sim._state is RunState.RUNNING and sim.flow.may_publish():
             sim._publish_frame()
-            worst = max(worst, sim._published - sim._acks["/analyzer"][0])
-        while taken < sim._published:          # the consumer takes what was published
+            worst = max(worst, sim.flow.published - sim.flow.acks["/analyzer"][0])
+        while taken < sim.flow.published:      # the consumer takes what was published
             taken += 1
             before = len(sent)
             ack.frame(taken * 10**9)
@@ -45,13 +45,13 @@ SCRIPT = textwrap.dedent(r'''
                 lost += 1                       # every 4th ack message is lost
             elif len(sent) > before:
                 deliver()
-        if not sim._may_publish() or sim._state == "finished":
+        if not sim.flow.may_publish() or sim._state is RunState.FINISHED:
             before = len(sent)
             ack.flush()                         # the consumer's idle timer
             if len(sent) > before:
                 deliver()
-    out = {"published": sim._published, "worst": worst, "lost": lost, "rounds": rounds,
-           "state": sim._state, "acked": sim._acks["/analyzer"][0],
+    out = {"published": sim.flow.published, "worst": worst, "lost": lost, "rounds": rounds,
+           "state": sim._state.value, "acked": sim.flow.acks["/analyzer"][0],
            "batches": len(sent), "pending": sim._not_done()}
     sim.destroy_node(); consumer.destroy_node(); rclpy.try_shutdown()
     print(json.dumps(out))

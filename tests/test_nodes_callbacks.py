@@ -47,7 +47,7 @@ SCRIPT = textwrap.dedent(r'''
     # ---------------------------------------------------------------- simulator
     sim = SimulatorNode()
     capture(sim)
-    out["consumers"] = sim.consumers
+    out["consumers"] = sim.flow.consumers
     for text in hostile:
         sim._on_commands(S(text))
         sim._on_ack(S(text))
@@ -58,15 +58,16 @@ SCRIPT = textwrap.dedent(r'''
     ack = lambda node, run, frames: S(json.dumps({"node": node, "run_id": run,
                                                   "frames": frames, "stamp_ns": 0}))
     sim._on_ack(ack("/analyzer", "0123456789ab", 10**6))
-    out["stale_ignored"] = "/analyzer" not in sim._acks
+    out["stale_ignored"] = "/analyzer" not in sim.flow.acks
     sim._on_ack(ack("analyzer", "", 5))                  # bare name: not a consumer
-    out["bare_name_ignored"] = "analyzer" not in sim._acks and "/analyzer" not in sim._acks
-    sim._published = 10                                  # (frames sent so far)
+    out["bare_name_ignored"] = ("analyzer" not in sim.flow.acks
+                                and "/analyzer" not in sim.flow.acks)
+    sim.flow.published = 10                              # (frames sent so far)
     sim._on_ack(ack("/analyzer", "", 3))
     sim._on_ack(ack("/other/recorder", sim.run_id, 4))
     for _ in range(1000):            # forged: more frames than were sent (flow control intact)
         sim._on_ack(ack("/analyzer", sim.run_id, 2**62))
-    out["acks"] = {k: v[0] for k, v in sim._acks.items()}
+    out["acks"] = {k: v[0] for k, v in sim.flow.acks.items()}
     out["acks_rejected"] = sim.status.counts["ack_rejected"]
     # a key given twice, an unknown message key: refused; a numbered sender's gaps: dropped
     before = sim.command_messages["rejected"]

@@ -13,7 +13,12 @@ said hello on flock/ack, and never more than ``max_in_flight`` frames beyond wha
 has acknowledged, so a reliable subscriber with a queue of ``queue_depth`` >= ``max_in_flight``
 frames cannot lose a frame however fast the engine runs. Acks of another run (another
 simulator, an earlier process) are ignored; an ack of more frames than this node has published
-is refused ("ack_rejected": it would open the flow control).
+is refused ("ack_rejected": it would open the flow control). The decisions are
+:class:`.flow_control.FlowControl`'s (no ROS in it); the node feeds it the acks and asks it
+before each frame.
+
+Run states (:class:`RunState`): waiting (for consumers / the script) -> paused -> running <->
+paused -> finished; ~/reset goes back to waiting.
 
 Commands: every message on flock/commands and flock/script goes through
 ``protocol.simulator_accepts`` (the function the leader_controller checks its messages with
@@ -36,6 +41,7 @@ import json
 import sys
 import time
 import uuid
+from enum import Enum
 
 from rcl_interfaces.msg import SetParametersResult
 
@@ -47,6 +53,7 @@ from . import interface as I
 from . import parameters as PR
 from .base import FlockNode
 from .events import Status
+from .flow_control import FlowControl
 from .protocol import command_dict, parse_ack, simulator_accepts, split_names
 from .runtime import request_exit, run_node
 
@@ -55,8 +62,20 @@ def new_run_id() -> str:
     return uuid.uuid4().hex[:12]
 
 
+class RunState(Enum):
+    """The simulator's run: WAITING (for the consumers and the script, or for ~/start) ->
+    PAUSED (the run has begun: its provenance is out) <-> RUNNING -> FINISHED (after the last
+    frame); ~/reset goes back to WAITING. The value is the state's name in service replies."""
+
+    WAITING = "waiting"
+    PAUSED = "paused"
+    RUNNING = "running"
+    FINISHED = "finished"
+
+
 class SimulatorNode(FlockNode):
-    """States: waiting (for consumers / the script) -> running <-> paused -> finished."""
+    """The engine behind topics and services; run states :class:`RunState`, flow control
+    :attr:`flow` (a :class:`.flow_control.FlowControl`)."""
 
     def __init__(self, *, node_name: str = "simulator", qos_profiles=None, **kwargs):
         """``qos_profiles``: optional {kind: QoSProfile} replacing interface.qos(kind)."""
@@ -79,14 +98,14 @@ class SimulatorNode(FlockNode):
             "flock/poses before the first frame and whose acks on flock/ack gate publishing "
             "(flow control); empty: none"))
         ns = self.get_namespace().rstrip("/")
-        self.consumers = [c if c.startswith("/") else f"{ns}/{c}" for c in consumers]
+        consumers = [c if c.startswith("/") else f"{ns}/{c}" for c in consumers]
         self.min_subscribers = P(self, "min_subscribers", 0, "do not start before /flock/poses "
                                  "has at least this many matched subscriptions", low=0, high=1000)
-        self.max_in_flight = P(self, "max_in_flight", 8, "frames a consumer may be behind its "
-                               "last ack before publishing pauses", low=1, high=100000)
-        self.ack_timeout = P(self, "ack_timeout", 10.0, "seconds without an ack from a lagging "
-                             "consumer before it is dropped from flow control (status "
-                             "'consumer_lost')", low=0.1, high=1e6)
+        max_in_flight = P(self, "max_in_flight", 8, "frames a consumer may be behind its "
+                          "last ack before publishing pauses", low=1, high=100000)
+        ack_timeout = P(self, "ack_timeout", 10.0, "seconds without an ack from a lagging "
+                        "consumer before it is dropped from flow control (status "
+                        "'consumer_lost')", low=0.1, high=1e6)
         self.queue_depth = P(self, "queue_depth", I.FRAME_DEPTH, "KEEP_LAST depth of "
                              "/flock/poses and /clock", low=1, high=100000)
         self.wait_for_script = P(self, "wait_for_script", False, "do not start before a "
@@ -102,8 +121,8 @@ class SimulatorNode(FlockNode):
                                 "(status 0)")
         self.progress_period = P(self, "progress_period", 0.0, "log a progress line every so "
                                  "many wall seconds while running; 0 = never", low=0.0, high=1e6)
-        if self.max_in_flight > self.queue_depth:
-            raise I.NodeError(f"parameter 'max_in_flight' = {self.max_in_flight} exceeds "
+        if max_in_flight > self.queue_depth:
+            raise I.NodeError(f"parameter 'max_in_flight' = {max_in_flight} exceeds "
                               f"queue_depth = {self.queue_depth}: frames could be dropped from "
                               f"the publisher's queue; valid range [1, {self.queue_depth}]")
 
@@ -116,9 +135,11 @@ class SimulatorNode(FlockNode):
         self._pub_clock = self.create_publisher(Clock, I.CLOCK, frames)
         self._pub_prov = self.create_publisher(String, I.PROVENANCE, self._qos("latched"))
         self.run_id = new_run_id()
-        self._run_ids = {self.run_id}     # every run of this node (acks of these count)
         self.status = Status(self)
         self.status.run_id = self.run_id
+        # every run of this node goes into flow.runs (acks that name one of them count)
+        self.flow = FlowControl(consumers, max_in_flight, ack_timeout, self.status,
+                                runs=(self.run_id,))
         self.create_subscription(String, I.COMMANDS, self._on_commands, self._qos("commands"),
                                  raw=True)
         self.create_subscription(String, I.SCRIPT, self._on_commands, self._qos("latched"),
@@ -138,19 +159,14 @@ class SimulatorNode(FlockNode):
             self._script_seen = True
         for cmd in self._script:
             self.sim.schedule(cmd)
-        # fq node -> (frames acked, wall time, the run its ack names)
-        self._acks: dict[str, tuple[int, float, str]] = {}
-        self._lost: set[str] = set()
         self._seq: dict[str, int] = {}    # sender -> the last seq of its command messages
         self.command_messages = {"received": 0, "rejected": 0, "dropped": 0}
-        self._published = 0            # frames published since the node started
         self._run_frames = 0           # frames of the current run
         self._frames = None            # the engine's iterate() generator of the current run
         self._published_through = -1   # step of the last frame published in this run
-        self._state = "waiting"
+        self._state = RunState.WAITING
         self._start_requested = self.autostart
         self._timer = None
-        self._blocked_since = None
         self.done = False
         self.exit_status = 0
         self._t_start = None
@@ -159,7 +175,7 @@ class SimulatorNode(FlockNode):
         self._check_timer = self.steady_timer(0.05, self._check)
         self.status.event("ready", n_particles=p.n_particles, steps=p.steps,
                           record_every=p.record_every, n_leaders=len(self.leaders),
-                          consumers=self.consumers, rate_hz=self.rate_hz)
+                          consumers=self.flow.consumers, rate_hz=self.rate_hz)
 
     # ------------------------------------------------------------------ parameters
     def _on_set_parameters(self, parameters) -> SetParametersResult:
@@ -233,61 +249,29 @@ class SimulatorNode(FlockNode):
             return
         finally:
             self.prof.mark("acks")
-        name, frames = ack.node, ack.frames
-        if name not in self.consumers or (ack.run_id and ack.run_id not in self._run_ids):
-            return      # not a consumer of ours, or one of another simulator's runs
-        if frames > self._published:
-            # a consumer acks the frames it took of this node's runs: never more than were sent
-            self.status.throttled("ack_rejected", key=name, consumer=name,
-                                  reason=f"an ack of {frames} frames from {name}, but "
-                                         f"{self._published} were published; not a "
-                                         "consumer's (ignored)")
+        if not self.flow.take(ack):
             return
-        self._acks[name] = (frames, time.monotonic(), ack.run_id)
-        if name in self._lost:
-            self._lost.discard(name)
-            self.status.event("consumer_back", consumer=name)
-        if self._state == "running" and self._timer is not None and self._timer.is_canceled() \
-                and self._may_publish():
+        if self._state is RunState.RUNNING and self._timer is not None \
+                and self._timer.is_canceled() and self.flow.may_publish():
             self._timer.reset()
         self.prof.mark("acks")
-
-    def _may_publish(self) -> bool:
-        now = time.monotonic()
-        for name in self.consumers:
-            if name in self._lost:
-                continue
-            frames, t, _ = self._acks.get(name, (0, now, ""))
-            if self._published - frames >= self.max_in_flight:
-                if now - t > self.ack_timeout and (self._blocked_since is not None and
-                                                   now - self._blocked_since > self.ack_timeout):
-                    self._lost.add(name)
-                    self.status.event("consumer_lost", consumer=name, acked=frames,
-                                      published=self._published,
-                                      reason=f"no ack for {self.ack_timeout:g} s; dropped from "
-                                             "flow control")
-                    continue
-                if self._blocked_since is None:
-                    self._blocked_since = now
-                return False
-        self._blocked_since = None
-        return True
 
     def _missing(self) -> list[str]:
         """What the run still waits for before its first frame."""
         missing = []
-        if self.consumers:
+        consumers = self.flow.consumers
+        if consumers:
             # the frames, and the events that say which run they belong to and which commands
             # took effect (transient local, but only a matched subscriber gets them before a
             # simulator with exit_on_finish is gone)
             topics = (self._pub_poses.topic_name, self.status.publisher.topic_name)
             subs = {t: self._subscriber_nodes(t) for t in topics}
-            for name in self.consumers:
-                if name not in self._acks:
+            for name in consumers:
+                if not self.flow.said_hello(name):
                     missing.append(f"{name} (no hello on {I.ACK})")
                 missing += [f"{name} (not subscribed to {t})" for t in topics
                             if name not in subs[t]]
-        need = max(len(self.consumers), self.min_subscribers)
+        need = max(len(consumers), self.min_subscribers)
         if self._pub_poses.get_subscription_count() < need:
             missing.append(f"{need} matched subscriptions of {I.POSES} "
                            f"(have {self._pub_poses.get_subscription_count()})")
@@ -307,21 +291,14 @@ class SimulatorNode(FlockNode):
         written into the bag's custom_data); the provenance is latched, but a simulator that is
         gone cannot deliver it to a subscription that matched late, nor its flock/status events
         that announce the run."""
-        waiting = [n for n in self.consumers if n not in self._lost]
-        if not waiting:
+        if not self.flow.active():
             return []
-        follow = self._subscriber_nodes(self._pub_prov.topic_name)
-        pending = []
-        for name in waiting:
-            frames, _, run_id = self._acks.get(name, (0, 0.0, ""))
-            if frames < self._published or (name in follow and run_id != self.run_id):
-                pending.append(name)
-        return pending
+        return self.flow.pending(self.run_id, self._subscriber_nodes(self._pub_prov.topic_name))
 
     # ------------------------------------------------------------------ run control
     def _check(self) -> None:
         """Slow housekeeping timer (20 Hz): start when ready, progress, finish/exit."""
-        if self._state == "waiting" and self._start_requested:
+        if self._state is RunState.WAITING and self._start_requested:
             missing = self._missing()
             if missing:
                 if missing != self._waiting_for:
@@ -330,7 +307,7 @@ class SimulatorNode(FlockNode):
                 return
             self._begin_run()
             self._go()
-        elif self._state == "running":
+        elif self._state is RunState.RUNNING:
             if self.progress_period > 0 and self._published_through >= 0:
                 now = time.monotonic()
                 if now - self._last_progress >= self.progress_period:
@@ -338,17 +315,17 @@ class SimulatorNode(FlockNode):
                     self.get_logger().info(
                         f"progress step={self._published_through}/{self.params.steps} "
                         f"fps={self._fps():.1f}")
-            if self._timer is not None and self._timer.is_canceled() and self._may_publish():
+            if self._timer is not None and self._timer.is_canceled() and self.flow.may_publish():
                 self._timer.reset()   # an ack timeout dropped a consumer
-        elif self._state == "finished" and self.exit_on_finish:
+        elif self._state is RunState.FINISHED and self.exit_on_finish:
             pending = self._not_done()
             waited = time.monotonic() - self._t_finished
-            if not pending or waited > self.ack_timeout:
+            if not pending or waited > self.flow.ack_timeout:
                 if pending:
                     self.status.event("consumer_lost", consumer=",".join(pending),
                                       reason="final frames not acknowledged, or this run's "
                                              f"provenance not followed, after "
-                                             f"{self.ack_timeout:g} s")
+                                             f"{self.flow.ack_timeout:g} s")
                 request_exit(self, "finished")
 
     def _begin_run(self) -> None:
@@ -360,12 +337,12 @@ class SimulatorNode(FlockNode):
         prov = dict(provenance(p, self.sim.leaders, cmds, source="live"), run_id=self.run_id)
         self._pub_prov.publish(msg_tools.encode_string(json.dumps(prov, sort_keys=True)))
         self._t_start = time.monotonic()
-        self._state = "paused"
+        self._state = RunState.PAUSED
 
     def _go(self) -> None:
-        if self._state != "paused":
+        if self._state is not RunState.PAUSED:
             return
-        self._state = "running"
+        self._state = RunState.RUNNING
         period = 1.0 / self.rate_hz if self.rate_hz > 0 else 0.0
         if self._timer is None or self._timer.timer_period_ns != int(period * 1e9):
             if self._timer is not None:
@@ -382,10 +359,10 @@ class SimulatorNode(FlockNode):
 
     def _tick(self) -> None:
         self.prof.start()
-        if self._state != "running":
+        if self._state is not RunState.RUNNING:
             self._halt()
             return
-        if not self._may_publish():
+        if not self.flow.may_publish():
             if self.rate_hz == 0:
                 self._halt()      # resumed by the next ack (no busy loop)
             self.prof.mark("flow_control")
@@ -415,7 +392,7 @@ class SimulatorNode(FlockNode):
         self._pub_clock.publish(msg_tools.encode_clock(stamp))
         prof.mark("publish_clock")
         prof.frame()
-        self._published += 1
+        self.flow.frame_published()
         self._run_frames += 1
         self._published_through = step
         if step >= p.steps - p.steps % p.record_every:
@@ -428,11 +405,11 @@ class SimulatorNode(FlockNode):
         return self._run_frames / dt if dt > 0 else 0.0
 
     def _finish(self) -> None:
-        if self._state == "finished":
+        if self._state is RunState.FINISHED:
             return
         self._halt()
         wall = time.monotonic() - self._t_start
-        self._state = "finished"
+        self._state = RunState.FINISHED
         self._t_finished = time.monotonic()
         self.status.event("finished", step=self._published_through, frames=self._run_frames,
                           wall_s=round(wall, 4), fps=round(self._fps(), 2),
@@ -441,11 +418,11 @@ class SimulatorNode(FlockNode):
 
     # ------------------------------------------------------------------ services
     def _srv_start(self, request, response):
-        if self._state == "finished":
+        if self._state is RunState.FINISHED:
             response.success, response.message = False, "run finished; call ~/reset first"
-        elif self._state == "running":
+        elif self._state is RunState.RUNNING:
             response.success, response.message = True, "already running"
-        elif self._state == "waiting":
+        elif self._state is RunState.WAITING:
             self._start_requested = True
             response.success = True
             response.message = "starting as soon as ready: " + (", ".join(self._missing())
@@ -457,32 +434,32 @@ class SimulatorNode(FlockNode):
         return response
 
     def _srv_pause(self, request, response):
-        if self._state == "running":
+        if self._state is RunState.RUNNING:
             self._halt()
-            self._state = "paused"
+            self._state = RunState.PAUSED
             self.status.event("paused", step=self._published_through)
             response.success, response.message = True, f"paused at step {self._published_through}"
         else:
-            if self._state == "waiting":
+            if self._state is RunState.WAITING:
                 self._start_requested = False
-            response.success, response.message = True, f"not running ({self._state})"
+            response.success, response.message = True, f"not running ({self._state.value})"
         return response
 
     def _srv_step(self, request, response):
-        if self._state == "waiting":
+        if self._state is RunState.WAITING:
             missing = self._missing()
             if missing:
                 response.success = False
                 response.message = "not ready: waiting for " + ", ".join(missing)
                 return response
             self._begin_run()
-        if self._state == "running":
+        if self._state is RunState.RUNNING:
             self._halt()
-            self._state = "paused"
+            self._state = RunState.PAUSED
             self.status.event("paused", step=self._published_through)
-        if self._state == "finished":
+        if self._state is RunState.FINISHED:
             response.success, response.message = False, "run finished; call ~/reset first"
-        elif not self._may_publish():
+        elif not self.flow.may_publish():
             response.success, response.message = False, "flow control: consumers are behind"
         elif self._publish_frame():
             response.success = True
@@ -494,12 +471,12 @@ class SimulatorNode(FlockNode):
     def _srv_reset(self, request, response):
         self._halt()
         self.sim.reset(self.sim.params, commands=list(self._script))
-        self._state = "waiting"
+        self._state = RunState.WAITING
         self._start_requested = False
         self._waiting_for = None
         self._published_through = -1
         self.run_id = new_run_id()
-        self._run_ids.add(self.run_id)
+        self.flow.add_run(self.run_id)
         self.status.event("reset", scripted_commands=len(self._script), next_run_id=self.run_id)
         self.status.run_id = self.run_id
         response.success = True
