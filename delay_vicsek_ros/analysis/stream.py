@@ -1,6 +1,6 @@
 """One streaming analysis of a run, frame by frame: ``push(step, headings) -> StreamOutput``.
 
-The live analyzer node, the demo's bag report (``nodes.demo.analyse_bag``) and any offline
+The live analyzer node, the demo's bag report (``nodes.demo_report.analyse_bag``) and any offline
 reader call this one class, so Φ, κ, ⟨κ⟩, Var κ, ⟨κ⟩/σ, α_MF and the relaxation time after a
 kick are computed one way everywhere. ROS-free: arrays in, numbers out.
 
