@@ -47,7 +47,7 @@ import msg_tools
 from ..analysis.stream import StreamAnalysis, StreamError
 from ..engine import CommandError
 from ..engine.schema import SCHEMA
-from . import interface as I
+from . import interface
 from .base import FlockNode
 from .events import FrameAck, Status
 from .identity import CONFLICT_STATUS, Foreign, RunBinding
@@ -79,11 +79,12 @@ class AnalyzerNode(FlockNode):
                                     "paper's Φ(t_R) = f Φ(∞)) or 'recovery' (f of the dip "
                                     "recovered); see analysis.relaxation_time")
         if self.relaxation_measure not in ("plateau", "recovery"):
-            raise I.NodeError(f"parameter 'relaxation_measure' = {self.relaxation_measure!r} "
-                              "must be one of 'plateau', 'recovery'")
+            raise interface.NodeError(
+                f"parameter 'relaxation_measure' = {self.relaxation_measure!r} "
+                "must be one of 'plateau', 'recovery'")
         self.ack_every = P(self, "ack_every", 1, "send a flow-control ack every so many frames",
                            low=1, high=100000)
-        self.queue_depth = P(self, "queue_depth", I.FRAME_DEPTH, "KEEP_LAST depth of the "
+        self.queue_depth = P(self, "queue_depth", interface.FRAME_DEPTH, "KEEP_LAST depth of the "
                              "flock/poses subscription (>= the simulator's max_in_flight)",
                              low=1, high=100000)
         self.wait_for_subscribers = P(
@@ -102,21 +103,24 @@ class AnalyzerNode(FlockNode):
         from rclpy.event_handler import SubscriptionEventCallbacks
         mq = self._qos("metrics")
         self._stamped = {t: self.create_publisher(Vector3Stamped, t, mq)
-                         for t in (I.ORDER, I.CURVATURE, I.RESPONSE_STAMPED, I.RELAXATION)}
-        self._live = {t: self.create_publisher(Float64, t, mq) for t in I.LIVE_ANALYSIS}
+                         for t in (interface.ORDER, interface.CURVATURE,
+                                   interface.RESPONSE_STAMPED, interface.RELAXATION)}
+        self._live = {t: self.create_publisher(Float64, t, mq) for t in interface.LIVE_ANALYSIS}
         self._live_on: set[str] = set()
         def writers(topic):
             return SubscriptionEventCallbacks(matched=partial(
-                self.binding.matched, self.resolve_topic_name(topic), frames=topic == I.POSES))
-        self.create_subscription(String, I.PROVENANCE, self._on_provenance, self._qos("latched"),
-                                 raw=True, event_callbacks=writers(I.PROVENANCE))
+                self.binding.matched, self.resolve_topic_name(topic),
+                frames=topic == interface.POSES))
+        self.create_subscription(String, interface.PROVENANCE, self._on_provenance,
+                                 self._qos("latched"), raw=True,
+                                 event_callbacks=writers(interface.PROVENANCE))
         # (deeper than the default: σ and the kicks arrive among every node's events, and a
         # keep-last queue drops the oldest when a burst of other events outruns this node)
-        self.create_subscription(String, I.STATUS, self._on_status,
-                                 self._qos("events", 10 * I.EVENT_DEPTH), raw=True)
-        self.create_subscription(PoseArray, I.POSES, self._on_frame,
+        self.create_subscription(String, interface.STATUS, self._on_status,
+                                 self._qos("events", 10 * interface.EVENT_DEPTH), raw=True)
+        self.create_subscription(PoseArray, interface.POSES, self._on_frame,
                                  self._qos("frames", self.queue_depth), raw=True,
-                                 event_callbacks=writers(I.POSES))
+                                 event_callbacks=writers(interface.POSES))
         self.time_step_ns = self.params.time_step_ns
         self.stream = self._stream(self.params.record_every, self.params.delay,
                                    self.params.leader_start)
@@ -156,13 +160,13 @@ class AnalyzerNode(FlockNode):
             stream = self._stream(p["record_every"], p["delay"], p["leader_start"])
             decision = self.binding.provenance(rid, data)
         except (ProtocolError, StreamError) as exc:
-            self._reject(I.PROVENANCE, exc)
+            self._reject(interface.PROVENANCE, exc)
             return
         except Foreign as exc:
             self.binding.conflict("provenance", str(exc), run_id_seen=str(rid)[:40])
             return
         if decision == "pending":
-            self.status.event("ignored", topic=I.PROVENANCE, run_id_seen=rid,
+            self.status.event("ignored", topic=interface.PROVENANCE, run_id_seen=rid,
                               reason="no simulator announced this run id on flock/status")
             return
         if decision == "same":
@@ -189,7 +193,7 @@ class AnalyzerNode(FlockNode):
         try:
             ev = parse_status(data)
         except ProtocolError as exc:
-            self._reject(I.STATUS, exc)
+            self._reject(interface.STATUS, exc)
             return
         pending = self.binding.on_status(ev)
         if pending is not None:
@@ -209,7 +213,7 @@ class AnalyzerNode(FlockNode):
                 raise CommandError(f"'applied_step' must be an integer >= 0, got {step!r:.40}")
             cmd.validate(getattr(self, "n_particles", self.params.n_particles))
         except (CommandError, ValueError) as exc:
-            self._reject(I.STATUS, exc)
+            self._reject(interface.STATUS, exc)
             return
         late = self.stream.last_step is not None and step <= self.stream.last_step
         self.stream.apply(cmd, step)
@@ -235,7 +239,7 @@ class AnalyzerNode(FlockNode):
                 raise ValueError(f"'from_step' must be an integer >= 0, got {step!r:.40}")
             value = getattr(self.params.replace(**{key: value}), key)
         except (ValueError, TypeError) as exc:
-            self._reject(I.STATUS, exc)
+            self._reject(interface.STATUS, exc)
             return
         if self.segments[-1][key] == value:
             return                  # the value that holds already: no new segment
@@ -290,18 +294,21 @@ class AnalyzerNode(FlockNode):
             self.status.event("missed_frames", count=count, first_missing=first,
                               last_missing=last, total=self.stream.missed_total)
         # x, y, z as interface.STAMPED_FIELDS names them
-        self._vec(I.ORDER, (out.mean_heading[0], out.mean_heading[1], out.polarization), stamp)
+        self._vec(interface.ORDER, (out.mean_heading[0], out.mean_heading[1], out.polarization),
+                  stamp)
         live = self._live_on
         if not math.isnan(out.kappa):
-            self._vec(I.CURVATURE, (out.kappa, out.kappa_mean, out.kappa_var), stamp)
+            self._vec(interface.CURVATURE, (out.kappa, out.kappa_mean, out.kappa_var), stamp)
             if out.sigma != 0.0 and not math.isnan(out.response):
-                self._vec(I.RESPONSE_STAMPED, (out.response, out.sigma, out.alpha_mean_field),
-                          stamp)
+                self._vec(interface.RESPONSE_STAMPED,
+                          (out.response, out.sigma, out.alpha_mean_field), stamp)
         if live:
-            for topic, value in ((I.POLARIZATION, out.polarization), (I.KAPPA, out.kappa),
-                                 (I.KAPPA_MEAN, out.kappa_mean), (I.KAPPA_VAR, out.kappa_var),
-                                 (I.RESPONSE, out.response), (I.SIGMA, out.sigma),
-                                 (I.ALPHA_MEAN_FIELD, out.alpha_mean_field)):
+            for topic, value in ((interface.POLARIZATION, out.polarization),
+                                 (interface.KAPPA, out.kappa),
+                                 (interface.KAPPA_MEAN, out.kappa_mean),
+                                 (interface.KAPPA_VAR, out.kappa_var),
+                                 (interface.RESPONSE, out.response), (interface.SIGMA, out.sigma),
+                                 (interface.ALPHA_MEAN_FIELD, out.alpha_mean_field)):
                 if topic in live:
                     self._live[topic].publish(self._Float64(data=float(value)))
         if out.relaxation is not None:
@@ -312,9 +319,11 @@ class AnalyzerNode(FlockNode):
             self.status.event("error", kick_step=r.kick_step, reason=r.reason)
             return
         res = r.result
-        self._vec(I.RELAXATION, (res.time - r.kick_step, float(r.kick_step), res.plateau), stamp)
-        if I.RELAXATION_TIME in self._live_on:
-            self._live[I.RELAXATION_TIME].publish(self._Float64(data=res.time - r.kick_step))
+        self._vec(interface.RELAXATION,
+                  (res.time - r.kick_step, float(r.kick_step), res.plateau), stamp)
+        if interface.RELAXATION_TIME in self._live_on:
+            self._live[interface.RELAXATION_TIME].publish(
+                self._Float64(data=res.time - r.kick_step))
         self.status.event("relaxation", kick_step=r.kick_step,
                           relaxation_steps=None if math.isnan(res.time)
                           else res.time - r.kick_step, plateau=res.plateau, window=r.window)

@@ -38,7 +38,7 @@ def analyse_bag(path: str, params) -> dict:
     from ..engine import leader_indices, scenario_commands
     from ..experiments.summaries import read_bag_run, run_segments
     from ..theory.mean_field import paper_curvature_mean
-    from . import interface as I
+    from . import interface
 
     reader = msg_tools.BagReader(path)
     counts = reader.check_counts()
@@ -66,7 +66,7 @@ def analyse_bag(path: str, params) -> dict:
         stats = curvature_stats(kappa[kept], transient=t_i, steps=steps[1:][kept])
     sigma = params.bias_strength
     live = {}
-    for topic in (I.CURVATURE, I.RESPONSE_STAMPED):
+    for topic in (interface.CURVATURE, interface.RESPONSE_STAMPED):
         name = _bag_topic(topic)
         if counts.get(name) and end is None:
             last = None
@@ -96,10 +96,10 @@ def print_analysis(r: dict, params) -> None:
     changes, the κ statistics after t_I against the mean field, the analyzer's live values."""
     import numpy as np
 
-    from . import interface as I
+    from . import interface
 
     steps, phi = r["steps"], r["phi"]
-    poses = _bag_topic(I.POSES)
+    poses = _bag_topic(interface.POSES)
     print(f"bag: {r['counts'].get(poses, 0)} frames on {poses} (expected "
           f"{r['expected_frames']}, missing {r['missing_frames']}); "
           f"{sum(r['counts'].values())} messages on {len(r['counts'])} topics "
@@ -136,10 +136,10 @@ def print_analysis(r: dict, params) -> None:
               "(theory.mean_field.curvature_mean / σ)")
         print(f"  paper (printed) 1/((N−1)/N + τ) = {r['alpha_paper']:.4f}")
     live = r["live"]
-    if I.CURVATURE in live:
-        step, v = live[I.CURVATURE]
+    if interface.CURVATURE in live:
+        step, v = live[interface.CURVATURE]
         print(f"analyzer (live, step {step}): <κ> = {v[1]:.4e}, Var κ = {v[2]:.4e}", end="")
-        if I.RESPONSE_STAMPED in live:
-            print(f", <κ>/σ = {live[I.RESPONSE_STAMPED][1][0]:.4f}")
+        if interface.RESPONSE_STAMPED in live:
+            print(f", <κ>/σ = {live[interface.RESPONSE_STAMPED][1][0]:.4f}")
         else:
             print()

@@ -52,7 +52,7 @@ import time
 
 import msg_tools
 
-from . import interface as I
+from . import interface
 from .base import FlockNode
 from .events import Status
 from .parameters import declare_node_param
@@ -67,11 +67,13 @@ __all__ = ["FoxgloveServerNode", "FORWARDED", "INPUTS", "SCENE", "SCENE_TF", "IN
 SUBPROTOCOL = "foxglove.sdk.v1"
 #: ROS topics forwarded as they are: topic -> QoS of the subscription ("frames": best effort,
 #: keep last 1; "metrics": best effort, keep last 50; "events": reliable, transient local)
-FORWARDED: dict[str, str] = {I.POSES: "frames", I.STATUS: "events", I.ORDER: "metrics",
-                             I.CURVATURE: "metrics", I.RESPONSE_STAMPED: "metrics",
-                             I.RELAXATION: "metrics"}
+FORWARDED: dict[str, str] = {interface.POSES: "frames", interface.STATUS: "events",
+                             interface.ORDER: "metrics", interface.CURVATURE: "metrics",
+                             interface.RESPONSE_STAMPED: "metrics",
+                             interface.RELAXATION: "metrics"}
 #: the leader inputs a client may publish on: topic -> message type
-INPUTS: dict[str, str] = {t.name: t.type for t in I.INTERFACE if t.name.startswith("leader/")}
+INPUTS: dict[str, str] = {t.name: t.type for t in interface.INTERFACE
+                          if t.name.startswith("leader/")}
 #: client messages waiting for the node's thread, at most
 INBOX = 256
 REJECT_EVENTS_PER_S = 10
@@ -189,7 +191,7 @@ class FoxgloveServerNode(FlockNode):
         self.client_backlog = P(self, "client_backlog", 256, "messages buffered per client; a "
                                 "slow client loses the oldest", low=16, high=100000)
         if not self.host.strip():
-            raise I.NodeError("parameter 'host' must be an address (e.g. 127.0.0.1)")
+            raise interface.NodeError("parameter 'host' must be an address (e.g. 127.0.0.1)")
         self.status = Status(self)
         self._types = {"std_msgs/msg/Float64": Float64, "std_msgs/msg/Empty": Empty,
                        "std_msgs/msg/String": String, "geometry_msgs/msg/Twist": Twist}
@@ -207,11 +209,11 @@ class FoxgloveServerNode(FlockNode):
                                                 context=self.ctx)
         self._forward = {t: foxglove.Channel(
             self.resolve_topic_name(t), message_encoding="cdr", context=self.ctx,
-            schema=foxglove.Schema(name=I.TOPICS[t].type, encoding="ros2msg",
-                                   data=msg_tools.get_definition(I.TOPICS[t].type)
+            schema=foxglove.Schema(name=interface.TOPICS[t].type, encoding="ros2msg",
+                                   data=msg_tools.get_definition(interface.TOPICS[t].type)
                                    .text.encode())) for t in FORWARDED}
         self._subs: dict[str, object] = {}
-        self._msg_class = {t: I.message_class(I.TOPICS[t].type) for t in FORWARDED}
+        self._msg_class = {t: interface.message_class(interface.TOPICS[t].type) for t in FORWARDED}
 
         # what the listener threads record (dict and deque operations are atomic in CPython)
         self._client_channels: dict[tuple[int, int], tuple[str | None, str]] = {}
@@ -235,9 +237,9 @@ class FoxgloveServerNode(FlockNode):
         self._frame_new = False
         self.stamp_ns = 0
         self.scenes = 0
-        self.create_subscription(String, I.PROVENANCE, self._on_provenance,
+        self.create_subscription(String, interface.PROVENANCE, self._on_provenance,
                                  self._qos("latched"), raw=True)
-        self.create_subscription(String, I.STATUS, self._on_status, self._qos("events"),
+        self.create_subscription(String, interface.STATUS, self._on_status, self._qos("events"),
                                  raw=True)
         try:
             self.server = foxglove.start_server(
@@ -246,8 +248,9 @@ class FoxgloveServerNode(FlockNode):
                 server_listener=_listener(self), supported_encodings=["json"],
                 context=self.ctx, message_backlog_size=self.client_backlog)
         except Exception as exc:   # noqa: BLE001 - the SDK's FoxgloveError (bind, TLS ...)
-            raise I.NodeError(f"parameter 'port' = {self.port} (host {self.host!r}): cannot "
-                              f"listen: {str(exc).strip().splitlines()[0]}") from None
+            raise interface.NodeError(
+                f"parameter 'port' = {self.port} (host {self.host!r}): cannot "
+                f"listen: {str(exc).strip().splitlines()[0]}") from None
         self.url = f"ws://{self.host}:{self.server.port}"
         self.steady_timer(1.0 / self.scene_rate_hz, self._draw)
         self.steady_timer(0.05, self._housekeeping)
@@ -318,7 +321,7 @@ class FoxgloveServerNode(FlockNode):
             return
         self._reject_budget -= 1
         if client is None:
-            self.status.event("frame_rejected", topic=I.POSES, reason=reason)
+            self.status.event("frame_rejected", topic=interface.POSES, reason=reason)
             return
         self.status.event("message_rejected", topic="client publish", client=client,
                           reason=reason)
@@ -356,13 +359,13 @@ class FoxgloveServerNode(FlockNode):
         also while the scene or its frame is watched); flock/status always (the leaders)."""
         scene = self._scene.has_sinks() or self._scene_tf.has_sinks()
         for topic, kind in FORWARDED.items():
-            if topic == I.STATUS:
+            if topic == interface.STATUS:
                 continue
-            want = self._forward[topic].has_sinks() or (topic == I.POSES and scene)
+            want = self._forward[topic].has_sinks() or (topic == interface.POSES and scene)
             sub = self._subs.get(topic)
             if want and sub is None:
                 qos = _best_effort(1 if kind == "frames" else 50)
-                cb = self._on_frame if topic == I.POSES else self._forwarder(topic)
+                cb = self._on_frame if topic == interface.POSES else self._forwarder(topic)
                 self._subs[topic] = self.create_subscription(self._msg_class[topic], topic, cb,
                                                              qos, raw=True)
             elif not want and sub is not None:
@@ -392,7 +395,7 @@ class FoxgloveServerNode(FlockNode):
                                     or not box > 0):
                 raise ProtocolError(f"flock/provenance: 'box_length' {box!r:.40} must be > 0")
         except ProtocolError as exc:
-            self.status.event("message_rejected", topic=I.PROVENANCE, reason=str(exc))
+            self.status.event("message_rejected", topic=interface.PROVENANCE, reason=str(exc))
             return
         self.run_id = prov.get("run_id", "")
         self.status.run_id = self.run_id
@@ -400,7 +403,7 @@ class FoxgloveServerNode(FlockNode):
         self.leaders = set(leaders)
 
     def _on_status(self, data: bytes) -> None:
-        channel = self._forward[I.STATUS]
+        channel = self._forward[interface.STATUS]
         if channel.has_sinks():
             channel.log(data, log_time=self.stamp_ns)
         try:
@@ -444,8 +447,8 @@ class FoxgloveServerNode(FlockNode):
         if self._scene_tf.has_sinks():
             self._scene_tf.log(foxglove_scene.centre_transform(
                 frame.positions, stamp, frame.frame_id, self.box_length), log_time=stamp)
-        if self._forward[I.POSES].has_sinks():
-            self._forward[I.POSES].log(data, log_time=stamp)
+        if self._forward[interface.POSES].has_sinks():
+            self._forward[interface.POSES].log(data, log_time=stamp)
         self.server.broadcast_time(stamp)
 
     # ------------------------------------------------------------------ end

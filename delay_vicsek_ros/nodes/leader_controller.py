@@ -39,7 +39,7 @@ import time
 import msg_tools
 
 from ..engine import CommandError, LeaderCommand, scenario_commands
-from . import interface as I
+from . import interface
 from .base import FlockNode
 from .events import Status
 from .parameters import declare_node_param, declare_sim_params, scenario_leaders
@@ -74,27 +74,30 @@ class LeaderControllerNode(FlockNode):
             self.live_leaders = (tuple(int(s) for s in split_names(live)) if live
                                  else (self.leaders or (0,)))
         except ValueError:
-            raise I.NodeError(f"parameter 'live_leaders' = {live!r} must be comma-separated "
-                              f"particle indices in [0, {p.n_particles - 1}]") from None
+            raise interface.NodeError(
+                f"parameter 'live_leaders' = {live!r} must be comma-separated "
+                f"particle indices in [0, {p.n_particles - 1}]") from None
         bad = [i for i in self.live_leaders if not 0 <= i < p.n_particles]
         if bad:
-            raise I.NodeError(f"parameter 'live_leaders' has indices {bad} out of range "
-                              f"[0, {p.n_particles - 1}]")
+            raise interface.NodeError(f"parameter 'live_leaders' has indices {bad} out of range "
+                                      f"[0, {p.n_particles - 1}]")
         self.now_step = 0
         self._seq = 0                 # live messages sent
         self._clock_seen = False
         self.status = Status(self)
-        self._pub = self.create_publisher(String, I.COMMANDS, self._qos("commands"))
-        self._pub_script = self.create_publisher(String, I.SCRIPT, self._qos("latched"))
-        self.create_subscription(Clock, I.CLOCK, self._on_clock, self._qos("frames", 1), raw=True)
-        for rule, topic in I.LEADER_TOPICS.items():     # one input per registered rule
-            angle = topic.type == I.ARGUMENT_TYPES["angle"]
+        self._pub = self.create_publisher(String, interface.COMMANDS, self._qos("commands"))
+        self._pub_script = self.create_publisher(String, interface.SCRIPT, self._qos("latched"))
+        self.create_subscription(Clock, interface.CLOCK, self._on_clock, self._qos("frames", 1),
+                                 raw=True)
+        for rule, topic in interface.LEADER_TOPICS.items():     # one input per registered rule
+            angle = topic.type == interface.ARGUMENT_TYPES["angle"]
             self.create_subscription(Float64 if angle else Empty, topic.name,
                                      self._rule_cb(rule, angle), self._qos("input"))
-        self.create_subscription(String, I.LEADER_COMMAND, self._on_command, self._qos("input"),
-                                 raw=True)
+        self.create_subscription(String, interface.LEADER_COMMAND, self._on_command,
+                                 self._qos("input"), raw=True)
         self._cmd_vel = None         # (angle per step held, steady time of the last message)
-        self.create_subscription(Twist, I.LEADER_CMD_VEL, self._on_cmd_vel, self._qos("input"))
+        self.create_subscription(Twist, interface.LEADER_CMD_VEL, self._on_cmd_vel,
+                                 self._qos("input"))
         self.steady_timer(0.05, self._cmd_vel_watch)
 
         script = scenario_commands(p, self.leaders) if self.script_enabled else []
@@ -114,7 +117,7 @@ class LeaderControllerNode(FlockNode):
                 self._clock_seen = True
                 self.status.event("clock_received", now=self.now_step)
         except msg_tools.MsgError as exc:
-            self.status.event("message_rejected", topic=I.CLOCK, reason=str(exc))
+            self.status.event("message_rejected", topic=interface.CLOCK, reason=str(exc))
 
     def _rule_cb(self, rule: str, takes_angle: bool):
         def cb(msg) -> None:
@@ -130,7 +133,7 @@ class LeaderControllerNode(FlockNode):
             _, cmds = parse_commands(data, default_leaders=self.live_leaders,
                                      current_step=self.now_step)
         except CommandError as exc:
-            self.status.event("command_rejected", reason=str(exc), input=I.LEADER_COMMAND)
+            self.status.event("command_rejected", reason=str(exc), input=interface.LEADER_COMMAND)
             return
         for cmd in cmds:
             self._live(cmd)
@@ -142,7 +145,7 @@ class LeaderControllerNode(FlockNode):
             self._cmd_vel = (angle, time.monotonic())      # the rate held: nothing to send
             return
         cmd = LeaderCommand("turn", angle, self.now_step + self.lead_steps, self.live_leaders)
-        if self._live(cmd, topic=I.LEADER_CMD_VEL):
+        if self._live(cmd, topic=interface.LEADER_CMD_VEL):
             self._cmd_vel = (angle, time.monotonic())
 
     def _cmd_vel_watch(self) -> None:
@@ -162,7 +165,7 @@ class LeaderControllerNode(FlockNode):
             self.status.event("command_rejected", reason=str(exc), now=self.now_step,
                               **({"input": topic} if topic else {}))
             return False
-        if topic != I.LEADER_CMD_VEL:
+        if topic != interface.LEADER_CMD_VEL:
             self._cmd_vel = None      # another command takes the leaders over
         return self._send([cmd], "live")
 

@@ -58,7 +58,7 @@ from functools import partial
 import msg_tools
 
 from ..batch import PROVENANCE_KEY
-from . import interface as I
+from . import interface
 from .base import FlockNode
 from .events import FrameAck, Status
 from .identity import CONFLICT_STATUS, Foreign, NotFollowed, RunBinding
@@ -122,7 +122,7 @@ class RecorderNode(FlockNode):
                              "bound simulator (after its ~/reset), each in a bag of its own; "
                              "false: record only the run the recorder was started for")
         self.overwrite = P(self, "overwrite", False, "replace an existing bag directory")
-        topics = P(self, "topics", ",".join(I.RECORDED_BY_DEFAULT),
+        topics = P(self, "topics", ",".join(interface.RECORDED_BY_DEFAULT),
                    "comma-separated topics to record, relative to the node's namespace or "
                    "absolute (default: the project topics marked recorded in the interface "
                    "table)")
@@ -133,22 +133,24 @@ class RecorderNode(FlockNode):
                              "(0.55, ~0.35 ms) or 'none' (rosbag2's default); all read by "
                              "rosbags, mcap and msg_tools")
         if self.compression not in COMPRESSION:
-            raise I.NodeError(f"parameter 'compression' = {self.compression!r} must be one of "
-                              f"{', '.join(COMPRESSION)}")
+            raise interface.NodeError(
+                f"parameter 'compression' = {self.compression!r} must be one of "
+                f"{', '.join(COMPRESSION)}")
         self.flush_period = P(self, "flush_period", 1.0, "also end a chunk every so many "
                               "seconds (steady clock; crash safety); 0 = by size only",
                               low=0.0, high=1e6)
         self.ack_every = P(self, "ack_every", 1, "flow-control ack every so many frames",
                            low=1, high=100000)
-        self.queue_depth = P(self, "queue_depth", I.FRAME_DEPTH, "KEEP_LAST depth of the "
+        self.queue_depth = P(self, "queue_depth", interface.FRAME_DEPTH, "KEEP_LAST depth of the "
                              "flock/poses and clock subscriptions", low=1, high=100000)
         self.topics = split_names(topics)
         if not self.topics:
-            raise I.NodeError("parameter 'topics' is empty: name at least one topic")
+            raise interface.NodeError("parameter 'topics' is empty: name at least one topic")
         bad = [t for t in self.topics if t.startswith("~") or "//" in t or t.endswith("/")]
         if bad:
-            raise I.NodeError(f"parameter 'topics': {bad} are not topic names (use names like "
-                              f"'{I.POSES}' or '/{I.POSES}')")
+            raise interface.NodeError(
+                f"parameter 'topics': {bad} are not topic names (use names like "
+                f"'{interface.POSES}' or '/{interface.POSES}')")
         self.namespace = self.get_namespace()
         self._resolved = {t: _resolve(t, self.namespace) for t in self.topics}
         self._base_output = self.output
@@ -168,7 +170,7 @@ class RecorderNode(FlockNode):
                                          chunk_size=self.chunk_size,
                                          compression=self.compression)
         except msg_tools.BagError as exc:
-            raise I.NodeError(str(exc)) from None
+            raise interface.NodeError(str(exc)) from None
         if self.namespace not in ("", "/"):
             writer.set_custom_data(NAMESPACE_KEY, self.namespace)
         return writer
@@ -194,29 +196,29 @@ class RecorderNode(FlockNode):
         self.not_followed = 0           # frames of the simulator's next runs, not recorded
         self._conflicts_before: Counter[str] = Counter()   # conflicts before this bag
         self.done = False
-        full_poses = _resolve(I.POSES, self.namespace)[0]
+        full_poses = _resolve(interface.POSES, self.namespace)[0]
         self._poses_topic = next((t for t, (f, _) in self._resolved.items() if f == full_poses),
                                  None)
-        self._prov_topic = _resolve(I.PROVENANCE, self.namespace)[0]
-        self._clock_topic = _resolve(I.CLOCK, self.namespace)[0]
-        self._status_topic = _resolve(I.STATUS, self.namespace)[0]
-        self._poses_full = _resolve(I.POSES, self.namespace)[0]
+        self._prov_topic = _resolve(interface.PROVENANCE, self.namespace)[0]
+        self._clock_topic = _resolve(interface.CLOCK, self.namespace)[0]
+        self._status_topic = _resolve(interface.STATUS, self.namespace)[0]
+        self._poses_full = _resolve(interface.POSES, self.namespace)[0]
         self._simulator_topics = {self._prov_topic, self._clock_topic,
                                   self._poses_full}
         self.ack = FrameAck(self, self.ack_every) if self._poses_topic else None
         if not any(f == self._clock_topic for f, _ in self._resolved.values()):
             # the stamp of unstamped messages, not recorded
-            self.create_subscription(Clock, I.CLOCK, self._on_clock_only,
+            self.create_subscription(Clock, interface.CLOCK, self._on_clock_only,
                                      self._qos("frames", 1), raw=True)
-        if not any(f == _resolve(I.STATUS, self.namespace)[0]
+        if not any(f == _resolve(interface.STATUS, self.namespace)[0]
                    for f, _ in self._resolved.values()):
-            self.create_subscription(String, I.STATUS, self._on_status_only, self._qos("events"),
-                                     raw=True)
-        project = {_resolve(t, self.namespace)[0]: t for t in I.PROJECT_TOPICS}
+            self.create_subscription(String, interface.STATUS, self._on_status_only,
+                                     self._qos("events"), raw=True)
+        project = {_resolve(t, self.namespace)[0]: t for t in interface.PROJECT_TOPICS}
         for topic in self.topics:
             name = project.get(self._resolved[topic][0])   # (given relative or absolute)
             if name is not None:
-                msgtype, kind = I.PROJECT_TOPICS[name]
+                msgtype, kind = interface.PROJECT_TOPICS[name]
                 depth = self.queue_depth if kind == "frames" else None
                 self._subscribe(topic, msgtype, self._qos(kind, depth))
         if any(t not in self._subscribed for t in self.topics):
@@ -233,7 +235,7 @@ class RecorderNode(FlockNode):
     def _subscribe(self, topic: str, msgtype: str, qos) -> None:
         from rclpy.event_handler import SubscriptionEventCallbacks
 
-        cls = I.message_class(msgtype)
+        cls = interface.message_class(msgtype)
         full, stored = self._resolved[topic]
         definition = msg_tools.get_definition(msgtype)
         stamped = definition is not None and definition.text.startswith("std_msgs/Header header")
@@ -265,14 +267,14 @@ class RecorderNode(FlockNode):
                            for i in infos)
             latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
                           for i in infos)
-            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=I.METRIC_DEPTH,
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=interface.METRIC_DEPTH,
                              reliability=ReliabilityPolicy.RELIABLE if reliable
                              else ReliabilityPolicy.BEST_EFFORT,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
                              else DurabilityPolicy.VOLATILE)
             try:
                 self._subscribe(topic, msgtype, qos)
-            except I.NodeError as exc:
+            except interface.NodeError as exc:
                 self.status.event("error", topic=topic, reason=str(exc))
                 self._subscribed.add(topic)   # do not retry
             else:
@@ -283,8 +285,8 @@ class RecorderNode(FlockNode):
         if infos:
             profiles = [offered_qos(i.qos_profile) for i in infos]
         else:   # the publisher is already gone: the project's own profile
-            kind = I.PROJECT_TOPICS.get(stored.lstrip("/"), ("", "metrics"))[1]
-            latched = I.QOS_KINDS[kind][1] == "transient_local"
+            kind = interface.PROJECT_TOPICS.get(stored.lstrip("/"), ("", "metrics"))[1]
+            latched = interface.QOS_KINDS[kind][1] == "transient_local"
             profiles = "transient_local" if latched else "reliable_volatile"
         self.writer.add_topic(stored, self._types[stored], profiles)
         self._added.add(stored)
@@ -317,13 +319,13 @@ class RecorderNode(FlockNode):
             rid = prov.get("run_id", "")
             decision = self.binding.provenance(rid, data)
         except ProtocolError as exc:
-            self.status.event("ignored", topic=I.PROVENANCE, reason=str(exc))
+            self.status.event("ignored", topic=interface.PROVENANCE, reason=str(exc))
             return False
         except Foreign as exc:
             self.binding.conflict("provenance", str(exc), run_id_seen=str(rid)[:40])
             return False
         if decision == "pending":
-            self.status.event("ignored", topic=I.PROVENANCE, run_id_seen=rid,
+            self.status.event("ignored", topic=interface.PROVENANCE, run_id_seen=rid,
                               reason="no simulator announced this run id on flock/status")
             return False
         if decision == "unfollowed":
@@ -341,7 +343,7 @@ class RecorderNode(FlockNode):
             self.binding.expect(p["n_particles"], p.get("frame_id", ""), prov["time_step_ns"],
                                 p["record_every"], p.get("steps", 2**62))
         except msg_tools.MsgError as exc:
-            self.status.event("ignored", topic=I.PROVENANCE, reason=str(exc))
+            self.status.event("ignored", topic=interface.PROVENANCE, reason=str(exc))
             return False
         self.status.run_id = rid
         if self.ack is not None:
@@ -364,7 +366,7 @@ class RecorderNode(FlockNode):
         self.status.event("bag_rolled", closed=old, output=self.output, reason=reason)
 
     def _callback(self, stored: str, full: str, mode: str):
-        poses = full == _resolve(I.POSES, self.namespace)[0]
+        poses = full == _resolve(interface.POSES, self.namespace)[0]
         provenance = full == self._prov_topic
         status = full == self._status_topic
         clock = full == self._clock_topic
@@ -438,7 +440,7 @@ class RecorderNode(FlockNode):
                 else:
                     self._drop(stored, exc)
                 return
-            except I.NodeError as exc:      # the next bag of a roll-over cannot be created
+            except interface.NodeError as exc:      # the next bag of a roll-over cannot be created
                 self._failed(exc)
                 return
             self.counts[stored] += 1
@@ -499,7 +501,7 @@ class RecorderNode(FlockNode):
                                  conflicts=dict(sorted((self.binding.conflicts
                                                         - self._conflicts_before).items())))
         self._conflicts_before = Counter(self.binding.conflicts)    # (the next bag's start)
-        stored = _resolve(I.STATUS, self.namespace)[1]
+        stored = _resolve(interface.STATUS, self.namespace)[1]
         try:
             if stored in self._types and not self.writer.failed:
                 # (written here: the bag is closed before the event could come back)

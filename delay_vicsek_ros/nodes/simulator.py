@@ -49,8 +49,8 @@ import msg_tools
 
 from ..batch import provenance
 from ..engine import CommandError, LeaderCommand, Simulation
-from . import interface as I
-from . import parameters as PR
+from . import interface
+from . import parameters as node_parameters
 from .base import FlockNode
 from .events import Status
 from .flow_control import FlowControl
@@ -85,9 +85,9 @@ class SimulatorNode(FlockNode):
         from std_msgs.msg import String
         from std_srvs.srv import Trigger
 
-        self.params = PR.declare_sim_params(self, live=True)
+        self.params = node_parameters.declare_sim_params(self, live=True)
         p = self.params
-        P = PR.declare_node_param
+        P = node_parameters.declare_node_param
         self.rate_hz = P(self, "rate_hz", 0.0, "frames per second of wall time; 0 = as fast as "
                          "possible (flow control permitting)", low=0.0, high=1e6)
         self.autostart = P(self, "autostart", True, "start as soon as the consumers and the "
@@ -106,7 +106,7 @@ class SimulatorNode(FlockNode):
         ack_timeout = P(self, "ack_timeout", 10.0, "seconds without an ack from a lagging "
                         "consumer before it is dropped from flow control (status "
                         "'consumer_lost')", low=0.1, high=1e6)
-        self.queue_depth = P(self, "queue_depth", I.FRAME_DEPTH, "KEEP_LAST depth of "
+        self.queue_depth = P(self, "queue_depth", interface.FRAME_DEPTH, "KEEP_LAST depth of "
                              "/flock/poses and /clock", low=1, high=100000)
         self.wait_for_script = P(self, "wait_for_script", False, "do not start before a "
                                  "'script' message has arrived on flock/script (from the "
@@ -122,29 +122,31 @@ class SimulatorNode(FlockNode):
         self.progress_period = P(self, "progress_period", 0.0, "log a progress line every so "
                                  "many wall seconds while running; 0 = never", low=0.0, high=1e6)
         if max_in_flight > self.queue_depth:
-            raise I.NodeError(f"parameter 'max_in_flight' = {max_in_flight} exceeds "
-                              f"queue_depth = {self.queue_depth}: frames could be dropped from "
-                              f"the publisher's queue; valid range [1, {self.queue_depth}]")
+            raise interface.NodeError(
+                f"parameter 'max_in_flight' = {max_in_flight} exceeds queue_depth = "
+                f"{self.queue_depth}: frames could be dropped from the publisher's queue; valid "
+                f"range [1, {self.queue_depth}]")
 
-        self.add_pre_set_parameters_callback(PR.coerce_live_parameters)
+        self.add_pre_set_parameters_callback(node_parameters.coerce_live_parameters)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._after_set_parameters)
 
         frames = self._qos("frames", self.queue_depth)
-        self._pub_poses = self.create_publisher(PoseArray, I.POSES, frames)
-        self._pub_clock = self.create_publisher(Clock, I.CLOCK, frames)
-        self._pub_prov = self.create_publisher(String, I.PROVENANCE, self._qos("latched"))
+        self._pub_poses = self.create_publisher(PoseArray, interface.POSES, frames)
+        self._pub_clock = self.create_publisher(Clock, interface.CLOCK, frames)
+        self._pub_prov = self.create_publisher(String, interface.PROVENANCE, self._qos("latched"))
         self.run_id = new_run_id()
         self.status = Status(self)
         self.status.run_id = self.run_id
         # every run of this node goes into flow.runs (acks that name one of them count)
         self.flow = FlowControl(consumers, max_in_flight, ack_timeout, self.status,
                                 runs=(self.run_id,))
-        self.create_subscription(String, I.COMMANDS, self._on_commands, self._qos("commands"),
+        self.create_subscription(String, interface.COMMANDS, self._on_commands,
+                                 self._qos("commands"), raw=True)
+        self.create_subscription(String, interface.SCRIPT, self._on_commands, self._qos("latched"),
                                  raw=True)
-        self.create_subscription(String, I.SCRIPT, self._on_commands, self._qos("latched"),
+        self.create_subscription(String, interface.ACK, self._on_ack, self._qos("ack", 50),
                                  raw=True)
-        self.create_subscription(String, I.ACK, self._on_ack, self._qos("ack", 50), raw=True)
         for name, cb in (("start", self._srv_start), ("pause", self._srv_pause),
                          ("step", self._srv_step), ("reset", self._srv_reset)):
             self.create_service(Trigger, f"~/{name}", cb)
@@ -179,7 +181,7 @@ class SimulatorNode(FlockNode):
 
     # ------------------------------------------------------------------ parameters
     def _on_set_parameters(self, parameters) -> SetParametersResult:
-        new, reason = PR.validate_live_change(self.params, parameters)
+        new, reason = node_parameters.validate_live_change(self.params, parameters)
         if new is None:
             return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
@@ -221,7 +223,7 @@ class SimulatorNode(FlockNode):
             self.command_messages["dropped"] += lost
             self.status.throttled("commands_dropped", lost, key=sender, sender=sender,
                                   reason=f"messages {last + 1}..{seq - 1} of {sender} never "
-                                         f"arrived (a flood overflowed the {I.COMMANDS} "
+                                         f"arrived (a flood overflowed the {interface.COMMANDS} "
                                          "queue)")
         if last is None or seq > last or seq == 1:
             if sender in self._seq or len(self._seq) < 1000:
@@ -245,7 +247,7 @@ class SimulatorNode(FlockNode):
         try:
             ack = parse_ack(data)
         except CommandError as exc:
-            self.status.event("message_rejected", topic=I.ACK, reason=str(exc))
+            self.status.event("message_rejected", topic=interface.ACK, reason=str(exc))
             return
         finally:
             self.prof.mark("acks")
@@ -268,15 +270,15 @@ class SimulatorNode(FlockNode):
             subs = {t: self._subscriber_nodes(t) for t in topics}
             for name in consumers:
                 if not self.flow.said_hello(name):
-                    missing.append(f"{name} (no hello on {I.ACK})")
+                    missing.append(f"{name} (no hello on {interface.ACK})")
                 missing += [f"{name} (not subscribed to {t})" for t in topics
                             if name not in subs[t]]
         need = max(len(consumers), self.min_subscribers)
         if self._pub_poses.get_subscription_count() < need:
-            missing.append(f"{need} matched subscriptions of {I.POSES} "
+            missing.append(f"{need} matched subscriptions of {interface.POSES} "
                            f"(have {self._pub_poses.get_subscription_count()})")
         if self.wait_for_script and not self._script_seen:
-            missing.append(f"the leader script on {I.SCRIPT}")
+            missing.append(f"the leader script on {interface.SCRIPT}")
         return missing
 
     def _subscriber_nodes(self, topic: str) -> set[str]:
