@@ -8,10 +8,10 @@ ROS-free: the codecs are pure numpy/struct, the bags use the ``mcap`` library. M
 - :mod:`msg_tools.definitions`: message definition text and RIHS01 hash of each type.
 - :mod:`msg_tools.bag`: rosbag2 (Jazzy, metadata version 9) bags with MCAP storage, written and
   read without ROS; sim-time stamps only; crash-recovery reading.
+- :mod:`msg_tools.qos`: the offered-QoS profiles recorded for a bag's topics (``QOS_PRESETS``).
 """
 
 from .bag import (
-    QOS_PRESETS,
     BagMessage,
     BagReader,
     BagWriter,
@@ -64,6 +64,7 @@ from .definitions import (
     get_definition,
 )
 from .errors import BagError, MsgError
+from .qos import QOS_PRESETS
 
 __all__ = [
     "MsgError", "BagError",
