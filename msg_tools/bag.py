@@ -28,7 +28,6 @@ that fails in Python (exception inside ``with``, or :meth:`BagWriter.abort`) rem
 from __future__ import annotations
 
 import heapq
-import json
 import math
 import operator
 import os
@@ -37,7 +36,7 @@ import shutil
 import struct
 from collections import Counter
 from pathlib import Path
-from typing import Iterable, Iterator, Mapping, NamedTuple
+from typing import Iterable, Iterator, NamedTuple
 
 import numpy as np
 import yaml
@@ -50,6 +49,7 @@ from mcap.stream_reader import CRCValidationError, StreamReader
 from .cdr import decode_pose_array
 from .definitions import POSE_ARRAY, MsgDefinition, get_definition
 from .errors import BagError, MsgError
+from .metadata_yaml import yaml_dump
 from .qos import qos_profiles
 from .signals import hold_while_open, interrupt_safe
 
@@ -72,58 +72,6 @@ STORAGE_IDENTIFIER = "mcap"
 _MESSAGE_RECORD_OVERHEAD = 1 + 8 + 2 + 4 + 8 + 8  # opcode, length, channel, sequence, 2 stamps
 _UINT64_MAX = 2**64 - 1
 _TOPIC_RE = re.compile(r"^(/[A-Za-z_][A-Za-z0-9_]*)+$")
-
-# ---------------------------------------------------------------------------------------------
-# A small YAML emitter in yaml-cpp's block style (what rosbag2 writes), deterministic.
-
-_PLAIN_RE = re.compile(r"^[A-Za-z_/][A-Za-z0-9_./\-]*$")
-
-
-def _yaml_scalar(value: object) -> str:
-    if value is None:
-        return "~"
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, Mapping):
-        return "{}"  # only empty mappings get here
-    if isinstance(value, (list, tuple)):
-        return "[]"
-    if isinstance(value, str):
-        if _PLAIN_RE.match(value) and yaml.safe_load(value) == value:
-            return value
-        return json.dumps(value, ensure_ascii=False)  # a JSON string is a YAML double-quoted one
-    raise TypeError(f"cannot write {type(value).__name__} to metadata YAML")  # internal misuse
-
-
-def _yaml_block(value: object, indent: int) -> list[str]:
-    pad = " " * indent
-    lines: list[str] = []
-    if isinstance(value, Mapping):
-        for key, item in value.items():
-            if isinstance(item, (Mapping, list, tuple)) and item:
-                lines.append(f"{pad}{_yaml_scalar(key)}:")
-                lines.extend(_yaml_block(item, indent + 2))
-            else:
-                lines.append(f"{pad}{_yaml_scalar(key)}: {_yaml_scalar(item)}")
-    else:
-        for item in value:  # a non-empty sequence
-            if isinstance(item, (Mapping, list, tuple)) and item:
-                sub = _yaml_block(item, indent + 2)
-                sub[0] = f"{pad}- {sub[0][indent + 2:]}"
-                lines.extend(sub)
-            else:
-                lines.append(f"{pad}- {_yaml_scalar(item)}")
-    return lines
-
-
-def _yaml_dump(value: object) -> str:
-    """YAML text of a mapping or sequence, without a trailing newline (like YAML::Dump)."""
-    if not value:
-        return _yaml_scalar(value)
-    return "\n".join(_yaml_block(value, 0))
-
 
 # ---------------------------------------------------------------------------------------------
 # records
@@ -380,7 +328,7 @@ class BagWriter:
             topic=name,
             message_encoding="cdr",
             schema_id=schema_id,
-            metadata={"offered_qos_profiles": _yaml_dump(profiles),
+            metadata={"offered_qos_profiles": yaml_dump(profiles),
                       "topic_type_hash": msgdef.type_hash},
         )
         self._topics[name] = _Topic(name, msgtype, channel_id, msgdef, profiles)
@@ -476,7 +424,7 @@ class BagWriter:
             pass
         saved, self._counts = self._counts, {t: counts.get(t, 0) for t in self._counts}
         try:
-            text = _yaml_dump({"rosbag2_bagfile_information": self._metadata()}) + "\n"
+            text = yaml_dump({"rosbag2_bagfile_information": self._metadata()}) + "\n"
             tmp = self.path / "metadata.yaml.tmp"
             tmp.write_text(text, encoding="utf-8")
             os.replace(tmp, self.path / "metadata.yaml")
@@ -545,11 +493,11 @@ class BagWriter:
             raise self._io_failed(exc, "writing the last chunk") from None
         self._flushed_counts = dict(self._counts)
         try:
-            self._writer.add_metadata("rosbag2", {"serialized_metadata": _yaml_dump(metadata)})
+            self._writer.add_metadata("rosbag2", {"serialized_metadata": yaml_dump(metadata)})
             self._writer.finish()
             self._file.close()
             self._open = False
-            text = _yaml_dump({"rosbag2_bagfile_information": metadata}) + "\n"
+            text = yaml_dump({"rosbag2_bagfile_information": metadata}) + "\n"
             tmp = self.path / "metadata.yaml.tmp"
             tmp.write_text(text, encoding="utf-8")
             os.replace(tmp, self.path / "metadata.yaml")
