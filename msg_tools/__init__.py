@@ -9,7 +9,8 @@ ROS-free: the codecs are pure numpy/struct, the bags use the ``mcap`` library. M
 - :mod:`msg_tools.bag`: rosbag2 (Jazzy, metadata version 9) bags with MCAP storage, written and
   read without ROS; sim-time stamps only; crash-recovery reading.
 - :mod:`msg_tools.qos`: the offered-QoS profiles recorded for a bag's topics (``QOS_PRESETS``).
-- :mod:`msg_tools.metadata_yaml`: the YAML text of rosbag2 metadata (yaml-cpp block style).
+- :mod:`msg_tools.metadata_yaml`: rosbag2 metadata YAML, written (yaml-cpp block style) and a
+  metadata.yaml read back and checked.
 """
 
 from .bag import (

@@ -49,7 +49,7 @@ from mcap.stream_reader import CRCValidationError, StreamReader
 from .cdr import decode_pose_array
 from .definitions import POSE_ARRAY, MsgDefinition, get_definition
 from .errors import BagError, MsgError
-from .metadata_yaml import yaml_dump
+from .metadata_yaml import STORAGE_IDENTIFIER, load_metadata, yaml_dump
 from .qos import qos_profiles
 from .signals import hold_while_open, interrupt_safe
 
@@ -68,7 +68,6 @@ LIBRARY = "delay_vicsek_ros msg_tools"
 PROFILE = "ros2"
 METADATA_VERSION = 9
 ROS_DISTRO = "jazzy"
-STORAGE_IDENTIFIER = "mcap"
 _MESSAGE_RECORD_OVERHEAD = 1 + 8 + 2 + 4 + 8 + 8  # opcode, length, channel, sequence, 2 stamps
 _UINT64_MAX = 2**64 - 1
 _TOPIC_RE = re.compile(r"^(/[A-Za-z_][A-Za-z0-9_]*)+$")
@@ -145,7 +144,7 @@ def _not_our_bag(path: Path, library: str) -> str:
     if not meta.is_file():
         return f"it has no metadata.yaml; it holds {sorted(p.name for p in entries)[:5]}"
     try:
-        info = _load_metadata(meta)
+        info = load_metadata(meta)
     except BagError as exc:
         return f"its metadata.yaml is not a rosbag2 one: {exc}"
     listed = info["relative_file_paths"]
@@ -539,48 +538,6 @@ class BagWriter:
 # reader
 
 
-def _load_metadata(path: Path) -> dict:
-    try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-        raise BagError(f"cannot read bag metadata '{path}': {exc}") from None
-    info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
-    if not isinstance(info, dict):
-        raise BagError(f"'{path}' has no rosbag2_bagfile_information mapping")
-    for key in ("version", "storage_identifier", "relative_file_paths", "message_count",
-                "topics_with_message_count"):
-        if key not in info:
-            raise BagError(f"'{path}' lacks rosbag2_bagfile_information.{key}")
-    if info["storage_identifier"] != STORAGE_IDENTIFIER:
-        raise BagError(f"'{path}': storage_identifier is {info['storage_identifier']!r}; only "
-                       f"'mcap' bags are supported")
-    _check_count(path, "message_count", info["message_count"])
-    files = info["relative_file_paths"]
-    if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
-        raise BagError(f"'{path}': relative_file_paths = {files!r} is not a list of file names")
-    topics = info["topics_with_message_count"]
-    if not isinstance(topics, list):
-        raise BagError(f"'{path}': topics_with_message_count = {topics!r:.60} is not a list")
-    for k, entry in enumerate(topics):
-        name = entry.get("topic_metadata", {}).get("name") if isinstance(entry, dict) else None
-        if not isinstance(name, str) or not isinstance(entry["topic_metadata"], dict):
-            raise BagError(f"'{path}': topics_with_message_count[{k}] has no "
-                           f"topic_metadata.name")
-        _check_count(path, f"topics_with_message_count[{k}] ({name}).message_count",
-                     entry.get("message_count"))
-    for k, entry in enumerate(info.get("files") or []):
-        if not isinstance(entry, dict):
-            raise BagError(f"'{path}': files[{k}] = {entry!r:.60} is not a mapping")
-        _check_count(path, f"files[{k}].message_count", entry.get("message_count", 0))
-    return info
-
-
-def _check_count(path: Path, what: str, value: object) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        raise BagError(f"'{path}': {what} = {value!r:.60} is not a message count (an integer "
-                       f">= 0); the metadata is damaged")
-
-
 def _describe_chunk(reader, chunk) -> str:
     """'chunk k of M (log times a..b ns)' for a chunk record of ``reader``'s file."""
     times = (getattr(chunk, "message_start_time", None), getattr(chunk, "message_end_time", None))
@@ -613,7 +570,7 @@ class BagReader:
             meta_path = self.path / "metadata.yaml"
             if meta_path.is_file():
                 try:
-                    self.metadata = _load_metadata(meta_path)
+                    self.metadata = load_metadata(meta_path)
                 except BagError:
                     if not recover:
                         raise
