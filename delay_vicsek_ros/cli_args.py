@@ -89,7 +89,7 @@ def check_output_bag(out: str, force: bool) -> None:
     """Refuse (one line) an output bag directory ``out`` that exists: with the hint ``--force``
     if the bag writer would replace it, else saying why not (a file, a directory the bag
     writer did not write) and to choose another ``--out``."""
-    from msg_tools.bag import overwrite_refusal
+    from msg_tools.bag_writer import overwrite_refusal
 
     if not os.path.lexists(out):
         return

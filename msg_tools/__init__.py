@@ -6,21 +6,17 @@ ROS-free: the codecs are pure numpy/struct, the bags use the ``mcap`` library. M
 - :mod:`msg_tools.cdr`: encode/decode PoseArray (flock poses) and the small standard messages,
   byte-identical to ``rclpy.serialization.serialize_message`` (padding bytes are zeros here).
 - :mod:`msg_tools.definitions`: message definition text and RIHS01 hash of each type.
-- :mod:`msg_tools.bag`: rosbag2 (Jazzy, metadata version 9) bags with MCAP storage, written and
-  read without ROS; sim-time stamps only; crash-recovery reading.
+- :mod:`msg_tools.bag_writer`: writes rosbag2 (Jazzy, metadata version 9) bags with MCAP storage
+  without ROS; sim-time stamps only, byte-identical for the same messages.
+- :mod:`msg_tools.bag_reader`: reads rosbag2 MCAP bags, checking CRCs and counts; crash-recovery
+  reading; a PoseArray topic as arrays.
 - :mod:`msg_tools.qos`: the offered-QoS profiles recorded for a bag's topics (``QOS_PRESETS``).
 - :mod:`msg_tools.metadata_yaml`: rosbag2 metadata YAML, written (yaml-cpp block style) and a
   metadata.yaml read back and checked.
 """
 
-from .bag import (
-    BagMessage,
-    BagReader,
-    BagWriter,
-    PoseSeries,
-    RecoveryInfo,
-    read_pose_frames,
-)
+from .bag_reader import BagMessage, BagReader, PoseSeries, RecoveryInfo, read_pose_frames
+from .bag_writer import BagWriter
 from .cdr import (
     CDR_HEADER,
     CODECS,

@@ -1,5 +1,6 @@
-"""msg_tools.bag: rosbag2/MCAP bags that rosbags, the mcap library and BagReader all read back,
-with sim-time log times, honest metadata, deterministic bytes and crash recovery."""
+"""msg_tools.bag_writer, bag_reader: rosbag2/MCAP bags that rosbags, the mcap library and
+BagReader all read back, with sim-time log times, honest metadata, deterministic bytes and crash
+recovery."""
 
 from __future__ import annotations
 
@@ -682,7 +683,7 @@ def test_sigint_inside_a_chunk_write_is_held_until_the_write_is_done(tmp_path, m
             files.append(file)
         return file
 
-    monkeypatch.setattr(mt.bag, "open", open_with_signal, raising=False)
+    monkeypatch.setattr(mt.bag_writer, "open", open_with_signal, raising=False)
     writer = BagWriter(tmp_path / "run", chunk_size=1)     # every message ends a chunk
     writer.add_topic("/clock", mt.CLOCK)
     with pytest.raises(KeyboardInterrupt):

@@ -75,13 +75,13 @@ class _FullDisk:
 def test_run_onto_a_full_disk_says_truthfully_what_is_left(tmp_path, capsys, monkeypatch):
     import builtins
 
-    import msg_tools.bag
+    import msg_tools.bag_writer
 
     def small_disk(path, mode="r", *args, **kw):
         f = builtins.open(path, mode, *args, **kw)
         return _FullDisk(f, 60_000) if str(path).endswith(".mcap") and "x" in mode else f
 
-    monkeypatch.setattr(msg_tools.bag, "open", small_disk, raising=False)
+    monkeypatch.setattr(msg_tools.bag_writer, "open", small_disk, raising=False)
     out = tmp_path / "bag"
     rc, err = _err(capsys, ["run", "sudden_turn", "--steps", "400", "--out", str(out),
                             "--quiet", "--no-plot"])
