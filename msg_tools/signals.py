@@ -80,8 +80,8 @@ class _Deferral:
     def acquire(self) -> None:
         """Keep the forwarder installed until the matching :meth:`release` (BagWriter)."""
         if _main_thread():
-            if not self.saved:
-                self._install()
+            if any(signal.getsignal(s) != self._handler for s in DEFERRED_SIGNALS):
+                self._install()              # (not installed, or replaced since)
             self._temporary = False          # an enclosing section must not remove it now
             self.users += 1
 
@@ -143,9 +143,13 @@ def interrupt_safe(method):
             return method(*args, **kwargs)
         finally:
             deferral.depth -= 1
-            if deferral.depth == 0 and deferral.pending:
+            if deferral.depth == 0:
                 pending, deferral.pending = deferral.pending, []
-                deferral._deliver_all(pending)
+                try:
+                    deferral._deliver_all(pending)
+                finally:
+                    if deferral.users == 0:      # the last writer closed inside this call
+                        deferral._uninstall()
     return wrapper
 
 

@@ -740,6 +740,37 @@ def test_while_a_writer_is_open_signals_reach_the_handlers_installed(tmp_path):
     assert BagReader(tmp_path / "run").message_count == 1
 
 
+def test_a_writer_closed_inside_another_handler_leaves_the_next_writer_holding_signals(tmp_path):
+    """A writer opened and closed while a run's own SIGINT/SIGTERM handler is installed (what
+    ``batch.record_run`` does) restores that handler and forgets it: the next writer of the
+    process installs its forwarder again and holds a signal during a write."""
+    got = []
+
+    def run_handler(signum, frame):
+        got.append(("run", signum))
+
+    def user_handler(signum, frame):
+        got.append(("user", signum))
+
+    previous = signal.signal(signal.SIGTERM, run_handler)
+    try:
+        with BagWriter(tmp_path / "one") as w:          # close() runs inside a write section
+            w.add_topic("/clock", mt.CLOCK)
+            w.write("/clock", 1, mt.encode_clock(1))
+        assert signal.getsignal(signal.SIGTERM) is run_handler
+        signal.signal(signal.SIGTERM, user_handler)       # the run is over: another handler
+        with BagWriter(tmp_path / "two") as w:
+            w.add_topic("/clock", mt.CLOCK)
+            with mt.signals.deferred_signals():
+                w.write("/clock", 1, mt.encode_clock(1))
+                signal.raise_signal(signal.SIGTERM)      # inside a write section: held
+                assert got == []
+            assert got == [("user", signal.SIGTERM)]     # then delivered to the current one
+        assert signal.getsignal(signal.SIGTERM) is user_handler
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def test_overwrite_deletes_only_bags_written_here(tmp_path):
     only_mcap = tmp_path / "recordings"
     only_mcap.mkdir()
