@@ -103,7 +103,7 @@ class _StopOnSignal:
 
     def _handler(self, signum, frame) -> None:
         self.signum = self.signum or signum
-        if not self.holding:
+        if not self.holding and not _in_compiler(frame):
             raise RunInterrupted(signum)
 
     def __enter__(self) -> "_StopOnSignal":
@@ -117,6 +117,19 @@ class _StopOnSignal:
     def __exit__(self, *exc) -> None:
         for signum, previous in self._saved.items():
             signal.signal(signum, previous if previous is not None else signal.SIG_DFL)
+
+
+def _in_compiler(frame) -> bool:
+    """True while numba or llvmlite run (the first frames compile the kernels): an exception
+    raised there by a signal handler can land in one of llvmlite's ctypes callbacks, which
+    ignores it with a traceback; the signal is then only remembered and the loop stops after
+    the frame."""
+    while frame is not None:
+        name = frame.f_code.co_filename
+        if "llvmlite" in name or f"{os.sep}numba{os.sep}" in name:
+            return True
+        frame = frame.f_back
+    return False
 
 
 #: a frame is computed in a worker thread when its worst case (every particle sees every other

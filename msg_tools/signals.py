@@ -55,11 +55,15 @@ class _Deferral:
         self._deliver(signum, frame)
 
     def _deliver(self, signum: int, frame) -> None:
-        previous = self.saved.get(signum, signal.SIG_DFL)
+        # (no handler saved: Python's own — KeyboardInterrupt for SIGINT, never a silent death)
+        previous = self.saved.get(signum, signal.default_int_handler
+                                  if signum == signal.SIGINT else signal.SIG_DFL)
         if callable(previous):
             previous(signum, frame)          # default_int_handler raises KeyboardInterrupt
         elif previous != signal.SIG_IGN:     # SIG_DFL: let the system act on it
             self._uninstall()
+            if signal.getsignal(signum) == self._handler:
+                signal.signal(signum, signal.SIG_DFL)   # (never back into this handler)
             signal.raise_signal(signum)
 
     def _install(self) -> None:
@@ -71,10 +75,15 @@ class _Deferral:
             signal.signal(signum, self._handler)
 
     def _uninstall(self) -> None:
+        kept = {}
         for signum, previous in self.saved.items():
-            if signal.getsignal(signum) == self._handler:   # else someone replaced it: keep
+            if signal.getsignal(signum) == self._handler:
                 signal.signal(signum, previous)
-        self.saved = {}
+            else:
+                # someone replaced the forwarder and keeps it: theirs stays; should they put
+                # the forwarder back when they are done, it still forwards to ``previous``
+                kept[signum] = previous
+        self.saved = kept
 
     # -- a writer's lifetime -----------------------------------------------------------------
     def acquire(self) -> None:

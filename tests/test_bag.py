@@ -9,6 +9,7 @@ import os
 import signal
 import subprocess
 import sys
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -769,6 +770,31 @@ def test_a_writer_closed_inside_another_handler_leaves_the_next_writer_holding_s
         assert signal.getsignal(signal.SIGTERM) is user_handler
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+def test_a_handler_that_puts_the_forwarder_back_after_the_writer_closed_gets_python_s(tmp_path):
+    """A writer opens (its forwarder replaces Python's SIGINT handler); a run installs its own
+    handler and restores the one it found — the forwarder — only after the writer closed: a
+    Ctrl-C then is Python's KeyboardInterrupt (the command's one line and 130), not the
+    system's default action (the process killed, exit status -2). In a subprocess."""
+    script = textwrap.dedent(f'''
+        import signal, sys
+        import msg_tools as mt
+        w = mt.BagWriter({str(tmp_path / "run")!r})
+        w.add_topic("/clock", mt.CLOCK)
+        found = signal.signal(signal.SIGINT, lambda s, f: None)    # the run's handler
+        w.write("/clock", 1, mt.encode_clock(1))
+        w.close()
+        signal.signal(signal.SIGINT, found)                         # the run ends
+        try:
+            signal.raise_signal(signal.SIGINT)
+        except KeyboardInterrupt:
+            sys.exit(0)
+        sys.exit(1)
+    ''')
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=60, cwd=str(Path(__file__).resolve().parents[1]))
+    assert proc.returncode == 0, (proc.returncode, proc.stderr[-2000:])
 
 
 def test_overwrite_deletes_only_bags_written_here(tmp_path):
