@@ -46,54 +46,76 @@ class Topic(NamedTuple):
     doc: str
 
 
-SIM, LC, AN, REC, USER = "simulator", "leader_controller", "analyzer", "recorder", "user"
+#: the nodes (and the user) that publish or subscribe a topic
+SIMULATOR, LEADER_CONTROLLER, ANALYZER, RECORDER, USER = (
+    "simulator", "leader_controller", "analyzer", "recorder", "user")
 
 _FIXED: tuple[Topic, ...] = (
-    Topic("flock/poses", "geometry_msgs/msg/PoseArray", "frames", (SIM,), (AN, REC), True,
+    Topic("flock/poses", "geometry_msgs/msg/PoseArray", "frames",
+          (SIMULATOR,), (ANALYZER, RECORDER), True,
           "one message per published frame; header.stamp = step x time_step (sim time)"),
-    Topic("clock", "rosgraph_msgs/msg/Clock", "frames", (SIM,), (LC, REC), True,
+    Topic("clock", "rosgraph_msgs/msg/Clock", "frames",
+          (SIMULATOR,), (LEADER_CONTROLLER, RECORDER), True,
           "sim time of the latest frame (the source of ROS time for nodes on use_sim_time)"),
-    Topic("flock/provenance", "std_msgs/msg/String", "latched", (SIM,), (AN, REC), True,
+    Topic("flock/provenance", "std_msgs/msg/String", "latched",
+          (SIMULATOR,), (ANALYZER, RECORDER), True,
           "JSON of batch.provenance(..., 'live') plus run_id, at the start of each run (one "
           "publisher: the simulator; see nodes.identity)"),
-    Topic("flock/status", "std_msgs/msg/String", "events", (SIM, LC, AN, REC), (AN, REC), True,
+    Topic("flock/status", "std_msgs/msg/String", "events",
+          (SIMULATOR, LEADER_CONTROLLER, ANALYZER, RECORDER), (ANALYZER, RECORDER), True,
           "JSON events {node, event, run_id, ...} of every node"),
-    Topic("flock/commands", "std_msgs/msg/String", "commands", (LC, USER), (SIM,), True,
-          "live leader commands (JSON, optionally numbered: seq); the default QoS of "
-          "`ros2 topic pub` matches"),
-    Topic("flock/script", "std_msgs/msg/String", "latched", (LC,), (SIM,), True,
+    Topic("flock/commands", "std_msgs/msg/String", "commands",
+          (LEADER_CONTROLLER, USER), (SIMULATOR,), True,
+          "live leader commands (JSON, optionally numbered: seq); the default QoS of `ros2 topic "
+          "pub` matches"),
+    Topic("flock/script", "std_msgs/msg/String", "latched",
+          (LEADER_CONTROLLER,), (SIMULATOR,), True,
           "the scenario's scripted commands (JSON), latched for a simulator that starts later"),
-    Topic("flock/ack", "std_msgs/msg/String", "ack", (AN, REC), (SIM,), False,
+    Topic("flock/ack", "std_msgs/msg/String", "ack",
+          (ANALYZER, RECORDER), (SIMULATOR,), False,
           "flow-control acks {node (fully qualified), run_id, frames, stamp_ns}"),
-    Topic("analysis/stamped/order", "geometry_msgs/msg/Vector3Stamped", "metrics", (AN,), (REC,),
-          True, "(mean heading x, y, polarization); stamp = the frame's sim time"),
-    Topic("analysis/stamped/curvature", "geometry_msgs/msg/Vector3Stamped", "metrics", (AN,),
-          (REC,), True, "(kappa, running mean, running variance); stamp = the frame's sim time"),
-    Topic("analysis/stamped/response", "geometry_msgs/msg/Vector3Stamped", "metrics", (AN,),
-          (REC,), True, "(mean kappa / sigma, sigma, alpha_MF) while a bias is on"),
-    Topic("analysis/stamped/relaxation", "geometry_msgs/msg/Vector3Stamped", "metrics", (AN,),
-          (REC,), True, "(t_R - t_kick, t_kick, Phi(inf)) once per kick (impulse rule: kick, "
-          "pulse)"),
-    Topic("analysis/polarization", "std_msgs/msg/Float64", "metrics", (AN,), (USER,), False,
+    Topic("analysis/stamped/order", "geometry_msgs/msg/Vector3Stamped", "metrics",
+          (ANALYZER,), (RECORDER,), True,
+          "(mean heading x, y, polarization); stamp = the frame's sim time"),
+    Topic("analysis/stamped/curvature", "geometry_msgs/msg/Vector3Stamped", "metrics",
+          (ANALYZER,), (RECORDER,), True,
+          "(kappa, running mean, running variance); stamp = the frame's sim time"),
+    Topic("analysis/stamped/response", "geometry_msgs/msg/Vector3Stamped", "metrics",
+          (ANALYZER,), (RECORDER,), True,
+          "(mean kappa / sigma, sigma, alpha_MF) while a bias is on"),
+    Topic("analysis/stamped/relaxation", "geometry_msgs/msg/Vector3Stamped", "metrics",
+          (ANALYZER,), (RECORDER,), True,
+          "(t_R - t_kick, t_kick, Phi(inf)) once per kick (impulse rule: kick, pulse)"),
+    Topic("analysis/polarization", "std_msgs/msg/Float64", "metrics",
+          (ANALYZER,), (USER,), False,
           "polarization Phi of the latest frame"),
-    Topic("analysis/kappa", "std_msgs/msg/Float64", "metrics", (AN,), (USER,), False,
+    Topic("analysis/kappa", "std_msgs/msg/Float64", "metrics",
+          (ANALYZER,), (USER,), False,
           "curvature kappa(t) = mean(t-1) x mean(t) [rad per frame]"),
-    Topic("analysis/kappa_mean", "std_msgs/msg/Float64", "metrics", (AN,), (USER,), False,
+    Topic("analysis/kappa_mean", "std_msgs/msg/Float64", "metrics",
+          (ANALYZER,), (USER,), False,
           "running mean of kappa over frames at steps >= transient"),
-    Topic("analysis/kappa_var", "std_msgs/msg/Float64", "metrics", (AN,), (USER,), False,
+    Topic("analysis/kappa_var", "std_msgs/msg/Float64", "metrics",
+          (ANALYZER,), (USER,), False,
           "running (population) variance of kappa"),
-    Topic("analysis/response", "std_msgs/msg/Float64", "metrics", (AN,), (USER,), False,
+    Topic("analysis/response", "std_msgs/msg/Float64", "metrics",
+          (ANALYZER,), (USER,), False,
           "linear response <kappa>/sigma since sigma last changed (bias on)"),
-    Topic("analysis/sigma", "std_msgs/msg/Float64", "metrics", (AN,), (USER,), False,
+    Topic("analysis/sigma", "std_msgs/msg/Float64", "metrics",
+          (ANALYZER,), (USER,), False,
           "bias strength sigma = phi N_L / N learnt from the simulator's command_applied events"),
-    Topic("analysis/alpha_mean_field", "std_msgs/msg/Float64", "metrics", (AN,), (USER,), False,
+    Topic("analysis/alpha_mean_field", "std_msgs/msg/Float64", "metrics",
+          (ANALYZER,), (USER,), False,
           "mean-field slope 1/(1 + tau (N-1)/N) (theory.mean_field)"),
-    Topic("analysis/relaxation_time", "std_msgs/msg/Float64", "metrics", (AN,), (USER,), False,
+    Topic("analysis/relaxation_time", "std_msgs/msg/Float64", "metrics",
+          (ANALYZER,), (USER,), False,
           "t_R - t_kick [steps], once per kick (or pulse)"),
 )
-_COMMAND = Topic("leader/command", "std_msgs/msg/String", "input", (USER,), (LC,), False,
+_COMMAND = Topic("leader/command", "std_msgs/msg/String", "input",
+                 (USER,), (LEADER_CONTROLLER,), False,
                  "JSON {rule, angle, step (absolute) or in (steps from now), leaders (optional)}")
-_CMD_VEL = Topic("leader/cmd_vel", "geometry_msgs/msg/Twist", "input", (USER,), (LC,), False,
+_CMD_VEL = Topic("leader/cmd_vel", "geometry_msgs/msg/Twist", "input",
+                 (USER,), (LEADER_CONTROLLER,), False,
                  "teleop: turn at angular.z x time_step rad per step, held until the next "
                  "message; released after cmd_vel_timeout s without one")
 
@@ -114,8 +136,8 @@ def _leader_topics() -> dict[str, Topic]:
             raise NodeError(f"leader rules {seen[name]!r} and {rule.name!r} both take topic "
                             f"{name!r}; give one of them another 'topic'")
         seen[name] = rule.name
-        out[rule.name] = Topic(name, ARGUMENT_TYPES[rule.argument], "input", (USER,), (LC,),
-                               False, rule.topic_doc)
+        out[rule.name] = Topic(name, ARGUMENT_TYPES[rule.argument], "input", (USER,),
+                               (LEADER_CONTROLLER,), False, rule.topic_doc)
     return out
 
 
