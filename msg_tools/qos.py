@@ -13,9 +13,10 @@ from typing import Mapping
 
 from .errors import BagError
 
-__all__ = ["QOS_PRESETS", "qos_profiles"]
+__all__ = ["QOS_PRESETS", "INFINITE_DURATION", "qos_profiles"]
 
-_INFINITE = MappingProxyType({"sec": 9223372036, "nsec": 854775807})
+#: rosbag2's "infinite" QoS duration (2**63 - 1 ns) in metadata.yaml form
+INFINITE_DURATION = MappingProxyType({"sec": 9223372036, "nsec": 854775807})
 _QOS_KEYS = ("history", "depth", "reliability", "durability", "deadline", "lifespan",
              "liveliness", "liveliness_lease_duration", "avoid_ros_namespace_conventions")
 _QOS_CHOICES = {
@@ -30,10 +31,10 @@ _QOS_DEFAULT = MappingProxyType({
     "depth": 0,
     "reliability": "reliable",
     "durability": "volatile",
-    "deadline": _INFINITE,
-    "lifespan": _INFINITE,
+    "deadline": INFINITE_DURATION,
+    "lifespan": INFINITE_DURATION,
     "liveliness": "automatic",
-    "liveliness_lease_duration": _INFINITE,
+    "liveliness_lease_duration": INFINITE_DURATION,
     "avoid_ros_namespace_conventions": False,
 })
 #: Named offered-QoS profiles for :meth:`msg_tools.BagWriter.add_topic`.

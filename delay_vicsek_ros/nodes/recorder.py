@@ -56,6 +56,7 @@ from collections import Counter
 from functools import partial
 
 import msg_tools
+from msg_tools.qos import INFINITE_DURATION
 
 from ..batch import PROVENANCE_KEY
 from . import interface
@@ -70,7 +71,6 @@ NAMESPACE_KEY = "delay_vicsek_ros.namespace"
 COMPRESSION = ("none", "lz4", "zstd")
 
 _TIME = struct.Struct("<iI")
-_INFINITE = {"sec": 9223372036, "nsec": 854775807}
 
 
 def offered_qos(profile) -> dict:
@@ -78,7 +78,7 @@ def offered_qos(profile) -> dict:
     def dur(d) -> dict:
         ns = int(getattr(d, "nanoseconds", 0))
         if ns <= 0 or ns >= 2**63 - 1:
-            return dict(_INFINITE)
+            return dict(INFINITE_DURATION)
         return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
 
     def name(policy, valid) -> str:
