@@ -47,18 +47,25 @@ def test_the_leader_inputs_are_generated_from_the_rules_with_the_old_names_and_t
         assert t.qos == "input" and t.subscribers == ("leader_controller",) and not t.recorded
 
 
-def test_a_rule_names_a_valid_topic_and_argument():
+def test_a_rule_names_a_valid_argument_and_leaders():
     noop = RULES["kick"].apply
     assert Rule("x_1", "d", noop).topic == "x_1"
     assert Rule("x", "a description", noop).topic_doc == "a description"
-    for kw, match in (({"topic": "command"}, "other than command"),
-                      ({"topic": "cmd_vel"}, "other than command, cmd_vel"),
-                      ({"topic": "Turn"}, r"ROS name token"),
-                      ({"topic": "a/b"}, r"ROS name token"),
-                      ({"argument": "vector"}, r"argument 'vector' must be one of angle, none"),
+    for kw, match in (({"argument": "vector"}, r"argument 'vector' must be one of angle, none"),
                       ({"leaders": "all"}, r"leaders 'all' must be 'one' or 'many'")):
         with pytest.raises(ValueError, match=match):
             Rule("x", "d", noop, **kw)
+
+
+@pytest.mark.parametrize("topic, match", [("command", "other than command"),
+                                          ("cmd_vel", "other than command, cmd_vel"),
+                                          ("Turn", r"ROS name token"), ("a/b", r"ROS name token")])
+def test_the_topic_table_refuses_a_rule_topic_that_is_no_ros_name_token(monkeypatch, topic, match):
+    """The engine stores a rule's topic; the nodes' topic table checks it as a ROS name."""
+    rule = Rule("x", "d", RULES["kick"].apply, topic=topic)
+    monkeypatch.setitem(RULES._entries, "x", rule)
+    with pytest.raises(I.NodeError, match=r"leader rule 'x': topic .*" + match):
+        I._leader_topics()
 
 
 def test_two_rules_on_one_topic_are_refused(monkeypatch):

@@ -26,8 +26,6 @@ from __future__ import annotations
 
 import importlib
 import os
-import re
-import sys
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Callable, Generic, Iterator, TypeVar
 
@@ -203,10 +201,10 @@ class Rule:
     cancels it.
 
     How the nodes drive it live (``nodes/interface.py`` builds the ``leader/*`` rows of the
-    topic table from these, the leader_controller subscribes to each): ``topic`` — the input
-    topic's name relative to ``leader/`` (default: the rule's name); ``argument`` — ``"angle"``
-    (the message carries φ in rad: std_msgs/Float64) or ``"none"`` (the command has no angle:
-    std_msgs/Empty, φ = 0); ``topic_doc`` — one line for the topic table (default: the
+    topic table from these and checks the names, the leader_controller subscribes to each):
+    ``topic`` — the input topic's name relative to ``leader/`` (default: the rule's name);
+    ``argument`` — ``"angle"`` (the message carries φ in rad: std_msgs/Float64) or ``"none"``
+    (the command has no angle: std_msgs/Empty, φ = 0); ``topic_doc`` — one line for the topic table (default: the
     description). ``impulse``: the command rotates h(t) once at its step and leaves the leaders
     free (kick, pulse), so Φ relaxes after it: the live analysis measures a relaxation time
     after every such command (``analysis/stream.py``)."""
@@ -229,10 +227,6 @@ class Rule:
             object.__setattr__(self, "topic", self.name)
         if not self.topic_doc:
             object.__setattr__(self, "topic_doc", self.description)
-        if not re.fullmatch(r"[a-z][a-z0-9_]*", self.topic) or self.topic in RESERVED_TOPICS:
-            raise ValueError(f"leader rule {self.name!r}: topic {self.topic!r} must be a "
-                             "lower-case ROS name token [a-z][a-z0-9_]* other than "
-                             f"{', '.join(RESERVED_TOPICS)}")
         if self.argument not in RULE_ARGUMENTS:
             raise ValueError(f"leader rule {self.name!r}: argument {self.argument!r} must be "
                              f"one of {', '.join(RULE_ARGUMENTS)}")
@@ -243,9 +237,6 @@ class Rule:
 
 #: what a rule's live command carries: ``angle`` (φ, rad) or ``none``
 RULE_ARGUMENTS = ("angle", "none")
-#: ``leader/<name>`` topics that are not a rule's (``leader/command`` takes JSON for any rule,
-#: ``leader/cmd_vel`` a teleop Twist)
-RESERVED_TOPICS = ("command", "cmd_vel")
 
 
 NEIGHBOURS: Registry[NeighbourPart] = Registry(
@@ -271,22 +262,10 @@ PLUGINS_ENV = "DELAY_VICSEK_PARTS"
 
 
 class PluginError(UserError):
-    """A module named in ``DELAY_VICSEK_PARTS`` cannot be imported (the message says which)."""
+    """A module named in ``DELAY_VICSEK_PARTS`` cannot be imported (the message says which).
 
-
-def _plugin_error_hook(kind, exc, tb, _previous=sys.excepthook):
-    """An uncaught :class:`PluginError` ends the program with its one line and exit status 2.
-
-    It is raised while the schema is imported (it collects the plugins' fields). ``delay-vicsek``
-    imports the schema inside its own error handling and reports it like any bad input; a node
-    module imports it at its top, before :func:`~delay_vicsek_ros.nodes.runtime.run_node`
-    exists, and this hook gives it the same one line. A caller that catches the error is not
-    affected."""
-    if isinstance(exc, PluginError):
-        sys.stderr.write(f"error: {exc}\n")
-        sys.stderr.flush()
-        os._exit(2)
-    _previous(kind, exc, tb)
+    Raised by the first use of a registry (the schema's import collects the parts' fields); the
+    CLI and the node programs (:mod:`delay_vicsek_ros.nodes`) report it in one line."""
 
 
 def load_parts() -> None:
@@ -303,7 +282,6 @@ def load_parts() -> None:
         try:
             importlib.import_module(name)
         except ImportError as exc:
-            sys.excepthook = _plugin_error_hook
             raise PluginError(f"{PLUGINS_ENV}={os.environ[PLUGINS_ENV]!r}: cannot import "
                               f"module {name!r} ({exc}); valid: importable module names, "
                               "comma-separated") from None

@@ -17,6 +17,7 @@ Python, read by ROS-free code (the docs test, ``delay-vicsek demo``).
 """
 from __future__ import annotations
 
+import re
 from typing import Any, Mapping, NamedTuple
 
 from ..errors import UserError
@@ -121,6 +122,9 @@ _CMD_VEL = Topic("leader/cmd_vel", "geometry_msgs/msg/Twist", "input",
 
 #: a rule's ``argument`` (engine.parts.Rule) -> the message type of its ``leader/*`` topic
 ARGUMENT_TYPES = {"angle": "std_msgs/msg/Float64", "none": "std_msgs/msg/Empty"}
+#: ``leader/<name>`` topics that are not a rule's (``leader/command`` takes JSON for any rule,
+#: ``leader/cmd_vel`` a teleop Twist)
+RESERVED_TOPICS = ("command", "cmd_vel")
 
 
 def _leader_topics() -> dict[str, Topic]:
@@ -131,6 +135,10 @@ def _leader_topics() -> dict[str, Topic]:
     out: dict[str, Topic] = {}
     seen: dict[str, str] = {}
     for rule in RULES:
+        if not re.fullmatch(r"[a-z][a-z0-9_]*", rule.topic) or rule.topic in RESERVED_TOPICS:
+            raise NodeError(f"leader rule {rule.name!r}: topic {rule.topic!r} must be a "
+                            "lower-case ROS name token [a-z][a-z0-9_]* other than "
+                            f"{', '.join(RESERVED_TOPICS)}")
         name = f"leader/{rule.topic}"
         if name in seen:
             raise NodeError(f"leader rules {seen[name]!r} and {rule.name!r} both take topic "
