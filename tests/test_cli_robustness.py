@@ -361,6 +361,30 @@ def test_reproduce_refuses_before_running_when_the_workers_would_not_fit(monkeyp
         reproduce_figure("trajectories", "smoke", jobs=2, cache=None)
 
 
+def test_a_parts_declared_memory_covers_the_arrays_it_allocates():
+    """The estimate adds what the neighbour and dynamics parts declare (``memory``): at least
+    the bytes of the arrays the topological search and the inertial spin dynamics allocate,
+    and not more than twice them."""
+    from delay_vicsek_ros.engine.neighbours.topological import TopologicalWorkspace
+    from delay_vicsek_ros.engine.parts import DYNAMICS, NEIGHBOURS
+
+    def array_bytes(obj):
+        return sum(v.nbytes for v in vars(obj).values() if isinstance(v, np.ndarray))
+
+    n = 2000
+    topo = make_params(n_particles=n, neighbours="topological", n_nearest=7)
+    declared = NEIGHBOURS["topological"].memory(topo)
+    assert array_bytes(TopologicalWorkspace.allocate(n, 7)) <= declared <= 2 * array_bytes(
+        TopologicalWorkspace.allocate(n, 7))
+    ism = make_params(n_particles=n, dynamics="inertial_spin", noise=0.0)
+    spins = array_bytes(Simulation(ism).model.dynamics)
+    assert spins <= DYNAMICS["inertial_spin"].memory(ism) <= 2 * spins
+    metric = make_params(n_particles=n, delay=0, delay_distribution="uniform", delay_min=0,
+                         delay_max=3)
+    assert (memory.variant_bytes(metric.replace(neighbours="topological", n_nearest=7))
+            - memory.variant_bytes(metric)) == declared
+
+
 def test_memory_estimate_counts_a_variant_ring_and_refuses_a_huge_one():
     """Per-particle delays keep a ring of max τ_i + 1 neighbour sums: the estimate counts exactly
     that ring; a distribution that would need terabytes is refused by the schema itself."""

@@ -87,13 +87,14 @@ def variant_bytes(params: SimParams) -> int:
     """Bytes of the arrays a model variant adds (:mod:`.composed`; 0 on the paper's path): the
     ring of past neighbour sums — max τ_i + 1 steps for per-particle delays, K + 1 lags for a
     kernel read over the ring, the filter stages of a recursive kernel —, the per-step (N, 2)
-    scratch, and the k-nearest lists of topological neighbours and the spins."""
+    scratch, and what its neighbour and dynamics parts declare (``memory``: e.g. the k-nearest
+    lists of topological neighbours, the spins)."""
     from .composed import is_paper_path
 
     if is_paper_path(params):
         return 0
     from .delays.kernels import kernel_recursion, kernel_weights
-    from .parts import DELAY_DISTRIBUTIONS
+    from .parts import DELAY_DISTRIBUTIONS, DYNAMICS, NEIGHBOURS
 
     n = params.n_particles
     rec = kernel_recursion(params)
@@ -105,11 +106,8 @@ def variant_bytes(params: SimParams) -> int:
     else:
         depth = DELAY_DISTRIBUTIONS[params.delay_distribution].max_delay(params) + 1
     total = (depth + 4) * n * 2 * 8 + 2 * n * 8          # sums ring, scratch, weights, lags
-    if params.neighbours == "topological":
-        total += n * params.n_nearest * 8 + 16 * n * 8
-    if params.dynamics == "inertial_spin":
-        total += 4 * n * 8
-    return total
+    return (total + NEIGHBOURS[params.neighbours].memory(params)
+            + DYNAMICS[params.dynamics].memory(params))
 
 
 def estimate_run_memory(params: SimParams, *, record: bool = True) -> MemoryEstimate:

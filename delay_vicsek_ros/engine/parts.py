@@ -105,7 +105,9 @@ class NeighbourPart:
     (``workspace``: :class:`~delay_vicsek_ros.engine.workspace.Workspace`, the shared scratch
     arrays and grid settings; a part may allocate its own scratch in ``build``).
     ``adjacency(positions, params) -> (N,N) bool`` is the independent numpy O(N²) oracle
-    (``engine/brute.py``), n_ii = False.
+    (``engine/brute.py``), n_ii = False. ``memory(params) -> int``: bytes of the scratch
+    ``build`` allocates beyond the shared workspace (the run's memory estimate,
+    ``engine/memory.py``).
     """
 
     name: str
@@ -114,6 +116,7 @@ class NeighbourPart:
     adjacency: Callable[[Any, Any], "np.ndarray"]
     fields: tuple[Field, ...] = ()
     check: Callable[[Any], None] | None = None
+    memory: Callable[[Any], int] = lambda params: 0  # noqa: E731
 
 
 @dataclass(frozen=True)
@@ -177,7 +180,8 @@ class DynamicsPart:
 
     ``step_length(params) -> float``: the distance a particle moves in one step (Vicsek: v0;
     a part with a model time step dt: v0·dt); the straight-motion history t < 0 is spaced by it
-    (``engine/initial.straight_lag``).
+    (``engine/initial.straight_lag``). ``memory(params) -> int``: bytes of its own state arrays
+    (the run's memory estimate, ``engine/memory.py``).
     """
 
     name: str
@@ -187,6 +191,7 @@ class DynamicsPart:
     fields: tuple[Field, ...] = ()
     check: Callable[[Any], None] | None = None
     step_length: Callable[[Any], float] = lambda params: float(params.speed)  # noqa: E731
+    memory: Callable[[Any], int] = lambda params: 0  # noqa: E731
 
 
 @dataclass(frozen=True)

@@ -250,4 +250,5 @@ class InertialSpinOracle(InertialSpinDynamics):
 DYNAMICS.register(DynamicsPart(
     NAME, "χ dθ/dt = s, ds/dt = J Σ sin(θ_j − θ_i) − (η_f/χ) s + ξ (Cavagna et al. 2015)",
     InertialSpinDynamics, InertialSpinOracle, fields=FIELDS, check=_check,
-    step_length=lambda p: float(p.speed) * float(p.spin_time_step)))   # v0·dt per step
+    step_length=lambda p: float(p.speed) * float(p.spin_time_step),    # v0·dt per step
+    memory=lambda p: 4 * p.n_particles * 8))                            # spins, normals

@@ -651,4 +651,5 @@ def _adjacency(positions, params):
 
 NEIGHBOURS.register(NeighbourPart(
     NAME, "the n_nearest closest particles, ties by index (Ballerini et al. 2008)", _build,
-    _adjacency, fields=(N_NEAREST,), check=_check_params))
+    _adjacency, fields=(N_NEAREST,), check=_check_params,
+    memory=lambda p: p.n_particles * p.n_nearest * 8 + 16 * p.n_particles * 8))  # lists, scratch
