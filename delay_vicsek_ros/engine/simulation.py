@@ -18,6 +18,12 @@ The paper's model (metric neighbours, one uniform delay τ, w ≡ 1, Vicsek) is 
 SIMD kernel on the position ring; every other combination of parts by :mod:`.composed`. From
 N = 10⁵ on, that ring is stored in cell order, re-sorted every 50 steps (:mod:`.cell_order`,
 docs/large-flocks.md), behind the public order.
+
+Each run steps on one *path*, chosen when it is made (:meth:`Simulation._choose_path`): the
+paper's fused kernel on one thread (:class:`_Cells`), on the cell-order storage
+(:class:`_Ordered`) or on a team of threads (:class:`_Team`), the numpy reference
+(:class:`_Brute`), or a variant's composed parts (:class:`_Composed`). ``step`` and ``advance``
+apply the due commands and hand the steps to the path.
 """
 from __future__ import annotations
 
@@ -265,7 +271,7 @@ class Simulation:
                        if every > 0 and self.backend == "cells" and self.model is None else None)
         if self._order is not None:
             self.state = replace(self.state, order=self._order.order)
-        self._stepper = self._pick_stepper()
+        self._path = self._choose_path()
         # at most 4N grid cells (>= 64): the grid's per-step work stays O(N) for small flocks too
         self._cap = max(4 * p.n_particles, 64)
         self._noise_u = np.empty((1, p.n_particles))   # step()'s draws
@@ -298,7 +304,7 @@ class Simulation:
         if self._order is not None:
             new._order = self._order.copy()
             new.state = replace(new.state, order=new._order.order)
-        new._stepper = new._pick_stepper()
+        new._path = new._choose_path()
         new.controls = self.controls.copy()
         if self.model is not None:
             if params is not None and not all(getattr(params, k) == getattr(self.params, k)
@@ -320,13 +326,17 @@ class Simulation:
             new.schedule(cmd)
         return new
 
-    def _pick_stepper(self):
-        """The fast path's steps other than the plain one-thread loop: on the team
-        (:meth:`_run_team`), on the cell-order storage (:meth:`_run_ordered`), or None (the
-        function, not a bound method: no reference cycle keeps a dropped run's team alive)."""
-        if self.threads > 1 and self.model is None and self.backend == "cells":
-            return Simulation._run_team
-        return Simulation._run_ordered if self._order is not None else None
+    def _choose_path(self) -> "_Path":
+        """The path this run steps on, chosen once (at reset and fork): a model variant's
+        composed parts; on the paper's path the team of threads, the cell-order storage, the
+        plain compiled loop, or the numpy reference (``backend="brute"``)."""
+        if self.model is not None:
+            return _COMPOSED
+        if self.backend != "cells":
+            return _BRUTE
+        if self.threads > 1:
+            return _TEAM
+        return _ORDERED if self._order is not None else _CELLS
 
     @property
     def resort_every(self) -> int:
@@ -360,83 +370,6 @@ class Simulation:
         jumps = self._order.jumps if self._order is not None else self._team_jumps
         return make_team_work(p.n_particles, self.threads, len(self._work.start),
                               len(jumps.high))
-
-    def _run_team(self, k: int) -> None:
-        """The steps t .. t+k-1 of the fast path on the team of :attr:`threads` threads
-        (:func:`.threaded.team_steps`; on the cell-order storage if it is engaged): the noise
-        computed from the generator's state, which then moves on by k N draws."""
-        p, st, o = self.params, self.state, self._order
-        if self._team is None:
-            self._team = Team(self.threads)
-            if o is None:
-                self._team_jumps = pcg64.JumpTables(p.n_particles,
-                                                    pcg64.state_of(self._noise_rng)[1])
-                self._team_none = np.zeros(0, np.int32)
-            self._team_work = self._make_team_work()
-        t, done = st.step, 0
-        rp, rh = st.positions_history, st.headings_history
-        state = pcg64.state_of(self._noise_rng)[0]
-        noise_state = np.array([state & 0xFFFFFFFFFFFFFFFF, state >> 64], np.uint64)
-        c = self.controls
-        while done < k:
-            if o is not None:
-                n_done, need = self._team.run(
-                    team_steps, rp, rh, t + done, k - done, noise_state, self._noise_amplitude,
-                    c.driven, c.rotation, p.speed, self._spare[0], self._spare[1], self._work,
-                    o.every, o.far, o.order, o.perm, o.tmp, o.noise, o.driven, o.rotation,
-                    o.stale, o.jumps.low, o.jumps.high, o.jumps.step, self._team_work,
-                    self._team.sync)
-                o.stale = False
-            else:
-                j, none = self._team_jumps, self._team_none
-                n_done, need = self._team.run(
-                    team_steps, rp, rh, t + done, k - done, noise_state, self._noise_amplitude,
-                    c.driven, c.rotation, p.speed, self._spare[0], self._spare[1], self._work,
-                    0, 0.0, none, none, self._spare[0], self._noise_u[0], c.driven,
-                    c.rotation, False, j.low, j.high, j.step, self._team_work, self._team.sync)
-            done += n_done
-            if need:
-                self._grow(need)
-        pcg64.set_state(self._noise_rng, int(noise_state[1]) << 64 | int(noise_state[0]))
-        self.state = _at_step(t + k, rp, rh, st.order)
-
-    def _run_cells(self, u: np.ndarray) -> None:
-        """The steps t .. t+K-1 of the fast path for noise draws ``u`` (K, N) in public order
-        (growing the workspace when an open flock's grid outgrows it)."""
-        p, st = self.params, self.state
-        t, done, k = st.step, 0, u.shape[0]
-        rp, rh = st.positions_history, st.headings_history
-        while done < k:
-            n_done, need = run_cells(rp, rh, t + done, u[done:], self._noise_amplitude,
-                                     self.controls.driven, self.controls.rotation, p.speed,
-                                     self._spare[0], self._spare[1], self._work)
-            done += n_done
-            if need:
-                self._grow(need)
-        self.state = _at_step(t + k, rp, rh)
-
-    def _run_ordered(self, k: int) -> None:
-        """The steps t .. t+k-1 of the fast path on the cell-order storage: the noise computed in
-        storage order from the generator's state, which then moves on by k N draws, as drawing
-        them would leave it."""
-        p, st, o = self.params, self.state, self._order
-        t, done = st.step, 0
-        rp, rh = st.positions_history, st.headings_history
-        state = pcg64.state_of(self._noise_rng)[0]
-        noise_state = np.array([state & 0xFFFFFFFFFFFFFFFF, state >> 64], np.uint64)
-        while done < k:
-            n_done, need = run_cells_ordered(
-                rp, rh, t + done, k - done, noise_state, self._noise_amplitude,
-                self.controls.driven, self.controls.rotation, p.speed, self._spare[0],
-                self._spare[1], self._work, o.every, o.far, o.order, o.perm, o.tmp, o.noise,
-                o.driven, o.rotation, o.stale, o.jumps.low, o.jumps.high, o.jumps.bases,
-                o.jumps.step)
-            o.stale = False
-            done += n_done
-            if need:
-                self._grow(need)
-        pcg64.set_state(self._noise_rng, int(noise_state[1]) << 64 | int(noise_state[0]))
-        self.state = _at_step(t + k, rp, rh, st.order)
 
     @property
     def step_index(self) -> int:
@@ -498,100 +431,28 @@ class Simulation:
     def step(self) -> list[AppliedCommand]:
         """Advance t -> t+1. Returns the commands that took effect at step t."""
         done = self._apply_due()
-        if self.model is not None:
-            self._step_composed()
-            return done
-        p, st = self.params, self.state
-        depth = st.depth
-        t = st.step
-        cur = t % depth
-        old = (t + 1) % depth            # slot of r(t-τ); overwritten by r(t+1)
-        if self._stepper is not None:    # the cell-order storage, or the team
-            self._stepper(self, 1)
-            return done
-        # ξ = η (2u − 1): the same draws as uniform(-1, 1) * η; (1, N): one step's draws
-        u = self._noise_rng.random(out=self._noise_u)
-        rp, rh = st.positions_history, st.headings_history
-        if self.backend == "cells":
-            # one step_cells through the flat entry point (a Workspace argument costs ≈ 1 µs
-            # a call to type); τ = 0 writes through the spare arrays, as step_cells needs
-            while True:
-                need = run_cells_flat(rp, rh, t, u, self._noise_amplitude,
-                                      self.controls.driven, self.controls.rotation, p.speed,
-                                      self._spare[0], self._spare[1], *self._work)[1]
-                if not need:
-                    break
-                self._grow(need)
-        else:
-            noise = (-1.0 + 2.0 * u[0]) * self._noise_amplitude
-            new_p, new_h = step_brute(rp[cur], rh[cur], rp[old], rh[old], noise,
-                                      self.controls.driven, self.controls.rotation, p.speed,
-                                      p.radius, self._work.box, p.periodic)
-            rp[old], rh[old] = new_p, new_h
-        self.state = _at_step(t + 1, rp, rh)
+        self._path.step(self)
         return done
-
-    def _step_composed(self) -> None:
-        st = self.state
-        depth = st.depth
-        t = st.step
-        cur, old = t % depth, (t + 1) % depth
-        rp, rh = st.positions_history, st.headings_history
-        noise = self.model.dynamics.draw(self._noise_rng, self.params.n_particles)
-        if depth == 1:   # (no position ring: the delays are in the sum ring) swap two buffers
-            if self._spare_ring is None or self._spare_ring[0] is rp:
-                self._spare_ring = (np.empty_like(rp), np.empty_like(rh))
-            new_p, new_h = self._spare_ring
-            out_p, out_h = new_p[0], new_h[0]
-        else:
-            new_p, new_h = rp, rh
-            out_p, out_h = rp[old], rh[old]
-        self.model.step(t, rp[cur], rh[cur], noise, self._noise_amplitude, self.controls.driven,
-                        self.controls.rotation, out_p, out_h)
-        if depth == 1:
-            self._spare_ring = (rp, rh)
-        self.state = _at_step(t + 1, new_p, new_h)
 
     #: most particle-steps of noise drawn at once by :meth:`advance` (8 MB)
     _BATCH = 1 << 20
 
     def advance(self, steps: int) -> None:
         """``steps`` calls of :meth:`step`, bit for bit, with the steps between two due commands
-        run in one compiled call (the cells backend): much faster for small flocks, whose steps
-        are dominated by the per-call cost. The noise of k steps is drawn at once, which gives the
-        numbers k draws of N give."""
+        run in one call of the path (one compiled call on the fast path): much faster for small
+        flocks, whose steps are dominated by the per-call cost. The noise of k steps is drawn at
+        once, which gives the numbers k draws of N give."""
         if steps < 0:
             raise ValueError(f"steps must be >= 0, got {steps}")
-        if self.backend != "cells" or self.model is not None:
-            for _ in range(steps):
-                self.step()
-            return
-        p = self.params
-        n = p.n_particles
+        run = self._path.run
+        most = max(1, self._BATCH // self.params.n_particles)
         while steps > 0:
-            self._apply_due()
-            t = self.state.step
-            k = min(steps, max(1, self._BATCH // n))
+            self._apply_due()       # (then no command is due before the next one's step)
+            k = min(steps, most)
             if self._pending:                       # stop where the next command is due
-                k = min(k, self._pending[0].step - t)
-            if self._stepper is not None:  # the noise computed from the state (no draws)
-                steps -= k
-                self._stepper(self, k)
-                continue
-            if self._noise_batch is None:   # (drawing into fresh pages costs ~7 ns a number)
-                self._noise_batch = np.empty((max(1, self._BATCH // n), n))
-            u = self._noise_rng.random(out=self._noise_batch[:k])
+                k = min(k, self._pending[0].step - self.state.step)
+            run(self, k)
             steps -= k
-            st = self.state   # in one call (small flocks: the per-call cost dominates)
-            n_done, need = run_cells_flat(st.positions_history, st.headings_history, t, u,
-                                          self._noise_amplitude, self.controls.driven,
-                                          self.controls.rotation, p.speed, self._spare[0],
-                                          self._spare[1], *self._work)
-            self.state = _at_step(t + n_done, st.positions_history, st.headings_history)
-            if not need:
-                continue
-            self._grow(need)      # an open flock outgrew the grid: the rest as below
-            self._run_cells(u[n_done:])
 
     def iterate(self, steps: int, every: int = 1, *, include_initial: bool = True
                 ) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
@@ -621,6 +482,190 @@ class Simulation:
             if progress is not None:
                 progress(s)
         return Trajectory(np.asarray(rec_s, dtype=np.int64), np.stack(rec_p), np.stack(rec_h))
+
+
+# ---------------------------------------------------------------------------- the paths
+class _Path:
+    """How a run steps, chosen once per run (:meth:`Simulation._choose_path`): ``step(sim)``
+    one step t -> t+1, ``run(sim, k)`` k steps between two due commands (:meth:`Simulation.
+    advance`). A path holds no state (one instance serves every run; a run's arrays, team and
+    generator are the Simulation's), so no reference cycle keeps a dropped run's team alive."""
+
+    def step(self, sim: Simulation) -> None:
+        self.run(sim, 1)
+
+    def run(self, sim: Simulation, k: int) -> None:
+        for _ in range(k):
+            self.step(sim)
+
+
+class _Cells(_Path):
+    """The paper's path on one thread: the fused compiled kernel on the position ring, the
+    noise drawn from the generator (``step``: one step through the kernel's flat entry; ``run``:
+    the k steps' draws at once and one compiled call)."""
+
+    def step(self, sim: Simulation) -> None:
+        p, st = sim.params, sim.state
+        t = st.step
+        # ξ = η (2u − 1): the same draws as uniform(-1, 1) * η; (1, N): one step's draws
+        u = sim._noise_rng.random(out=sim._noise_u)
+        rp, rh = st.positions_history, st.headings_history
+        # (a Workspace argument costs ≈ 1 µs a call to type: the flat entry point); τ = 0
+        # writes through the spare arrays, as step_cells needs
+        while True:
+            need = run_cells_flat(rp, rh, t, u, sim._noise_amplitude, sim.controls.driven,
+                                  sim.controls.rotation, p.speed, sim._spare[0],
+                                  sim._spare[1], *sim._work)[1]
+            if not need:
+                break
+            sim._grow(need)
+        sim.state = _at_step(t + 1, rp, rh)
+
+    def run(self, sim: Simulation, k: int) -> None:
+        p, st = sim.params, sim.state
+        t = st.step
+        if sim._noise_batch is None:   # (drawing into fresh pages costs ~7 ns a number)
+            sim._noise_batch = np.empty((max(1, sim._BATCH // p.n_particles), p.n_particles))
+        u = sim._noise_rng.random(out=sim._noise_batch[:k])
+        rp, rh = st.positions_history, st.headings_history
+        n_done, need = run_cells_flat(rp, rh, t, u, sim._noise_amplitude, sim.controls.driven,
+                                      sim.controls.rotation, p.speed, sim._spare[0],
+                                      sim._spare[1], *sim._work)
+        sim.state = _at_step(t + n_done, rp, rh)
+        if need:
+            sim._grow(need)      # an open flock outgrew the grid: the rest as below
+            self._rest(sim, u[n_done:])
+
+    @staticmethod
+    def _rest(sim: Simulation, u: np.ndarray) -> None:
+        """The steps t .. t+K-1 for noise draws ``u`` (K, N) in public order, growing the
+        workspace whenever an open flock's grid outgrows it."""
+        p, st = sim.params, sim.state
+        t, done, k = st.step, 0, u.shape[0]
+        rp, rh = st.positions_history, st.headings_history
+        while done < k:
+            n_done, need = run_cells(rp, rh, t + done, u[done:], sim._noise_amplitude,
+                                     sim.controls.driven, sim.controls.rotation, p.speed,
+                                     sim._spare[0], sim._spare[1], sim._work)
+            done += n_done
+            if need:
+                sim._grow(need)
+        sim.state = _at_step(t + k, rp, rh)
+
+
+class _Ordered(_Path):
+    """The paper's path on the cell-order storage of large flocks (:mod:`.cell_order`): the
+    noise computed in storage order from the generator's state, which then moves on by k N
+    draws, as drawing them would leave it."""
+
+    def run(self, sim: Simulation, k: int) -> None:
+        p, st, o = sim.params, sim.state, sim._order
+        t, done = st.step, 0
+        rp, rh = st.positions_history, st.headings_history
+        state = pcg64.state_of(sim._noise_rng)[0]
+        noise_state = np.array([state & 0xFFFFFFFFFFFFFFFF, state >> 64], np.uint64)
+        while done < k:
+            n_done, need = run_cells_ordered(
+                rp, rh, t + done, k - done, noise_state, sim._noise_amplitude,
+                sim.controls.driven, sim.controls.rotation, p.speed, sim._spare[0],
+                sim._spare[1], sim._work, o.every, o.far, o.order, o.perm, o.tmp, o.noise,
+                o.driven, o.rotation, o.stale, o.jumps.low, o.jumps.high, o.jumps.bases,
+                o.jumps.step)
+            o.stale = False
+            done += n_done
+            if need:
+                sim._grow(need)
+        pcg64.set_state(sim._noise_rng, int(noise_state[1]) << 64 | int(noise_state[0]))
+        sim.state = _at_step(t + k, rp, rh, st.order)
+
+
+class _Team(_Path):
+    """The paper's path on a team of :attr:`Simulation.threads` threads
+    (:func:`.threaded.team_steps`; on the cell-order storage if it is engaged): the noise
+    computed from the generator's state, which then moves on by k N draws. The team and its
+    scratch are made on the run's first step (a fork makes its own)."""
+
+    def run(self, sim: Simulation, k: int) -> None:
+        p, st, o = sim.params, sim.state, sim._order
+        if sim._team is None:
+            sim._team = Team(sim.threads)
+            if o is None:
+                sim._team_jumps = pcg64.JumpTables(p.n_particles,
+                                                   pcg64.state_of(sim._noise_rng)[1])
+                sim._team_none = np.zeros(0, np.int32)
+            sim._team_work = sim._make_team_work()
+        t, done = st.step, 0
+        rp, rh = st.positions_history, st.headings_history
+        state = pcg64.state_of(sim._noise_rng)[0]
+        noise_state = np.array([state & 0xFFFFFFFFFFFFFFFF, state >> 64], np.uint64)
+        c = sim.controls
+        while done < k:
+            if o is not None:
+                n_done, need = sim._team.run(
+                    team_steps, rp, rh, t + done, k - done, noise_state, sim._noise_amplitude,
+                    c.driven, c.rotation, p.speed, sim._spare[0], sim._spare[1], sim._work,
+                    o.every, o.far, o.order, o.perm, o.tmp, o.noise, o.driven, o.rotation,
+                    o.stale, o.jumps.low, o.jumps.high, o.jumps.step, sim._team_work,
+                    sim._team.sync)
+                o.stale = False
+            else:
+                j, none = sim._team_jumps, sim._team_none
+                n_done, need = sim._team.run(
+                    team_steps, rp, rh, t + done, k - done, noise_state, sim._noise_amplitude,
+                    c.driven, c.rotation, p.speed, sim._spare[0], sim._spare[1], sim._work,
+                    0, 0.0, none, none, sim._spare[0], sim._noise_u[0], c.driven,
+                    c.rotation, False, j.low, j.high, j.step, sim._team_work, sim._team.sync)
+            done += n_done
+            if need:
+                sim._grow(need)
+        pcg64.set_state(sim._noise_rng, int(noise_state[1]) << 64 | int(noise_state[0]))
+        sim.state = _at_step(t + k, rp, rh, st.order)
+
+
+class _Brute(_Path):
+    """The paper's path on the numpy O(N²) reference (``backend="brute"``, the test oracle)."""
+
+    def step(self, sim: Simulation) -> None:
+        p, st = sim.params, sim.state
+        depth, t = st.depth, st.step
+        cur, old = t % depth, (t + 1) % depth      # slot of r(t-τ); overwritten by r(t+1)
+        u = sim._noise_rng.random(out=sim._noise_u)
+        noise = (-1.0 + 2.0 * u[0]) * sim._noise_amplitude
+        rp, rh = st.positions_history, st.headings_history
+        new_p, new_h = step_brute(rp[cur], rh[cur], rp[old], rh[old], noise,
+                                  sim.controls.driven, sim.controls.rotation, p.speed,
+                                  p.radius, sim._work.box, p.periodic)
+        rp[old], rh[old] = new_p, new_h
+        sim.state = _at_step(t + 1, rp, rh)
+
+
+class _Composed(_Path):
+    """A model variant: its composed parts (:class:`.composed.ComposedModel`: neighbour sums,
+    the delay part's ring of past sums, the dynamics) step the position ring, or swap two
+    buffers when τ = 0 keeps no position ring."""
+
+    def step(self, sim: Simulation) -> None:
+        st, model = sim.state, sim.model
+        depth, t = st.depth, st.step
+        cur, old = t % depth, (t + 1) % depth
+        rp, rh = st.positions_history, st.headings_history
+        noise = model.dynamics.draw(sim._noise_rng, sim.params.n_particles)
+        if depth == 1:   # (no position ring: the delays are in the sum ring) swap two buffers
+            if sim._spare_ring is None or sim._spare_ring[0] is rp:
+                sim._spare_ring = (np.empty_like(rp), np.empty_like(rh))
+            new_p, new_h = sim._spare_ring
+            out_p, out_h = new_p[0], new_h[0]
+        else:
+            new_p, new_h = rp, rh
+            out_p, out_h = rp[old], rh[old]
+        model.step(t, rp[cur], rh[cur], noise, sim._noise_amplitude, sim.controls.driven,
+                   sim.controls.rotation, out_p, out_h)
+        if depth == 1:
+            sim._spare_ring = (rp, rh)
+        sim.state = _at_step(t + 1, new_p, new_h)
+
+
+_CELLS, _ORDERED, _TEAM, _BRUTE, _COMPOSED = _Cells(), _Ordered(), _Team(), _Brute(), _Composed()
 
 
 def run(params: SimParams, *, backend: str = "cells") -> Trajectory:
