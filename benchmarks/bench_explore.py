@@ -10,9 +10,10 @@ CPU model and vector width, and the machine's load average.
 It also *estimates* each study's ``--full`` wall time on this machine from the runner's cost
 model (``experiments.tasks.Unit.cost``: (N + 30) particle-steps per step, shared transients
 counted once): the study's CPU seconds per cost unit at ``--quick`` times its cost at
-``--full``, over ``--jobs``. The fixed costs of a study (start-up, analysis, plots) weigh
-more at ``--quick``, so the estimate errs high; a study whose kernels change with the size
-(topological k-nearest queries in a denser grid) may differ either way.
+``--full``, over ``--jobs``. It errs low: the cost model counts particle-steps, not what a
+step costs, and the full sizes reach dearer steps (longer delays, clustered flocks, more
+neighbours); measured on 2 cores, the full runs took 1.2–3.4× their estimates. Read it as a
+lower bound.
 
     python benchmarks/bench_explore.py [--jobs N] [--only STUDY,...] [--no-write]
 
@@ -94,8 +95,9 @@ def main() -> int:
         "studies": rows,
         "studies_over_target": [n for n, r in rows.items()
                                 if r["target_seconds"] and r["seconds"] > r["target_seconds"]],
-        "full_estimate_note": "CPU per cost unit at --quick x cost at --full / jobs (errs high: "
-                              "the fixed costs of a study weigh more at --quick)",
+        "full_estimate_note": "CPU per cost unit at --quick x cost at --full / jobs (a lower "
+                              "bound: the cost model counts particle-steps, and full sizes "
+                              "reach dearer steps; measured full runs took 1.2-3.4x it)",
         "load_average_before": [round(x, 2) for x in load0],
         "load_average_after": [round(x, 2) for x in load1],
         "machine": machine(), "jobs": args.jobs, "python": platform.python_version(),
