@@ -24,8 +24,8 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-__all__ = ["MULTIPLIER", "BLOCK_BITS", "BLOCK", "JumpTables", "state_of", "set_state", "draws",
-           "draws_rows", "advance_state"]
+__all__ = ["MULTIPLIER", "BLOCK_BITS", "BLOCK", "JumpTables", "state_of", "set_state",
+           "state_words", "set_state_words", "draws", "draws_rows", "advance_state"]
 
 #: PCG64's multiplier (PCG_DEFAULT_MULTIPLIER_128 of numpy's pcg64.h)
 MULTIPLIER = 0x2360ED051FC65DA44385DF649FCCF645
@@ -93,6 +93,18 @@ def set_state(rng: np.random.Generator, state: int) -> None:
     full = rng.bit_generator.state
     full["state"]["state"] = int(state)
     rng.bit_generator.state = full
+
+
+def state_words(rng: np.random.Generator) -> np.ndarray:
+    """The 128-bit state of a PCG64 Generator as (2,) uint64, low word first: what the compiled
+    kernels advance in place (read back with :func:`set_state_words`)."""
+    state = state_of(rng)[0]
+    return np.array([state & 0xFFFFFFFFFFFFFFFF, state >> 64], np.uint64)
+
+
+def set_state_words(rng: np.random.Generator, words: np.ndarray) -> None:
+    """Move a PCG64 Generator to the state ``words`` (low, high) of :func:`state_words`."""
+    set_state(rng, int(words[1]) << 64 | int(words[0]))
 
 
 #: log2 of the draws per block of the two-level jump tables

@@ -562,8 +562,7 @@ class _Ordered(_Path):
         p, st, o = sim.params, sim.state, sim._order
         t, done = st.step, 0
         rp, rh = st.positions_history, st.headings_history
-        state = pcg64.state_of(sim._noise_rng)[0]
-        noise_state = np.array([state & 0xFFFFFFFFFFFFFFFF, state >> 64], np.uint64)
+        noise_state = pcg64.state_words(sim._noise_rng)
         while done < k:
             n_done, need = run_cells_ordered(
                 rp, rh, t + done, k - done, noise_state, sim._noise_amplitude,
@@ -575,7 +574,7 @@ class _Ordered(_Path):
             done += n_done
             if need:
                 sim._grow(need)
-        pcg64.set_state(sim._noise_rng, int(noise_state[1]) << 64 | int(noise_state[0]))
+        pcg64.set_state_words(sim._noise_rng, noise_state)
         sim.state = _at_step(t + k, rp, rh, st.order)
 
 
@@ -596,8 +595,7 @@ class _Team(_Path):
             sim._team_work = sim._make_team_work()
         t, done = st.step, 0
         rp, rh = st.positions_history, st.headings_history
-        state = pcg64.state_of(sim._noise_rng)[0]
-        noise_state = np.array([state & 0xFFFFFFFFFFFFFFFF, state >> 64], np.uint64)
+        noise_state = pcg64.state_words(sim._noise_rng)
         c = sim.controls
         while done < k:
             if o is not None:
@@ -618,7 +616,7 @@ class _Team(_Path):
             done += n_done
             if need:
                 sim._grow(need)
-        pcg64.set_state(sim._noise_rng, int(noise_state[1]) << 64 | int(noise_state[0]))
+        pcg64.set_state_words(sim._noise_rng, noise_state)
         sim.state = _at_step(t + k, rp, rh, st.order)
 
 
