@@ -1,4 +1,4 @@
-"""Benchmark of ``delay-vicsek animate`` (issue #12): wall time to render a 4000-frame bag of
+"""Benchmark of ``delay-vicsek animate``: wall time to render a 4000-frame bag of
 N = 10³ particles (``config/demo.yaml``: periodic box, ρ0 = 4, τ = 2, η = 0.1, 50 bias leaders,
 4000 steps, every step recorded) to an 800x450 MP4 with the default options (arrows coloured by
 heading, leaders marked, Φ/κ strip); target ≤ 2 min on this machine.

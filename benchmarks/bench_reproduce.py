@@ -1,4 +1,4 @@
-"""Benchmark of the reproduction commands (issue #4): wall time of
+"""Benchmark of the reproduction commands: wall time of
 
 * ``reproduce LinearResp --full`` — N = 10³, 3·10⁴ steps, 10 realizations, 4 delays, 6 biases
   (240 runs; the 6 biases of one (τ, realization) share the unbiased transient t_I = 10⁴, so

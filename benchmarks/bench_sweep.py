@@ -1,4 +1,4 @@
-"""Benchmark of ``delay-vicsek sweep`` on the two executors (issue #11, "Done when"):
+"""Benchmark of ``delay-vicsek sweep`` on the two executors:
 
 a 2 × 3 grid (τ = 0, 5 × φ = 0.005, 0.01, 0.02 per leader) × 4 realizations of the linear-response
 scenario (N = 10³ periodic, ρ0 = 4, η = 0.1, N_L = 50 bias leaders from t_I = 2000, 5000 steps;

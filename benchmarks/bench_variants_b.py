@@ -1,6 +1,6 @@
-"""Part B's variants at N = 10⁴, periodic, ρ0 = 4, v0 = 0.5, τ = 5, one thread (issue 10 targets:
-topological k = 7 ≤ 300 ns per particle-step; inertial spin ≤ 1.5x the Vicsek step with the same
-neighbour search).
+"""The topological and inertial spin variants at N = 10⁴, periodic, ρ0 = 4, v0 = 0.5, τ = 5, one
+thread (targets: topological k = 7 ≤ 300 ns per particle-step; inertial spin ≤ 1.5x the Vicsek
+step with the same neighbour search).
 
 1. **Topological step**: ``Simulation.step`` of the Vicsek model with ``neighbours=topological``
    (k = 7, η = 0.1, polarized start), ns per particle-step; and the k-nearest neighbour sums
