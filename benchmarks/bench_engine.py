@@ -87,15 +87,15 @@ def breakdown(n: int, steps: int) -> dict:
         x0, y0, side, nx, ny = k.cell_grid(dpos, 1.0, L, True, cap)
         t = [time.perf_counter()]
         for _ in range(2):
-            k._sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, True, L, slot, cur, start, P)
+            k.sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, True, L, slot, cur, start, P)
             t.append(time.perf_counter())
-        k._pair_sums_host(dpos, dhead, 1.0, L, True, cap, *workspace[:5])   # sort + pairs
+        k.pair_sums_host(dpos, dhead, 1.0, L, True, cap, *workspace[:5])   # sort + pairs
         t.append(time.perf_counter())
-        k._rotations(u, 0.1, sim.controls.driven, sim.controls.rotation, C, S)
+        k.step_rotations(u, 0.1, sim.controls.driven, sim.controls.rotation, C, S)
         t.append(time.perf_counter())
         cpos, chead = sim.state.positions, sim.state.headings
-        k._gather(slot, Q, G)
-        k._update(cpos, chead, sim.controls.driven, 0.5, L, True, out_p, out_h, G, C, S)
+        k.gather_sums(slot, Q, G)
+        k.update_rotated(cpos, chead, sim.controls.driven, 0.5, L, True, out_p, out_h, G, C, S)
         t.append(time.perf_counter())
         sim.step()
         t.append(time.perf_counter())

@@ -128,10 +128,11 @@ def phases(n: int, every: int | None, steps: int) -> dict:
     from delay_vicsek_ros import Simulation
     from delay_vicsek_ros.engine import cell_order as co
     from delay_vicsek_ros.engine import pcg64
-    from delay_vicsek_ros.engine.dynamics.vicsek_kernel import _rotations, _update, rotate_update
+    from delay_vicsek_ros.engine.dynamics.vicsek_kernel import (rotate_update, step_rotations,
+                                                                update_rotated)
     from delay_vicsek_ros.engine.kernel import cell_grid
-    from delay_vicsek_ros.engine.neighbours.metric_simd import (_gather, _pair_sums_host,
-                                                                _sort_into_cells)
+    from delay_vicsek_ros.engine.neighbours.metric_simd import (gather_sums, pair_sums_host,
+                                                                sort_into_cells)
     from delay_vicsek_ros.engine.neighbours.metric_window import neighbour_sums_window_host
 
     p = _params(n)
@@ -162,23 +163,23 @@ def phases(n: int, every: int | None, steps: int) -> dict:
         x0, y0, side, nx, ny = cell_grid(dp, ws.radius, ws.box, ws.periodic, ws.cap)
         if o is None:
             timed("noise draw", sim._noise_rng.random, None, np.float64, u)
-            sort = timed("cell sort", _sort_into_cells, dp, dh, x0, y0, side, nx, ny,
+            sort = timed("cell sort", sort_into_cells, dp, dh, x0, y0, side, nx, ny,
                          ws.periodic, ws.box, ws.slot, ws.cur, ws.start, ws.P)
-            timed("pair sums", _pair_sums_host, dp, dh, ws.radius, ws.box, ws.periodic,
+            timed("pair sums", pair_sums_host, dp, dh, ws.radius, ws.box, ws.periodic,
                   ws.cap, ws.slot, ws.cur, ws.start, ws.P, ws.Q)
             spent["pair sums"][-1] -= sort
-            timed("rotations", _rotations, u, sim.noise_amplitude, ctl.driven, ctl.rotation,
+            timed("rotations", step_rotations, u, sim.noise_amplitude, ctl.driven, ctl.rotation,
                   ws.C, ws.S)
-            timed("gather", _gather, ws.slot, ws.Q, ws.G)
-            timed("update", _update, rp[c], rh[c], ctl.driven, p.speed, ws.box, ws.periodic,
+            timed("gather", gather_sums, ws.slot, ws.Q, ws.G)
+            timed("update", update_rotated, rp[c], rh[c], ctl.driven, p.speed, ws.box, ws.periodic,
                   dp, dh, ws.G, ws.C, ws.S)
             continue
         if t % every == 0:
             done = []
             timed("re-sort (amortised)", lambda: done.append(
-                co._resort(rp, rh, c, ws, o.order, o.perm, o.tmp, o.far)))
+                co.resort_storage(rp, rh, c, ws, o.order, o.perm, o.tmp, o.far)))
             if done[0] == 0:             # (-1: skipped, the storage kept the columns' order)
-                co._to_storage(o.order, ctl.driven, ctl.rotation, o.driven, o.rotation)
+                co.controls_to_storage(o.order, ctl.driven, ctl.rotation, o.driven, o.rotation)
             x0, y0, side, nx, ny = cell_grid(dp, ws.radius, ws.box, ws.periodic, ws.cap)
         s_int, j = pcg64.state_of(sim._noise_rng)[0], o.jumps
         timed("noise draw", pcg64.draws, o.order, j.low, j.high, j.bases,
@@ -190,12 +191,12 @@ def phases(n: int, every: int | None, steps: int) -> dict:
                   ws.radius, ws.box, ws.periodic, ws.cap, ws.slot, ws.cur, ws.start, ws.P, ws.Q,
                   ws.G, o.perm)
         else:
-            sort = timed("cell sort", _sort_into_cells, dp, dh, x0, y0, side, nx, ny,
+            sort = timed("cell sort", sort_into_cells, dp, dh, x0, y0, side, nx, ny,
                          ws.periodic, ws.box, ws.slot, ws.cur, ws.start, ws.P)
-            timed("pair sums", _pair_sums_host, dp, dh, ws.radius, ws.box, ws.periodic, ws.cap,
+            timed("pair sums", pair_sums_host, dp, dh, ws.radius, ws.box, ws.periodic, ws.cap,
                   ws.slot, ws.cur, ws.start, ws.P, ws.Q)
             spent["pair sums"][-1] -= sort
-            timed("gather", _gather, ws.slot, ws.Q, ws.G)
+            timed("gather", gather_sums, ws.slot, ws.Q, ws.G)
         timed("update", rotate_update, rp[c], rh[c], o.noise, sim.noise_amplitude, o.driven,
               o.rotation, p.speed, ws.box, ws.periodic, dp, dh, ws.G)
     ref.advance(warm + steps)

@@ -3,8 +3,8 @@
 Both versions are compiled in this process from the same source
 (:func:`delay_vicsek_ros.engine.simd.compiled_copy` with ``wide`` true and false) and timed in
 alternating rounds on the same arrays (a periodic box at ρ0 = 4, random headings and neighbour
-terms, η = 0.1, v0 = 0.5): the paper's path (``_rotations`` then ``_update``), the large flocks'
-fused ``rotate_update``, and the inertial spin update (T = 0.01, dt = 0.1, χ = J = η_f = 1).
+terms, η = 0.1, v0 = 0.5): the paper's path (``step_rotations`` then ``update_rotated``), the
+large flocks' fused ``rotate_update``, and the inertial spin update (T = 0.01, dt = 0.1, χ = J = η_f = 1).
 Their outputs are checked equal bit for bit first. Prints ns per particle (median of the rounds)
 and the median of the per-round ratios wide / narrow, and writes
 benchmarks/results/wide_vectors.json (not with --quick) with the load average.
@@ -64,7 +64,8 @@ def main() -> None:
     from delay_vicsek_ros.engine import simd
     from delay_vicsek_ros.engine.dynamics import inertial_spin, vicsek_kernel as vk
 
-    parts = (vk._rotations, vk._update, vk.rotate_update, inertial_spin.inertial_spin_update)
+    parts = (vk.step_rotations, vk.update_rotated, vk.rotate_update,
+             inertial_spin.inertial_spin_update)
     cases = {wide: _cases([simd.compiled_copy(f, wide) for f in parts]) for wide in (True, False)}
     doc = {"benchmark": "update loops, 512-bit vectors (engine.simd hint) vs without, same "
                         "process, alternating rounds; ns per particle",

@@ -274,7 +274,7 @@ def test_the_window_neighbour_sums_are_the_sorted_pair_sums_bit_for_bit(case):
     same row starts; a flock in one column of an open grid; the smallest periodic grid (3 x 3
     columns: the ghost columns are the columns next to them); and, with no room for the
     indices of the rows, the plain path."""
-    from delay_vicsek_ros.engine.neighbours.metric_simd import _gather, _pair_sums_host
+    from delay_vicsek_ros.engine.neighbours.metric_simd import gather_sums, pair_sums_host
     from delay_vicsek_ros.engine.neighbours.metric_window import neighbour_sums_window_host
 
     n, rng = 5000, np.random.default_rng(8)
@@ -287,9 +287,9 @@ def test_the_window_neighbour_sums_are_the_sorted_pair_sums_bit_for_bit(case):
     for storage in (np.lexsort((pos[:, 1], pos[:, 0])), rng.permutation(n)):
         dp, dh = np.ascontiguousarray(pos[storage]), np.ascontiguousarray(head[storage])
         ref = make_workspace(n, 4 * n, 1.0, side, periodic)
-        assert _pair_sums_host(dp, dh, 1.0, side, periodic, ref.cap, ref.slot, ref.cur,
+        assert pair_sums_host(dp, dh, 1.0, side, periodic, ref.cap, ref.slot, ref.cur,
                                ref.start, ref.P, ref.Q) is None
-        _gather(ref.slot, ref.Q, ref.G)
+        gather_sums(ref.slot, ref.Q, ref.G)
         ws = make_workspace(n, 4 * n, 1.0, side, periodic)
         perm = np.full(ws.P.shape[0], -1, np.int32)
         assert neighbour_sums_window_host(dp, dh, 1.0, side, periodic, ws.cap, ws.slot, ws.cur,

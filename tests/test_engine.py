@@ -352,22 +352,22 @@ def test_cells_are_wider_than_r_with_margin():
 
 
 def test_fast_sincos_within_an_ulp_of_libm():
-    from delay_vicsek_ros.engine.kernel import _rotations, fast_sincos
+    from delay_vicsek_ros.engine.kernel import step_rotations, fast_sincos
     x = np.concatenate([np.linspace(-4 * math.pi, 4 * math.pi, 200_001),
                         [0.0, -0.0, 1e-300, math.pi / 4, math.pi / 2, math.pi, 2 * math.pi,
                          99_999.0, -12345.678]])
     c = np.empty_like(x)
     s = np.empty_like(x)
     zeros = np.zeros(len(x))
-    # _rotations(u, η, driven, b): driven particles turn by b exactly -> cos b, sin b
-    _rotations(zeros, 0.0, np.ones(len(x), bool), x, c, s)
+    # step_rotations(u, η, driven, b): driven particles turn by b exactly -> cos b, sin b
+    step_rotations(zeros, 0.0, np.ones(len(x), bool), x, c, s)
     assert np.max(np.abs(c - np.cos(x))) <= 2.3e-16
     assert np.max(np.abs(s - np.sin(x))) <= 2.3e-16
     assert fast_sincos.py_func(0.3) == pytest.approx((math.cos(0.3), math.sin(0.3)), abs=1e-16)
     # beyond SINCOS_RANGE the loop falls back to libm exactly
     big = np.array([1e6, -3e7, 0.5])
     cb, sb = np.empty(3), np.empty(3)
-    _rotations(np.zeros(3), 0.0, np.ones(3, bool), big, cb, sb)
+    step_rotations(np.zeros(3), 0.0, np.ones(3, bool), big, cb, sb)
     assert cb[:2].tolist() == [math.cos(1e6), math.cos(-3e7)]
     assert sb[:2].tolist() == [math.sin(1e6), math.sin(-3e7)]
 
@@ -375,13 +375,13 @@ def test_fast_sincos_within_an_ulp_of_libm():
 def test_noise_angles_are_numpy_uniform_bit_for_bit():
     """The kernel draws u = random() and turns by ξ = η(2u − 1): exactly the numbers
     ``Generator.uniform(-1, 1, N) * η`` gives (the noise stream of earlier versions)."""
-    from delay_vicsek_ros.engine.kernel import _rotations
+    from delay_vicsek_ros.engine.kernel import step_rotations
     eta, n = 0.37, 1000
     u = np.random.default_rng(9).random(n)
     xi = np.random.default_rng(9).uniform(-1.0, 1.0, n) * eta
     assert np.array_equal((-1.0 + 2.0 * u) * eta, xi)
     c, s = np.empty(n), np.empty(n)
-    _rotations(u, eta, np.zeros(n, bool), np.zeros(n), c, s)
+    step_rotations(u, eta, np.zeros(n, bool), np.zeros(n), c, s)
     np.testing.assert_allclose(np.arctan2(s, c), xi, rtol=0, atol=1e-15)
 
 
@@ -477,7 +477,7 @@ def test_vector_width_does_not_change_a_bit():
     driven = rng.random(n) < 0.05
     rotation = np.where(rng.random(n) < 0.1, rng.normal(size=n), 0.0)
     rotation[30:33] = 3e5                    # beyond SINCOS_RANGE: libm
-    parts = (vk._rotations, vk._update, vk.rotate_update, ism.inertial_spin_update)
+    parts = (vk.step_rotations, vk.update_rotated, vk.rotate_update, ism.inertial_spin_update)
     builds = {wide: [simd.compiled_copy(f, wide) for f in parts] for wide in (True, False)}
     spin0 = rng.normal(size=n)
     for periodic in (True, False):

@@ -6,8 +6,8 @@ import pytest
 
 from delay_vicsek_ros import Simulation, make_params
 from delay_vicsek_ros.engine import pcg64
-from delay_vicsek_ros.engine.dynamics.vicsek_kernel import (SINCOS_RANGE, _rotations, _update,
-                                                            rotate_update)
+from delay_vicsek_ros.engine.dynamics.vicsek_kernel import (SINCOS_RANGE, rotate_update,
+                                                            step_rotations, update_rotated)
 
 M64 = (1 << 64) - 1
 
@@ -95,8 +95,8 @@ def test_rotate_update_is_rotations_then_update_bit_for_bit(periodic, speed):
     rotation[20:23] = 3 * SINCOS_RANGE                    # the libm branch
     C, S = np.empty(n), np.empty(n)
     want_p, want_h = np.empty((n, 2)), np.empty((n, 2))
-    _rotations(u, 0.7, driven, rotation, C, S)
-    _update(pos, head, driven, speed, box, periodic, want_p, want_h, sums, C, S)
+    step_rotations(u, 0.7, driven, rotation, C, S)
+    update_rotated(pos, head, driven, speed, box, periodic, want_p, want_h, sums, C, S)
     got_p, got_h = np.empty((n, 2)), np.empty((n, 2))
     rotate_update(pos, head, u, 0.7, driven, rotation, speed, box, periodic, got_p, got_h, sums)
     np.testing.assert_array_equal(got_h, want_h)

@@ -25,7 +25,7 @@ from numba import njit
 
 from . import pcg64
 from .dynamics.vicsek_kernel import rotate_update
-from .neighbours.metric_simd import (LANES, _gather, _pair_sums, cell_grid, cell_key,
+from .neighbours.metric_simd import (LANES, gather_sums, pair_sums, cell_grid, cell_key,
                                      cell_key_grid, grid_cells)
 from .neighbours.metric_window import neighbour_sums_window
 from .workspace import hugepage_zeros, rows_bound
@@ -97,7 +97,7 @@ class CellOrder:
 
 
 @njit(cache=True)
-def _resort(pos_ring, head_ring, c, ws, order, perm, tmp, far):
+def resort_storage(pos_ring, head_ring, c, ws, order, perm, tmp, far):
     """Stable counting sort of the storage by the cell of ``pos_ring[c]`` (r(t)); every ring slot
     and ``order`` are permuted alike. Uses ``ws.slot`` and ``ws.start`` as scratch. Returns 0, or
     the ``cur``/``start`` length the grid needs (nothing is changed then), or −1 if ``far`` > 0
@@ -150,7 +150,7 @@ def _resort(pos_ring, head_ring, c, ws, order, perm, tmp, far):
 
 
 @njit(cache=True)
-def _to_storage(order, driven, rotation, driven_s, rotation_s):
+def controls_to_storage(order, driven, rotation, driven_s, rotation_s):
     for q in range(order.shape[0]):
         i = order[q]
         driven_s[q] = driven[i]
@@ -174,11 +174,11 @@ def _step(cur_pos, cur_head, del_pos, del_head, noise_s, eta, driven_s, rotation
         if need:
             return need
     else:
-        need = _pair_sums(del_pos, del_head, ws.radius, ws.box, ws.periodic, ws.cap, ws.slot,
+        need = pair_sums(del_pos, del_head, ws.radius, ws.box, ws.periodic, ws.cap, ws.slot,
                           ws.cur, ws.start, ws.P, ws.Q, LANES)
         if need:
             return need
-        _gather(ws.slot, ws.Q, ws.G)
+        gather_sums(ws.slot, ws.Q, ws.G)
     rotate_update(cur_pos, cur_head, noise_s, eta, driven_s, rotation_s, speed, ws.box,
                   ws.periodic, out_pos, out_head, ws.G)
     return 0
@@ -190,7 +190,7 @@ def run_cells_ordered(pos_ring, head_ring, t0, steps, noise_state, eta, driven, 
                       rotation_s, stale, low, high, bases, step_jump):
     """:func:`..kernel.run_cells` on a ring stored in cell order, re-sorted at the steps t with
     t % every == 0 (every >= 1) — if ``far`` > 0, only at those where the storage has lost the
-    order of the columns (:func:`_resort`) — for ``steps`` steps from t0. The noise: each
+    order of the columns (:func:`resort_storage`) — for ``steps`` steps from t0. The noise: each
     step's N draws of the PCG64 generator whose state is ``noise_state`` ((2,) uint64, lo and
     hi; advanced by N draws after every step done), computed in storage order from the jump
     tables ``low``, ``high`` (scratch ``bases``; ``step_jump``: the jump of N draws; :class:`.pcg64.JumpTables`);
@@ -203,17 +203,17 @@ def run_cells_ordered(pos_ring, head_ring, t0, steps, noise_state, eta, driven, 
     not done)."""
     depth = pos_ring.shape[0]
     if stale:
-        _to_storage(order, driven, rotation, driven_s, rotation_s)
+        controls_to_storage(order, driven, rotation, driven_s, rotation_s)
     for k in range(steps):
         t = t0 + k
         c = t % depth
         o = (t + 1) % depth
         if t % every == 0:
-            need = _resort(pos_ring, head_ring, c, ws, order, perm, tmp, far)
+            need = resort_storage(pos_ring, head_ring, c, ws, order, perm, tmp, far)
             if need > 0:
                 return k, need
             if need == 0:
-                _to_storage(order, driven, rotation, driven_s, rotation_s)
+                controls_to_storage(order, driven, rotation, driven_s, rotation_s)
         pcg64.draws(order, low, high, bases, noise_state[0], noise_state[1], noise_s)
         if depth == 1:
             need = _step(pos_ring[c], head_ring[c], pos_ring[o], head_ring[o], noise_s, eta,

@@ -33,9 +33,9 @@ from __future__ import annotations
 
 from numba import njit
 
-from .dynamics.vicsek_kernel import SINCOS_RANGE, _rotations, _update, fast_sincos
-from .neighbours.metric_simd import (CELL_MARGIN, LANES, MAX_LANES, ROW_SPLIT, _gather,
-                                     _pair_sums, _pair_sums_host, _sort_into_cells, cell_grid,
+from .dynamics.vicsek_kernel import SINCOS_RANGE, step_rotations, update_rotated, fast_sincos
+from .neighbours.metric_simd import (CELL_MARGIN, LANES, MAX_LANES, ROW_SPLIT, gather_sums,
+                                     pair_sums, pair_sums_host, sort_into_cells, cell_grid,
                                      neighbour_counts_cells, neighbour_sums)
 from .workspace import Workspace, make_workspace
 
@@ -44,7 +44,7 @@ __all__ = ["step_cells", "run_cells", "run_cells_flat", "neighbour_counts_cells"
            "SINCOS_RANGE", "fast_sincos"]
 
 # (re-exported for the tests and benchmarks that time the parts)
-_PARTS = (_rotations, _update, _gather, _pair_sums_host, _sort_into_cells)
+_PARTS = (step_rotations, update_rotated, gather_sums, pair_sums_host, sort_into_cells)
 
 
 @njit(cache=True)
@@ -61,13 +61,13 @@ def step_cells(cur_pos, cur_head, del_pos, del_head, noise_u, eta, driven, rotat
     Returns 0; or, if the grid needs longer ``ws.cur``/``ws.start`` arrays, that length, and
     nothing is written (grow them, :func:`~.workspace.grow_cells`, and call again).
     """
-    need = _pair_sums(del_pos, del_head, ws.radius, ws.box, ws.periodic, ws.cap, ws.slot,
+    need = pair_sums(del_pos, del_head, ws.radius, ws.box, ws.periodic, ws.cap, ws.slot,
                       ws.cur, ws.start, ws.P, ws.Q, LANES)
     if need:
         return need
-    _rotations(noise_u, eta, driven, rotation, ws.C, ws.S)
-    _gather(ws.slot, ws.Q, ws.G)
-    _update(cur_pos, cur_head, driven, speed, ws.box, ws.periodic, out_pos, out_head, ws.G,
+    step_rotations(noise_u, eta, driven, rotation, ws.C, ws.S)
+    gather_sums(ws.slot, ws.Q, ws.G)
+    update_rotated(cur_pos, cur_head, driven, speed, ws.box, ws.periodic, out_pos, out_head, ws.G,
             ws.C, ws.S)
     return 0
 

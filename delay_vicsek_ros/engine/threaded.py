@@ -6,7 +6,7 @@ A step of :func:`..kernel.step_cells` (or, on the cell-order storage of large fl
 team's barrier. Member m of k:
 
 1. **keys** (particles i in [m N/k, (m+1) N/k)): the cell of every particle of r(t−τ) (column
-   and row, as :func:`.neighbours.metric_simd._cell_starts` computes it) and, per column, how
+   and row, as :func:`.neighbours.metric_simd.cell_starts` computes it) and, per column, how
    many of its particles lie in the column (and in its bottom and top ROW_SPLIT rows: the
    ghost rows of a periodic box). An open box first reduces the bounding box of the positions
    (min and max: exact in any order).
@@ -18,7 +18,7 @@ team's barrier. Member m of k:
    of ``P`` (or, in the window mode of large flocks, the indices ``perm``) and the cell starts
    are those of the one-thread sort, since a bucket lists its particles in increasing i.
 4. **pair sums** (the member's columns): the SIMD chunks of each column, as in
-   :func:`.neighbours.metric_simd._pair_sums_w` (every chunk starts where it starts there, so it
+   :func:`.neighbours.metric_simd.pair_sums_lanes` (every chunk starts where it starts there, so it
    has the same candidates in the same order) or, for large flocks, through a window of three
    column buffers of the member's own (:mod:`.neighbours.metric_window`).
 5. **update** (particles i in [m N/k, (m+1) N/k)): the noise of the step computed from the
@@ -40,12 +40,12 @@ import numpy as np
 from numba import njit
 
 from . import pcg64
-from .cell_order import WINDOW_MIN_PARTICLES, _resort, _to_storage
+from .cell_order import WINDOW_MIN_PARTICLES, resort_storage, controls_to_storage
 from .dynamics.vicsek_kernel import rotate_update
-from .neighbours.metric_simd import (LANES, MAX_LANES, ROW_SPLIT, _block_copy,
-                                     _chunk_sums, _coord_cell, bounds, cell_grid, grid_cells,
+from .neighbours.metric_simd import (LANES, MAX_LANES, ROW_SPLIT, block_copy,
+                                     chunk_sums, coord_cell, bounds, cell_grid, grid_cells,
                                      open_grid)
-from .neighbours.metric_window import _fill
+from .neighbours.metric_window import fill_column
 from .simd import prefetch_row, prefetch_row_for_write
 from .threads import barrier_wait
 
@@ -116,24 +116,24 @@ def make_team_work(n: int, threads: int, cells: int, blocks: int) -> TeamWork:
 
 
 @njit(cache=True, inline="always")
-def _share(n, m, k):
+def member_share(n, m, k):
     return n * m // k, n * (m + 1) // k
 
 
 @njit(cache=True)
-def _grid(dpos, ws, tw, sync, m, k):
+def team_grid(dpos, ws, tw, sync, m, k):
     """(x0, y0, side, nx, ny) of :func:`.neighbours.metric_simd.cell_grid`, the bounding box of
     an open flock reduced over the members."""
     if ws.periodic:
         return cell_grid(dpos, ws.radius, ws.box, ws.periodic, ws.cap)
-    a, b = _share(dpos.shape[0], m, k)
+    a, b = member_share(dpos.shape[0], m, k)
     if b > a:
         tw.box[m, 0], tw.box[m, 1], tw.box[m, 2], tw.box[m, 3] = bounds(dpos, a, b)
     barrier_wait(sync)
     first = True
     x0 = x1 = y0 = y1 = 0.0
     for j in range(k):
-        a, b = _share(dpos.shape[0], j, k)
+        a, b = member_share(dpos.shape[0], j, k)
         if b <= a:
             continue
         if first:
@@ -148,7 +148,7 @@ def _grid(dpos, ws, tw, sync, m, k):
 
 
 @njit(cache=True)
-def _keys(dpos, x0, y0, side, nx, ny, tw, m, k):
+def team_keys(dpos, x0, y0, side, nx, ny, tw, m, k):
     """Phase 1: cells and per-column counts of member m's particles."""
     g = ROW_SPLIT
     nyr = ny * g
@@ -160,11 +160,11 @@ def _keys(dpos, x0, y0, side, nx, ny, tw, m, k):
         cnt[e, 0] = 0
         cnt[e, 1] = 0
         cnt[e, 2] = 0
-    a, b = _share(dpos.shape[0], m, k)
+    a, b = member_share(dpos.shape[0], m, k)
     keys, cols = tw.keys, tw.cols
     for i in range(a, b):                  # (vectorized)
-        e = _coord_cell(dpos[i, 0], x0, invx, nx) + 1
-        r = _coord_cell(dpos[i, 1], y0, invy, nyr)
+        e = coord_cell(dpos[i, 0], x0, invx, nx) + 1
+        r = coord_cell(dpos[i, 1], y0, invy, nyr)
         keys[i] = e * ey + r + g
         cols[i] = e
     for i in range(a, b):
@@ -176,7 +176,7 @@ def _keys(dpos, x0, y0, side, nx, ny, tw, m, k):
 
 
 @njit(cache=True)
-def _partition(n, nx, periodic, tw, m, k):
+def team_partition(n, nx, periodic, tw, m, k):
     """Phase 2 (every member alike, into its own rows of ``tw``): the extended columns' row
     counts, the owner of every real column (k runs of consecutive columns of about n/k
     particles), the members' first columns and bucket starts; then member m's particles into
@@ -228,7 +228,7 @@ def _partition(n, nx, periodic, tw, m, k):
             for j in range(m):
                 slot += tw.counts[j, e, 0]
         off[2, b] = slot
-    a, z = _share(n, m, k)
+    a, z = member_share(n, m, k)
     bucket, bkeys, keys, cols = tw.bucket, tw.bucket_keys, tw.keys, tw.cols
     for i in range(a, z):
         b = own[cols[i]]
@@ -240,7 +240,7 @@ def _partition(n, nx, periodic, tw, m, k):
 
 
 @njit(cache=True)
-def _sort(dpos, dhead, nx, ny, periodic, box, ws, perm, window, tw, m):
+def team_sort(dpos, dhead, nx, ny, periodic, box, ws, perm, window, tw, m):
     """Phase 3: the counting sort of member m's bucket into its columns' cells (and the ghost
     columns next to columns nx and 1 if it owns those); ``window``: indices into ``perm``,
     else rows into ``ws.P``."""
@@ -294,9 +294,9 @@ def _sort(dpos, dhead, nx, ny, periodic, box, ws, perm, window, tw, m):
         if periodic and not window:
             for e in range(c0, c1):
                 base = e * ey
-                _block_copy(P, start[base + nyr], start[base + nyr + g], start[base], 0.0,
+                block_copy(P, start[base + nyr], start[base + nyr + g], start[base], 0.0,
                             -box)
-                _block_copy(P, start[base + g], start[base + 2 * g], start[base + g + nyr],
+                block_copy(P, start[base + g], start[base + 2 * g], start[base + g + nyr],
                             0.0, box)
     if c0 <= nx < c1:          # ghost column 0 (a copy of column nx) and the end
         shift = start[nx * ey]
@@ -308,7 +308,7 @@ def _sort(dpos, dhead, nx, ny, periodic, box, ws, perm, window, tw, m):
         start[ncell] = total
         if periodic and not window:
             # (the end of column nx from its row count: start[(nx + 1) ey] may not be set yet)
-            _block_copy(P, shift, shift + ext[nx], 0, -box, 0.0)
+            block_copy(P, shift, shift + ext[nx], 0, -box, 0.0)
     if c0 <= 1 < c1:           # ghost column nx + 1 (a copy of column 1)
         first = 0
         for e in range(nx + 1):
@@ -317,13 +317,13 @@ def _sort(dpos, dhead, nx, ny, periodic, box, ws, perm, window, tw, m):
         for j in range(ey):
             start[(nx + 1) * ey + j] = first + ((start[ey + j] - shift) if periodic else 0)
         if periodic and not window:
-            _block_copy(P, shift, shift + ext[1], first, box, 0.0)
+            block_copy(P, shift, shift + ext[1], first, box, 0.0)
 
 
 @njit(cache=True)
-def _sums_plain(y0, side, nx, ny, ws, tw, m):
+def team_sums_plain(y0, side, nx, ny, ws, tw, m):
     """Phase 4, plain: the pair sums of member m's columns into ``ws.Q``
-    (:func:`.neighbours.metric_simd._pair_sums_w`'s loop)."""
+    (:func:`.neighbours.metric_simd.pair_sums_lanes`'s loop)."""
     g = ROW_SPLIT
     nyr = ny * g
     ey = nyr + 2 * g
@@ -337,8 +337,8 @@ def _sums_plain(y0, side, nx, ny, ws, tw, m):
         a_end = start[col + g + nyr]
         while a < a_end:
             last = min(a + LANES, a_end) - 1
-            r0 = _coord_cell(P[a, 1], y0, invy, nyr)
-            r1 = _coord_cell(P[last, 1], y0, invy, nyr) + 2 * g + 1
+            r0 = coord_cell(P[a, 1], y0, invy, nyr)
+            r1 = coord_cell(P[last, 1], y0, invy, nyr) + 2 * g + 1
             left = col - ey
             right = col + ey
             if a + LANES > a_end:
@@ -346,14 +346,14 @@ def _sums_plain(y0, side, nx, ny, ws, tw, m):
                 # rows of the next column, which may be another member's (with one thread the
                 # next column's chunks come later)
                 spill = tw.spill[m]
-                _chunk_sums(P, spill, a, 0, start[left + r0], start[left + r1],
+                chunk_sums(P, spill, a, 0, start[left + r0], start[left + r1],
                             start[col + r0], start[col + r1], start[right + r0],
                             start[right + r1], r2, LANES)
                 for r in range(a, a_end):
                     Q[r, 0] = spill[r - a, 0]
                     Q[r, 1] = spill[r - a, 1]
             else:
-                _chunk_sums(P, Q, a, a, start[left + r0], start[left + r1], start[col + r0],
+                chunk_sums(P, Q, a, a, start[left + r0], start[left + r1], start[col + r0],
                             start[col + r1], start[right + r0], start[right + r1], r2, LANES)
             a += LANES
 
@@ -375,11 +375,11 @@ def _sums_window(dpos, dhead, y0, side, nx, ny, periodic, box, ws, perm, span, t
         return
     pb = 3 * m * span
     qb = m * span
-    _fill(dpos, dhead, perm, start, P, pb + ((c0 - 1) % 3) * span, c0 - 1, nx, ey, periodic,
+    fill_column(dpos, dhead, perm, start, P, pb + ((c0 - 1) % 3) * span, c0 - 1, nx, ey, periodic,
           box)
-    _fill(dpos, dhead, perm, start, P, pb + (c0 % 3) * span, c0, nx, ey, periodic, box)
+    fill_column(dpos, dhead, perm, start, P, pb + (c0 % 3) * span, c0, nx, ey, periodic, box)
     for cx in range(c0, c1):
-        _fill(dpos, dhead, perm, start, P, pb + ((cx + 1) % 3) * span, cx + 1, nx, ey,
+        fill_column(dpos, dhead, perm, start, P, pb + ((cx + 1) % 3) * span, cx + 1, nx, ey,
               periodic, box)
         col = cx * ey
         left = col - ey
@@ -408,9 +408,9 @@ def _sums_window(dpos, dhead, y0, side, nx, ny, periodic, box, ws, perm, span, t
                     prefetch_row_for_write(G, perm[gk])
                     gk += 1
             last = min(a + LANES, a_end) - 1
-            r0 = _coord_cell(P[a + oc, 1], y0, invy, nyr)
-            r1 = _coord_cell(P[last + oc, 1], y0, invy, nyr) + 2 * g + 1
-            _chunk_sums(P, Q, a + oc, qb + a - start[col],
+            r0 = coord_cell(P[a + oc, 1], y0, invy, nyr)
+            r1 = coord_cell(P[last + oc, 1], y0, invy, nyr) + 2 * g + 1
+            chunk_sums(P, Q, a + oc, qb + a - start[col],
                         start[left + r0] + ol, start[left + r1] + ol,
                         start[col + r0] + oc, start[col + r1] + oc,
                         start[right + r0] + orr, start[right + r1] + orr, r2, LANES)
@@ -426,7 +426,7 @@ def _update(cur_pos, cur_head, out_pos, out_head, noise_s, eta, driven_s, rotati
             ws, window, order, low, high, s_lo, s_hi, tw, m, k):
     """Phase 5: member m's particles: the noise of the step, the gather (plain mode) and
     :func:`.dynamics.vicsek_kernel.rotate_update`."""
-    a, b = _share(cur_pos.shape[0], m, k)
+    a, b = member_share(cur_pos.shape[0], m, k)
     if b <= a:
         return
     pcg64.draws_rows(order, a, b, low, high, tw.bases[m], s_lo, s_hi, noise_s)
@@ -448,13 +448,13 @@ def _one_step(cur_pos, cur_head, del_pos, del_head, out_pos, out_head, noise_s, 
     """One step on the team (phases 1-5); returns 0 or the cells the grid needs (then nothing
     is written, by any member)."""
     n = del_pos.shape[0]
-    x0, y0, side, nx, ny = _grid(del_pos, ws, tw, sync, m, k)
+    x0, y0, side, nx, ny = team_grid(del_pos, ws, tw, sync, m, k)
     need = grid_cells(nx, ny)
     if need > ws.start.shape[0] or need > ws.cur.shape[0]:
         return need
-    _keys(del_pos, x0, y0, side, nx, ny, tw, m, k)
+    team_keys(del_pos, x0, y0, side, nx, ny, tw, m, k)
     barrier_wait(sync)
-    width = _partition(n, nx, ws.periodic, tw, m, k)
+    width = team_partition(n, nx, ws.periodic, tw, m, k)
     g = ROW_SPLIT
     ey = ny * g + 2 * g
     span = width + MAX_LANES
@@ -464,13 +464,13 @@ def _one_step(cur_pos, cur_head, del_pos, del_head, out_pos, out_head, noise_s, 
     window = (n >= WINDOW_MIN_PARTICLES and 3 * k * span <= ws.P.shape[0]
               and k * span <= ws.Q.shape[0] and perm.shape[0] >= total)
     barrier_wait(sync)
-    _sort(del_pos, del_head, nx, ny, ws.periodic, ws.box, ws, perm, window, tw, m)
+    team_sort(del_pos, del_head, nx, ny, ws.periodic, ws.box, ws, perm, window, tw, m)
     barrier_wait(sync)
     if window:
         _sums_window(del_pos, del_head, y0, side, nx, ny, ws.periodic, ws.box, ws, perm, span,
                      tw, m)
     else:
-        _sums_plain(y0, side, nx, ny, ws, tw, m)
+        team_sums_plain(y0, side, nx, ny, ws, tw, m)
     barrier_wait(sync)
     _update(cur_pos, cur_head, out_pos, out_head, noise_s, eta, driven_s, rotation_s, speed,
             ws, window, order, low, high, s_lo, s_hi, tw, m, k)
@@ -495,7 +495,7 @@ def team_steps(pos_ring, head_ring, t0, steps, noise_state, eta, driven, rotatio
     depth = pos_ring.shape[0]
     s_lo, s_hi = noise_state[0], noise_state[1]
     if every > 0 and stale and m == 0:
-        _to_storage(order, driven, rotation, driven_s, rotation_s)
+        controls_to_storage(order, driven, rotation, driven_s, rotation_s)
     for step in range(steps):
         t = t0 + step
         c = t % depth
@@ -503,9 +503,9 @@ def team_steps(pos_ring, head_ring, t0, steps, noise_state, eta, driven, rotatio
         if every > 0 and t % every == 0:
             barrier_wait(sync)           # (every member's update of step t − 1 is done)
             if m == 0:
-                tw.flag[0] = _resort(pos_ring, head_ring, c, ws, order, perm, tmp, far)
+                tw.flag[0] = resort_storage(pos_ring, head_ring, c, ws, order, perm, tmp, far)
                 if tw.flag[0] == 0:
-                    _to_storage(order, driven, rotation, driven_s, rotation_s)
+                    controls_to_storage(order, driven, rotation, driven_s, rotation_s)
             barrier_wait(sync)
             if tw.flag[0] > 0:
                 return step, tw.flag[0]
@@ -518,7 +518,7 @@ def team_steps(pos_ring, head_ring, t0, steps, noise_state, eta, driven, rotatio
             return step, need
         if depth == 1:
             barrier_wait(sync)           # (the old positions are read until here)
-            a, b = _share(pos_ring.shape[1], m, k)
+            a, b = member_share(pos_ring.shape[1], m, k)
             pos_ring[0, a:b, :] = spare_pos[a:b]
             head_ring[0, a:b, :] = spare_head[a:b]
         s_lo, s_hi = pcg64.advance_state(s_lo, s_hi, step_jump[0], step_jump[1],

@@ -21,9 +21,10 @@ from numba import njit
 from .dynamics.inertial_spin import InertialSpinDynamics, inertial_spin_update
 from .dynamics.vicsek import VicsekDynamics
 from .dynamics.vicsek_kernel import vicsek_update
-from .neighbours.topological import (OCCUPANCY, TopologicalWorkspace, _knn, _sort, _sum_over,
-                                     topological_grid)
-from .threaded import _grid, _keys, _partition, _share, _sort as _team_sort, _sums_plain
+from .neighbours.topological import (OCCUPANCY, TopologicalWorkspace, knn_columns, sort_into_grid,
+                                     sum_over_neighbours, topological_grid)
+from .threaded import (member_share, team_grid, team_keys, team_partition, team_sort,
+                       team_sums_plain)
 from .threaded import make_team_work
 from .threads import Team, barrier_wait
 
@@ -36,16 +37,16 @@ def _metric_sums(positions, vectors, ws, out, tw, perm, sync, m):
     metric_sums_simd`) by member m."""
     k = int(sync[2])
     n = positions.shape[0]
-    x0, y0, side, nx, ny = _grid(positions, ws, tw, sync, m, k)
-    _keys(positions, x0, y0, side, nx, ny, tw, m, k)
+    x0, y0, side, nx, ny = team_grid(positions, ws, tw, sync, m, k)
+    team_keys(positions, x0, y0, side, nx, ny, tw, m, k)
     barrier_wait(sync)
-    _partition(n, nx, ws.periodic, tw, m, k)
+    team_partition(n, nx, ws.periodic, tw, m, k)
     barrier_wait(sync)
-    _team_sort(positions, vectors, nx, ny, ws.periodic, ws.box, ws, perm, False, tw, m)
+    team_sort(positions, vectors, nx, ny, ws.periodic, ws.box, ws, perm, False, tw, m)
     barrier_wait(sync)
-    _sums_plain(y0, side, nx, ny, ws, tw, m)
+    team_sums_plain(y0, side, nx, ny, ws, tw, m)
     barrier_wait(sync)
-    a, b = _share(n, m, k)
+    a, b = member_share(n, m, k)
     Q, slot = ws.Q, ws.slot
     for i in range(a, b):
         r = slot[i]
@@ -64,11 +65,11 @@ def _topological_sums(pos, vectors, k_nn, box, periodic, max_cells, occupancy, c
     n = pos.shape[0]
     x0, y0, side, nx, ny = topological_grid(pos, box, periodic, max_cells, occupancy)
     if m == 0:
-        _sort(pos, x0, y0, side, nx, ny, cell, start, order, sorted_xy)
+        sort_into_grid(pos, x0, y0, side, nx, ny, cell, start, order, sorted_xy)
     hinted = hint[0] != 0
     barrier_wait(sync)
     # columns cx0 … cx1 − 1: those whose first particle is in member m's share of n
-    lo, hi = _share(n, m, k)
+    lo, hi = member_share(n, m, k)
     cx0 = 0
     while cx0 < nx and start[cx0 * ny] < lo:
         cx0 += 1
@@ -79,12 +80,12 @@ def _topological_sums(pos, vectors, k_nn, box, periodic, max_cells, occupancy, c
         cx1 = nx
     if m == 0:
         cx0 = 0
-    _knn(k_nn, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy, neighbours,
+    knn_columns(k_nn, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy, neighbours,
          last_d2, hinted, hint_factor, best_d2[m], pick_d2[m], pick_j[m], cx0, cx1)
     barrier_wait(sync)
     if m == 0:
         hint[0] = 1
-    _sum_over(neighbours[lo:hi], vectors, sums[lo:hi])
+    sum_over_neighbours(neighbours[lo:hi], vectors, sums[lo:hi])
     return 0
 
 
@@ -126,7 +127,7 @@ class team_sums:
 @njit(cache=True, nogil=True)
 def _vicsek(cur_pos, cur_head, sums, noise_u, eta, driven, rotation, speed, box, periodic, C,
             S, out_pos, out_head, sync, m):
-    a, b = _share(cur_pos.shape[0], m, int(sync[2]))
+    a, b = member_share(cur_pos.shape[0], m, int(sync[2]))
     if b > a:
         vicsek_update(cur_pos[a:b], cur_head[a:b], sums[a:b], noise_u[a:b], eta, driven[a:b],
                       rotation[a:b], speed, box, periodic, C[a:b], S[a:b], out_pos[a:b],
@@ -138,7 +139,7 @@ def _vicsek(cur_pos, cur_head, sums, noise_u, eta, driven, rotation, speed, box,
 def _inertial_spin(cur_pos, cur_head, spin, sums, normal, driven, rotation, speed, dt,
                    inertia, coupling, decay, gain, noise_sd, box, periodic, C, S, out_pos,
                    out_head, sync, m):
-    a, b = _share(cur_pos.shape[0], m, int(sync[2]))
+    a, b = member_share(cur_pos.shape[0], m, int(sync[2]))
     if b > a:
         inertial_spin_update(cur_pos[a:b], cur_head[a:b], spin[a:b], sums[a:b], normal[a:b],
                              driven[a:b], rotation[a:b], speed, dt, inertia, coupling, decay,

@@ -57,7 +57,7 @@ from ..brute import inertial_spin_update_brute
 from ..normals import standard_normal_into
 from ..parts import DYNAMICS, DynamicsPart
 from ..simd import prefer_wide_vectors
-from .vicsek_kernel import SINCOS_RANGE, _wrap, fast_sincos, store_moved
+from .vicsek_kernel import SINCOS_RANGE, wrap_coordinate, fast_sincos, store_moved
 
 __all__ = ["inertial_spin_update", "InertialSpinDynamics", "InertialSpinOracle",
            "spin_coefficients", "FIELDS"]
@@ -180,7 +180,7 @@ def _second_pass(cur_pos, cur_head, spin, driven, rotation, step, dt, inertia, b
         if periodic:
             for d in range(2):
                 if not (0.0 <= out_pos[i, d] < box):
-                    out_pos[i, d] = _wrap(out_pos[i, d], box)
+                    out_pos[i, d] = wrap_coordinate(out_pos[i, d], box)
 
 
 class InertialSpinDynamics:

@@ -24,7 +24,7 @@ __all__ = ["fast_sincos", "SINCOS_RANGE", "vicsek_update", "advance_in_box", "st
 
 
 @njit(cache=True, inline="always")
-def _wrap(x, L):
+def wrap_coordinate(x, L):
     """x mod L in [0, L), robust to rounding at both ends."""
     x -= L * math.floor(x / L)
     if x < 0.0:
@@ -38,7 +38,8 @@ def _wrap(x, L):
 def advance_in_box(x, y, step, hx, hy, box, periodic):
     """(x, y) + step (hx, hy), wrapped by one box side into [0, L) if periodic (branch-free, so
     the callers' loops vectorize); returns (x, y, outside), outside = 1 if the position is still
-    outside the box (it moved by more than L: the caller wraps it fully with :func:`_wrap`)."""
+    outside the box (it moved by more than L: the caller wraps it fully with
+    :func:`wrap_coordinate`)."""
     x = x + step * hx
     y = y + step * hy
     outside = 0
@@ -125,7 +126,7 @@ def _turn(h0, h1, gx, gy, driven, c, s):
 
 
 @njit(cache=True)
-def _rotations(noise_u, eta, driven, rotation, C, S):
+def step_rotations(noise_u, eta, driven, rotation, C, S):
     """C[i], S[i] = cos, sin of the step's rotation angle of particle i (:func:`_angle`).
     A vectorized loop; angles beyond SINCOS_RANGE (not reachable from the parameter schema) are
     redone with libm."""
@@ -147,7 +148,7 @@ def _rotations(noise_u, eta, driven, rotation, C, S):
 
 
 @njit(cache=True)
-def _update(cur_pos, cur_head, driven, speed, box, periodic, out_pos, out_head, G, C, S):
+def update_rotated(cur_pos, cur_head, driven, speed, box, periodic, out_pos, out_head, G, C, S):
     """h(t+1) = R(C, S)[normalised h(t) + G] (free) or R(C, S) h(t) (driven); r(t+1) = r(t) +
     v0 h(t+1), wrapped into [0, L) if periodic. Branch-free over flat views, so that LLVM
     vectorizes it; positions more than one box away (v0 > L) are wrapped in a second pass."""
@@ -171,14 +172,14 @@ def _update(cur_pos, cur_head, driven, speed, box, periodic, out_pos, out_head, 
 def _wrap_all(flat, box):
     for k in range(flat.shape[0]):
         if not (0.0 <= flat[k] < box):
-            flat[k] = _wrap(flat[k], box)
+            flat[k] = wrap_coordinate(flat[k], box)
 
 
 @njit(cache=True)
 def rotate_update(cur_pos, cur_head, noise_u, eta, driven, rotation, speed, box, periodic,
                   out_pos, out_head, G):
-    """:func:`_rotations` and :func:`_update` in one pass, bit for bit (no C, S arrays: 48
-    bytes less memory traffic per particle, which counts once the flock outgrows the caches;
+    """:func:`step_rotations` and :func:`update_rotated` in one pass, bit for bit (no C, S
+    arrays: 48 bytes less memory traffic per particle, which counts once the flock outgrows the caches;
     large flocks, :mod:`..cell_order`). Angles beyond SINCOS_RANGE are redone with libm."""
     prefer_wide_vectors()
     n = cur_pos.shape[0]
@@ -211,6 +212,6 @@ def rotate_update(cur_pos, cur_head, noise_u, eta, driven, rotation, speed, box,
 def vicsek_update(cur_pos, cur_head, sums, noise_u, eta, driven, rotation, speed, box, periodic,
                   C, S, out_pos, out_head):
     """One Vicsek update from the neighbour term ``sums`` (N,2): the rotations into the scratch
-    ``C``, ``S`` (N,), then :func:`_update`. ``out_*`` may not alias ``cur_*``."""
-    _rotations(noise_u, eta, driven, rotation, C, S)
-    _update(cur_pos, cur_head, driven, speed, box, periodic, out_pos, out_head, sums, C, S)
+    ``C``, ``S`` (N,), then :func:`update_rotated`. ``out_*`` may not alias ``cur_*``."""
+    step_rotations(noise_u, eta, driven, rotation, C, S)
+    update_rotated(cur_pos, cur_head, driven, speed, box, periodic, out_pos, out_head, sums, C, S)

@@ -5,7 +5,7 @@ Two compiled kernels with one contract, ``sums(positions, vectors, ws, out)``:
 
 * :func:`~.metric_simd.metric_sums_simd` — the fast path (SIMD chunks of W particles, LLVM IR);
 * :func:`metric_sums_plain` — its plain-numba twin, written to be read: the same cell list
-  (:func:`~.metric_simd.cell_grid`, :func:`~.metric_simd._sort_into_cells`), then for each
+  (:func:`~.metric_simd.cell_grid`, :func:`~.metric_simd.sort_into_cells`), then for each
   particle the candidates of its band of rows in the three columns around it, in increasing
   memory order. The SIMD kernel visits the band of a whole chunk (a superset: its extra
   candidates add +0.0, which leaves a sum bit for bit unchanged), in the same order, so the two
@@ -17,7 +17,7 @@ from numba import njit
 
 from ..brute import adjacency_brute
 from ..parts import NEIGHBOURS, NeighbourPart
-from .metric_simd import ROW_SPLIT, _coord_cell, _sort_into_cells, cell_grid, metric_sums_simd
+from .metric_simd import ROW_SPLIT, coord_cell, sort_into_cells, cell_grid, metric_sums_simd
 
 __all__ = ["metric_sums_plain", "metric_sums_simd"]
 
@@ -26,7 +26,7 @@ __all__ = ["metric_sums_plain", "metric_sums_simd"]
 def metric_sums_plain(positions, vectors, ws, out):
     """out[i] = Σ_{j≠i, |r_i − r_j| < R} vectors[j], one particle at a time (see the module)."""
     x0, y0, side, nx, ny = cell_grid(positions, ws.radius, ws.box, ws.periodic, ws.cap)
-    _sort_into_cells(positions, vectors, x0, y0, side, nx, ny, ws.periodic, ws.box, ws.slot,
+    sort_into_cells(positions, vectors, x0, y0, side, nx, ny, ws.periodic, ws.box, ws.slot,
                      ws.cur, ws.start, ws.P)
     P, start = ws.P, ws.start
     g = ROW_SPLIT
@@ -38,8 +38,8 @@ def metric_sums_plain(positions, vectors, ws, out):
         a = ws.slot[i]                   # row of particle i in P
         xa = P[a, 0]
         ya = P[a, 1]
-        col = (_coord_cell(xa, x0, invx, nx) + 1) * ey
-        row = _coord_cell(ya, y0, invy, ny * g)
+        col = (coord_cell(xa, x0, invx, nx) + 1) * ey
+        row = coord_cell(ya, y0, invy, ny * g)
         sx = 0.0
         sy = 0.0
         for c in (col - ey, col, col + ey):                 # left, own, right column

@@ -11,7 +11,7 @@ positions r and summed vectors v of one step (Geiss, Kroy & Holubec, Eq. 1: v = 
 * The particles of one column are taken in *chunks* of W consecutive particles (SIMD lanes). A
   chunk spans rows r0..r1; its candidates are rows r0 - ROW_SPLIT .. r1 + ROW_SPLIT of the
   columns cx-1, cx, cx+1 (three contiguous ranges). One vector instruction tests one candidate
-  against the W particles of the chunk at once (:func:`_chunk_sums`, LLVM vector IR: numba does
+  against the W particles of the chunk at once (:func:`chunk_sums`, LLVM vector IR: numba does
   not vectorize such short loops by itself).
 * Every pair is visited from both sides (full shell): no scattered writes, and each lane adds its
   neighbours' vectors *in increasing memory order whatever W is* (extra candidates add +0.0),
@@ -54,7 +54,7 @@ LANES = _host_lanes()
 
 # --------------------------------------------------------------------------- SIMD chunk kernel
 @intrinsic
-def _chunk_sums(typingctx, P, Q, a0, q0, lo0, hi0, lo1, hi1, lo2, hi2, r2, lanes):
+def chunk_sums(typingctx, P, Q, a0, q0, lo0, hi0, lo1, hi1, lo2, hi2, r2, lanes):
     """Q[q0+l, :] = Σ_b w(a0+l, b) (P[b,2], P[b,3]) for the lanes l < W, over
     b in [lo0, hi0) ∪ [lo1, hi1) ∪ [lo2, hi2) in that order, where w = 1 if b != a0+l and
     |P[b,:2] − P[a0+l,:2]|² < r2, else 0. ``P`` (M, 4) holds (x, y, hx, hy) rows; q0 = a0
@@ -69,7 +69,7 @@ def _chunk_sums(typingctx, P, Q, a0, q0, lo0, hi0, lo1, hi1, lo2, hi2, r2, lanes
     for arr, cols in ((P, 4), (Q, 2)):   # the address arithmetic below assumes these layouts
         if not (isinstance(arr, types.Array) and arr.ndim == 2 and arr.layout == "C"
                 and arr.dtype == types.float64):
-            raise TypingError(f"_chunk_sums needs C-contiguous float64 (rows, {cols}) arrays, "
+            raise TypingError(f"chunk_sums needs C-contiguous float64 (rows, {cols}) arrays, "
                               f"got {arr}")
     W = int(lanes.literal_value)
     if not 1 <= W <= MAX_LANES:
@@ -211,7 +211,7 @@ def open_grid(x0, x1, y0, y1, radius, cap):
 
 
 @njit(cache=True, inline="always")
-def _coord_cell(v, v0, inv_side, n):
+def coord_cell(v, v0, inv_side, n):
     """Cell index (0..n-1) of coordinate v on a grid starting at v0 (clamped: rounding)."""
     c = int((v - v0) * inv_side)
     if c >= n:
@@ -224,7 +224,7 @@ def _coord_cell(v, v0, inv_side, n):
 
 
 @njit(cache=True)
-def _block_copy(P, src0, src1, dst, shx, shy):
+def block_copy(P, src0, src1, dst, shx, shy):
     """Rows P[src0:src1] copied to P[dst:] shifted by (shx, shy)."""
     k = dst
     for s in range(src0, src1):
@@ -237,13 +237,13 @@ def _block_copy(P, src0, src1, dst, shx, shy):
 
 @njit(cache=True, inline="always")
 def _cell_of(x, y, x0, y0, invx, invy, nx, nyr, ey, g):
-    return (_coord_cell(x, x0, invx, nx) + 1) * ey + _coord_cell(y, y0, invy, nyr) + g
+    return (coord_cell(x, x0, invx, nx) + 1) * ey + coord_cell(y, y0, invy, nyr) + g
 
 
 @njit(cache=True, inline="always")
 def cell_key_grid(x0, y0, side, nx, ny):
     """The grid arguments (x0, y0, invx, invy, nx, nyr, ey, g) of :func:`cell_key` for a grid
-    of :func:`cell_grid`: the cell key of :func:`_sort_into_cells`."""
+    of :func:`cell_grid`: the cell key of :func:`sort_into_cells`."""
     g = ROW_SPLIT
     nyr = ny * g
     return x0, y0, 1.0 / side, g / side, nx, nyr, nyr + 2 * g, g
@@ -257,8 +257,8 @@ def cell_key(x, y, grid):
 
 
 @njit(cache=True, inline="always")
-def _cell_starts(dpos, x0, y0, side, nx, ny, periodic, slot, cur, start):
-    """The counting pass of :func:`_sort_into_cells`: slot[i] = the cell of particle i,
+def cell_starts(dpos, x0, y0, side, nx, ny, periodic, slot, cur, start):
+    """The counting pass of :func:`sort_into_cells`: slot[i] = the cell of particle i,
     start[c] = the first row of cell c (ghost cells counted as the cells they copy;
     start[ncell] = rows in all), cur = start."""
     n = dpos.shape[0]
@@ -290,7 +290,7 @@ def _cell_starts(dpos, x0, y0, side, nx, ny, periodic, slot, cur, start):
 
 
 @njit(cache=True)
-def _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur, start, P):
+def sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur, start, P):
     """Counting sort of the delayed particles into columns of width ``side`` cut into rows of
     height side / ROW_SPLIT, with a ghost layer: one column on each side and g = ROW_SPLIT rows
     at both ends of every column.
@@ -307,7 +307,7 @@ def _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur
     nyr = ny * g
     ey = nyr + 2 * g
     ncell = (nx + 2) * ey
-    _cell_starts(dpos, x0, y0, side, nx, ny, periodic, slot, cur, start)
+    cell_starts(dpos, x0, y0, side, nx, ny, periodic, slot, cur, start)
     for i in range(n):
         c = slot[i]
         k = cur[c]
@@ -321,10 +321,10 @@ def _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur
         for cx in range(1, nx + 1):
             base = cx * ey
             # bottom ghosts: the top g real rows, shifted down; top ghosts: the bottom g, up
-            _block_copy(P, start[base + nyr], start[base + nyr + g], start[base], 0.0, -box)
-            _block_copy(P, start[base + g], start[base + 2 * g], start[base + g + nyr], 0.0, box)
-        _block_copy(P, start[nx * ey], start[(nx + 1) * ey], start[0], -box, 0.0)
-        _block_copy(P, start[ey], start[2 * ey], start[(nx + 1) * ey], box, 0.0)
+            block_copy(P, start[base + nyr], start[base + nyr + g], start[base], 0.0, -box)
+            block_copy(P, start[base + g], start[base + 2 * g], start[base + g + nyr], 0.0, box)
+        block_copy(P, start[nx * ey], start[(nx + 1) * ey], start[0], -box, 0.0)
+        block_copy(P, start[ey], start[2 * ey], start[(nx + 1) * ey], box, 0.0)
     return start[ncell]
 
 
@@ -338,23 +338,23 @@ def grid_cells(nx, ny):
 
 
 @njit(cache=True)
-def _pair_sums(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, lanes):
+def pair_sums(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, lanes):
     """Q[slot[i]] = Σ_{j≠i, |dpos_i − dpos_j| < radius} dhead[j]; O(N). Returns 0, or, if the
     grid needs longer ``cur``/``start`` arrays than given, that length (nothing is written then).
 
     ``lanes`` (W) must be a compile-time constant (it is made literal here).
     """
-    return _pair_sums_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q,
+    return pair_sums_lanes(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q,
                         literally(lanes))
 
 
 @njit(cache=True)
-def _pair_sums_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, lanes):
+def pair_sums_lanes(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, lanes):
     x0, y0, side, nx, ny = cell_grid(dpos, radius, box, periodic, cap)
     need = grid_cells(nx, ny)
     if need > start.shape[0] or need > cur.shape[0]:
         return need
-    _sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur, start, P)
+    sort_into_cells(dpos, dhead, x0, y0, side, nx, ny, periodic, box, slot, cur, start, P)
     g = ROW_SPLIT
     nyr = ny * g
     ey = nyr + 2 * g
@@ -367,11 +367,11 @@ def _pair_sums_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q
         while a < a_end:
             last = min(a + lanes, a_end) - 1
             # rows of the chunk's ends; anything within R lies within g rows of them
-            r0 = _coord_cell(P[a, 1], y0, invy, nyr)
-            r1 = _coord_cell(P[last, 1], y0, invy, nyr) + 2 * g + 1
+            r0 = coord_cell(P[a, 1], y0, invy, nyr)
+            r1 = coord_cell(P[last, 1], y0, invy, nyr) + 2 * g + 1
             left = col - ey
             right = col + ey
-            _chunk_sums(P, Q, a, a,
+            chunk_sums(P, Q, a, a,
                         start[left + r0], start[left + r1],
                         start[col + r0], start[col + r1],
                         start[right + r0], start[right + r1], r2, lanes)
@@ -383,7 +383,7 @@ def _pair_sums_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q
 def _neighbour_sums(dpos, dhead, radius, box, periodic, cap, sums, slot, cur, start, P, Q, G, C,
                     S, lanes):
     """sums[i] += Σ_{j≠i, |dpos_i − dpos_j| < radius} dhead[j]   (in place; O(N))."""
-    _pair_sums(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, lanes)
+    pair_sums(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, lanes)
     for i in range(dpos.shape[0]):
         k = slot[i]
         sums[i, 0] += Q[k, 0]
@@ -391,9 +391,9 @@ def _neighbour_sums(dpos, dhead, radius, box, periodic, cap, sums, slot, cur, st
 
 
 @njit(cache=True)
-def _pair_sums_host(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q):
-    """:func:`_pair_sums` with this machine's lanes (callable from Python: benchmarks)."""
-    _pair_sums(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, LANES)
+def pair_sums_host(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q):
+    """:func:`pair_sums` with this machine's lanes (callable from Python: benchmarks)."""
+    pair_sums(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, LANES)
 
 
 @njit(cache=True)
@@ -438,7 +438,7 @@ def neighbour_counts_cells(pos, radius, box, periodic, cap):
 
 
 @njit(cache=True)
-def _gather(slot, Q, G):
+def gather_sums(slot, Q, G):
     """G[i] = Q[slot[i]]: the neighbour sums back in particle order."""
     for i in range(slot.shape[0]):
         k = slot[i]
@@ -449,6 +449,6 @@ def _gather(slot, Q, G):
 @njit(cache=True)
 def metric_sums_simd(positions, vectors, ws, out):
     """out[i] = Σ_{j≠i, |r_i − r_j| < R} vectors[j] (the neighbour-part contract, SIMD path)."""
-    _pair_sums(positions, vectors, ws.radius, ws.box, ws.periodic, ws.cap, ws.slot, ws.cur,
+    pair_sums(positions, vectors, ws.radius, ws.box, ws.periodic, ws.cap, ws.slot, ws.cur,
                ws.start, ws.P, ws.Q, LANES)
-    _gather(ws.slot, ws.Q, out)
+    gather_sums(ws.slot, ws.Q, out)

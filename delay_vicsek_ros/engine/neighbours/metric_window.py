@@ -2,8 +2,8 @@
 a window of three columns (numba + the SIMD chunks of :mod:`.metric_simd`; the same sums, bit for
 bit).
 
-:func:`.metric_simd._pair_sums` sorts the delayed rows of the whole flock into ``P`` (x, y, hx,
-hy), reads them back column by column into the pair sums ``Q``, and :func:`.metric_simd._gather`
+:func:`.metric_simd.pair_sums` sorts the delayed rows of the whole flock into ``P`` (x, y, hx,
+hy), reads them back column by column into the pair sums ``Q``, and :func:`.metric_simd.gather_sums`
 reads ``Q`` back into particle order: once the flock outgrows the caches, each is a pass over
 memory. Here the counting sort scatters only indices (perm[k] = i, the particle of row k of
 ``P``), and ``P`` and ``Q`` are never built. The rows of each extended column (its ghost rows
@@ -23,8 +23,8 @@ from __future__ import annotations
 from numba import literally, njit
 
 from ..simd import prefetch_row, prefetch_row_for_write
-from .metric_simd import (LANES, MAX_LANES, ROW_SPLIT, _block_copy, _cell_starts, _chunk_sums,
-                          _coord_cell, _gather, _pair_sums_w, cell_grid, grid_cells)
+from .metric_simd import (LANES, MAX_LANES, ROW_SPLIT, block_copy, cell_starts, chunk_sums,
+                          coord_cell, gather_sums, pair_sums_lanes, cell_grid, grid_cells)
 
 __all__ = ["neighbour_sums_window", "neighbour_sums_window_host"]
 
@@ -32,7 +32,7 @@ __all__ = ["neighbour_sums_window", "neighbour_sums_window_host"]
 @njit(cache=True, inline="always")
 def _pull_column(dpos, dhead, perm, start, P, w0, src, ey, shx, periodic, box):
     """Extended column ``src`` (its real rows in the order of ``perm``, then its ghost rows as
-    :func:`.metric_simd._sort_into_cells` makes them) into P[w0:], x shifted by ``shx`` (0, or
+    :func:`.metric_simd.sort_into_cells` makes them) into P[w0:], x shifted by ``shx`` (0, or
     ±L for a ghost column)."""
     g = ROW_SPLIT
     nyr = ey - 2 * g
@@ -47,14 +47,14 @@ def _pull_column(dpos, dhead, perm, start, P, w0, src, ey, shx, periodic, box):
         P[r, 3] = dhead[i, 1]
     if periodic:
         # bottom ghosts: the top g real rows, shifted down; top ghosts: the bottom g, up
-        _block_copy(P, start[base + nyr] - s0, start[base + nyr + g] - s0, start[base] - s0,
+        block_copy(P, start[base + nyr] - s0, start[base + nyr + g] - s0, start[base] - s0,
                     0.0, -box)
-        _block_copy(P, start[base + g] - s0, start[base + 2 * g] - s0,
+        block_copy(P, start[base + g] - s0, start[base + 2 * g] - s0,
                     start[base + g + nyr] - s0, 0.0, box)
 
 
 @njit(cache=True, inline="always")
-def _fill(dpos, dhead, perm, start, P, w0, e, nx, ey, periodic, box):
+def fill_column(dpos, dhead, perm, start, P, w0, e, nx, ey, periodic, box):
     """Extended column e (0 … nx + 1) into the buffer at row w0: a real column, or a ghost
     column (periodic: column nx shifted by −L, or column 1 by +L; open: empty)."""
     if 1 <= e <= nx:
@@ -69,8 +69,8 @@ def _fill(dpos, dhead, perm, start, P, w0, e, nx, ey, periodic, box):
 @njit(cache=True)
 def neighbour_sums_window(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, G,
                           perm, lanes):
-    """G[i] = Σ_{j≠i, |dpos_i − dpos_j| < radius} dhead[j]: :func:`.metric_simd._pair_sums`
-    then :func:`.metric_simd._gather` (the same ``G``, bit for bit, and the same return value),
+    """G[i] = Σ_{j≠i, |dpos_i − dpos_j| < radius} dhead[j]: :func:`.metric_simd.pair_sums`
+    then :func:`.metric_simd.gather_sums` (the same ``G``, bit for bit, and the same return value),
     with the rows pulled into a window of three column buffers at the head of ``P`` instead of
     sorted into all of it, and the sums of a column written from a buffer at the head of ``Q``
     straight to its particles' rows of ``G``. ``perm`` (int32, as long as ``P``) is scratch;
@@ -92,26 +92,27 @@ def _window_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, G
     g = ROW_SPLIT
     nyr = ny * g
     ey = nyr + 2 * g
-    _cell_starts(dpos, x0, y0, side, nx, ny, periodic, slot, cur, start)
+    cell_starts(dpos, x0, y0, side, nx, ny, periodic, slot, cur, start)
     width = 0                                # rows of the longest extended column
     for e in range(nx + 2):
         width = max(width, start[(e + 1) * ey] - start[e * ey])
     span = width + MAX_LANES                 # a chunk's lanes may run W - 1 rows past its column
     if 3 * span > P.shape[0] or span > Q.shape[0] or perm.shape[0] < start[(nx + 2) * ey]:
-        _pair_sums_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, lanes)
-        _gather(slot, Q, G)
+        pair_sums_lanes(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, lanes)
+        gather_sums(slot, Q, G)
         return 0
     for i in range(dpos.shape[0]):           # the scatter, of indices only
         c = slot[i]
         k = cur[c]
         cur[c] = k + 1
         perm[k] = i
-    _fill(dpos, dhead, perm, start, P, 0, 0, nx, ey, periodic, box)
-    _fill(dpos, dhead, perm, start, P, span, 1, nx, ey, periodic, box)
+    fill_column(dpos, dhead, perm, start, P, 0, 0, nx, ey, periodic, box)
+    fill_column(dpos, dhead, perm, start, P, span, 1, nx, ey, periodic, box)
     invy = g / side
     r2 = radius * radius
     for cx in range(1, nx + 1):
-        _fill(dpos, dhead, perm, start, P, ((cx + 1) % 3) * span, cx + 1, nx, ey, periodic, box)
+        fill_column(dpos, dhead, perm, start, P, ((cx + 1) % 3) * span, cx + 1, nx, ey, periodic,
+                    box)
         col = cx * ey
         left = col - ey
         right = col + ey
@@ -144,9 +145,9 @@ def _window_w(dpos, dhead, radius, box, periodic, cap, slot, cur, start, P, Q, G
                     prefetch_row_for_write(G, perm[gk])
                     gk += 1
             last = min(a + lanes, a_end) - 1
-            r0 = _coord_cell(P[a + oc, 1], y0, invy, nyr)
-            r1 = _coord_cell(P[last + oc, 1], y0, invy, nyr) + 2 * g + 1
-            _chunk_sums(P, Q, a + oc, a - start[col],
+            r0 = coord_cell(P[a + oc, 1], y0, invy, nyr)
+            r1 = coord_cell(P[last + oc, 1], y0, invy, nyr) + 2 * g + 1
+            chunk_sums(P, Q, a + oc, a - start[col],
                         start[left + r0] + ol, start[left + r1] + ol,
                         start[col + r0] + oc, start[col + r1] + oc,
                         start[right + r0] + orr, start[right + r1] + orr, r2, lanes)

@@ -80,7 +80,7 @@ class TopologicalWorkspace:
     sorted order; neighbours (n, k) int64 the result (row i: the k nearest of i, nearest first)
     and last_d2 (n,) the k-th d² of each i; hint (1,) int64 nonzero once they hold a previous
     call's result (the next call's thresholds start from last_d2: a speed-up only, see
-    :func:`_knn`); best_d2 (k,) the distances of the ring search's candidates; pick_d2,
+    :func:`knn_columns`); best_d2 (k,) the distances of the ring search's candidates; pick_d2,
     pick_j (max(n, 8),) the candidates of the 3 x 3 fast path (d², index);
     hint_factor the first threshold in units of last_d2 (any value > 0 gives the same result).
     """
@@ -156,7 +156,7 @@ def _cell_index(v, v0, side, m):
 
 
 @njit(cache=True)
-def _sort(pos, x0, y0, side, nx, ny, cell, start, order, sorted_xy):
+def sort_into_grid(pos, x0, y0, side, nx, ny, cell, start, order, sorted_xy):
     """Counting sort of ``pos`` into the nx*ny cells (x-major); a cell's particles keep
     increasing index order."""
     n = pos.shape[0]
@@ -470,7 +470,7 @@ def _query_block(row, xi, yi, fx, fy, k, side, margin, wrap, lo, hi, col_sx, col
 
 
 @njit(cache=True)
-def _knn(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy, neighbours,
+def knn_columns(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy, neighbours,
          last_d2, hinted, hint_factor, best_d2, pick_d2, pick_j, cx0, cx1):
     """neighbours[i] = the k nearest of every particle i of the cell columns cx0 … cx1 − 1,
     last_d2[i] its k-th d²; queries taken cell by cell (the particles of a cell share their
@@ -536,14 +536,14 @@ def _neighbours_kernel(pos, k, box, periodic, max_cells, occupancy, cell, start,
                        sorted_xy, neighbours, last_d2, hint, hint_factor, best_d2, pick_d2,
                        pick_j):
     x0, y0, side, nx, ny = topological_grid(pos, box, periodic, max_cells, occupancy)
-    _sort(pos, x0, y0, side, nx, ny, cell, start, order, sorted_xy)
-    _knn(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy, neighbours, last_d2,
-         hint[0] != 0, hint_factor, best_d2, pick_d2, pick_j, 0, nx)
+    sort_into_grid(pos, x0, y0, side, nx, ny, cell, start, order, sorted_xy)
+    knn_columns(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy, neighbours,
+                last_d2, hint[0] != 0, hint_factor, best_d2, pick_d2, pick_j, 0, nx)
     hint[0] = 1
 
 
 @njit(cache=True)
-def _sum_over(neighbours, vectors, sums):
+def sum_over_neighbours(neighbours, vectors, sums):
     """sums[i] = Σ_m vectors[neighbours[i, m]], m = 0 (nearest) .. k-1."""
     n, k = neighbours.shape
     for i in range(n):
@@ -564,7 +564,7 @@ def _sums_kernel(pos, vectors, k, box, periodic, max_cells, occupancy, cell, sta
     _neighbours_kernel(pos, k, box, periodic, max_cells, occupancy, cell, start, order,
                        sorted_xy, neighbours, last_d2, hint, hint_factor, best_d2, pick_d2,
                        pick_j)
-    _sum_over(neighbours, vectors, sums)
+    sum_over_neighbours(neighbours, vectors, sums)
 
 
 def _check(pos, k, box, periodic):
