@@ -13,8 +13,8 @@ import os
 import re
 from typing import Any, Mapping
 
-from .engine.schema import (BOUNDARIES, DEFAULTS, HEADING_INITS, INITS, LEADER_POSITIONS,
-                            LEADER_RULES, SCHEMA, _TYPES, SimParams, make_params)
+from .engine.schema import (BOUNDARIES, DEFAULTS, FIELD_TYPES, HEADING_INITS, INITS,
+                            LEADER_POSITIONS, LEADER_RULES, SCHEMA, SimParams, make_params)
 from .spec import Field, ParameterError, Spec
 
 __all__ = [
@@ -229,15 +229,15 @@ def parse_override(text: str) -> tuple[str, Any]:
     _check_yaml_size(raw, f"override --set {key}=...", key)
     try:
         node = yaml.compose(raw, Loader=_strict_loader())
-        trap = _yaml11_trap(node) if _TYPES[key] is not str else None
+        trap = _yaml11_trap(node) if FIELD_TYPES[key] is not str else None
         if trap is not None:
             raise ParameterError(f"override {text!r}: {trap}")
         value = yaml.load(raw, Loader=_strict_loader())
     except (yaml.YAMLError, _YamlRuleError):
         value = raw
-    if _TYPES[key] is str and not isinstance(value, str):
+    if FIELD_TYPES[key] is str and not isinstance(value, str):
         value = raw.strip()
-    if isinstance(value, str) and _TYPES[key] is not str:
+    if isinstance(value, str) and FIELD_TYPES[key] is not str:
         low = value.strip().lower()
         if low in ("nan", ".nan", "inf", "+inf", "-inf", ".inf", "-.inf"):
             value = float(low.replace(".", ""))

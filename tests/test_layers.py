@@ -1,4 +1,5 @@
-"""The package's import layers, read from the source (ast): no import cycle, no upward import.
+"""The package's import layers, read from the source (ast): no import cycle, no upward import,
+and no module importing another module's private (``_name``) names.
 
 The layers, lowest first (docs/python-api.md shows the same table). A module may import modules
 of its own layer or of the layers below it; every import counts, also one inside a function.
@@ -152,6 +153,35 @@ def test_theory_imports_no_analysis():
                   and b.startswith("delay_vicsek_ros.analysis"))
     assert not back, "theory imports analysis:\n" + "\n".join(back)
     assert "delay_vicsek_ros.theory.mean_field" in edges["delay_vicsek_ros.analysis.stream"]
+
+
+def private_imports() -> list[str]:
+    """``from <package module> import _name`` where ``_name`` is not a module: a module using
+    another's private name (what it uses should be public there)."""
+    known = modules()
+    out = []
+    for name, path in known.items():
+        is_pkg = path.name == "__init__.py"
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(node, ast.ImportFrom):
+                continue
+            if node.level:
+                base = name.split(".") if is_pkg else name.split(".")[:-1]
+                base = base[:len(base) - (node.level - 1)]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module or ""
+            if mod not in known:
+                continue
+            out += [f"{name} imports {mod}.{a.name}" for a in node.names
+                    if a.name.startswith("_") and not a.name.startswith("__")
+                    and f"{mod}.{a.name}" not in known]
+    return sorted(out)
+
+
+def test_no_module_imports_a_private_name_of_another():
+    found = private_imports()
+    assert not found, "private names used across modules:\n" + "\n".join(found)
 
 
 def test_the_checks_find_a_cycle_and_an_upward_import():

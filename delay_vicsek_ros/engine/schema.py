@@ -147,13 +147,13 @@ class SimParams:
 
 
 SCHEMA: dict[str, Spec] = {f.name: f.metadata["spec"] for f in fields(SimParams)}
-_TYPES: dict[str, type] = {f.name: type(f.default) for f in fields(SimParams)}
+FIELD_TYPES: dict[str, type] = {f.name: type(f.default) for f in fields(SimParams)}
 DEFAULTS: dict[str, Any] = {f.name: f.default for f in fields(SimParams)}
 
 
 def _check_value(key: str, value: Any) -> Any:
     """Coerce ``value`` to the type of ``key`` and check its range; return the coerced value."""
-    spec, typ = SCHEMA[key], _TYPES[key]
+    spec, typ = SCHEMA[key], FIELD_TYPES[key]
     rng = spec.range_text()
     if spec.items:
         return _check_list(key, spec, value)
