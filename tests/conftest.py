@@ -52,6 +52,15 @@ def ros_env_for(domain_id: int) -> dict:
     return env
 
 
+def terminal_signals() -> None:
+    """``preexec_fn`` of a child that a test stops with signals: SIGINT, SIGTERM and SIGHUP at
+    their defaults, as in a job started from a terminal, whatever the test run inherited (under
+    ``nohup`` SIGHUP is ignored, and a shell's background job ignores SIGINT; a child would
+    inherit that and the teardown tests would test the wrong thing)."""
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_DFL)
+
+
 class RosProcesses:
     """Child processes of one test (nodes and probes), with their logs in ``logdir``."""
 
@@ -66,7 +75,8 @@ class RosProcesses:
         log = open(self.logdir / f"{name}.log", "wb")
         self._logs[name] = log
         proc = subprocess.Popen(argv, env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, cwd=str(ROOT))
+                                stdin=subprocess.DEVNULL, cwd=str(ROOT),
+                                preexec_fn=terminal_signals)
         self.procs[name] = proc
         return proc
 

@@ -24,6 +24,7 @@ from delay_vicsek_ros.cli import main
 from delay_vicsek_ros.engine import Simulation, memory
 from delay_vicsek_ros.engine.workspace import make_workspace
 from delay_vicsek_ros.params import ParameterError
+from conftest import terminal_signals
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -31,7 +32,8 @@ ROOT = Path(__file__).resolve().parent.parent
 def _start_run(out: Path, *args: str) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "delay_vicsek_ros.cli", "run", *args,
                              "--out", str(out), "--quiet", "--no-plot"], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=terminal_signals)
 
 
 def _wait_for_bytes(proc: subprocess.Popen, file: Path, size: int, timeout: float = 120) -> None:

@@ -29,6 +29,7 @@ from delay_vicsek_ros.experiments.executors import (DaskExecutor, ExecutorError,
                                                     LocalExecutor, make_executor)
 from delay_vicsek_ros.experiments.runner import RunStats, run_tasks  # noqa: E402
 from delay_vicsek_ros.experiments.tasks import Task, make_units  # noqa: E402
+from conftest import terminal_signals  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PREFIX = "delay-vicsek-"
@@ -225,7 +226,8 @@ def test_sigint_of_a_dask_sweep_exits_130_and_cancels(cluster, tmp_path):
             "--cache", str(cache), "--executor", "dask", "--scheduler", cl.scheduler_address,
             "--quiet"]
     proc = subprocess.Popen([sys.executable, "-m", "delay_vicsek_ros.cli", *args], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=terminal_signals)
     try:
         t_end = time.monotonic() + 120
         while time.monotonic() < t_end and proc.poll() is None:

@@ -18,7 +18,7 @@ from delay_vicsek_ros import make_params
 from delay_vicsek_ros.nodes.runtime import _gone
 from delay_vicsek_ros.params import list_configs
 
-from conftest import ROOT, new_domain_id, ros_env_for, wait_until
+from conftest import ROOT, new_domain_id, ros_env_for, terminal_signals, wait_until
 
 
 def _ros2() -> str | None:
@@ -117,7 +117,8 @@ def test_nodes_exit_and_close_the_bag_when_ros2_launch_is_hung_up(tmp_path):
     proc = subprocess.Popen([ROS2, "launch", "delay_vicsek_ros", "demo.launch.py",
                              f"scenario:={scen}", f"output:={bag}", "rate_hz:=100"],
                             env=_launch_env(tmp_path), stdout=log, stderr=subprocess.STDOUT,
-                            cwd=tmp_path, start_new_session=True)
+                            cwd=tmp_path, start_new_session=True,
+                            preexec_fn=terminal_signals)
     nodes = []
     try:
         wait_until(lambda: "progress step=" in (tmp_path / "launch.log").read_text(), 120,

@@ -18,7 +18,7 @@ from delay_vicsek_ros.nodes import runtime as RT
 from delay_vicsek_ros.nodes.demo import NODES, launch_settings, node_parameters
 from delay_vicsek_ros.params import ParameterError, config_path, list_configs
 
-from conftest import ROOT, new_domain_id, ros_env_for, wait_until
+from conftest import ROOT, new_domain_id, ros_env_for, terminal_signals, wait_until
 
 POSES = "/flock/poses"
 
@@ -58,7 +58,7 @@ class Demo:
              str(steps), "--rate", str(rate), "--timeout", "90",
              "--domain-id", self.env["ROS_DOMAIN_ID"]],
             env=self.env, stdout=subprocess.DEVNULL, stderr=self.stderr, cwd=ROOT,
-            start_new_session=True)
+            start_new_session=True, preexec_fn=terminal_signals)
         self.nodes: list[int] = []
 
     def wait_nodes(self) -> list[int]:
