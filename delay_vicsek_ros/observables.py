@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .engine.geometry import min_image
+
 __all__ = ["polarization", "mean_heading", "curvature", "heading_angles", "turning_rates",
            "distances_to"]
 
@@ -67,5 +69,5 @@ def distances_to(positions: np.ndarray, point: np.ndarray, box: float | None = N
     """|r_i − point| (minimum image when ``box`` is given); (N, 2), (2,) -> (N,)."""
     d = np.asarray(positions, dtype=np.float64) - np.asarray(point, dtype=np.float64)
     if box is not None:
-        d = d - box * np.round(d / box)
+        d = min_image(d, box)
     return np.hypot(d[..., 0], d[..., 1])

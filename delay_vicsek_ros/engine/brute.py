@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .geometry import min_image
+
 __all__ = ["adjacency_brute", "step_brute", "vicsek_update_brute", "wrap_positions",
            "delayed_sums_brute"]
 
@@ -23,7 +25,7 @@ def adjacency_brute(pos: np.ndarray, radius: float, box: float, periodic: bool) 
     """Dense connectivity n_ij: True iff |r_i - r_j| < R and i != j (minimum image if periodic)."""
     d = pos[None, :, :] - pos[:, None, :]
     if periodic:
-        d = d - box * np.round(d / box)
+        d = min_image(d, box)
     r2 = np.einsum("ijk,ijk->ij", d, d)
     adj = r2 < radius * radius
     np.fill_diagonal(adj, False)
@@ -67,7 +69,7 @@ def topological_neighbours_brute(pos: np.ndarray, k: int, box: float, periodic: 
     n = len(pos)
     d = pos[None, :, :] - pos[:, None, :]
     if periodic:
-        d = d - box * np.round(d / box)
+        d = min_image(d, box)
     r2 = d[:, :, 0] ** 2 + d[:, :, 1] ** 2
     r2[np.arange(n), np.arange(n)] = np.inf
     index = np.broadcast_to(np.arange(n), (n, n))

@@ -44,6 +44,7 @@ from typing import Any, Iterable, Iterator, NamedTuple
 
 import numpy as np
 
+from ..engine.geometry import min_image
 from ..errors import UserError
 from ..analysis import signal_times, smooth_rates
 from ..params import SimParams, make_params
@@ -164,7 +165,7 @@ class RunSummarizer:
             lead = int(self.leaders[0])
             d = positions - positions[lead]
             if self.box is not None:
-                d -= self.box * np.round(d / self.box)
+                d = min_image(d, self.box)
             r2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
             self._contacts.append(int(np.count_nonzero(r2 < self.params.radius ** 2)) - 1)
             self._follower_mean.append((total - headings[lead]) / max(n - 1, 1))
