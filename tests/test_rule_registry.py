@@ -193,6 +193,8 @@ def test_parts_env_names_the_module_it_cannot_import(monkeypatch):
     with pytest.raises(parts.PluginError, match=r"DELAY_VICSEK_PARTS='no_such_module_zz': "
                                                 r"cannot import module 'no_such_module_zz'"):
         parts.load_parts()
+    with pytest.raises(parts.PluginError):      # again: not silently loaded without the plugin
+        parts.load_parts()
 
 
 def test_a_bad_parts_env_is_one_line_and_exit_2_for_every_entry_point(tmp_path):

@@ -275,7 +275,9 @@ class PluginError(UserError):
 
 def load_parts() -> None:
     """Import the part packages (their modules register themselves), then the modules named in
-    ``$DELAY_VICSEK_PARTS``; idempotent."""
+    ``$DELAY_VICSEK_PARTS``; idempotent once it succeeded. A plugin that cannot be imported
+    raises :class:`PluginError` on every call, so that a caller who catches it never goes on
+    with registries (and a schema) that silently lack the plugin's parts."""
     if _LOADED:
         return
     _LOADED.append(True)
@@ -287,6 +289,7 @@ def load_parts() -> None:
         try:
             importlib.import_module(name)
         except ImportError as exc:
+            _LOADED.clear()      # not loaded: the next use tries again, and fails the same way
             raise PluginError(f"{PLUGINS_ENV}={os.environ[PLUGINS_ENV]!r}: cannot import "
                               f"module {name!r} ({exc}); valid: importable module names, "
                               "comma-separated") from None
