@@ -46,10 +46,15 @@ def flow(consumers=("/analyzer", "/recorder"), max_in_flight=3, ack_timeout=5.0)
                        clock=clock), clock, events
 
 
-def publish(f: FlowControl, n: int) -> None:
+def stamp(k: int) -> int:
+    """The stamp of the k-th frame published (from 1), in ns."""
+    return 5000 + 10 * k
+
+
+def publish(f: FlowControl, n: int, run_id: str = RUN) -> None:
     for _ in range(n):
         assert f.may_publish()
-        f.frame_published()
+        f.frame_published(run_id, stamp(f.published + 1))
 
 
 def test_no_ros_is_imported():
@@ -132,6 +137,49 @@ def test_a_fresh_ack_keeps_a_blocked_consumer():
     f.take(Ack("/analyzer", RUN, 0, -1))           # still behind, but not silent
     clock.t += 4.0
     assert not f.may_publish() and events.seen == []
+
+
+def test_a_consumer_that_lost_frames_is_placed_by_the_frame_its_ack_names():
+    # frames 3 and 4 never reached the analyzer (a keep-last queue under a flood): it has
+    # handled 3 frames, the 5th the last
+    f, _, events = flow(consumers=("/analyzer",), max_in_flight=3)
+    f.take(Ack("/analyzer", RUN, 0, -1))
+    publish(f, 2)
+    f.take(Ack("/analyzer", RUN, 2, stamp(2)))
+    publish(f, 3)
+    assert not f.may_publish()
+    f.take(Ack("/analyzer", RUN, 3, stamp(5)))
+    assert f.acks["/analyzer"][0] == 5
+    publish(f, 3)
+    assert not f.may_publish()
+    f.take(Ack("/analyzer", RUN, 6, stamp(8)))
+    assert f.may_publish() and f.pending(RUN, set()) == [] and events.seen == []
+    # by its count alone (a stamp not among the recent frames) the two frames it lost hold it
+    # back for the rest of the run: blocked one frame sooner
+    g, _, _ = flow(consumers=("/analyzer",), max_in_flight=3)
+    publish(g, 2)
+    g.take(Ack("/analyzer", RUN, 2, stamp(2)))
+    publish(g, 3)
+    g.take(Ack("/analyzer", RUN, 3, 999))
+    publish(g, 1)
+    assert not g.may_publish() and g.pending(RUN, set()) == ["/analyzer"]
+
+
+def test_a_stamp_is_placed_in_its_own_run_and_only_while_recent():
+    f, _, _ = flow(consumers=("/analyzer",), max_in_flight=3)
+    f.add_run("cccc00000003")
+    publish(f, 2)                                             # run RUN: frames 1, 2
+    publish(f, 1, run_id="cccc00000003")                      # the next run: frame 3
+    assert f.place(Ack("/analyzer", RUN, 0, stamp(2))) == 2
+    assert f.place(Ack("/analyzer", "cccc00000003", 0, stamp(3))) == 3
+    assert f.place(Ack("/analyzer", "cccc00000003", 0, stamp(2))) == 0   # not that run's
+    assert f.place(Ack("/analyzer", RUN, 1, 12345)) == 1                 # unknown: its count
+    for _ in range(200):
+        f.take(Ack("/analyzer", "cccc00000003", 0, stamp(f.published)))
+        publish(f, 1, run_id="cccc00000003")
+    assert f.place(Ack("/analyzer", RUN, 0, stamp(2))) == 0              # long gone
+    assert len(f.placed) == 64 and f.place(
+        Ack("/analyzer", "cccc00000003", 0, stamp(f.published))) == f.published
 
 
 def test_pending_names_the_run_to_followers_only():

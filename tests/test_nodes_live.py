@@ -653,6 +653,10 @@ FUZZ = textwrap.dedent(r'''
         r = rng.random()
         if r < 0.4:
             pub, data = field_message()
+            if pub is raw["/flock/poses"]:
+                garbage["poses"] += 1
+                if garbage["poses"] > 40:
+                    continue
             pub.publish(data)
         elif r < 0.66:
             pubs[rng.choice(string_topics)].publish(String(data=payload()))
@@ -663,8 +667,9 @@ FUZZ = textwrap.dedent(r'''
         elif r < 0.82:
             topic = rng.choice(list(raw))
             if topic == "/flock/poses":
-                # flow control counts the frames a consumer handled: every foreign message
-                # on flock/poses counts too, so keep them well below queue_depth - max_in_flight
+                # a keep-last queue under a flood drops the oldest messages, the run's frames
+                # among them: keep the foreign ones on flock/poses (of both kinds) well below
+                # queue_depth - max_in_flight, so that the bag has every frame
                 garbage["poses"] += 1
                 if garbage["poses"] > 40:
                     topic = "/clock"

@@ -1,8 +1,14 @@
 """The simulator's flow control, without ROS: whether the next frame may be published.
 
 Each consumer (a fully qualified node name) acknowledges on flock/ack the frames it has handled
-(:class:`.protocol.Ack`). :class:`FlowControl` keeps the latest ack of each, the frames
-published, the runs whose acks count and the consumers dropped for silence, and decides:
+(:class:`.protocol.Ack`: their count and the stamp of the last). :class:`FlowControl` keeps the
+latest ack of each, the frames published, the runs whose acks count and the consumers dropped
+for silence, and decides:
+
+* a consumer's place is the frame its ack names by run and stamp: the publication count at that
+  frame, for the recent frames (a few windows); its count of frames handled where the stamp is
+  not one of them (a hello, stamp -1). A consumer that lost frames (a keep-last queue under a
+  flood of another publisher's messages) is then not behind for ever by the frames it lost;
 
 * an ack counts when it comes from a consumer and names one of the node's runs (or none yet,
   ``""``); an ack of more frames than were published is refused (``ack_rejected``, throttled:
@@ -21,6 +27,7 @@ publish, the graph queries (who is subscribed to what).
 from __future__ import annotations
 
 import time
+from collections import deque
 from typing import Callable, Iterable
 
 __all__ = ["FlowControl"]
@@ -30,7 +37,8 @@ class FlowControl:
     """The flow-control state of a simulator: ``consumers`` (fully qualified node names),
     ``acks`` {consumer: (frames acked, clock time of the ack, the run it names)}, ``lost`` (the
     consumers dropped for silence), ``runs`` (the run ids whose acks count) and ``published``
-    (frames published since the node started, over all its runs)."""
+    (frames published since the node started, over all its runs); ``placed`` {(run id, stamp):
+    publication count} of the recent frames."""
 
     def __init__(self, consumers: Iterable[str], max_in_flight: int, ack_timeout: float,
                  status, *, runs: Iterable[str] = (),
@@ -43,6 +51,9 @@ class FlowControl:
         self.lost: set[str] = set()
         self.runs: set[str] = set(runs)
         self.published = 0
+        self.placed: dict[tuple[str, int], int] = {}
+        self._recent: deque[tuple[tuple[str, int], int]] = deque()
+        self._keep = max(64, 4 * max_in_flight)
         self._clock = clock
         self._blocked_since: float | None = None
 
@@ -50,23 +61,36 @@ class FlowControl:
         """Count the acks that name ``run_id`` (a new run of this node)."""
         self.runs.add(run_id)
 
-    def frame_published(self) -> None:
+    def frame_published(self, run_id: str, stamp_ns: int) -> None:
+        """One more frame went out: the frame of run ``run_id`` at ``stamp_ns``."""
         self.published += 1
+        key = (run_id, stamp_ns)
+        self.placed[key] = self.published
+        self._recent.append((key, self.published))
+        if len(self._recent) > self._keep:
+            old, count = self._recent.popleft()
+            if self.placed.get(old) == count:      # (not published again since)
+                del self.placed[old]
+
+    def place(self, ack) -> int:
+        """The frames ``ack`` acknowledges: the publication count at the frame it names, or
+        its count of frames handled where that frame is not a recent one (never less)."""
+        return max(ack.frames, self.placed.get((ack.run_id, ack.stamp_ns), 0))
 
     def take(self, ack) -> bool:
         """Record ``ack`` (``node``, ``run_id``, ``frames``); False when it does not count: not a
         consumer's, of another simulator's run, or of more frames than were published."""
-        name, frames = ack.node, ack.frames
+        name = ack.node
         if name not in self.consumers or (ack.run_id and ack.run_id not in self.runs):
             return False    # not a consumer of ours, or one of another simulator's runs
-        if frames > self.published:
+        if ack.frames > self.published:
             # a consumer acks the frames it took of this node's runs: never more than were sent
             self.status.throttled("ack_rejected", key=name, consumer=name,
-                                  reason=f"an ack of {frames} frames from {name}, but "
+                                  reason=f"an ack of {ack.frames} frames from {name}, but "
                                          f"{self.published} were published; not a "
                                          "consumer's (ignored)")
             return False
-        self.acks[name] = (frames, self._clock(), ack.run_id)
+        self.acks[name] = (self.place(ack), self._clock(), ack.run_id)
         if name in self.lost:
             self.lost.discard(name)
             self.status.event("consumer_back", consumer=name)

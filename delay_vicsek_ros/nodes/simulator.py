@@ -394,7 +394,7 @@ class SimulatorNode(FlockNode):
         self._pub_clock.publish(msg_tools.encode_clock(stamp))
         prof.mark("publish_clock")
         prof.frame()
-        self.flow.frame_published()
+        self.flow.frame_published(self.run_id, stamp)
         self._run_frames += 1
         self._published_through = step
         if step >= p.steps - p.steps % p.record_every:
