@@ -164,15 +164,15 @@ def phases(n: int, every: int | None, steps: int) -> dict:
         if o is None:
             timed("noise draw", sim._noise_rng.random, None, np.float64, u)
             sort = timed("cell sort", sort_into_cells, dp, dh, x0, y0, side, nx, ny,
-                         ws.periodic, ws.box, ws.slot, ws.cur, ws.start, ws.P)
+                         ws.periodic, ws.box, ws.slot, ws.cur, ws.start, ws.rows)
             timed("pair sums", pair_sums_host, dp, dh, ws.radius, ws.box, ws.periodic,
-                  ws.cap, ws.slot, ws.cur, ws.start, ws.P, ws.Q)
+                  ws.cap, ws.slot, ws.cur, ws.start, ws.rows, ws.row_sums)
             spent["pair sums"][-1] -= sort
             timed("rotations", step_rotations, u, sim.noise_amplitude, ctl.driven, ctl.rotation,
-                  ws.C, ws.S)
-            timed("gather", gather_sums, ws.slot, ws.Q, ws.G)
+                  ws.cos, ws.sin)
+            timed("gather", gather_sums, ws.slot, ws.row_sums, ws.sums)
             timed("update", update_rotated, rp[c], rh[c], ctl.driven, p.speed, ws.box, ws.periodic,
-                  dp, dh, ws.G, ws.C, ws.S)
+                  dp, dh, ws.sums, ws.cos, ws.sin)
             continue
         if t % every == 0:
             done = []
@@ -188,17 +188,17 @@ def phases(n: int, every: int | None, steps: int) -> dict:
         spent["rotations"].append(0.0)
         if window:
             timed("window (sort + pair sums + gather)", neighbour_sums_window_host, dp, dh,
-                  ws.radius, ws.box, ws.periodic, ws.cap, ws.slot, ws.cur, ws.start, ws.P, ws.Q,
-                  ws.G, o.perm)
+                  ws.radius, ws.box, ws.periodic, ws.cap, ws.slot, ws.cur, ws.start, ws.rows,
+                  ws.row_sums, ws.sums, o.perm)
         else:
             sort = timed("cell sort", sort_into_cells, dp, dh, x0, y0, side, nx, ny,
-                         ws.periodic, ws.box, ws.slot, ws.cur, ws.start, ws.P)
+                         ws.periodic, ws.box, ws.slot, ws.cur, ws.start, ws.rows)
             timed("pair sums", pair_sums_host, dp, dh, ws.radius, ws.box, ws.periodic, ws.cap,
-                  ws.slot, ws.cur, ws.start, ws.P, ws.Q)
+                  ws.slot, ws.cur, ws.start, ws.rows, ws.row_sums)
             spent["pair sums"][-1] -= sort
-            timed("gather", gather_sums, ws.slot, ws.Q, ws.G)
+            timed("gather", gather_sums, ws.slot, ws.row_sums, ws.sums)
         timed("update", rotate_update, rp[c], rh[c], o.noise, sim.noise_amplitude, o.driven,
-              o.rotation, p.speed, ws.box, ws.periodic, dp, dh, ws.G)
+              o.rotation, p.speed, ws.box, ws.periodic, dp, dh, ws.sums)
     ref.advance(warm + steps)
     if not (np.array_equal(ref.state.positions_history, rp)
             and np.array_equal(ref.state.headings_history, rh)):

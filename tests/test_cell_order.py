@@ -288,22 +288,22 @@ def test_the_window_neighbour_sums_are_the_sorted_pair_sums_bit_for_bit(case):
         dp, dh = np.ascontiguousarray(pos[storage]), np.ascontiguousarray(head[storage])
         ref = make_workspace(n, 4 * n, 1.0, side, periodic)
         assert pair_sums_host(dp, dh, 1.0, side, periodic, ref.cap, ref.slot, ref.cur,
-                               ref.start, ref.P, ref.Q) is None
-        gather_sums(ref.slot, ref.Q, ref.G)
+                               ref.start, ref.rows, ref.row_sums) is None
+        gather_sums(ref.slot, ref.row_sums, ref.sums)
         ws = make_workspace(n, 4 * n, 1.0, side, periodic)
-        perm = np.full(ws.P.shape[0], -1, np.int32)
+        perm = np.full(ws.rows.shape[0], -1, np.int32)
         assert neighbour_sums_window_host(dp, dh, 1.0, side, periodic, ws.cap, ws.slot, ws.cur,
-                                          ws.start, ws.P, ws.Q, ws.G, perm) == 0
-        assert ws.G.tobytes() == ref.G.tobytes()
+                                          ws.start, ws.rows, ws.row_sums, ws.sums, perm) == 0
+        assert ws.sums.tobytes() == ref.sums.tobytes()
         assert ws.start.tobytes() == ref.start.tobytes()
         pulled = perm[perm >= 0]                              # every particle's row, once
         assert np.array_equal(np.sort(pulled), np.arange(n))
-        assert np.abs(ref.G).sum() > 0
+        assert np.abs(ref.sums).sum() > 0
         short = np.full(n - 1, -1, np.int32)                  # no room for the rows' indices:
-        ws.G[:] = 0.0                                         # the plain path
+        ws.sums[:] = 0.0                                         # the plain path
         assert neighbour_sums_window_host(dp, dh, 1.0, side, periodic, ws.cap, ws.slot, ws.cur,
-                                          ws.start, ws.P, ws.Q, ws.G, short) == 0
-        assert ws.G.tobytes() == ref.G.tobytes() and (short == -1).all()
+                                          ws.start, ws.rows, ws.row_sums, ws.sums, short) == 0
+        assert ws.sums.tobytes() == ref.sums.tobytes() and (short == -1).all()
 
 
 def test_a_large_flock_step_stays_within_rounding_of_the_plain_storage():

@@ -9,7 +9,7 @@ module needing only the schema or a part does not load the simulation and its ke
 from importlib import import_module
 
 _EXPORTS = {
-    "adjacency_brute": "brute", "step_brute": "brute", "wrap_positions": "brute",
+    "adjacency_brute": "brute", "step_brute": "brute", "wrap_positions": "geometry",
     "choose_leaders": "initial", "initial_configuration": "initial",
     "straight_history": "initial",
     "neighbour_counts_cells": "kernel", "step_cells": "kernel",

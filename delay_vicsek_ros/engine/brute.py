@@ -8,17 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import min_image
+from .geometry import min_image, wrap_positions
 
-__all__ = ["adjacency_brute", "step_brute", "vicsek_update_brute", "wrap_positions",
-           "delayed_sums_brute"]
-
-
-def wrap_positions(pos: np.ndarray, box: float) -> np.ndarray:
-    """Map positions into [0, box) (numpy twin of the kernel's wrap)."""
-    out = pos - box * np.floor(pos / box)
-    out = np.where(out < 0.0, out + box, out)
-    return np.where(out >= box, out - box, out)
+__all__ = ["adjacency_brute", "step_brute", "vicsek_update_brute", "delayed_sums_brute"]
 
 
 def adjacency_brute(pos: np.ndarray, radius: float, box: float, periodic: bool) -> np.ndarray:

@@ -1,8 +1,9 @@
 """Cell-order storage of the paper's fast path: the ring buffer re-sorted by cell every few steps.
 
 Once the flock outgrows the caches (N ≳ 10⁵), the counting sort of :mod:`.neighbours.metric_simd`
-scatters into ``P`` and the gather reads ``Q`` at random. Keeping the particles' *storage* in
-(approximately) the kernel's cell order (HOOMD-blue, LAMMPS) makes both nearly sequential.
+scatters into ``rows`` and the gather reads ``row_sums`` at random. Keeping the particles'
+*storage* in (approximately) the kernel's cell order (HOOMD-blue, LAMMPS) makes both nearly
+sequential.
 
 Every ``every`` steps — at the steps t with t % every == 0, before stepping t -> t+1, so the
 schedule depends on t and the state at t only, not on how the steps are batched; by default
@@ -20,6 +21,8 @@ the one thing the storage order changes is the order in which a particle's neigh
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
@@ -31,7 +34,8 @@ from .neighbours.metric_window import neighbour_sums_window
 from .workspace import hugepage_zeros, rows_bound
 
 __all__ = ["RESORT_EVERY", "RESORT_MIN_PARTICLES", "RESORT_FAR_FRACTION",
-           "WINDOW_MIN_PARTICLES", "default_resort_every", "CellOrder", "run_cells_ordered"]
+           "WINDOW_MIN_PARTICLES", "default_resort_every", "CellOrder", "OrderArrays",
+           "run_cells_ordered"]
 
 #: default steps between two re-sorts (when engaged)
 RESORT_EVERY = 50
@@ -60,6 +64,29 @@ def default_resort_every(n_particles: int) -> int:
     return RESORT_EVERY if n_particles >= RESORT_MIN_PARTICLES else 0
 
 
+class OrderArrays(NamedTuple):
+    """What a kernel needs of the storage order (:class:`CellOrder`): ``every`` the steps
+    between re-sorts (0: the public order, no re-sort), ``far`` the fraction of rows out of
+    order that makes a re-sort (0: every check), ``order`` (N,) int32 storage row -> public
+    index (updated by the re-sorts), the scratch ``perm`` (int32), ``tmp`` (N, 2) and ``noise``
+    (N,), the storage-order controls ``driven``, ``rotation`` (N,), and the jump tables of the
+    noise (:class:`.pcg64.JumpTables`): ``low``, ``high``, the scratch ``bases``, ``step_jump``
+    (the jump of N draws)."""
+
+    every: int
+    far: float
+    order: np.ndarray
+    perm: np.ndarray
+    tmp: np.ndarray
+    noise: np.ndarray
+    driven: np.ndarray
+    rotation: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    bases: np.ndarray
+    step_jump: np.ndarray
+
+
 class CellOrder:
     """The storage order of one run and its scratch: ``order`` (N,) int32 (storage row -> public
     index), the storage-order control arrays and noise, a (N,2) buffer for the permutation, and
@@ -74,7 +101,7 @@ class CellOrder:
         self.far = float(far)
         self.order = hugepage_zeros(n, np.int32)
         self.order[:] = np.arange(n, dtype=np.int32)
-        # the re-sort's permutation (n rows), and the window's particle of every row of P
+        # the re-sort's permutation (n rows), and the window's particle of every row of ws.rows
         self.perm = hugepage_zeros(rows_bound(n), np.int32)
         self.tmp = np.empty((n, 2))
         self.noise = np.empty(n)
@@ -94,6 +121,12 @@ class CellOrder:
         new.jumps = self.jumps.copy()
         new.stale = True
         return new
+
+    def arrays(self) -> OrderArrays:
+        """The order's arrays for a kernel."""
+        j = self.jumps
+        return OrderArrays(self.every, self.far, self.order, self.perm, self.tmp, self.noise,
+                           self.driven, self.rotation, j.low, j.high, j.bases, j.step)
 
 
 @njit(cache=True)
@@ -162,45 +195,46 @@ def _step(cur_pos, cur_head, del_pos, del_head, noise_s, eta, driven_s, rotation
           out_pos, out_head, ws, perm):
     """:func:`..kernel.step_cells` with the same numbers and less memory traffic, for the large
     flocks: from WINDOW_MIN_PARTICLES on the neighbour sums are sorted and summed over a window
-    of three columns and written straight to ``ws.G``, with ``perm`` (int32, as long as
-    ``ws.P``) as scratch (:func:`..neighbours.metric_window.neighbour_sums_window`: the sorted
+    of three columns and written straight to ``ws.sums``, with ``perm`` (int32, as long as
+    ``ws.rows``) as scratch (:func:`..neighbours.metric_window.neighbour_sums_window`: the sorted
     rows never go to memory, and the rows they are pulled from are prefetched while the pair sums
     compute); the rotations are made in the update's loop
     (:func:`..dynamics.vicsek_kernel.rotate_update`: no ``C``, ``S`` arrays). Same contract and
     return value as step_cells."""
     if del_pos.shape[0] >= WINDOW_MIN_PARTICLES:
         need = neighbour_sums_window(del_pos, del_head, ws.radius, ws.box, ws.periodic, ws.cap,
-                                     ws.slot, ws.cur, ws.start, ws.P, ws.Q, ws.G, perm, LANES)
+                                     ws.slot, ws.cur, ws.start, ws.rows, ws.row_sums, ws.sums, perm, LANES)
         if need:
             return need
     else:
         need = pair_sums(del_pos, del_head, ws.radius, ws.box, ws.periodic, ws.cap, ws.slot,
-                          ws.cur, ws.start, ws.P, ws.Q, LANES)
+                          ws.cur, ws.start, ws.rows, ws.row_sums, LANES)
         if need:
             return need
-        gather_sums(ws.slot, ws.Q, ws.G)
+        gather_sums(ws.slot, ws.row_sums, ws.sums)
     rotate_update(cur_pos, cur_head, noise_s, eta, driven_s, rotation_s, speed, ws.box,
-                  ws.periodic, out_pos, out_head, ws.G)
+                  ws.periodic, out_pos, out_head, ws.sums)
     return 0
 
 
 @njit(cache=True, nogil=True)   # releases the GIL: batch.record_run stays interruptible
-def run_cells_ordered(pos_ring, head_ring, t0, steps, noise_state, eta, driven, rotation, speed,
-                      spare_pos, spare_head, ws, every, far, order, perm, tmp, noise_s, driven_s,
-                      rotation_s, stale, low, high, bases, step_jump):
-    """:func:`..kernel.run_cells` on a ring stored in cell order, re-sorted at the steps t with
+def run_cells_ordered(ring, t0, steps, noise_state, drive, ws, cells, stale):
+    """:func:`..kernel.run_cells` for ``steps`` steps from t0 on a ring (:class:`.workspace.Ring`)
+    stored in cell order (``cells``, :class:`OrderArrays`), re-sorted at the steps t with
     t % every == 0 (every >= 1) — if ``far`` > 0, only at those where the storage has lost the
-    order of the columns (:func:`resort_storage`) — for ``steps`` steps from t0. The noise: each
-    step's N draws of the PCG64 generator whose state is ``noise_state`` ((2,) uint64, lo and
-    hi; advanced by N draws after every step done), computed in storage order from the jump
-    tables ``low``, ``high`` (scratch ``bases``; ``step_jump``: the jump of N draws; :class:`.pcg64.JumpTables`);
-    each step by :func:`_step`. ``driven``, ``rotation`` (N,) are in public order; ``order``
-    (N,) int32 is updated by the re-sorts; ``perm``, ``tmp``, ``noise_s`` are scratch and
-    ``driven_s``, ``rotation_s`` the storage-order controls (:class:`CellOrder`), permuted anew
-    here if ``stale`` (the public ones changed) and after every re-sort. Returns (steps done, 0)
-    or (k, cells needed) as run_cells does (a re-sort repeated at step k on the next call is the
+    order of the columns (:func:`resort_storage`). The noise: each step's N draws of the PCG64
+    generator whose state is ``noise_state`` ((2,) uint64, lo and hi; advanced by N draws after
+    every step done), computed in storage order from the jump tables; each step by
+    :func:`_step`. ``drive`` (:class:`.workspace.Drive`) has the controls in public order;
+    ``cells.driven``, ``cells.rotation`` are the storage-order ones, permuted anew here if
+    ``stale`` (the public ones changed) and after every re-sort. Returns (steps done, 0) or
+    (k, cells needed) as run_cells does (a re-sort repeated at step k on the next call is the
     identity: the storage is already in that order; the noise state is not advanced for a step
     not done)."""
+    pos_ring, head_ring, spare_pos, spare_head = ring
+    eta, driven, rotation, speed = drive
+    (every, far, order, perm, tmp, noise_s, driven_s, rotation_s, low, high, bases,
+     step_jump) = cells
     depth = pos_ring.shape[0]
     if stale:
         controls_to_storage(order, driven, rotation, driven_s, rotation_s)

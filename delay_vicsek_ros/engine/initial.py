@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from .schema import SimParams
-from .brute import wrap_positions
+from .geometry import wrap_positions
 from .parts import DYNAMICS, RULES
 
 __all__ = ["initial_configuration", "choose_leaders", "straight_history", "straight_lag",

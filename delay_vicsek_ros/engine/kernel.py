@@ -62,13 +62,13 @@ def step_cells(cur_pos, cur_head, del_pos, del_head, noise_u, eta, driven, rotat
     nothing is written (grow them, :func:`~.workspace.grow_cells`, and call again).
     """
     need = pair_sums(del_pos, del_head, ws.radius, ws.box, ws.periodic, ws.cap, ws.slot,
-                      ws.cur, ws.start, ws.P, ws.Q, LANES)
+                      ws.cur, ws.start, ws.rows, ws.row_sums, LANES)
     if need:
         return need
-    step_rotations(noise_u, eta, driven, rotation, ws.C, ws.S)
-    gather_sums(ws.slot, ws.Q, ws.G)
-    update_rotated(cur_pos, cur_head, driven, speed, ws.box, ws.periodic, out_pos, out_head, ws.G,
-            ws.C, ws.S)
+    step_rotations(noise_u, eta, driven, rotation, ws.cos, ws.sin)
+    gather_sums(ws.slot, ws.row_sums, ws.sums)
+    update_rotated(cur_pos, cur_head, driven, speed, ws.box, ws.periodic, out_pos, out_head, ws.sums,
+            ws.cos, ws.sin)
     return 0
 
 
@@ -104,11 +104,12 @@ def run_cells(pos_ring, head_ring, t0, noise_u, eta, driven, rotation, speed, sp
 
 @njit(cache=True, nogil=True)
 def run_cells_flat(pos_ring, head_ring, t0, noise_u, eta, driven, rotation, speed, spare_pos,
-                   spare_head, radius, box, periodic, cap, slot, cur, start, P, Q, G, C, S):
+                   spare_head, radius, box, periodic, cap, slot, cur, start, rows, row_sums,
+                   sums, cos, sin):
     """:func:`run_cells` with the :class:`Workspace` passed as its fields (``*ws``) and rebuilt
     inside compiled code. The entry point for Python callers: numba types a NamedTuple argument
     in Python, which costs about 1 µs a call — a fifth of a whole step of a 30-particle flock —
     while arrays and scalars are typed in C."""
     return run_cells(pos_ring, head_ring, t0, noise_u, eta, driven, rotation, speed, spare_pos,
-                     spare_head, Workspace(radius, box, periodic, cap, slot, cur, start, P, Q,
-                                           G, C, S))
+                     spare_head, Workspace(radius, box, periodic, cap, slot, cur, start, rows,
+                                           row_sums, sums, cos, sin))

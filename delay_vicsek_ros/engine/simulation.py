@@ -35,7 +35,8 @@ import numpy as np
 from .schema import SimParams
 from .brute import step_brute
 from . import pcg64
-from .cell_order import RESORT_FAR_FRACTION, CellOrder, default_resort_every, run_cells_ordered
+from .cell_order import (RESORT_FAR_FRACTION, CellOrder, OrderArrays, default_resort_every,
+                         run_cells_ordered)
 from .composed import ComposedModel, is_paper_path
 from .initial import choose_leaders, initial_configuration, step_length, straight_lag
 from .kernel import cell_grid, run_cells, run_cells_flat
@@ -43,7 +44,7 @@ from .neighbours.metric_simd import grid_cells
 from .leaders import LeaderCommand, LeaderControls, scenario_commands
 from .parts import RULES
 from .streams import streams
-from .workspace import cells_bound, grow_cells, make_workspace
+from .workspace import Drive, Ring, cells_bound, grow_cells, make_workspace
 from .threaded import effective_threads, make_team_work, team_steps
 from .threads import Team
 
@@ -365,6 +366,14 @@ class Simulation:
         if self._team_work is not None:
             self._team_work = self._make_team_work()
 
+    def _ring(self) -> Ring:
+        st = self.state
+        return Ring(st.positions_history, st.headings_history, self._spare[0], self._spare[1])
+
+    def _drive(self) -> Drive:
+        c = self.controls
+        return Drive(self._noise_amplitude, c.driven, c.rotation, self.params.speed)
+
     def _make_team_work(self):
         p = self.params
         jumps = self._order.jumps if self._order is not None else self._team_jumps
@@ -559,17 +568,13 @@ class _Ordered(_Path):
     draws, as drawing them would leave it."""
 
     def run(self, sim: Simulation, k: int) -> None:
-        p, st, o = sim.params, sim.state, sim._order
+        st, o = sim.state, sim._order
         t, done = st.step, 0
         rp, rh = st.positions_history, st.headings_history
         noise_state = pcg64.state_words(sim._noise_rng)
         while done < k:
-            n_done, need = run_cells_ordered(
-                rp, rh, t + done, k - done, noise_state, sim._noise_amplitude,
-                sim.controls.driven, sim.controls.rotation, p.speed, sim._spare[0],
-                sim._spare[1], sim._work, o.every, o.far, o.order, o.perm, o.tmp, o.noise,
-                o.driven, o.rotation, o.stale, o.jumps.low, o.jumps.high, o.jumps.bases,
-                o.jumps.step)
+            n_done, need = run_cells_ordered(sim._ring(), t + done, k - done, noise_state,
+                                             sim._drive(), sim._work, o.arrays(), o.stale)
             o.stale = False
             done += n_done
             if need:
@@ -596,23 +601,20 @@ class _Team(_Path):
         t, done = st.step, 0
         rp, rh = st.positions_history, st.headings_history
         noise_state = pcg64.state_words(sim._noise_rng)
-        c = sim.controls
+        if o is not None:
+            cells = o.arrays()
+        else:      # the public order: no re-sort; the noise drawn for rows = particles
+            j, c = sim._team_jumps, sim.controls
+            cells = OrderArrays(0, 0.0, sim._team_none, sim._team_none, sim._spare[0],
+                                sim._noise_u[0], c.driven, c.rotation, j.low, j.high, j.bases,
+                                j.step)
+        ring, drive = sim._ring(), sim._drive()
         while done < k:
+            n_done, need = sim._team.run(team_steps, ring, t + done, k - done, noise_state,
+                                         drive, sim._work, cells, o is not None and o.stale,
+                                         sim._team_work, sim._team.sync)
             if o is not None:
-                n_done, need = sim._team.run(
-                    team_steps, rp, rh, t + done, k - done, noise_state, sim._noise_amplitude,
-                    c.driven, c.rotation, p.speed, sim._spare[0], sim._spare[1], sim._work,
-                    o.every, o.far, o.order, o.perm, o.tmp, o.noise, o.driven, o.rotation,
-                    o.stale, o.jumps.low, o.jumps.high, o.jumps.step, sim._team_work,
-                    sim._team.sync)
                 o.stale = False
-            else:
-                j, none = sim._team_jumps, sim._team_none
-                n_done, need = sim._team.run(
-                    team_steps, rp, rh, t + done, k - done, noise_state, sim._noise_amplitude,
-                    c.driven, c.rotation, p.speed, sim._spare[0], sim._spare[1], sim._work,
-                    0, 0.0, none, none, sim._spare[0], sim._noise_u[0], c.driven,
-                    c.rotation, False, j.low, j.high, j.step, sim._team_work, sim._team.sync)
             done += n_done
             if need:
                 sim._grow(need)

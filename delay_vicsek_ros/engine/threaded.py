@@ -15,7 +15,7 @@ team's barrier. Member m of k:
    its particles into the run (*bucket*) of the member owning their column, in increasing i.
 3. **sort** (the member's columns): the counting sort of its bucket into its columns' cells,
    ghost rows included (the owners of columns nx and 1 also make the ghost columns): the rows
-   of ``P`` (or, in the window mode of large flocks, the indices ``perm``) and the cell starts
+   of ``rows`` (or, in the window mode of large flocks, the indices ``perm``) and the cell starts
    are those of the one-thread sort, since a bucket lists its particles in increasing i.
 4. **pair sums** (the member's columns): the SIMD chunks of each column, as in
    :func:`.neighbours.metric_simd.pair_sums_lanes` (every chunk starts where it starts there, so it
@@ -243,7 +243,7 @@ def team_partition(n, nx, periodic, tw, m, k):
 def team_sort(dpos, dhead, nx, ny, periodic, box, ws, perm, window, tw, m):
     """Phase 3: the counting sort of member m's bucket into its columns' cells (and the ghost
     columns next to columns nx and 1 if it owns those); ``window``: indices into ``perm``,
-    else rows into ``ws.P``."""
+    else rows into ``ws.rows``."""
     g = ROW_SPLIT
     nyr = ny * g
     ey = nyr + 2 * g
@@ -251,7 +251,7 @@ def team_sort(dpos, dhead, nx, ny, periodic, box, ws, perm, window, tw, m):
     ext = tw.ext[m]
     off = tw.offsets[m]
     c0, c1 = off[1, m], off[1, m + 1]
-    start, cur, P = ws.start, ws.cur, ws.P
+    start, cur, P = ws.start, ws.cur, ws.rows
     row = 0
     for e in range(c0):
         row += ext[e]
@@ -322,14 +322,14 @@ def team_sort(dpos, dhead, nx, ny, periodic, box, ws, perm, window, tw, m):
 
 @njit(cache=True)
 def team_sums_plain(y0, side, nx, ny, ws, tw, m):
-    """Phase 4, plain: the pair sums of member m's columns into ``ws.Q``
+    """Phase 4, plain: the pair sums of member m's columns into ``ws.row_sums``
     (:func:`.neighbours.metric_simd.pair_sums_lanes`'s loop)."""
     g = ROW_SPLIT
     nyr = ny * g
     ey = nyr + 2 * g
     invy = g / side
     r2 = ws.radius * ws.radius
-    P, Q, start = ws.P, ws.Q, ws.start
+    P, Q, start = ws.rows, ws.row_sums, ws.start
     off = tw.offsets[m]
     for cx in range(off[1, m], off[1, m + 1]):
         col = cx * ey
@@ -361,14 +361,14 @@ def team_sums_plain(y0, side, nx, ny, ws, tw, m):
 @njit(cache=True)
 def _sums_window(dpos, dhead, y0, side, nx, ny, periodic, box, ws, perm, span, tw, m):
     """Phase 4, window mode: the pair sums of member m's columns through its own window of
-    three column buffers (rows 3 m span … of ``ws.P``, sums at rows m span … of ``ws.Q``),
-    straight to ``ws.G`` (:func:`.neighbours.metric_window._window_w`'s loop)."""
+    three column buffers (rows 3 m span … of ``ws.rows``, sums at rows m span … of ``ws.row_sums``),
+    straight to ``ws.sums`` (:func:`.neighbours.metric_window._window_w`'s loop)."""
     g = ROW_SPLIT
     nyr = ny * g
     ey = nyr + 2 * g
     invy = g / side
     r2 = ws.radius * ws.radius
-    P, Q, G, start = ws.P, ws.Q, ws.G, ws.start
+    P, Q, G, start = ws.rows, ws.row_sums, ws.sums, ws.start
     off = tw.offsets[m]
     c0, c1 = off[1, m], off[1, m + 1]
     if c1 <= c0:
@@ -430,9 +430,9 @@ def _update(cur_pos, cur_head, out_pos, out_head, noise_s, eta, driven_s, rotati
     if b <= a:
         return
     pcg64.draws_rows(order, a, b, low, high, tw.bases[m], s_lo, s_hi, noise_s)
-    G = ws.G
+    G = ws.sums
     if not window:
-        Q, slot = ws.Q, ws.slot
+        Q, slot = ws.row_sums, ws.slot
         for i in range(a, b):
             r = slot[i]
             G[i, 0] = Q[r, 0]
@@ -461,8 +461,8 @@ def _one_step(cur_pos, cur_head, del_pos, del_head, out_pos, out_head, noise_s, 
     total = 0
     for e in range(nx + 2):
         total += tw.ext[m, e]
-    window = (n >= WINDOW_MIN_PARTICLES and 3 * k * span <= ws.P.shape[0]
-              and k * span <= ws.Q.shape[0] and perm.shape[0] >= total)
+    window = (n >= WINDOW_MIN_PARTICLES and 3 * k * span <= ws.rows.shape[0]
+              and k * span <= ws.row_sums.shape[0] and perm.shape[0] >= total)
     barrier_wait(sync)
     team_sort(del_pos, del_head, nx, ny, ws.periodic, ws.box, ws, perm, window, tw, m)
     barrier_wait(sync)
@@ -478,19 +478,22 @@ def _one_step(cur_pos, cur_head, del_pos, del_head, out_pos, out_head, noise_s, 
 
 
 @njit(cache=True, nogil=True)
-def team_steps(pos_ring, head_ring, t0, steps, noise_state, eta, driven, rotation, speed,
-               spare_pos, spare_head, ws, every, far, order, perm, tmp, noise_s, driven_s,
-               rotation_s, stale, low, high, step_jump, tw, sync, m):
+def team_steps(ring, t0, steps, noise_state, drive, ws, cells, stale, tw, sync, m):
     """``steps`` steps of the paper's fast path from t0 by member m of the team ``sync``
     (:class:`.threads.Team`; every member calls it with the same arguments): the contract of
     :func:`..cell_order.run_cells_ordered` — noise from the PCG64 state ``noise_state`` (lo,
-    hi; advanced by N draws per step done, by member 0) and the jump tables ``low``, ``high``,
-    ``step_jump`` — on the cell-order storage if ``every`` >= 1 (re-sorted at t % every == 0
-    by member 0, ``order`` its row -> particle map, ``driven_s``, ``rotation_s`` the storage-
-    order controls, permuted anew if ``stale``), else on the public order (``order`` empty;
-    ``driven_s``, ``rotation_s`` = ``driven``, ``rotation``). ``perm`` (int32, as long as
-    ``ws.P``, or empty) is the window mode's scratch. Returns (steps done, 0) or
-    (k, cells needed)."""
+    hi; advanced by N draws per step done, by member 0) and the jump tables of ``cells``
+    (:class:`..cell_order.OrderArrays`) — on the cell-order storage if ``cells.every`` >= 1
+    (re-sorted at t % every == 0 by member 0, ``cells.order`` its row -> particle map,
+    ``cells.driven``, ``cells.rotation`` the storage-order controls, permuted anew if
+    ``stale``), else on the public order (``order`` empty; ``cells.driven``,
+    ``cells.rotation`` = ``drive.driven``, ``drive.rotation``). ``cells.perm`` (int32, as long
+    as ``ws.rows``, or empty) is the window mode's scratch; ``tw`` the team's
+    (:class:`TeamWork`). Returns (steps done, 0) or (k, cells needed)."""
+    pos_ring, head_ring, spare_pos, spare_head = ring
+    eta, driven, rotation, speed = drive
+    (every, far, order, perm, tmp, noise_s, driven_s, rotation_s, low, high, _,
+     step_jump) = cells
     k = int(sync[2])
     depth = pos_ring.shape[0]
     s_lo, s_hi = noise_state[0], noise_state[1]

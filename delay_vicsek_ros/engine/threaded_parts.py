@@ -21,12 +21,13 @@ from numba import njit
 from .dynamics.inertial_spin import InertialSpinDynamics, inertial_spin_update
 from .dynamics.vicsek import VicsekDynamics
 from .dynamics.vicsek_kernel import vicsek_update
-from .neighbours.topological import (OCCUPANCY, TopologicalWorkspace, knn_columns, sort_into_grid,
+from .neighbours.topological import (TopologicalWorkspace, knn_columns, sort_into_grid,
                                      sum_over_neighbours, topological_grid)
 from .threaded import (member_share, team_grid, team_keys, team_partition, team_sort,
                        team_sums_plain)
 from .threaded import make_team_work
 from .threads import Team, barrier_wait
+from .workspace import Drive
 
 __all__ = ["team_sums", "team_dynamics_step"]
 
@@ -47,7 +48,7 @@ def _metric_sums(positions, vectors, ws, out, tw, perm, sync, m):
     team_sums_plain(y0, side, nx, ny, ws, tw, m)
     barrier_wait(sync)
     a, b = member_share(n, m, k)
-    Q, slot = ws.Q, ws.slot
+    Q, slot = ws.row_sums, ws.slot
     for i in range(a, b):
         r = slot[i]
         out[i, 0] = Q[r, 0]
@@ -56,14 +57,16 @@ def _metric_sums(positions, vectors, ws, out, tw, perm, sync, m):
 
 
 @njit(cache=True, nogil=True)
-def _topological_sums(pos, vectors, k_nn, box, periodic, max_cells, occupancy, cell, start,
-                      order, sorted_xy, neighbours, last_d2, hint, hint_factor, best_d2, pick_d2,
-                      pick_j, sums, sync, m):
-    """:func:`.neighbours.topological.topological_sums_into` by member m (``best_d2``,
-    ``pick_d2``, ``pick_j``: one row of scratch per member)."""
+def _topological_sums(pos, vectors, k_nn, box, periodic, work, sums, sync, m):
+    """:func:`.neighbours.topological.topological_sums_into` by member m, with the arrays
+    ``work`` (:class:`.neighbours.topological.KnnArrays`; ``best_d2``, ``pick_d2``, ``pick_j``:
+    one row of scratch per member)."""
+    (max_cells, occupancy, cell, start, order, sorted_xy, neighbours, last_d2, hint,
+     hint_factor, best_d2, pick_d2, pick_j) = work
     k = int(sync[2])
     n = pos.shape[0]
-    x0, y0, side, nx, ny = topological_grid(pos, box, periodic, max_cells, occupancy)
+    grid = topological_grid(pos, box, periodic, max_cells, occupancy)
+    x0, y0, side, nx, ny = grid
     if m == 0:
         sort_into_grid(pos, x0, y0, side, nx, ny, cell, start, order, sorted_xy)
     hinted = hint[0] != 0
@@ -80,8 +83,8 @@ def _topological_sums(pos, vectors, k_nn, box, periodic, max_cells, occupancy, c
         cx1 = nx
     if m == 0:
         cx0 = 0
-    knn_columns(k_nn, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy, neighbours,
-         last_d2, hinted, hint_factor, best_d2[m], pick_d2[m], pick_j[m], cx0, cx1)
+    knn_columns(k_nn, box, periodic, grid, (start, order, sorted_xy), (neighbours, last_d2),
+                hinted, hint_factor, (best_d2[m], pick_d2[m], pick_j[m]), cx0, cx1)
     barrier_wait(sync)
     if m == 0:
         hint[0] = 1
@@ -119,14 +122,19 @@ class team_sums:
             return
         w = self.work
         self.team.run(_topological_sums, positions, vectors, self.k, float(ws.box),
-                      bool(ws.periodic), w.max_cells, OCCUPANCY, w.cell, w.start, w.order,
-                      w.sorted_xy, w.neighbours, w.last_d2, w.hint, float(w.hint_factor),
-                      *self.scratch, out, self.team.sync)
+                      bool(ws.periodic), w.arrays()._replace(best_d2=self.scratch[0],
+                                                            pick_d2=self.scratch[1],
+                                                            pick_j=self.scratch[2]),
+                      out, self.team.sync)
 
 
 @njit(cache=True, nogil=True)
-def _vicsek(cur_pos, cur_head, sums, noise_u, eta, driven, rotation, speed, box, periodic, C,
-            S, out_pos, out_head, sync, m):
+def _vicsek(cur_pos, cur_head, sums, noise_u, drive, box, periodic, scratch, out_pos, out_head,
+            sync, m):
+    """:func:`.dynamics.vicsek_kernel.vicsek_update` of member m's share of the particles
+    (``drive``: :class:`.workspace.Drive`; ``scratch`` the cos and sin arrays)."""
+    eta, driven, rotation, speed = drive
+    C, S = scratch
     a, b = member_share(cur_pos.shape[0], m, int(sync[2]))
     if b > a:
         vicsek_update(cur_pos[a:b], cur_head[a:b], sums[a:b], noise_u[a:b], eta, driven[a:b],
@@ -136,9 +144,13 @@ def _vicsek(cur_pos, cur_head, sums, noise_u, eta, driven, rotation, speed, box,
 
 
 @njit(cache=True, nogil=True)
-def _inertial_spin(cur_pos, cur_head, spin, sums, normal, driven, rotation, speed, dt,
-                   inertia, coupling, decay, gain, noise_sd, box, periodic, C, S, out_pos,
-                   out_head, sync, m):
+def _inertial_spin(cur_pos, cur_head, spin, sums, normal, driven, rotation, model, scratch,
+                   out_pos, out_head, sync, m):
+    """:func:`.dynamics.inertial_spin.inertial_spin_update` of member m's share of the
+    particles; ``model`` = (speed, dt, inertia, coupling, decay, gain, noise_sd, box, periodic),
+    ``scratch`` the cos and sin arrays."""
+    speed, dt, inertia, coupling, decay, gain, noise_sd, box, periodic = model
+    C, S = scratch
     a, b = member_share(cur_pos.shape[0], m, int(sync[2]))
     if b > a:
         inertial_spin_update(cur_pos[a:b], cur_head[a:b], spin[a:b], sums[a:b], normal[a:b],
@@ -153,13 +165,14 @@ def team_dynamics_step(dyn, team: Team, cur_pos, cur_head, sums, noise, eta, dri
     """``dyn.step(...)`` on ``team`` by particle ranges if the dynamics part has a team kernel
     (the Vicsek and the inertial spin update); False (nothing done) otherwise."""
     if type(dyn) is VicsekDynamics:
-        team.run(_vicsek, cur_pos, cur_head, sums, noise, eta, driven, rotation, dyn.speed,
-                 dyn.box, dyn.periodic, dyn._C, dyn._S, out_pos, out_head, team.sync)
+        team.run(_vicsek, cur_pos, cur_head, sums, noise,
+                 Drive(eta, driven, rotation, dyn.speed), dyn.box, dyn.periodic,
+                 (dyn._C, dyn._S), out_pos, out_head, team.sync)
         return True
     if type(dyn) is InertialSpinDynamics:
         team.run(_inertial_spin, cur_pos, cur_head, dyn.spins, sums, noise, driven, rotation,
-                 dyn.speed, dyn.dt, dyn.inertia, dyn.coupling, dyn.decay, dyn.gain,
-                 dyn.noise_sd, dyn.box, dyn.periodic, dyn._C, dyn._S, out_pos, out_head,
+                 (dyn.speed, dyn.dt, dyn.inertia, dyn.coupling, dyn.decay, dyn.gain,
+                  dyn.noise_sd, dyn.box, dyn.periodic), (dyn._C, dyn._S), out_pos, out_head,
                  team.sync)
         return True
     return False

@@ -1,8 +1,11 @@
-"""One typed object for the kernels' scratch arrays and grid settings.
+"""The typed objects the kernels take: the scratch arrays and grid settings (:class:`Workspace`),
+the state ring (:class:`Ring`) and what drives a step (:class:`Drive`).
 
-A :class:`Workspace` is a NamedTuple, so numba passes it to compiled functions as one argument
-(attribute access compiles to a field load: no cost) instead of the eight scratch arrays and four
-settings the kernels took positionally before.
+Each is a NamedTuple, so numba passes it to compiled functions as one argument (attribute access
+compiles to a field load: no cost). Typing a NamedTuple argument at a call from Python costs
+about 1 µs, a fifth of a whole step of a 30-particle flock: the entry point of the paper's
+small-flock path (:func:`.kernel.run_cells_flat`) takes the fields and rebuilds the tuple inside
+compiled code; the large-flock entries, whose calls run many milliseconds, take the tuples.
 """
 from __future__ import annotations
 
@@ -13,7 +16,7 @@ import numpy as np
 
 from .grid import MAX_LANES, ROW_SPLIT
 
-__all__ = ["Workspace", "make_workspace", "cells_bound", "rows_bound", "grow_cells",
+__all__ = ["Workspace", "Ring", "Drive", "make_workspace", "cells_bound", "rows_bound", "grow_cells",
            "aligned_zeros", "hugepage_zeros", "HUGEPAGE_MIN_BYTES"]
 
 
@@ -22,15 +25,15 @@ class Workspace(NamedTuple):
 
     radius : R, the interaction radius.      box : L of the periodic box (1.0 if open).
     periodic : minimum-image box or open space.    cap : most grid cells (>= 9).
-    slot (N,) int32 : row of particle i in ``P`` after the sort.
+    slot (N,) int32 : row of particle i in ``rows`` after the sort.
     cur, start (cells + 1,) int32 : cursors and row starts of the cells (rows split ROW_SPLIT
     times, ghost layer included); the simulation sizes them from its actual grid (a periodic
     box's grid is fixed, an open flock's grows: :func:`grow_cells`), not for the worst grid.
-    P (rows, 4) : sorted (x, y, vx, vy) rows; rows = 4N (each particle and at most three periodic
-    copies) + padding for the SIMD lanes (:func:`rows_bound`); 64-byte aligned. (Large flocks
-    use only its head, as a window of three columns: :mod:`.neighbours.metric_window`.)
-    Q (rows, 2) : pair sums per row of ``P``.      G (N, 2) : the neighbour term per particle
-    (64-byte aligned).      C, S (N,) : cos, sin of the rotations.
+    rows (R, 4) : the sorted (x, y, vx, vy) rows; R = 4N (each particle and at most three
+    periodic copies) + padding for the SIMD lanes (:func:`rows_bound`); 64-byte aligned. (Large
+    flocks use only its head, as a window of three columns: :mod:`.neighbours.metric_window`.)
+    row_sums (R, 2) : the pair sums of every row of ``rows``.      sums (N, 2) : the neighbour
+    term of every particle (64-byte aligned).      cos, sin (N,) : of the step's rotations.
     """
 
     radius: float
@@ -40,11 +43,34 @@ class Workspace(NamedTuple):
     slot: np.ndarray
     cur: np.ndarray
     start: np.ndarray
-    P: np.ndarray
-    Q: np.ndarray
-    G: np.ndarray
-    C: np.ndarray
-    S: np.ndarray
+    rows: np.ndarray
+    row_sums: np.ndarray
+    sums: np.ndarray
+    cos: np.ndarray
+    sin: np.ndarray
+
+
+class Ring(NamedTuple):
+    """A run's state: the ring buffer of the last τ + 1 steps, ``pos`` and ``head`` (τ + 1, N, 2)
+    (step t in slot t % (τ + 1)), and the spare step ``spare_pos``, ``spare_head`` (N, 2) a
+    kernel writes through when τ = 0 (the one slot is read while the next step is written)."""
+
+    pos: np.ndarray
+    head: np.ndarray
+    spare_pos: np.ndarray
+    spare_head: np.ndarray
+
+
+class Drive(NamedTuple):
+    """What drives every step: ``eta`` the noise amplitude η (a draw u in [0, 1) adds
+    η (2u − 1) to a free particle's turn), ``rotation`` (N,) the turn b_i every heading gets
+    (rad: the leaders' commands), ``driven`` (N,) bool the driven leaders (turned by b_i alone:
+    no noise, no neighbours), ``speed`` v₀ (the distance a particle moves per step)."""
+
+    eta: float
+    driven: np.ndarray
+    rotation: np.ndarray
+    speed: float
 
 
 def cells_bound(cap: int) -> int:
@@ -73,14 +99,14 @@ def make_workspace(n: int, cap: int, radius: float = 1.0, box: float = 1.0,
 
 
 def rows_bound(n: int) -> int:
-    """Rows of ``P`` and ``Q`` for n particles: each particle and at most three periodic copies,
-    and the padding of the SIMD lanes."""
+    """Rows of ``rows`` and ``row_sums`` for n particles: each particle and at most three
+    periodic copies, and the padding of the SIMD lanes."""
     return 4 * int(n) + 2 * MAX_LANES
 
 
 def aligned_zeros(shape: tuple[int, int], align: int = 64) -> np.ndarray:
     """A zero-filled float64 array whose data starts at a multiple of ``align`` bytes (rows of
-    ``P`` are then whole halves of cache lines: a chunk's candidate row is one line's load)."""
+    ``rows`` are then whole halves of cache lines: a chunk's candidate row is one line's load)."""
     size = shape[0] * shape[1]
     buf = np.zeros(size + align // 8, np.float64)
     skip = (-buf.ctypes.data % align) // 8

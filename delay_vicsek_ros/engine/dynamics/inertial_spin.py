@@ -57,7 +57,8 @@ from ..brute import inertial_spin_update_brute
 from ..normals import standard_normal_into
 from ..parts import DYNAMICS, DynamicsPart
 from ..simd import prefer_wide_vectors
-from .vicsek_kernel import SINCOS_RANGE, wrap_coordinate, fast_sincos, store_moved
+from ..geometry import wrap_coordinate
+from .vicsek_kernel import SINCOS_RANGE, fast_sincos, store_moved
 
 __all__ = ["inertial_spin_update", "InertialSpinDynamics", "InertialSpinOracle",
            "spin_coefficients", "FIELDS"]

@@ -17,21 +17,11 @@ import math
 import numpy as np
 from numba import njit
 
+from ..geometry import wrap_coordinate
 from ..simd import prefer_wide_vectors
 
 __all__ = ["fast_sincos", "SINCOS_RANGE", "vicsek_update", "advance_in_box", "store_moved",
            "rotate_update"]
-
-
-@njit(cache=True, inline="always")
-def wrap_coordinate(x, L):
-    """x mod L in [0, L), robust to rounding at both ends."""
-    x -= L * math.floor(x / L)
-    if x < 0.0:
-        x += L
-    if x >= L:
-        x -= L
-    return x
 
 
 @njit(cache=True, inline="always")

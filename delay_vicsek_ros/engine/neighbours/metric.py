@@ -27,8 +27,8 @@ def metric_sums_plain(positions, vectors, ws, out):
     """out[i] = Σ_{j≠i, |r_i − r_j| < R} vectors[j], one particle at a time (see the module)."""
     x0, y0, side, nx, ny = cell_grid(positions, ws.radius, ws.box, ws.periodic, ws.cap)
     sort_into_cells(positions, vectors, x0, y0, side, nx, ny, ws.periodic, ws.box, ws.slot,
-                     ws.cur, ws.start, ws.P)
-    P, start = ws.P, ws.start
+                     ws.cur, ws.start, ws.rows)
+    P, start = ws.rows, ws.start
     g = ROW_SPLIT
     ey = ny * g + 2 * g                  # rows of an extended column (ghost rows included)
     invx = 1.0 / side

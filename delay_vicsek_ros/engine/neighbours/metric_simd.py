@@ -450,5 +450,5 @@ def gather_sums(slot, Q, G):
 def metric_sums_simd(positions, vectors, ws, out):
     """out[i] = Σ_{j≠i, |r_i − r_j| < R} vectors[j] (the neighbour-part contract, SIMD path)."""
     pair_sums(positions, vectors, ws.radius, ws.box, ws.periodic, ws.cap, ws.slot, ws.cur,
-               ws.start, ws.P, ws.Q, LANES)
-    gather_sums(ws.slot, ws.Q, out)
+               ws.start, ws.rows, ws.row_sums, LANES)
+    gather_sums(ws.slot, ws.row_sums, out)

@@ -2,19 +2,20 @@
 a window of three columns (numba + the SIMD chunks of :mod:`.metric_simd`; the same sums, bit for
 bit).
 
-:func:`.metric_simd.pair_sums` sorts the delayed rows of the whole flock into ``P`` (x, y, hx,
-hy), reads them back column by column into the pair sums ``Q``, and :func:`.metric_simd.gather_sums`
-reads ``Q`` back into particle order: once the flock outgrows the caches, each is a pass over
-memory. Here the counting sort scatters only indices (perm[k] = i, the particle of row k of
-``P``), and ``P`` and ``Q`` are never built. The rows of each extended column (its ghost rows
-included; the ghost columns are the copies of the border columns they are) are pulled from the
-delayed arrays into one of three column buffers at the head of ``P``, just before the pair sums
-of the column before it need them; the chunks of column cx read columns cx − 1, cx, cx + 1 from
-there, write their sums into a buffer at the head of ``Q``, and the column's sums go from there
-to their particles' rows of ``G``. A chunk's candidates are the same rows in the same order as
-in ``P``, so every sum has the same bits. The pulls read the delayed arrays at scattered
-addresses and would wait for memory; the lines they need are prefetched while the chunks of the
-column before compute (:func:`..simd.prefetch_row`).
+:func:`.metric_simd.pair_sums` sorts the delayed rows of the whole flock into ``rows`` (x, y,
+hx, hy), reads them back column by column into the pair sums ``row_sums``, and
+:func:`.metric_simd.gather_sums` reads ``row_sums`` back into particle order: once the flock
+outgrows the caches, each is a pass over memory. Here the counting sort scatters only indices
+(perm[k] = i, the particle of row k of ``rows``), and ``rows`` and ``row_sums`` are never built.
+The rows of each extended column (its ghost rows included; the ghost columns are the copies of
+the border columns they are) are pulled from the delayed arrays into one of three column
+buffers at the head of ``rows``, just before the pair sums of the column before it need them;
+the chunks of column cx read columns cx − 1, cx, cx + 1 from there, write their sums into a
+buffer at the head of ``row_sums``, and the column's sums go from there to their particles'
+rows of ``sums``. A chunk's candidates are the same rows in the same order as in ``rows``, so
+every sum has the same bits. The pulls read the delayed arrays at scattered addresses and would
+wait for memory; the lines they need are prefetched while the chunks of the column before
+compute (:func:`..simd.prefetch_row`).
 
 :mod:`..cell_order` uses it from WINDOW_MIN_PARTICLES on (docs/large-flocks.md).
 """

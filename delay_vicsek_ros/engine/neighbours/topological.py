@@ -46,15 +46,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 from ...spec import Field, ParameterError, Spec
 from ..brute import topological_adjacency_brute
+from ..geometry import nearest_image
 from ..parts import NEIGHBOURS, NeighbourPart
 
-__all__ = ["HINT_FACTOR", "OCCUPANCY", "TopologicalWorkspace", "topological_grid",
+__all__ = ["HINT_FACTOR", "OCCUPANCY", "KnnArrays", "TopologicalWorkspace", "topological_grid",
            "topological_neighbours", "topological_sums", "topological_sums_into"]
 
 #: Mean number of particles per grid cell the grid is sized for (any value gives the same
@@ -69,6 +71,26 @@ HINT_FACTOR = 1.15
 
 _BIG = np.iinfo(np.int64).max
 _U = np.uintp     # unsigned row indices in the hot loop (no negative-index wraparound)
+
+
+class KnnArrays(NamedTuple):
+    """A :class:`TopologicalWorkspace` as a kernel takes it (its fields, the grid's
+    ``occupancy`` besides): a NamedTuple, one argument in compiled code. The per-step entries
+    called from Python take its fields (``*work.arrays()``: typing a tuple costs ≈ 1 µs a call)."""
+
+    max_cells: int
+    occupancy: float
+    cell: np.ndarray
+    start: np.ndarray
+    order: np.ndarray
+    sorted_xy: np.ndarray
+    neighbours: np.ndarray
+    last_d2: np.ndarray
+    hint: np.ndarray
+    hint_factor: float
+    best_d2: np.ndarray
+    pick_d2: np.ndarray
+    pick_j: np.ndarray
 
 
 @dataclass
@@ -99,6 +121,12 @@ class TopologicalWorkspace:
     pick_d2: np.ndarray
     pick_j: np.ndarray
     hint_factor: float = HINT_FACTOR
+
+    def arrays(self) -> "KnnArrays":
+        """The arrays and settings for a kernel (the grid sized for OCCUPANCY)."""
+        return KnnArrays(self.max_cells, OCCUPANCY, self.cell, self.start, self.order,
+                         self.sorted_xy, self.neighbours, self.last_d2, self.hint,
+                         float(self.hint_factor), self.best_d2, self.pick_d2, self.pick_j)
 
     @classmethod
     def allocate(cls, n: int, k: int, max_cells: int | None = None) -> "TopologicalWorkspace":
@@ -182,16 +210,6 @@ def sort_into_grid(pos, x0, y0, side, nx, ny, cell, start, order, sorted_xy):
 
 
 @njit(cache=True, inline="always")
-def _min_image(d, box, half, periodic):
-    if periodic:
-        if d > half:
-            d -= box
-        elif d < -half:
-            d += box
-    return d
-
-
-@njit(cache=True, inline="always")
 def _insert(d, j, p, da, ja):
     """Put the key (da, ja) into the (d², index)-sorted d[:p+1], j[:p+1] whose slot p is free:
     larger keys move one place down (ties broken by index)."""
@@ -212,8 +230,8 @@ def _scan_cell(i, xi, yi, c, start, order, sorted_xy, box, periodic, nb, best_d2
         j = order[row]
         if j == i:
             continue
-        dx = _min_image(sorted_xy[0, row] - xi, box, half, periodic)
-        dy = _min_image(sorted_xy[1, row] - yi, box, half, periodic)
+        dx = nearest_image(sorted_xy[0, row] - xi, box, half, periodic)
+        dy = nearest_image(sorted_xy[1, row] - yi, box, half, periodic)
         d2 = dx * dx + dy * dy
         if count == k:
             worst = best_d2[k - 1]
@@ -230,15 +248,18 @@ def _scan_cell(i, xi, yi, c, start, order, sorted_xy, box, periodic, nb, best_d2
 @njit(cache=True, inline="always")
 def _cell_gap(u, xi, x0, side, box, half, periodic):
     """Lower bound of |x - xi| (minimum image if periodic) over the cell column/row u."""
-    c = _min_image(x0 + (u + 0.5) * side - xi, box, half, periodic)
+    c = nearest_image(x0 + (u + 0.5) * side - xi, box, half, periodic)
     return max(0.0, abs(c) - 0.5 * side)
 
 
 @njit(cache=True)
-def _query_rings(i, xi, yi, cx, cy, edge, k, box, periodic, x0, y0, side, nx, ny, start, order,
-                 sorted_xy, nb, best_d2):
-    """The general search of particle i (any k, any density): rings r = 0, 1, 2, ... with the
-    sorted candidate list, cells that cannot hold a closer particle skipped."""
+def _query_rings(i, xi, yi, cx, cy, edge, k, box, periodic, grid, cells, nb, best_d2):
+    """The general search of particle i at (xi, yi) in cell (cx, cy) of ``grid`` (x0, y0, side,
+    nx, ny), ``edge`` from the cell's border (any k, any density): rings r = 0, 1, 2, ... of the
+    sorted ``cells`` (start, order, sorted_xy) with the sorted candidate list ``nb``,
+    ``best_d2``, cells that cannot hold a closer particle skipped."""
+    x0, y0, side, nx, ny = grid
+    start, order, sorted_xy = cells
     half = 0.5 * box
     count = 0
     r = 0
@@ -423,11 +444,13 @@ def _sort_keys(c, k, d, j):
 
 
 @njit(cache=True, inline="always")
-def _query_block(row, xi, yi, fx, fy, k, side, margin, wrap, lo, hi, col_sx, col_ok, cell_sy,
-                 xs, ys, order, pick_d2, pick_j, t, floor):
-    """The fast path of the particle of sorted row ``row`` at (fx, fy) inside its cell: the
-    k nearest among the other particles of the 3 x 3 block around its cell
-    (:func:`_block_cells`, shared by all particles of the cell).
+def _query_block(row, at, k, side, margin, wrap, block, rows, picks, t, floor):
+    """The fast path of the particle of sorted row ``row`` at ``at`` = (xi, yi, fx, fy), its
+    position and the offset (fx, fy) inside its cell: the k nearest among the other particles
+    of the 3 x 3 block around its cell (``block`` = (lo, hi, col_sx, col_ok, cell_sy), the rows
+    and image shifts :func:`_block_cells` found, shared by all particles of the cell; ``wrap``
+    its answer), of the sorted ``rows`` (xs, ys, order), with scratch ``picks`` (pick_d2,
+    pick_j).
 
     The candidates with d² ≤ t are compacted in one pass over the block (t grown by 1.5 and
     the pass repeated until at least k are found), then sorted by (d², j): any threshold gives
@@ -437,6 +460,10 @@ def _query_block(row, xi, yi, fx, fy, k, side, margin, wrap, lo, hi, col_sx, col
     (the result in ``pick_j[:k]``). The caller checks that the block holds at least k others
     and the block's reach.
     """
+    xi, yi, fx, fy = at
+    lo, hi, col_sx, col_ok, cell_sy = block
+    xs, ys, order = rows
+    pick_d2, pick_j = picks
     t = max(t, floor)                 # > 0, so that growing it terminates
     gl = max(fx - margin, 0.0)        # gaps to the neighbouring columns and rows
     gr = max(side - fx - margin, 0.0)
@@ -470,12 +497,13 @@ def _query_block(row, xi, yi, fx, fy, k, side, margin, wrap, lo, hi, col_sx, col
 
 
 @njit(cache=True)
-def knn_columns(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy, neighbours,
-         last_d2, hinted, hint_factor, best_d2, pick_d2, pick_j, cx0, cx1):
-    """neighbours[i] = the k nearest of every particle i of the cell columns cx0 … cx1 − 1,
-    last_d2[i] its k-th d²; queries taken cell by cell (the particles of a cell share their
-    3 x 3 block). Any split of the columns gives the same answers (threads: one split each,
-    with scratch ``best_d2``, ``pick_*`` of its own).
+def knn_columns(k, box, periodic, grid, cells, out, hinted, hint_factor, scratch, cx0, cx1):
+    """neighbours[i] = the k nearest of every particle i of the cell columns cx0 … cx1 − 1 of
+    ``grid`` (x0, y0, side, nx, ny; :func:`topological_grid`), last_d2[i] its k-th d², where
+    ``out`` = (neighbours, last_d2) and ``cells`` = (start, order, sorted_xy) the particles
+    sorted into the grid (:func:`sort_into_grid`); queries taken cell by cell (the particles of
+    a cell share their 3 x 3 block). Any split of the columns gives the same answers (threads:
+    one split each, with ``scratch`` (best_d2, pick_d2, pick_j) of its own).
 
     The fast path's threshold t is, if ``hinted`` (``last_d2`` holds the previous call's k-th
     d², e.g. of the previous step, in which particles moved a little), ``hint_factor`` x
@@ -483,6 +511,10 @@ def knn_columns(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy,
     t only decides how many candidates are sorted (it grows until there are k), never which k
     are taken: the answer is exact whatever the hint.
     """
+    x0, y0, side, nx, ny = grid
+    start, order, sorted_xy = cells
+    neighbours, last_d2 = out
+    best_d2, pick_d2, pick_j = scratch
     # the block's unwrapped image is the minimum image only if |Δx| < 2a ≤ L/2
     fast = (not periodic) or (nx >= 4 and ny >= 4)
     lo = np.zeros((3, 3), np.int64)
@@ -492,6 +524,9 @@ def knn_columns(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy,
     cell_sy = np.zeros(3)
     xs = sorted_xy[0]
     ys = sorted_xy[1]
+    block = (lo, hi, col_sx, col_ok, cell_sy)
+    rows = (xs, ys, order)
+    picks = (pick_d2, pick_j)
     # rounding of coordinates and cell indices, far above it and far below any cell
     margin = 1e-12 * (abs(x0) + abs(y0) + (nx + ny) * side + (box if periodic else 0.0))
     guess = side * side
@@ -515,9 +550,8 @@ def knn_columns(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy,
                 edge = max(0.0, min(min(fx, side - fx), min(fy, side - fy)))
                 if fast and m - 1 >= k:
                     t = hint_factor * last_d2[i] if hinted else 1.3 * guess
-                    kth = _query_block(row, xi, yi, fx, fy, k, side, margin, wrap, lo, hi,
-                                       col_sx, col_ok, cell_sy, xs, ys, order, pick_d2,
-                                       pick_j, t, floor)
+                    kth = _query_block(row, (xi, yi, fx, fy), k, side, margin, wrap, block,
+                                       rows, picks, t, floor)
                     reach = (side + edge) * (1.0 - 1e-12)   # margin: cell-index rounding
                     if kth < reach * reach:
                         for a in range(k):
@@ -525,8 +559,8 @@ def knn_columns(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy,
                         last_d2[i] = kth
                         guess = kth
                         continue
-                _query_rings(i, xi, yi, cx, cy, edge, k, box, periodic, x0, y0, side, nx, ny,
-                             start, order, sorted_xy, neighbours[i], best_d2)
+                _query_rings(i, xi, yi, cx, cy, edge, k, box, periodic, grid, cells,
+                             neighbours[i], best_d2)
                 last_d2[i] = best_d2[k - 1]
                 guess = best_d2[k - 1]
 
@@ -535,10 +569,11 @@ def knn_columns(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy,
 def _neighbours_kernel(pos, k, box, periodic, max_cells, occupancy, cell, start, order,
                        sorted_xy, neighbours, last_d2, hint, hint_factor, best_d2, pick_d2,
                        pick_j):
-    x0, y0, side, nx, ny = topological_grid(pos, box, periodic, max_cells, occupancy)
+    grid = topological_grid(pos, box, periodic, max_cells, occupancy)
+    x0, y0, side, nx, ny = grid
     sort_into_grid(pos, x0, y0, side, nx, ny, cell, start, order, sorted_xy)
-    knn_columns(k, box, periodic, x0, y0, side, nx, ny, start, order, sorted_xy, neighbours,
-                last_d2, hint[0] != 0, hint_factor, best_d2, pick_d2, pick_j, 0, nx)
+    knn_columns(k, box, periodic, grid, (start, order, sorted_xy), (neighbours, last_d2),
+                hint[0] != 0, hint_factor, (best_d2, pick_d2, pick_j), 0, nx)
     hint[0] = 1
 
 
@@ -579,18 +614,12 @@ def _check(pos, k, box, periodic):
     return pos, int(k), float(box) if periodic else 1.0
 
 
-def _kernel_args(work: TopologicalWorkspace):
-    return (work.max_cells, OCCUPANCY, work.cell, work.start, work.order, work.sorted_xy,
-            work.neighbours, work.last_d2, work.hint, float(work.hint_factor), work.best_d2,
-            work.pick_d2, work.pick_j)
-
-
 def topological_sums_into(pos, vectors, k, box, periodic, work: TopologicalWorkspace, sums):
     """sums (N, 2) = Σ_{j among the k nearest of i} vectors[j], in place, with the scratch
     arrays of ``work`` (its ``neighbours`` then hold the lists, and the next call starts its
     search from them: fastest when called step after step). ``pos`` and ``vectors`` (N, 2)
     C-contiguous float64; positions of a periodic box in [0, L). No checks (the hot path)."""
-    _sums_kernel(pos, vectors, k, box, periodic, *_kernel_args(work), sums)
+    _sums_kernel(pos, vectors, k, box, periodic, *work.arrays(), sums)
 
 
 def topological_neighbours(pos, k, box=math.inf, periodic=False) -> np.ndarray:
@@ -598,7 +627,7 @@ def topological_neighbours(pos, k, box=math.inf, periodic=False) -> np.ndarray:
     smaller index; minimum image in a periodic box of side ``box`` (positions in [0, L))."""
     pos, k, box = _check(pos, k, box, periodic)
     work = TopologicalWorkspace.allocate(pos.shape[0], k)
-    _neighbours_kernel(pos, k, box, bool(periodic), *_kernel_args(work))
+    _neighbours_kernel(pos, k, box, bool(periodic), *work.arrays())
     return work.neighbours
 
 
