@@ -41,6 +41,12 @@ KICK = dict(n_particles=100, flock_diameter=6.0, speed=0.5, noise=0.05, delay=3,
             leader_rule="kick", turn_angle=1.0, leader_start=0, steps=300, seed=7)
 
 
+#: the live-command run: long enough that the probe's commands (the kick now + lead_steps, the
+#: hold 60 steps later) fall inside it on a loaded machine (the probe takes ~150 steps to get
+#: there, at 60 frames/s)
+LIVE = dict(KICK, steps=600)
+
+
 def B(topic: str) -> str:
     """A topic's name in a bag (the recorder stores names relative to its namespace)."""
     return "/" + topic
@@ -310,7 +316,7 @@ PROBE_B = textwrap.dedent('''
 def run_b(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("run_b")
     bag = tmp / "bag"
-    ros = write_params(tmp, KICK, {
+    ros = write_params(tmp, LIVE, {
         "simulator": {"consumers": "recorder", "rate_hz": 60.0},
         "leader_controller": {"script": False, "lead_steps": 80},
         "recorder": {"output": str(bag), "follow_runs": True}})
@@ -337,7 +343,7 @@ def run_b(tmp_path_factory):
 
 def test_live_commands_take_effect_at_the_step_they_name(run_b):
     bag, res = run_b
-    p = make_params(KICK)
+    p = make_params(LIVE)
     status = bag_status(bag)
     applied = [e for e in status if e["node"] == "simulator" and e["event"] == "command_applied"]
     assert [e["command"]["rule"] for e in applied] == ["kick", "hold", "release"]
