@@ -24,7 +24,7 @@ the update ≈ 6 ns.
 
 The model variants (per-particle delays, memory kernels, weights, other neighbour or dynamics
 parts) are stepped by :mod:`.composed` from the same parts; this fused step serves the paper's
-path, which stays bit for bit what it was.
+path alone, whose bits the tests hold fixed (the recorded trajectories and bags).
 
 Nothing here is parallel: a ``parallel=True`` numba function spins OpenMP threads merely by being
 loaded, which slows concurrent single-thread processes on small machines.

@@ -59,7 +59,7 @@ MIN_PARTICLES_PER_THREAD = 2000
 
 #: the same for a model variant with metric neighbours (:mod:`.threaded_parts`): its step is
 #: two team calls with the delay part and the noise on one thread between them, and on two
-#: cores it was no faster on 2 threads than on 1 up to 10⁵ particles (inertial spin 0.4-0.65×
+#: cores it is no faster on 2 threads than on 1 up to 10⁵ particles (inertial spin 0.4-0.65×
 #: at 10⁴, 1.0-1.09× at 10⁵, 1.33× at 10⁶; per-particle delays 0.35× / 0.86× / 1.02×;
 #: docs/performance.md). The topological part, whose k-nearest queries are most of its
 #: step, keeps MIN_PARTICLES_PER_THREAD.
