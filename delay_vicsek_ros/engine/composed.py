@@ -96,6 +96,7 @@ class ComposedModel:
         self.memory = np.zeros((self.stages, n, 2)) if self.decay is not None else None
         self.term = np.zeros((n, 2))                               # S̃ of this step
         self._vec = np.empty((n, 2)) if self.weights is not None else None
+        self._delay_term = _delay_form(self)
 
     # ------------------------------------------------------------------ the parts
     def _team_sums(self):
@@ -146,31 +147,9 @@ class ComposedModel:
             store_by_delay(slab, sums, self.order)
 
     def neighbour_term(self, t: int, positions: np.ndarray, headings: np.ndarray) -> np.ndarray:
-        """S(t) into the ring, then S̃(t) (N,2) of the delay part."""
-        depth = self.ring.shape[0]
-        slot = self.ring[t % depth]
-        if self.order is not None:             # compiled per-particle delays
-            self._sums(positions, self._vectors(headings), self._scratch)
-            store_by_delay(slot, self._scratch, self.order)
-            gather_by_delay(self.ring, t, self.lags, self.order, self.term)
-            return self.term
-        self._sums(positions, self._vectors(headings), slot)
-        if self.backend == "brute":
-            if self.decay is not None:
-                x = slot
-                for st in range(self.stages):
-                    self.memory[st] = self.decay * self.memory[st] + (1.0 - self.decay) * x
-                    x = self.memory[st]
-                self.term[...] = x
-                return self.term
-            hist = self.ring[(t - np.arange(depth)) % depth]   # by lag
-            self.term[...] = delayed_sums_brute(hist, self.lags, self.kernel)
-        elif self.decay is not None:
-            recurse(self.memory, slot, self.decay)
-            return self.memory[-1]
-        else:
-            convolve(self.ring, t, self.kernel, self.term)
-        return self.term
+        """S(t) into the ring, then S̃(t) (N,2) of the delay part (by the form of the delay
+        part chosen when the model was made: :func:`_delay_form`)."""
+        return self._delay_term(self, t, positions, headings)
 
     def step(self, t, cur_pos, cur_head, noise, eta, driven, rotation, out_pos, out_head):
         term = self.neighbour_term(t, cur_pos, cur_head)
@@ -222,3 +201,63 @@ def variant_summary(params, leaders: np.ndarray) -> dict:
                                   particle_delays(params, params.n_particles,
                                                   variant_stream(params.seed))]
     return out
+
+
+# ---------------------------------------------------------------------- the delay part's forms
+# Each is ``form(model, t, positions, headings) -> S̃(t)``: S(t) into the ring (or the filters),
+# then the delayed term. One is chosen per model (a plain function, so a copy keeps it).
+
+def _sums_into_slot(m: ComposedModel, t: int, positions, headings) -> np.ndarray:
+    slot = m.ring[t % m.ring.shape[0]]
+    m._sums(positions, m._vectors(headings), slot)
+    return slot
+
+
+def _per_particle_delays(m: ComposedModel, t: int, positions, headings) -> np.ndarray:
+    """Compiled per-particle delays: the ring's slabs hold the particles sorted by delay."""
+    m._sums(positions, m._vectors(headings), m._scratch)
+    store_by_delay(m.ring[t % m.ring.shape[0]], m._scratch, m.order)
+    gather_by_delay(m.ring, t, m.lags, m.order, m.term)
+    return m.term
+
+
+def _recursive(m: ComposedModel, t: int, positions, headings) -> np.ndarray:
+    """A recursive memory kernel, compiled: the filters E_s updated in place."""
+    recurse(m.memory, _sums_into_slot(m, t, positions, headings), m.decay)
+    return m.memory[-1]
+
+
+def _convolved(m: ComposedModel, t: int, positions, headings) -> np.ndarray:
+    """A finite memory kernel (one delay τ among them), compiled: Σ_k K_k S(t − k)."""
+    _sums_into_slot(m, t, positions, headings)
+    convolve(m.ring, t, m.kernel, m.term)
+    return m.term
+
+
+def _recursive_oracle(m: ComposedModel, t: int, positions, headings) -> np.ndarray:
+    """The numpy reference of :func:`_recursive`."""
+    x = _sums_into_slot(m, t, positions, headings)
+    for st in range(m.stages):
+        m.memory[st] = m.decay * m.memory[st] + (1.0 - m.decay) * x
+        x = m.memory[st]
+    m.term[...] = x
+    return m.term
+
+
+def _delayed_oracle(m: ComposedModel, t: int, positions, headings) -> np.ndarray:
+    """The numpy reference of the finite kernels and the per-particle delays."""
+    _sums_into_slot(m, t, positions, headings)
+    depth = m.ring.shape[0]
+    hist = m.ring[(t - np.arange(depth)) % depth]   # by lag
+    m.term[...] = delayed_sums_brute(hist, m.lags, m.kernel)
+    return m.term
+
+
+def _delay_form(m: ComposedModel):
+    """The form of ``m``'s delay part: per-particle delays, a recursive or a finite memory
+    kernel, compiled or (backend "brute") the numpy reference."""
+    if m.order is not None:
+        return _per_particle_delays
+    if m.backend == "brute":
+        return _recursive_oracle if m.decay is not None else _delayed_oracle
+    return _recursive if m.decay is not None else _convolved
