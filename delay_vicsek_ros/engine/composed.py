@@ -31,7 +31,7 @@ from .parts import DYNAMICS, NEIGHBOURS
 from .threaded_parts import team_dynamics_step, team_sums
 from .threads import Team
 from .weights import influence_weights
-from .workspace import make_workspace
+from .workspace import grid_cap, kernel_box, make_workspace
 
 __all__ = ["ComposedModel", "is_paper_path", "PAPER_PATH", "variant_summary"]
 
@@ -65,9 +65,8 @@ class ComposedModel:
         part = NEIGHBOURS[params.neighbours]
         dyn = DYNAMICS[params.dynamics]
         if backend == "cells":
-            cap = max(4 * n, 64)
-            ws = make_workspace(n, cap, params.radius,
-                                params.box_length if params.periodic else 1.0, params.periodic)
+            ws = make_workspace(n, grid_cap(n), params.radius, kernel_box(params),
+                                params.periodic)
             self._ws = ws
             self._sums = self._team_sums() or part.build(params, ws)
             self.dynamics = dyn.build(params, n)
@@ -171,8 +170,8 @@ class ComposedModel:
         new.dynamics = self.dynamics.copy()
         if self.backend == "cells":   # own scratch: rebuild the neighbour kernel
             p = self.params
-            new._ws = make_workspace(p.n_particles, max(4 * p.n_particles, 64), p.radius,
-                                     p.box_length if p.periodic else 1.0, p.periodic)
+            new._ws = make_workspace(p.n_particles, grid_cap(p.n_particles), p.radius,
+                                     kernel_box(p), p.periodic)
             new.team = None if self.team is None else Team(self.team.size)
             new._sums = new._team_sums() or NEIGHBOURS[p.neighbours].build(p, new._ws)
         return new

@@ -113,10 +113,11 @@ def variant_bytes(params: SimParams) -> int:
 def estimate_run_memory(params: SimParams, *, record: bool = True) -> MemoryEstimate:
     """Peak memory of a run of ``params`` (``record``: frames are encoded to CDR / a bag)."""
     from .simulation import Simulation
+    from .workspace import grid_cap
 
     n, depth = params.n_particles, params.delay + 1
     history = 2 * depth * n * 2 * 8
-    cap = max(4 * n, 64)
+    cap = grid_cap(n)
     noise_steps = max(1, Simulation._BATCH // n)
     per_step = 8 * n + 2 * n * 2 * 8 + 9 * n      # noise draws, spare output, leader controls
     work = workspace_bytes(n, cap) + 8 * noise_steps * n + per_step

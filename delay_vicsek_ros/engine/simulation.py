@@ -44,7 +44,8 @@ from .neighbours.metric_simd import grid_cells
 from .leaders import LeaderCommand, LeaderControls, scenario_commands
 from .parts import RULES
 from .streams import streams
-from .workspace import Drive, Ring, cells_bound, grow_cells, make_workspace
+from .workspace import (Drive, Ring, cells_bound, grid_cap, grow_cells, kernel_box,
+                        make_workspace)
 from .threaded import effective_threads, make_team_work, team_steps
 from .threads import Team
 
@@ -273,8 +274,7 @@ class Simulation:
         if self._order is not None:
             self.state = replace(self.state, order=self._order.order)
         self._path = self._choose_path()
-        # at most 4N grid cells (>= 64): the grid's per-step work stays O(N) for small flocks too
-        self._cap = max(4 * p.n_particles, 64)
+        self._cap = grid_cap(p.n_particles)
         self._noise_u = np.empty((1, p.n_particles))   # step()'s draws
         self._noise_batch: np.ndarray | None = None    # (k, N) draws of advance(), reused
         self._spare = (np.empty((p.n_particles, 2)), np.empty((p.n_particles, 2)))
@@ -350,7 +350,7 @@ class Simulation:
         box's is fixed; an open flock's gets twice its present size and grows on demand)
         instead of for the worst grid of ``_cap`` cells (≈ 12× more at ρ0 = 4)."""
         p = self.params
-        box = p.box_length if p.periodic else 1.0
+        box = kernel_box(p)
         if cells is None:
             if self.model is not None or self.backend != "cells":
                 cells = 1 if self.backend != "cells" else None   # composed parts: the bound

@@ -16,7 +16,7 @@ import numpy as np
 
 from .grid import MAX_LANES, ROW_SPLIT
 
-__all__ = ["Workspace", "Ring", "Drive", "make_workspace", "cells_bound", "rows_bound", "grow_cells",
+__all__ = ["Workspace", "Ring", "Drive", "grid_cap", "kernel_box", "make_workspace", "cells_bound", "rows_bound", "grow_cells",
            "aligned_zeros", "hugepage_zeros", "HUGEPAGE_MIN_BYTES"]
 
 
@@ -71,6 +71,18 @@ class Drive(NamedTuple):
     driven: np.ndarray
     rotation: np.ndarray
     speed: float
+
+
+def grid_cap(n: int) -> int:
+    """The most grid cells of a run of n particles: 4N, at least 64 (the grid's work per step
+    stays O(N) for small flocks too)."""
+    return max(4 * int(n), 64)
+
+
+def kernel_box(params) -> float:
+    """The ``box`` a kernel takes for a run of ``params``: L of a periodic box, 1.0 in open space
+    (where it is not used)."""
+    return float(params.box_length) if params.periodic else 1.0
 
 
 def cells_bound(cap: int) -> int:

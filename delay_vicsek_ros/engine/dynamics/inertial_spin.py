@@ -58,6 +58,7 @@ from ..normals import standard_normal_into
 from ..parts import DYNAMICS, DynamicsPart
 from ..simd import prefer_wide_vectors
 from ..geometry import wrap_coordinate
+from ..workspace import kernel_box
 from .vicsek_kernel import SINCOS_RANGE, fast_sincos, store_moved
 
 __all__ = ["inertial_spin_update", "InertialSpinDynamics", "InertialSpinOracle",
@@ -193,7 +194,7 @@ class InertialSpinDynamics:
     def __init__(self, params, n: int):
         self.speed = float(params.speed)
         self.periodic = bool(params.periodic)
-        self.box = float(params.box_length) if self.periodic else 1.0
+        self.box = kernel_box(params)
         self.dt = float(params.spin_time_step)
         self.inertia = float(params.inertia)
         self.coupling = float(params.coupling)

@@ -11,6 +11,7 @@ import numpy as np
 
 from ..brute import vicsek_update_brute
 from ..parts import DYNAMICS, DynamicsPart
+from ..workspace import kernel_box
 from .vicsek_kernel import vicsek_update
 
 __all__ = ["VicsekDynamics", "VicsekOracle"]
@@ -22,7 +23,7 @@ class VicsekDynamics:
     def __init__(self, params, n: int):
         self.speed = float(params.speed)
         self.periodic = bool(params.periodic)
-        self.box = float(params.box_length) if self.periodic else 1.0
+        self.box = kernel_box(params)
         self._u = np.empty(n)
         self._C, self._S = np.empty(n), np.empty(n)
 

@@ -17,6 +17,7 @@ from numba import njit
 
 from ..brute import adjacency_brute
 from ..parts import NEIGHBOURS, NeighbourPart
+from ..workspace import kernel_box
 from .metric_simd import ROW_SPLIT, coord_cell, sort_into_cells, cell_grid, metric_sums_simd
 
 __all__ = ["metric_sums_plain", "metric_sums_simd"]
@@ -60,8 +61,7 @@ def _build(params, ws):
 
 
 def _adjacency(positions, params):
-    box = params.box_length if params.periodic else 1.0
-    return adjacency_brute(positions, params.radius, box, params.periodic)
+    return adjacency_brute(positions, params.radius, kernel_box(params), params.periodic)
 
 
 NEIGHBOURS.register(NeighbourPart(

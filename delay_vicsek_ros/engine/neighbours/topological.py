@@ -54,6 +54,7 @@ from numba import njit
 from ...spec import Field, ParameterError, Spec
 from ..brute import topological_adjacency_brute
 from ..geometry import nearest_image
+from ..workspace import kernel_box
 from ..parts import NEIGHBOURS, NeighbourPart
 
 __all__ = ["HINT_FACTOR", "OCCUPANCY", "KnnArrays", "TopologicalWorkspace", "topological_grid",
@@ -674,8 +675,8 @@ def _build(params, ws):
 
 
 def _adjacency(positions, params):
-    box = params.box_length if params.periodic else 1.0
-    return topological_adjacency_brute(positions, params.n_nearest, box, params.periodic)
+    return topological_adjacency_brute(positions, params.n_nearest, kernel_box(params),
+                                       params.periodic)
 
 
 NEIGHBOURS.register(NeighbourPart(
