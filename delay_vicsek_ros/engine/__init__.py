@@ -13,7 +13,7 @@ _EXPORTS = {
     "choose_leaders": "initial", "initial_configuration": "initial",
     "straight_history": "initial",
     "neighbour_counts_cells": "kernel", "step_cells": "kernel",
-    "RULES": "leaders", "CommandError": "leaders", "LeaderCommand": "leaders",
+    "RULE_NAMES": "leaders", "CommandError": "leaders", "LeaderCommand": "leaders",
     "LeaderControls": "leaders", "scenario_commands": "leaders",
     "AppliedCommand": "simulation", "Simulation": "simulation", "State": "simulation",
     "Trajectory": "simulation", "initial_state": "simulation", "leader_indices": "simulation",

@@ -4,7 +4,7 @@ objects (``engine/rules/``, :data:`..parts.RULES`).
 A :class:`LeaderCommand` says *what* (rule, angle), *who* (particle indices) and *when* (the step
 ``t`` at which it takes effect, i.e. before ``t -> t+1`` is computed):
 
-The paper's rules are turn, kick, hold, bias and release (:mod:`.rules.paper`); :data:`RULES`
+The paper's rules are turn, kick, hold, bias and release (:mod:`.rules.paper`); :data:`RULE_NAMES`
 lists every registered rule.
 
 The same commands come from the scenario parameters (batch runs) and from the leader-controller
@@ -24,10 +24,10 @@ from .parts import RULES as _REGISTRY
 if TYPE_CHECKING:  # pragma: no cover
     from .schema import SimParams
 
-__all__ = ["RULES", "LeaderCommand", "LeaderControls", "scenario_commands", "CommandError"]
+__all__ = ["RULE_NAMES", "LeaderCommand", "LeaderControls", "scenario_commands", "CommandError"]
 
 #: names of the registered leader rules (commands may name any of them)
-RULES = _REGISTRY.names()
+RULE_NAMES = _REGISTRY.names()
 
 
 @dataclass(frozen=True)
@@ -38,8 +38,8 @@ class LeaderCommand:
     leaders: tuple[int, ...]
 
     def validate(self, n_particles: int) -> "LeaderCommand":
-        if self.rule not in RULES:
-            raise CommandError(f"leader command rule {self.rule!r} is not one of {RULES}")
+        if self.rule not in RULE_NAMES:
+            raise CommandError(f"leader command rule {self.rule!r} is not one of {RULE_NAMES}")
         if not math.isfinite(self.angle) or abs(self.angle) > math.pi:
             raise CommandError(f"leader command angle {self.angle!r} must be finite, in "
                                "[-pi, pi] rad")

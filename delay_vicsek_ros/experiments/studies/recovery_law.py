@@ -36,7 +36,7 @@ SIZES = {
     "full": {"delays": (0, 1, 2, 3, 4, 5, 6, 8, 10, 12, 15, 20), "runs": 1000, "steps": 600,
              "n_boot": 200, "fractions": FRACTIONS},
 }
-RULES = {"first": "first crossing", "settle": "stays recovered"}
+CRITERIA = {"first": "first crossing", "settle": "stays recovered"}
 LEVEL = 0.95             # the slope's confidence interval
 MARGIN = 0.1             # equivalence margin: |slope − 1| ≤ 0.1 counts as the law
 
@@ -81,7 +81,7 @@ def compute(cfg, runs) -> dict:
         fits[name] = _fit(taus, [readings[x][f"t_R_{name}"] for x in taus],
                           [readings[x][f"t_R_{name}_err"] for x in taus])
     fam = {}
-    for rule in RULES:
+    for rule in CRITERIA:
         e = recovery_ensemble(t, phi, taus, cfg["fractions"], rule=rule, n_boot=cfg["n_boot"])
         fam[rule] = {f"f={f}": _fit(taus, e["t_R"][:, j], e["t_R_err"][:, j])
                      for j, f in enumerate(cfg["fractions"])}
@@ -133,7 +133,7 @@ def claims(cfg, res) -> list:
             f"Does t_R(τ) = t_R(0) + τ hold under the reading '{name}' of REPRODUCTION.md?",
             "slope 1 under Φ(t_R) = 0.99 Φ(∞)", _interval(f), verdict(f),
             f"{name} = {desc}; " + note, {"reading": name, "fit": f}, CRITERION))
-    for rule, desc in RULES.items():
+    for rule, desc in CRITERIA.items():
         fam = res["family"][rule]
         out.append(Claim(
             f"The slope against the recovery threshold f (t_R = {desc})",
@@ -148,7 +148,7 @@ def plot(cfg, res, path) -> str:
     fig, axes = panels(1, 3, width=13, height=3.8)
     fr = np.array(res["fractions"])
     taus = np.array(res["delays"])
-    for k, rule in enumerate(RULES):
+    for k, rule in enumerate(CRITERIA):
         fam = res["family"][rule]
         y = np.array([fam[f"f={f}"]["slope"] for f in fr])
         lo = np.array([fam[f"f={f}"]["low"] for f in fr])
