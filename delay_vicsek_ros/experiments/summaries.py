@@ -419,11 +419,11 @@ def _live_changes(path, reader, prov: dict, params: SimParams) -> tuple[LiveChan
     """The live parameter changes the bag records: flock/status events ``<key>_changed`` (key
     a parameter that may change while a simulation runs) of the provenance's run, in step
     order; each value is checked by the schema (SummaryError for one it refuses)."""
-    from ..nodes import interface as I
+    from ..nodes import interface
     from ..nodes.protocol import ProtocolError, parse_status
     from ..params import SCHEMA
 
-    topic = "/" + I.STATUS
+    topic = "/" + interface.STATUS
     if topic not in reader.topics():
         return ()
     live = {f"{k}_changed": k for k, spec in SCHEMA.items() if spec.live}

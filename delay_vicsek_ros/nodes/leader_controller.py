@@ -58,15 +58,15 @@ class LeaderControllerNode(FlockNode):
 
         self.params = declare_sim_params(self)
         p = self.params
-        P = declare_node_param
-        self.lead_steps = P(self, "lead_steps", 50, "live commands take effect this many steps "
+        param = declare_node_param
+        self.lead_steps = param(self, "lead_steps", 50, "live commands take effect this many steps "
                             "after the latest /clock step (margin for the trip to the "
                             "simulator: 0.1 s at 500 frames/s)", low=0, high=10**9)
-        live = P(self, "live_leaders", "", "comma-separated particle indices driven by the live "
+        live = param(self, "live_leaders", "", "comma-separated particle indices driven by the live "
                  "topics; empty: the scenario's leaders (particle 0 if it has none)")
-        self.script_enabled = P(self, "script", True, "publish the scenario's leader commands "
+        self.script_enabled = param(self, "script", True, "publish the scenario's leader commands "
                                 "at start")
-        self.cmd_vel_timeout = P(self, "cmd_vel_timeout", 0.5, "seconds (steady clock) without "
+        self.cmd_vel_timeout = param(self, "cmd_vel_timeout", 0.5, "seconds (steady clock) without "
                                  "a leader/cmd_vel message before its turn is released",
                                  low=0.01, high=1e6)
         self.leaders = scenario_leaders(p)

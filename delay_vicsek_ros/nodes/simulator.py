@@ -87,39 +87,39 @@ class SimulatorNode(FlockNode):
 
         self.params = node_parameters.declare_sim_params(self, live=True)
         p = self.params
-        P = node_parameters.declare_node_param
-        self.rate_hz = P(self, "rate_hz", 0.0, "frames per second of wall time; 0 = as fast as "
+        param = node_parameters.declare_node_param
+        self.rate_hz = param(self, "rate_hz", 0.0, "frames per second of wall time; 0 = as fast as "
                          "possible (flow control permitting)", low=0.0, high=1e6)
-        self.autostart = P(self, "autostart", True, "start as soon as the consumers and the "
+        self.autostart = param(self, "autostart", True, "start as soon as the consumers and the "
                            "script are there; false: wait for the ~/start service")
-        consumers = split_names(P(
+        consumers = split_names(param(
             self, "consumers", "", "comma-separated node names (e.g. 'analyzer,recorder'; "
             "relative to this node's namespace, or fully qualified) that must be subscribed to "
             "flock/poses before the first frame and whose acks on flock/ack gate publishing "
             "(flow control); empty: none"))
         ns = self.get_namespace().rstrip("/")
         consumers = [c if c.startswith("/") else f"{ns}/{c}" for c in consumers]
-        self.min_subscribers = P(self, "min_subscribers", 0, "do not start before /flock/poses "
+        self.min_subscribers = param(self, "min_subscribers", 0, "do not start before /flock/poses "
                                  "has at least this many matched subscriptions", low=0, high=1000)
-        max_in_flight = P(self, "max_in_flight", 8, "frames a consumer may be behind its "
+        max_in_flight = param(self, "max_in_flight", 8, "frames a consumer may be behind its "
                           "last ack before publishing pauses", low=1, high=100000)
-        ack_timeout = P(self, "ack_timeout", 10.0, "seconds without an ack from a lagging "
+        ack_timeout = param(self, "ack_timeout", 10.0, "seconds without an ack from a lagging "
                         "consumer before it is dropped from flow control (status "
                         "'consumer_lost')", low=0.1, high=1e6)
-        self.queue_depth = P(self, "queue_depth", interface.FRAME_DEPTH, "KEEP_LAST depth of "
+        self.queue_depth = param(self, "queue_depth", interface.FRAME_DEPTH, "KEEP_LAST depth of "
                              "/flock/poses and /clock", low=1, high=100000)
-        self.wait_for_script = P(self, "wait_for_script", False, "do not start before a "
+        self.wait_for_script = param(self, "wait_for_script", False, "do not start before a "
                                  "'script' message has arrived on flock/script (from the "
                                  "leader_controller), so scripted commands at step 0 are on time")
-        self.schedule_scenario = P(self, "schedule_scenario", False, "schedule the scenario's own "
+        self.schedule_scenario = param(self, "schedule_scenario", False, "schedule the scenario's own "
                                    "leader commands (leader_rule, turn_angle, leader_start) "
                                    "without a leader_controller; do not combine with a scripted "
                                    "leader_controller (the command would be applied twice)")
-        self.exit_on_finish = P(self, "exit_on_finish", False, "after the last step, wait until "
+        self.exit_on_finish = param(self, "exit_on_finish", False, "after the last step, wait until "
                                 "every consumer acknowledged every frame (and, if it follows "
                                 "flock/provenance, names this run in its ack), then exit "
                                 "(status 0)")
-        self.progress_period = P(self, "progress_period", 0.0, "log a progress line every so "
+        self.progress_period = param(self, "progress_period", 0.0, "log a progress line every so "
                                  "many wall seconds while running; 0 = never", low=0.0, high=1e6)
         if max_in_flight > self.queue_depth:
             raise interface.NodeError(
