@@ -79,6 +79,15 @@ SCRIPT = textwrap.dedent(r'''
                                        "commands": []})))
     out["commands_dropped"] = sim.command_messages["dropped"]
     out["drop_events"] = sim.status.counts["commands_dropped"]
+    # a sender's numbering that jumps by more than any flood drops (a forger's seq 2**63 - 1,
+    # twice): reported, not counted, and the closing event stays readable
+    for seq in (1, 2**63 - 1, 3, 2**63 - 1, 4):
+        sim._on_commands(S(json.dumps({"source": "live", "node": "forger", "seq": seq,
+                                       "commands": []})))
+    out["dropped_after_jumps"] = sim.command_messages["dropped"]
+    out["jumps"] = sim.status.counts["seq_jump"]
+    out["largest_count"] = max(max(sim.status.warnings().values()),
+                               max(sim.command_messages.values()))
     out["sim_rejections"] = sorted({e["event"] for e in events})
     events.clear()
 
@@ -251,6 +260,9 @@ def test_commands_with_a_key_twice_are_refused_and_gaps_are_counted_as_dropped(r
     assert results["dup_rejected"] == 2
     # seq 1, 2, 7, 8, 6: 3..6 never arrived before 7 (6 came late: still counted once)
     assert results["commands_dropped"] == 4 and results["drop_events"] == 4
+    # 1, 2**63 - 1 (a jump), 3 (one lost: 2), 2**63 - 1 (a jump), 4
+    assert results["dropped_after_jumps"] == 4 + 1 and results["jumps"] == 2
+    assert results["largest_count"] < 2**63          # (the closing event parses: int64)
 
 
 def test_analyzer_validates_commands_as_the_simulator_and_survives_garbage(results):

@@ -51,7 +51,7 @@ class Status:
 
     WARN = {"command_rejected", "command_late", "missed_frames", "consumer_lost", "error",
             "frame_rejected", "dropped", "message_rejected", "ignored", "recording_failed",
-            "conflict", "commands_dropped", "ack_rejected"}
+            "conflict", "commands_dropped", "seq_jump", "ack_rejected"}
 
     def __init__(self, node):
         from std_msgs.msg import String

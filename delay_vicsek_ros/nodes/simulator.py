@@ -58,6 +58,10 @@ from .protocol import command_dict, parse_ack, simulator_accepts, split_names
 from .runtime import request_exit, run_node
 
 
+#: the largest gap in a sender's numbering (``seq``) counted as messages dropped
+MAX_COMMAND_GAP = 100_000
+
+
 def new_run_id() -> str:
     return uuid.uuid4().hex[:12]
 
@@ -216,16 +220,24 @@ class SimulatorNode(FlockNode):
 
     def _count_gap(self, sender: str, seq: int) -> None:
         """Messages of ``sender`` numbered between its last ``seq`` and this one never arrived
-        (a keep-last queue overflowed under a flood): counted and reported."""
+        (a keep-last queue overflowed under a flood): counted and reported. A jump of more than
+        MAX_COMMAND_GAP is no loss (no sender sends that many commands between two that
+        arrive): its numbering jumped (a foreign or a restarted sender); reported, not
+        counted, and the count of dropped messages stays a number every reader takes."""
         last = self._seq.get(sender)
-        if last is not None and seq > last + 1:
+        if last is not None and seq > last + 1 + MAX_COMMAND_GAP:
+            self.status.throttled("seq_jump", key=sender, sender=sender,
+                                  reason=f"the seq of {sender} jumped from {last} to {seq}: "
+                                         f"more than {MAX_COMMAND_GAP} messages apart, not "
+                                         "counted as dropped")
+        elif last is not None and seq > last + 1:
             lost = seq - last - 1
             self.command_messages["dropped"] += lost
             self.status.throttled("commands_dropped", lost, key=sender, sender=sender,
                                   reason=f"messages {last + 1}..{seq - 1} of {sender} never "
                                          f"arrived (a flood overflowed the {interface.COMMANDS} "
                                          "queue)")
-        if last is None or seq > last or seq == 1:
+        if last is None or last < seq <= last + 1 + MAX_COMMAND_GAP or seq == 1:
             if sender in self._seq or len(self._seq) < 1000:
                 self._seq[sender] = seq
 
