@@ -70,23 +70,23 @@ class AnalyzerNode(FlockNode):
         self.params = declare_sim_params(self)
         param = declare_node_param
         self.transient_param = param(self, "transient", -1, "κ statistics use frames at steps >= "
-                                 "this; -1 = leader_start (t_I)", low=-1, high=10**12)
+                                     "this; -1 = leader_start (t_I)", low=-1, high=10**12)
         self.relaxation_window = param(self, "relaxation_window", 200, "steps of Φ after a kick "
-                                   "used for the relaxation time", low=2, high=10**9)
+                                       "used for the relaxation time", low=2, high=10**9)
         self.relaxation_fraction = param(self, "relaxation_fraction", 0.99, "t_R: Φ reaches this "
-                                     "fraction of Φ(∞) (Sec. IV)", low=1e-6, high=1.0)
+                                         "fraction of Φ(∞) (Sec. IV)", low=1e-6, high=1.0)
         self.relaxation_measure = param(self, "relaxation_measure", "plateau", "'plateau' (the "
-                                    "paper's Φ(t_R) = f Φ(∞)) or 'recovery' (f of the dip "
-                                    "recovered); see analysis.relaxation_time")
+                                        "paper's Φ(t_R) = f Φ(∞)) or 'recovery' (f of the dip "
+                                        "recovered); see analysis.relaxation_time")
         if self.relaxation_measure not in ("plateau", "recovery"):
             raise interface.NodeError(
                 f"parameter 'relaxation_measure' = {self.relaxation_measure!r} "
                 "must be one of 'plateau', 'recovery'")
         self.ack_every = param(self, "ack_every", 1, "send a flow-control ack every so many frames",
-                           low=1, high=100000)
+                               low=1, high=100000)
         self.queue_depth = param(self, "queue_depth", interface.FRAME_DEPTH, "KEEP_LAST depth of the "
-                             "flock/poses subscription (>= the simulator's max_in_flight)",
-                             low=1, high=100000)
+                                 "flock/poses subscription (>= the simulator's max_in_flight)",
+                                 low=1, high=100000)
         self.wait_for_subscribers = param(
             self, "wait_for_subscribers", 0, "say hello to the simulator (flow control) only "
             "once each analysis/stamped/* publisher has this many matched subscriptions (1 in "

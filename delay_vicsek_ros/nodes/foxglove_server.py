@@ -177,19 +177,19 @@ class FoxgloveServerNode(FlockNode):
 
         param = declare_node_param
         self.host = param(self, "host", "127.0.0.1", "address the WebSocket server listens on "
-                      "(0.0.0.0: every interface)")
+                          "(0.0.0.0: every interface)")
         self.port = param(self, "port", 8765, "TCP port of the WebSocket server; 0 = any free port "
-                      "(the one taken is in the 'ready' event and the log)", low=0, high=65535)
+                          "(the one taken is in the 'ready' event and the log)", low=0, high=65535)
         self.scene_rate_hz = param(self, "scene_rate_hz", 20.0, "scene (and flock/poses) updates "
-                               "per second of wall time, at most", low=0.1, high=120.0)
+                                   "per second of wall time, at most", low=0.1, high=120.0)
         self.max_arrows = param(self, "max_arrows", 2000, "particles drawn as arrows, at most "
-                            "(beyond: every k-th, leaders always)", low=1, high=10**6)
+                                "(beyond: every k-th, leaders always)", low=1, high=10**6)
         self.arrow_length = param(self, "arrow_length", 0.6, "arrow length in R (the interaction "
-                              "radius)", low=1e-3, high=1e3)
+                                  "radius)", low=1e-3, high=1e3)
         self.max_input_bytes = param(self, "max_input_bytes", 65536, "largest client message "
-                                 "accepted on a leader input (bytes)", low=16, high=1 << 20)
+                                     "accepted on a leader input (bytes)", low=16, high=1 << 20)
         self.client_backlog = param(self, "client_backlog", 256, "messages buffered per client; a "
-                                "slow client loses the oldest", low=16, high=100000)
+                                    "slow client loses the oldest", low=16, high=100000)
         if not self.host.strip():
             raise interface.NodeError("parameter 'host' must be an address (e.g. 127.0.0.1)")
         self.status = Status(self)

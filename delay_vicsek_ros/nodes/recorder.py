@@ -116,33 +116,33 @@ class RecorderNode(FlockNode):
 
         param = declare_node_param
         self.output = param(self, "output", "bags/live", "bag directory to write (rosbag2 layout); "
-                        "with follow_runs, later runs of the simulator (after ~/reset) go to "
-                        "<output>_run2, ...")
+                            "with follow_runs, later runs of the simulator (after ~/reset) go to "
+                            "<output>_run2, ...")
         self.follow_runs = param(self, "follow_runs", False, "also record the next runs of the "
-                             "bound simulator (after its ~/reset), each in a bag of its own; "
-                             "false: record only the run the recorder was started for")
+                                 "bound simulator (after its ~/reset), each in a bag of its own; "
+                                 "false: record only the run the recorder was started for")
         self.overwrite = param(self, "overwrite", False, "replace an existing bag directory")
         topics = param(self, "topics", ",".join(interface.RECORDED_BY_DEFAULT),
-                   "comma-separated topics to record, relative to the node's namespace or "
-                   "absolute (default: the project topics marked recorded in the interface "
-                   "table)")
+                       "comma-separated topics to record, relative to the node's namespace or "
+                       "absolute (default: the project topics marked recorded in the interface "
+                       "table)")
         self.chunk_size = param(self, "chunk_size", 1 << 20, "bytes of messages per MCAP chunk",
-                            low=1, high=1 << 40)
+                                low=1, high=1 << 40)
         self.compression = param(self, "compression", "lz4", "MCAP chunk compression: 'lz4' "
-                             "(0.63 of the size for ~0.07 ms of CPU per N = 1000 frame), 'zstd' "
-                             "(0.55, ~0.35 ms) or 'none' (rosbag2's default); all read by "
-                             "rosbags, mcap and msg_tools")
+                                 "(0.63 of the size for ~0.07 ms of CPU per N = 1000 frame), 'zstd' "
+                                 "(0.55, ~0.35 ms) or 'none' (rosbag2's default); all read by "
+                                 "rosbags, mcap and msg_tools")
         if self.compression not in COMPRESSION:
             raise interface.NodeError(
                 f"parameter 'compression' = {self.compression!r} must be one of "
                 f"{', '.join(COMPRESSION)}")
         self.flush_period = param(self, "flush_period", 1.0, "also end a chunk every so many "
-                              "seconds (steady clock; crash safety); 0 = by size only",
-                              low=0.0, high=1e6)
+                                  "seconds (steady clock; crash safety); 0 = by size only",
+                                  low=0.0, high=1e6)
         self.ack_every = param(self, "ack_every", 1, "flow-control ack every so many frames",
-                           low=1, high=100000)
+                               low=1, high=100000)
         self.queue_depth = param(self, "queue_depth", interface.FRAME_DEPTH, "KEEP_LAST depth of the "
-                             "flock/poses and clock subscriptions", low=1, high=100000)
+                                 "flock/poses and clock subscriptions", low=1, high=100000)
         self.topics = split_names(topics)
         if not self.topics:
             raise interface.NodeError("parameter 'topics' is empty: name at least one topic")
