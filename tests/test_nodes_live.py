@@ -484,6 +484,7 @@ FUZZ = textwrap.dedent(r'''
             return
         if run["id"] is None and isinstance(obj, dict) and obj.get("package"):
             run["id"] = obj.get("run_id")
+            run["provenance"] = obj
     node.create_subscription(String, "/flock/provenance", on_provenance,
                              QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
     LIMITS = [0, -1, 2**63 - 1, -2**63, 2**63, 2**64 + 1, 10**30, "9" * 400, "1" * 5000,
@@ -683,6 +684,12 @@ FUZZ = textwrap.dedent(r'''
         sent += 1
         if sent % 50 == 0:
             rclpy.spin_once(node, timeout_sec=0.001)
+    # after the flood, a well-formed provenance of another run: the flood's random ones seldom
+    # are, and the provenance subscriptions (keep-last, depth 1) may drop the few that are
+    time.sleep(0.5)
+    pubs["/flock/provenance"].publish(String(data=json.dumps(
+        dict(run["provenance"], run_id="0123456789ab"))))
+    sent += 1
     json.dump({"sent": sent, "seconds": time.monotonic() - t0, "run_id": run["id"],
                "unmatched": unmatched}, open(out_path, "w"))
     time.sleep(0.5)
