@@ -203,7 +203,8 @@ def _step(cur_pos, cur_head, del_pos, del_head, noise_s, eta, driven_s, rotation
     return value as step_cells."""
     if del_pos.shape[0] >= WINDOW_MIN_PARTICLES:
         need = neighbour_sums_window(del_pos, del_head, ws.radius, ws.box, ws.periodic, ws.cap,
-                                     ws.slot, ws.cur, ws.start, ws.rows, ws.row_sums, ws.sums, perm, LANES)
+                                     ws.slot, ws.cur, ws.start, ws.rows, ws.row_sums, ws.sums,
+                                     perm, LANES)
         if need:
             return need
     else:

@@ -16,8 +16,9 @@ import numpy as np
 
 from .grid import MAX_LANES, ROW_SPLIT
 
-__all__ = ["Workspace", "Ring", "Drive", "grid_cap", "kernel_box", "make_workspace", "cells_bound", "rows_bound", "grow_cells",
-           "aligned_zeros", "hugepage_zeros", "HUGEPAGE_MIN_BYTES"]
+__all__ = ["Workspace", "Ring", "Drive", "grid_cap", "kernel_box", "make_workspace",
+           "cells_bound", "rows_bound", "grow_cells", "aligned_zeros", "hugepage_zeros",
+           "HUGEPAGE_MIN_BYTES"]
 
 
 class Workspace(NamedTuple):
