@@ -28,20 +28,18 @@ that fails in Python (exception inside ``with``, or :meth:`BagWriter.abort`) rem
 from __future__ import annotations
 
 import math
-import operator
 import os
 import re
 import shutil
 from pathlib import Path
 from typing import NamedTuple
 
-import numpy as np
 from mcap import writer as _mcap_writer
 from mcap.records import Header
 from mcap.stream_reader import StreamReader
 
 from .definitions import MsgDefinition, get_definition
-from .errors import BagError
+from .errors import BagError, checked_integer
 from .metadata_yaml import STORAGE_IDENTIFIER, load_metadata, yaml_dump
 from .qos import qos_profiles
 from .signals import hold_while_open, interrupt_safe
@@ -130,13 +128,8 @@ def overwrite_refusal(path: str | os.PathLike, library: str = LIBRARY) -> str:
 
 
 def _stamp(value: object, what: str) -> int:
-    if isinstance(value, (bool, np.bool_)):
-        raise BagError(f"{what} must be an integer number of nanoseconds, got bool {value!r}")
-    try:
-        stamp = operator.index(value)
-    except TypeError:
-        raise BagError(f"{what} must be an integer number of nanoseconds (sim time), got "
-                       f"{type(value).__name__} {value!r}") from None
+    stamp = checked_integer(value, what, BagError,
+                            "an integer number of nanoseconds (sim time)")
     if not 0 <= stamp <= _UINT64_MAX:
         raise BagError(f"{what}={stamp} is outside the MCAP timestamp range [0, 2**64 - 1]")
     return stamp

@@ -29,7 +29,6 @@ arithmetic only (no trigonometry), so encoded bytes are identical on every machi
 from __future__ import annotations
 
 import math
-import operator
 import struct
 from functools import lru_cache
 from types import MappingProxyType
@@ -38,7 +37,7 @@ from typing import Callable, Mapping, NamedTuple
 import numpy as np
 
 from . import definitions as _defs
-from .errors import MsgError
+from .errors import MsgError, checked_integer
 
 __all__ = [
     "CDR_HEADER",
@@ -134,14 +133,7 @@ def split_stamp(stamp_ns: int) -> tuple[int, int]:
     sec = stamp_ns // 10**9 must fit int32, i.e. STAMP_NS_MIN <= stamp_ns <= STAMP_NS_MAX;
     nanosec = stamp_ns % 10**9 (so a negative stamp has a positive nanosec, as in rclpy's Time).
     """
-    if isinstance(stamp_ns, (bool, np.bool_)):
-        raise MsgError(f"stamp_ns must be an integer number of nanoseconds, got bool {stamp_ns!r}")
-    try:
-        stamp = operator.index(stamp_ns)
-    except TypeError:
-        raise MsgError(
-            f"stamp_ns must be an integer number of nanoseconds, got {type(stamp_ns).__name__} "
-            f"{stamp_ns!r}") from None
+    stamp = checked_integer(stamp_ns, "stamp_ns", MsgError, "an integer number of nanoseconds")
     sec, nanosec = divmod(stamp, _NS_PER_S)
     if not _INT32_MIN <= sec <= _INT32_MAX:
         raise MsgError(
@@ -553,13 +545,7 @@ def decode_float64(data: bytes | bytearray | memoryview) -> float:
 
 def encode_int64(value: int) -> bytes:
     """CDR of std_msgs/Int64; value must be an integer in [−2**63, 2**63 − 1]."""
-    if isinstance(value, (bool, np.bool_)):
-        raise MsgError(f"Int64.data must be an integer, got bool {value!r}")
-    try:
-        number = operator.index(value)
-    except TypeError:
-        raise MsgError(f"Int64.data must be an integer, got {type(value).__name__} "
-                       f"{value!r}") from None
+    number = checked_integer(value, "Int64.data", MsgError)
     if not _INT64_MIN <= number <= _INT64_MAX:
         raise MsgError(f"Int64.data={number} is outside [{_INT64_MIN}, {_INT64_MAX}]")
     return CDR_HEADER + _S_I64.pack(number)
