@@ -562,25 +562,39 @@ class _Cells(_Path):
         sim.state = _at_step(t + k, rp, rh)
 
 
+def _from_noise_state(sim: Simulation, k: int, steps) -> None:
+    """k steps of a kernel that computes the noise from the generator's state: ``steps(t, left,
+    noise_state)`` runs up to ``left`` steps from t, advancing ``noise_state`` ((2,) uint64) by N
+    draws a step done, and returns (steps done, cells needed); the workspace grows whenever an
+    open flock's grid outgrows it. The generator then moves on as drawing k N numbers would
+    leave it."""
+    st = sim.state
+    t, done = st.step, 0
+    noise_state = pcg64.state_words(sim._noise_rng)
+    while done < k:
+        n_done, need = steps(t + done, k - done, noise_state)
+        done += n_done
+        if need:
+            sim._grow(need)
+    pcg64.set_state_words(sim._noise_rng, noise_state)
+    sim.state = _at_step(t + k, st.positions_history, st.headings_history, st.order)
+
+
 class _Ordered(_Path):
     """The paper's path on the cell-order storage of large flocks (:mod:`.cell_order`): the
     noise computed in storage order from the generator's state, which then moves on by k N
     draws, as drawing them would leave it."""
 
     def run(self, sim: Simulation, k: int) -> None:
-        st, o = sim.state, sim._order
-        t, done = st.step, 0
-        rp, rh = st.positions_history, st.headings_history
-        noise_state = pcg64.state_words(sim._noise_rng)
-        while done < k:
-            n_done, need = run_cells_ordered(sim._ring(), t + done, k - done, noise_state,
-                                             sim._drive(), sim._work, o.arrays(), o.stale)
+        o = sim._order
+
+        def steps(t, left, noise_state):
+            out = run_cells_ordered(sim._ring(), t, left, noise_state, sim._drive(), sim._work,
+                                    o.arrays(), o.stale)
             o.stale = False
-            done += n_done
-            if need:
-                sim._grow(need)
-        pcg64.set_state_words(sim._noise_rng, noise_state)
-        sim.state = _at_step(t + k, rp, rh, st.order)
+            return out
+
+        _from_noise_state(sim, k, steps)
 
 
 class _Team(_Path):
@@ -590,7 +604,7 @@ class _Team(_Path):
     scratch are made on the run's first step (a fork makes its own)."""
 
     def run(self, sim: Simulation, k: int) -> None:
-        p, st, o = sim.params, sim.state, sim._order
+        p, o = sim.params, sim._order
         if sim._team is None:
             sim._team = Team(sim.threads)
             if o is None:
@@ -598,9 +612,6 @@ class _Team(_Path):
                                                    pcg64.state_of(sim._noise_rng)[1])
                 sim._team_none = np.zeros(0, np.int32)
             sim._team_work = sim._make_team_work()
-        t, done = st.step, 0
-        rp, rh = st.positions_history, st.headings_history
-        noise_state = pcg64.state_words(sim._noise_rng)
         if o is not None:
             cells = o.arrays()
         else:      # the public order: no re-sort; the noise drawn for rows = particles
@@ -609,17 +620,15 @@ class _Team(_Path):
                                 sim._noise_u[0], c.driven, c.rotation, j.low, j.high, j.bases,
                                 j.step)
         ring, drive = sim._ring(), sim._drive()
-        while done < k:
-            n_done, need = sim._team.run(team_steps, ring, t + done, k - done, noise_state,
-                                         drive, sim._work, cells, o is not None and o.stale,
-                                         sim._team_work, sim._team.sync)
+
+        def steps(t, left, noise_state):
+            out = sim._team.run(team_steps, ring, t, left, noise_state, drive, sim._work, cells,
+                                o is not None and o.stale, sim._team_work, sim._team.sync)
             if o is not None:
                 o.stale = False
-            done += n_done
-            if need:
-                sim._grow(need)
-        pcg64.set_state_words(sim._noise_rng, noise_state)
-        sim.state = _at_step(t + k, rp, rh, st.order)
+            return out
+
+        _from_noise_state(sim, k, steps)
 
 
 class _Brute(_Path):
