@@ -227,3 +227,19 @@ def test_a_provenance_frame_id_no_header_can_carry_is_refused():
         text = json.dumps(dict(prov, params=dict(prov["params"], frame_id=fid)))
         with pytest.raises(P.ProtocolError, match="frame_id"):
             P.parse_provenance(text)
+
+
+def test_a_run_binding_takes_each_clock_value_once():
+    """The recorder's clock: a second writer's copy of the clock value just taken (the same
+    bytes) is refused as foreign, so the bag's clock has each frame time once."""
+    from delay_vicsek_ros.nodes.identity import Foreign, RunBinding
+
+    binding = RunBinding(None, None, follow=False)
+    binding.expect(5, "world", 10**9, 1, 100)
+    binding.clock(0)
+    binding.clock(10**9)
+    with pytest.raises(Foreign, match="again"):
+        binding.clock(10**9)
+    binding.clock(2 * 10**9)
+    with pytest.raises(Foreign, match="not on the run's frame grid"):
+        binding.clock(2 * 10**9 + 1)

@@ -16,7 +16,7 @@ what it can check, once, for its whole life:
   later than the run's last frame — while another writer is matched on flock/poses, exactly
   the next frame. Anything else on flock/poses is foreign.
 * **the clock** (the recorder): a clock value on the run's frame grid, not before its last
-  frame.
+  frame, and not the last clock value again.
 * **the writers.** flock/poses, flock/provenance (and clock) have one publisher, the
   simulator: a second writer matched to the node's subscription (another simulator,
   ``ros2 topic pub``, a spoofer) is a conflict even if each of its messages is refused.
@@ -82,6 +82,7 @@ class RunBinding:
         self.new_run = False                 # the last accepted frame began the successor run
         self._shared = False                 # more than one writer on the frame topic now
         self._before: int | None = None
+        self._last_clock: int | None = None  # the last clock value taken
 
     # ------------------------------------------------------------------ conflicts
     def conflict(self, kind: str, reason: str, **fields: Any) -> None:
@@ -169,6 +170,7 @@ class RunBinding:
     def _take(self, rid: str) -> None:
         if self.run_id is not None:
             self.last_ns = None          # the successor's frames start again from step 0
+            self._last_clock = None
         self.run_id = rid
         self.runs.append(rid)
         self.successor = None
@@ -230,9 +232,9 @@ class RunBinding:
         self.last_ns = self._before
 
     def clock(self, stamp: int) -> None:
-        """Check a clock value: the sim time of a frame of the run, on its frame grid and not
-        before its last frame (:class:`Foreign` otherwise; :class:`NotFollowed` once the next
-        run, not followed, began)."""
+        """Check a clock value: the sim time of a frame of the run, on its frame grid, not
+        before its last frame and not the last clock value again (:class:`Foreign` otherwise;
+        :class:`NotFollowed` once the next run, not followed, began)."""
         if self._layout is None:
             return
         if self.successor is not None and not self.follow:
@@ -243,6 +245,10 @@ class RunBinding:
         last = self.last_ns
         if last is not None and stamp < last and self.successor is None:
             raise Foreign(f"clock {stamp} ns is before the run's last frame ({last} ns)")
+        if stamp == self._last_clock:
+            # (the simulator publishes each frame time once; a copy's bytes are the same)
+            raise Foreign(f"clock {stamp} ns again: the run's last clock")
+        self._last_clock = stamp
 
     # ------------------------------------------------------------------ writers
     def matched(self, topic: str, info, *, frames: bool = False) -> None:
