@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import json
 import re
+import struct
 
+import numpy as np
 import pytest
 
 import msg_tools
@@ -229,17 +231,40 @@ def test_a_provenance_frame_id_no_header_can_carry_is_refused():
             P.parse_provenance(text)
 
 
-def test_a_run_binding_takes_each_clock_value_once():
-    """The recorder's clock: a second writer's copy of the clock value just taken (the same
-    bytes) is refused as foreign, so the bag's clock has each frame time once."""
+def test_a_run_binding_takes_each_clock_value_once_in_order():
+    """The recorder's clock: each value once and in increasing order (a second writer's copy of
+    the value just taken, the same bytes, is refused as foreign), whatever frames were taken
+    before it — the executor takes the clock and the frames, two topics, in either order — and,
+    while another writer is on the clock topic, only the next value."""
+    from types import SimpleNamespace
+
     from delay_vicsek_ros.nodes.identity import Foreign, RunBinding
 
-    binding = RunBinding(None, None, follow=False)
-    binding.expect(5, "world", 10**9, 1, 100)
+    class Status:
+        def throttled(self, *args, **fields):
+            pass
+
+    s = 10**9
+    binding = RunBinding(None, Status(), follow=False)
+    binding.expect(5, "world", s, 1, 100)
+    frame = msg_tools.encode_pose_array(np.zeros((5, 2)), np.ones((5, 2)), 0, "world")
     binding.clock(0)
-    binding.clock(10**9)
-    with pytest.raises(Foreign, match="again"):
-        binding.clock(10**9)
-    binding.clock(2 * 10**9)
+    binding.clock(s)
+    with pytest.raises(Foreign, match="not after the run's last clock"):
+        binding.clock(s)
+    binding.clock(2 * s)
     with pytest.raises(Foreign, match="not on the run's frame grid"):
-        binding.clock(2 * 10**9 + 1)
+        binding.clock(2 * s + 1)
+    for k in range(3, 9):        # the frames of steps 3..8 are taken before their clocks
+        binding.frame(frame[:4] + struct.pack("<iI", k, 0) + frame[12:])
+    for k in range(3, 9):
+        binding.clock(k * s)
+    with pytest.raises(Foreign, match="not after the run's last clock"):
+        binding.clock(5 * s)
+    binding.matched("/clock", SimpleNamespace(current_count=2, total_count=2), clock=True)
+    with pytest.raises(Foreign, match="not the run's next clock"):
+        binding.clock(11 * s)
+    binding.clock(9 * s)
+    binding.matched("/clock", SimpleNamespace(current_count=1, total_count=2), clock=True)
+    binding.clock(11 * s)
+    assert binding.conflicts["publisher"] == 1

@@ -15,8 +15,11 @@ what it can check, once, for its whole life:
   the run's frame grid (a multiple of record_every x time_step, at most steps x time_step) and
   later than the run's last frame — while another writer is matched on flock/poses, exactly
   the next frame. Anything else on flock/poses is foreign.
-* **the clock** (the recorder): a clock value on the run's frame grid, not before its last
-  frame, and not the last clock value again.
+* **the clock** (the recorder): a clock value on the run's frame grid and after the last clock
+  value taken (the simulator publishes its clock in increasing order, and a reliable topic keeps
+  one writer's order; the clock and the frames are two topics, which the executor may take in
+  either order, so a clock value may come after later frames) — while another writer is matched
+  on the clock topic, exactly the next clock value.
 * **the writers.** flock/poses, flock/provenance (and clock) have one publisher, the
   simulator: a second writer matched to the node's subscription (another simulator,
   ``ros2 topic pub``, a spoofer) is a conflict even if each of its messages is refused.
@@ -81,6 +84,7 @@ class RunBinding:
         self.last_ns: int | None = None
         self.new_run = False                 # the last accepted frame began the successor run
         self._shared = False                 # more than one writer on the frame topic now
+        self._clock_shared = False           # more than one writer on the clock topic now
         self._before: int | None = None
         self._last_clock: int | None = None  # the last clock value taken
 
@@ -232,9 +236,11 @@ class RunBinding:
         self.last_ns = self._before
 
     def clock(self, stamp: int) -> None:
-        """Check a clock value: the sim time of a frame of the run, on its frame grid, not
-        before its last frame and not the last clock value again (:class:`Foreign` otherwise;
-        :class:`NotFollowed` once the next run, not followed, began)."""
+        """Check a clock value: the sim time of a frame of the run, on its frame grid and after
+        the last clock value taken — while another writer is on the clock topic, the next one
+        (:class:`Foreign` otherwise; :class:`NotFollowed` once the next run, not followed,
+        began). Not compared with the frames: the executor takes the clock and the frames, two
+        topics, in either order."""
         if self._layout is None:
             return
         if self.successor is not None and not self.follow:
@@ -242,21 +248,27 @@ class RunBinding:
         if stamp % self._grid or not 0 <= stamp <= self._end:
             raise Foreign(f"clock {stamp} ns is not on the run's frame grid (multiples of "
                           f"{self._grid} ns up to {self._end} ns)")
-        last = self.last_ns
-        if last is not None and stamp < last and self.successor is None:
-            raise Foreign(f"clock {stamp} ns is before the run's last frame ({last} ns)")
-        if stamp == self._last_clock:
-            # (the simulator publishes each frame time once; a copy's bytes are the same)
-            raise Foreign(f"clock {stamp} ns again: the run's last clock")
+        last = self._last_clock
+        if last is not None and self.successor is None:
+            if stamp <= last:
+                # (the simulator publishes each frame time once, in order; a copy's bytes are
+                # the same)
+                raise Foreign(f"clock {stamp} ns is not after the run's last clock ({last} ns)")
+            if self._clock_shared and stamp != last + self._grid:
+                raise Foreign(f"clock {stamp} ns is not the run's next clock ({last + self._grid}"
+                              " ns) while another publisher is on the topic")
         self._last_clock = stamp
 
     # ------------------------------------------------------------------ writers
-    def matched(self, topic: str, info, *, frames: bool = False) -> None:
+    def matched(self, topic: str, info, *, frames: bool = False, clock: bool = False) -> None:
         """A subscription's ``matched`` event on a simulator-only topic (``frames``: the frame
-        topic): a writer beyond the first is a conflict, and while there is more than one on
-        the frame topic only the run's next frame is taken (no gap)."""
+        topic, ``clock``: the clock): a writer beyond the first is a conflict, and while there
+        is more than one on the frame (clock) topic only the run's next frame (clock value) is
+        taken (no gap)."""
         if frames:
             self._shared = int(info.current_count) > 1
+        if clock:
+            self._clock_shared = int(info.current_count) > 1
         total = int(info.total_count)
         if total <= max(1, self.writers.get(topic, 1)):
             return

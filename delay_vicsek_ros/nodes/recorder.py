@@ -245,7 +245,8 @@ class RecorderNode(FlockNode):
         events = None
         if full in self._simulator_topics:          # one writer: the simulator
             events = SubscriptionEventCallbacks(matched=partial(
-                self.binding.matched, full, frames=full == self._poses_full))
+                self.binding.matched, full, frames=full == self._poses_full,
+                clock=full == self._clock_topic))
         self.create_subscription(cls, full, self._callback(stored, full, mode), qos, raw=True,
                                  event_callbacks=events)
         self._subscribed.add(topic)
