@@ -2,8 +2,8 @@
 
 For N = 10³, 10⁴ and 10⁵ (the linear-response setup of Sec. VI: periodic box, ρ0 = 4,
 η = 0.1, τ = 5, uniform positions, aligned headings) the simulator runs as fast as the flow
-control lets it (``consumers: analyzer,recorder``, ``max_in_flight`` 8, the consumers acking
-every 4 frames), and we
+control lets it (``consumers: analyzer,recorder``, the nodes' defaults ``max_in_flight`` 32
+and ``ack_every`` 8 unless ``--window`` and ``--ack-every`` say otherwise), and we
 report the sustained frames/s (the simulator's own "finished" event: frames / wall time of
 the run), the frames the recorder wrote and the analyzer analysed (both must equal the frames
 published, with no gap), and the analyzer lag: a probe process subscribed to /clock and
@@ -283,12 +283,13 @@ def _domain(offset: int) -> int:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer frames (smoke run)")
-    ap.add_argument("--window", type=int, default=8,
-                    help="simulator max_in_flight (default 8: analyzer lag <= 8 by construction)")
+    ap.add_argument("--window", type=int, default=32,
+                    help="simulator max_in_flight (default 32, the node's: analyzer lag <= 32 "
+                         "by construction)")
     ap.add_argument("--repeats", type=int, default=1,
                     help="runs per N; the best (highest frames/s) is reported, all are kept")
-    ap.add_argument("--ack-every", type=int, default=4,
-                    help="consumers' ack_every (default 4: acks in batches)")
+    ap.add_argument("--ack-every", type=int, default=8,
+                    help="consumers' ack_every (default 8, the nodes')")
     ap.add_argument("--headings", choices=("aligned", "random"), default="aligned",
                     help="initial headings (random: the engine-bound coarsening case)")
     ap.add_argument("--only", type=int, help="run only this N")

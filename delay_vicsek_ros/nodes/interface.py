@@ -189,6 +189,11 @@ RECORDED_BY_DEFAULT: tuple[str, ...] = tuple(t.name for t in INTERFACE if t.reco
 
 #: default KEEP_LAST depth of the frame topics (flock/poses, clock); a node parameter.
 FRAME_DEPTH = 100
+#: the flow control's defaults: the simulator's window (frames a consumer may be behind its last
+#: ack, <= FRAME_DEPTH) and the consumers' acks, one every ACK_EVERY frames (<= MAX_IN_FLIGHT / 2,
+#: so that an ack arrives before the window closes); node parameters (docs/ros-interface.md)
+MAX_IN_FLIGHT = 32
+ACK_EVERY = 8
 METRIC_DEPTH = 1000
 EVENT_DEPTH = 100
 
