@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import struct
+import threading
 from functools import lru_cache
 from types import MappingProxyType
 from typing import Callable, Mapping, NamedTuple
@@ -304,36 +305,44 @@ def _pose_rows(n: int) -> np.ndarray:
     return np.empty((_POSE_DOUBLES, n), dtype="<f8")
 
 
+def _pose_array_prefix(n: int, stamp_ns: int, frame_id: str) -> bytes:
+    """The bytes of a PoseArray of ``n`` poses before its first pose."""
+    header = _header(stamp_ns, frame_id)
+    count_at = _align(len(header), 4)
+    poses_at = _align(count_at + 4, 8) if n else count_at + 4
+    return b"".join((CDR_HEADER, header, _PAD[: count_at - len(header)], _S_U32.pack(n),
+                     _PAD[: poses_at - count_at - 4]))
+
+
 def _pose_array_bytes(positions: np.ndarray, rows: np.ndarray, stamp_ns: int,
                       frame_id: str) -> bytes:
     """Assemble the message from ``rows`` (see _pose_rows) whose rows 5, 6 hold z, w."""
-    header = _header(stamp_ns, frame_id)
     n = positions.shape[0]
-    count_at = _align(len(header), 4)
-    poses_at = _align(count_at + 4, 8) if n else count_at + 4
     rows[0:2] = positions.T
     rows[2:5] = 0.0
     # filling (7, N) rows and transposing once in tobytes is ~2x faster than filling (N, 7)
-    return b"".join((
-        CDR_HEADER,
-        header,
-        _PAD[: count_at - len(header)],
-        _S_U32.pack(n),
-        _PAD[: poses_at - count_at - 4],
-        rows.T.tobytes(),
-    ))
+    return _pose_array_prefix(n, stamp_ns, frame_id) + rows.T.tobytes()
 
 
-def _yaw_quaternion_into(hx: np.ndarray, hy: np.ndarray, r2: np.ndarray, z_out: np.ndarray,
-                         w_out: np.ndarray) -> None:
-    u = np.sqrt(r2)
-    u += np.abs(hx)  # r + |hx|: no cancellation on either branch
-    norm = u * u
-    norm += hy * hy
-    np.sqrt(norm, out=norm)
-    negative = hx < 0.0
-    np.divide(np.where(negative, np.copysign(u, hy), hy), norm, out=z_out)
-    np.divide(np.where(negative, np.abs(hy), u), norm, out=w_out)
+_SCRATCH = threading.local()
+
+
+def _scratch(size: int) -> bytearray:
+    """This thread's buffer of ``size`` bytes, kept from one message to the next: a fresh
+    megabyte-sized buffer costs its page faults on every frame (at N = 10⁵ the encoding took
+    3× as long), and the message is copied out of it into its bytes anyway."""
+    buf = getattr(_SCRATCH, "buf", None)
+    if buf is None or len(buf) != size:
+        buf = _SCRATCH.buf = bytearray(size)
+    return buf
+
+
+@lru_cache(maxsize=None)
+def _kernels():
+    """The compiled loops (:mod:`msg_tools._pose_kernels`), imported on first use: numba is
+    loaded only by a process that encodes poses."""
+    from . import _pose_kernels
+    return _pose_kernels
 
 
 def yaw_quaternion(headings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -350,10 +359,16 @@ def yaw_quaternion(headings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     head = _float_array(headings, "headings")
     if head.ndim != 2 or head.shape[1] != 2:
         raise MsgError(f"headings must have shape (N, 2), got {head.shape}")
-    hx, hy = head.T.copy()
-    z = np.empty_like(hx)
-    w = np.empty_like(hx)
-    _yaw_quaternion_into(hx, hy, hx * hx + hy * hy, z, w)
+    with np.errstate(over="ignore"):
+        r2 = head[:, 0] * head[:, 0] + head[:, 1] * head[:, 1]
+    ok = (r2 > 0.0) & (r2 < np.inf)            # NaN fails both
+    if not ok.all():
+        bad = int(np.flatnonzero(~ok)[0])
+        raise MsgError(f"headings must be finite and non-zero; row {bad} is "
+                       f"{head[bad].tolist()}")
+    z = np.empty(head.shape[0])
+    w = np.empty(head.shape[0])
+    _kernels().quaternions(head, z, w)
     return z, w
 
 
@@ -373,18 +388,16 @@ def encode_pose_array(positions: np.ndarray, headings: np.ndarray, stamp_ns: int
     pos = _points_2d(positions, "positions")
     head = _points_2d(headings, "headings", pos.shape[0])
     n = pos.shape[0]
-    hx, hy = head.T.copy()
-    with np.errstate(over="ignore"):  # |h| > 1e154 overflows to inf and is rejected below
-        r2 = hx * hx
-        r2 += hy * hy
-    if n and not (r2.min() > 0.0 and r2.max() < np.inf):  # NaN fails both comparisons
-        ok = (r2 > 0.0) & (r2 < np.inf)
-        bad = int(np.flatnonzero(~ok)[0])
-        raise MsgError(f"headings must be non-zero unit vectors; row {bad} is "
-                       f"{head[bad].tolist()} (squared norm {r2[bad]})")
-    rows = _pose_rows(n)
-    _yaw_quaternion_into(hx, hy, r2, rows[5], rows[6])
-    return _pose_array_bytes(pos, rows, stamp_ns, frame_id)
+    prefix = _pose_array_prefix(n, stamp_ns, frame_id)
+    buf = _scratch(len(prefix) + 8 * _POSE_DOUBLES * n)
+    buf[:len(prefix)] = prefix
+    out = np.frombuffer(buf, dtype="<f8", offset=len(prefix)).reshape(n, _POSE_DOUBLES)
+    bad = _kernels().pose_rows(pos, head, out) if n else -1
+    if bad >= 0:       # |h| > 1e154 overflows to inf: rejected too
+        hx, hy = (float(v) for v in head[bad])
+        raise MsgError(f"headings must be non-zero unit vectors; row {bad} is {[hx, hy]} "
+                       f"(squared norm {hx * hx + hy * hy})")
+    return bytes(buf)
 
 
 def encode_pose_array_yaw(positions: np.ndarray, yaw: np.ndarray, stamp_ns: int,

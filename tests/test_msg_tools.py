@@ -177,6 +177,26 @@ def test_yaw_quaternion_matches_trigonometry_and_edge_angles():
     assert z[3] == pytest.approx(math.sqrt(0.5), abs=2e-16) == w[3]
 
 
+def test_encoded_quaternions_are_the_formula_bit_for_bit_at_every_scale():
+    """The encoder's compiled loop computes the documented half-angle formula with the same
+    exactly rounded operations as plain Python floats: the same bits for headings of any scale
+    and sign (signed zeros, axes, ±π, subnormal and near-overflow squared norms), whatever size the
+    previous message had (the encoder keeps its buffer between messages)."""
+    rng = np.random.default_rng(11)
+    special = [(1.0, 0.0), (-1.0, 0.0), (-1.0, -0.0), (0.0, 1.0), (0.0, -1.0), (-0.0, 2.0),
+               (1e-160, 0.0), (-1e-160, 1e-160), (1e150, -1e150), (-1e-150, 3e-160)]
+    scale = 10.0 ** rng.integers(-150, 150, size=(4000, 1))
+    headings = np.vstack([special, rng.normal(size=(4000, 2)) * scale])
+    positions = rng.uniform(-1e3, 1e3, size=headings.shape)
+    for n in (len(headings), 7, len(headings)):
+        data = mt.encode_pose_array(positions[:n], headings[:n], 3, "world")
+        poses = np.frombuffer(data, dtype="<f8", offset=len(data) - 56 * n).reshape(n, 7)
+        assert [tuple(map(float, q)) for q in poses[:, 5:]] == [
+            yaw_quaternion_python(float(x), float(y)) for x, y in headings[:n]]
+        assert np.array_equal(poses[:, :2], positions[:n]) and not poses[:, 2:5].any()
+        assert np.signbit(poses[:, 2:5]).sum() == 0
+
+
 def test_encode_pose_array_yaw_agrees_with_headings():
     positions, headings = random_flock(200, seed=8)
     theta = np.arctan2(headings[:, 1], headings[:, 0])

@@ -1,0 +1,52 @@
+"""The compiled loop of :func:`msg_tools.cdr.encode_pose_array`: each particle's Pose
+(x, y, 0, 0, 0, z, w) written into the message's own buffer in one pass.
+
+(z, w) = (sin(θ/2), cos(θ/2)) by the half-angle identity of :func:`msg_tools.cdr.yaw_quaternion`,
+with its operations in its order: +, −, ×, ÷, sqrt and sign copies, each rounded exactly (numba
+contracts nothing into a fused multiply-add without fastmath), so the bytes are those of the
+numpy form on every machine (``tests/test_msg_tools.py`` compares them).
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+
+@njit(cache=True, nogil=True)
+def half_angle(hx, hy):
+    """(z, w) of the heading (hx, hy), whose squared norm is in (0, inf): ∝ (hy, r + hx), r = |h|,
+    or for hx < 0 the form (sign(hy)(r + |hx|), |hy|), in which nothing cancels near θ = ±π."""
+    u = math.sqrt(hx * hx + hy * hy) + abs(hx)
+    norm = math.sqrt(u * u + hy * hy)
+    if hx < 0.0:
+        return math.copysign(u, hy) / norm, abs(hy) / norm
+    return hy / norm, u / norm
+
+
+@njit(cache=True, nogil=True)
+def pose_rows(pos, head, out):
+    """Fill ``out`` (N, 7) with the poses of ``pos``, ``head`` (N, 2); returns the first row whose
+    heading's squared norm is not in (0, inf) (``out`` then incomplete), else -1."""
+    for i in range(pos.shape[0]):
+        hx = head[i, 0]
+        hy = head[i, 1]
+        r2 = hx * hx + hy * hy
+        if not (r2 > 0.0 and r2 < math.inf):
+            return i
+        z, w = half_angle(hx, hy)
+        out[i, 0] = pos[i, 0]
+        out[i, 1] = pos[i, 1]
+        out[i, 2] = 0.0
+        out[i, 3] = 0.0
+        out[i, 4] = 0.0
+        out[i, 5] = z
+        out[i, 6] = w
+    return -1
+
+
+@njit(cache=True, nogil=True)
+def quaternions(head, z, w):
+    """(z, w) of every heading of ``head`` (N, 2), each of squared norm in (0, inf)."""
+    for i in range(head.shape[0]):
+        z[i], w[i] = half_angle(head[i, 0], head[i, 1])
