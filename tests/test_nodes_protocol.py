@@ -4,6 +4,7 @@ interface table against docs/ros-interface.md."""
 from __future__ import annotations
 
 import json
+import os
 import re
 import struct
 
@@ -268,3 +269,45 @@ def test_a_run_binding_takes_each_clock_value_once_in_order():
     binding.matched("/clock", SimpleNamespace(current_count=1, total_count=2), clock=True)
     binding.clock(11 * s)
     assert binding.conflicts["publisher"] == 1
+
+
+_MALLINFO = r"""
+import ctypes, sys
+class Info(ctypes.Structure):
+    _fields_ = [(f, ctypes.c_size_t) for f in ("arena", "ordblks", "smblks", "hblks", "hblkhd",
+                                                "usmblks", "fsmblks", "uordblks", "fordblks",
+                                                "keepcost")]
+libc = ctypes.CDLL(None)
+libc.mallinfo2.restype = Info
+if sys.argv[1] == "keep":
+    from delay_vicsek_ros.nodes.runtime import keep_freed_memory
+    assert keep_freed_memory()
+frame = bytearray(6 << 20)
+mapped = libc.mallinfo2().hblkhd
+del frame
+print(mapped, libc.mallinfo2().fordblks)
+"""
+
+
+def test_a_node_keeps_a_freed_frame_in_its_heap():
+    """keep_freed_memory (every node's main calls it): a 6 MB block (a frame of N = 10⁵ is
+    5.6 MB) comes from the heap and stays there when freed, for the next frame; glibc's default
+    maps it and hands it back to the kernel at once. A user's own MALLOC_* setting wins."""
+    import ctypes
+    import subprocess
+    import sys
+
+    if not hasattr(ctypes.CDLL(None), "mallinfo2"):
+        pytest.skip("not glibc >= 2.33 (no mallinfo2)")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_")}
+    env["PYTHONPATH"] = str(ROOT)
+    out = {}
+    for mode in ("default", "keep"):
+        text = subprocess.run([sys.executable, "-c", _MALLINFO, mode], env=env, check=True,
+                              capture_output=True, text=True).stdout
+        out[mode] = [int(v) for v in text.split()]
+    mapped, free = out["default"]
+    assert mapped >= 6 << 20 and free < 6 << 20          # mapped, then unmapped
+    mapped, free = out["keep"]
+    assert mapped < 6 << 20 <= free                      # from the heap, and kept there
+    assert not RT.keep_freed_memory({"MALLOC_TRIM_THRESHOLD_": "0"})

@@ -4,6 +4,7 @@ signals, the watch on the launcher, and the Jazzy ``main`` of every node. No rcl
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
 import signal
 import sys
@@ -15,7 +16,7 @@ from .interface import NodeError
 
 __all__ = ["ros_env", "ensure_localhost_default", "make_executor", "request_exit", "run_node",
            "check_ros_args", "launcher_env", "stop_signals_held", "watched_parent", "LauncherGone",
-           "DISCOVERY", "LAUNCHER_PID", "STOP_SIGNALS"]
+           "DISCOVERY", "LAUNCHER_PID", "STOP_SIGNALS", "keep_freed_memory"]
 
 DISCOVERY = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 #: the environment variable by which a launcher names itself to its nodes (see watched_parent)
@@ -24,6 +25,34 @@ LAUNCHER_PID = "DELAY_VICSEK_LAUNCHER_PID"
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 #: how often a node looks at its parent (the idle timer's period), seconds
 WATCH_PERIOD = 0.2
+
+
+#: glibc malloc's thresholds in a node (mallopt): a freed block up to MMAP_THRESHOLD bytes (glibc's
+#: largest on 64-bit) stays in the heap, up to TRIM_THRESHOLD bytes of free heap are kept
+MMAP_THRESHOLD = 32 << 20
+TRIM_THRESHOLD = 256 << 20
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+
+
+def keep_freed_memory(environ: Mapping[str, str] | None = None) -> bool:
+    """Have glibc's malloc keep freed frame-sized blocks for the next frame.
+
+    By default a block of more than 128 kB at first (then as large as the largest freed one)
+    is mapped for each allocation and unmapped when freed, and free heap beyond twice that
+    goes back to the kernel: every frame's copies (rclpy's take of a 5.6 MB message at
+    N = 10⁵, the encoded poses, the bag's chunks) paid their page faults again. The price: a
+    node keeps up to TRIM_THRESHOLD bytes of free heap. Not done where the user set glibc's own
+    ``MALLOC_MMAP_THRESHOLD_`` or ``MALLOC_TRIM_THRESHOLD_``, nor off glibc; returns whether it
+    was done."""
+    env = os.environ if environ is None else environ
+    if "MALLOC_MMAP_THRESHOLD_" in env or "MALLOC_TRIM_THRESHOLD_" in env:
+        return False
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    return bool(mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD)
+                and mallopt(_M_TRIM_THRESHOLD, TRIM_THRESHOLD))
 
 
 # ------------------------------------------------------------------------------ environment
@@ -214,6 +243,7 @@ def _run(factory, args, stop) -> int:
 
     args = list(sys.argv if args is None else args)
     ensure_localhost_default()
+    keep_freed_memory()
     try:
         check_ros_args(args)
         parent = watched_parent()
