@@ -53,7 +53,7 @@ from .events import FrameAck, Status
 from .identity import CONFLICT_STATUS, Foreign, RunBinding
 from .parameters import declare_node_param, declare_sim_params
 from .protocol import ProtocolError, parse_commands, parse_provenance, parse_status
-from .runtime import run_node
+from .runtime import run_node, wait_delivered
 
 #: the flock/status events of a live parameter change -> the parameter
 LIVE_CHANGES = {f"{k}_changed": k for k, spec in SCHEMA.items() if spec.live}
@@ -343,10 +343,6 @@ class AnalyzerNode(FlockNode):
 
     def shutdown(self, executor) -> None:
         """Make sure the subscribers (the recorder) have the last outputs before exiting."""
-        import time
-
-        from rclpy.duration import Duration
-
         self.ack.flush()
         line = self.binding.summary()
         if line is not None:
@@ -358,12 +354,7 @@ class AnalyzerNode(FlockNode):
                           runs=self.binding.runs, segments=self.segments,
                           **{k: (None if isinstance(x, float) and math.isnan(x) else x)
                              for k, x in self.last_values().items()})
-        t_end = time.monotonic() + 2.0     # at most 2 s in all
-        for pub in (*self._stamped.values(), self.status.publisher):
-            left = t_end - time.monotonic()
-            if left <= 0:
-                break
-            pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+        wait_delivered((*self._stamped.values(), self.status.publisher), 2.0)
 
 
 def _json_text(obj) -> str:

@@ -16,7 +16,7 @@ from .interface import NodeError
 
 __all__ = ["ros_env", "ensure_localhost_default", "make_executor", "request_exit", "run_node",
            "check_ros_args", "launcher_env", "stop_signals_held", "watched_parent", "LauncherGone",
-           "DISCOVERY", "LAUNCHER_PID", "STOP_SIGNALS", "keep_freed_memory"]
+           "DISCOVERY", "LAUNCHER_PID", "STOP_SIGNALS", "keep_freed_memory", "wait_delivered"]
 
 DISCOVERY = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 #: the environment variable by which a launcher names itself to its nodes (see watched_parent)
@@ -176,6 +176,25 @@ def make_executor():
         from rclpy.executors import SingleThreadedExecutor
         return SingleThreadedExecutor()
     raise NodeError(f"DELAY_VICSEK_EXECUTOR={choice!r} must be 'events' or 'single_threaded'")
+
+
+def wait_delivered(publishers, seconds: float) -> bool:
+    """Wait, at most ``seconds`` in all, until every matched reliable subscription has
+    acknowledged every message of ``publishers`` (DDS: the message is in the subscriber's queue,
+    which keeps it when this process is gone); a node calls it in its ``shutdown``, since an
+    exiting process takes what it has not delivered with it. Returns whether all were."""
+    import time
+
+    from rclpy.duration import Duration
+
+    t_end = time.monotonic() + seconds
+    delivered = True
+    for pub in publishers:
+        left = t_end - time.monotonic()
+        if left <= 0:
+            return False
+        delivered = pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and delivered
+    return delivered
 
 
 def request_exit(node, reason: str = "done") -> None:

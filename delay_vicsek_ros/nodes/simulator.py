@@ -55,7 +55,7 @@ from .base import FlockNode
 from .events import Status
 from .flow_control import FlowControl
 from .protocol import command_dict, parse_ack, simulator_accepts, split_names
-from .runtime import request_exit, run_node
+from .runtime import request_exit, run_node, wait_delivered
 
 
 #: the largest gap in a sender's numbering (``seq``) counted as messages dropped
@@ -341,6 +341,14 @@ class SimulatorNode(FlockNode):
                                              f"provenance not followed, after "
                                              f"{self.flow.ack_timeout:g} s")
                 request_exit(self, "finished")
+
+    def shutdown(self, executor) -> None:
+        """Before the process exits: every matched reliable subscriber (the recorder, the
+        analyzer) has what was published — the last frames, their clock, the closing events
+        (``finished``). The consumers' acks say only that they handled the frames: without this
+        the bag could lack the run's last clock value and the simulator's ``finished``."""
+        wait_delivered((self._pub_poses, self._pub_clock, self.status.publisher,
+                        self._pub_prov), 2.0)
 
     def _begin_run(self) -> None:
         p = self.params
