@@ -16,6 +16,15 @@ Cases (periodic box, ρ0 = 4, v0 = 0.5, τ = 5, polarized start):
   ``threaded.MIN_PARTICLES_PER_THREAD_METRIC_VARIANT``);
 * ``particle_delays``: per-particle delays uniform on [0, 10], N = 10⁶.
 
+Then, for each case, the **ceiling** the machine itself sets (``--no-ceiling`` skips it): three
+worker processes, each with a one-thread flock of the case's parameters (same density) — one of N
+particles, two of N/2 — and in alternating rounds the whole flock is stepped alone, then the two
+halves at once (released together, timed until both are done). The halves are a perfect split:
+half the particles on each core, no barrier, no shared work, nothing the partition adds; their
+speed-up, t(N alone) / t(two halves at once), is what the two cores give one flock's work on this
+machine at this moment (memory bandwidth, caches and the VM's scheduling included), the bound a
+threaded step is measured against.
+
 Then the **idle effect**: a process that loaded the engine and stepped a flock on 2 threads
 sleeps for 2 s; its CPU time over the sleep is recorded (a spinning pool would use ≈ 1 s per
 worker per second), and a one-thread process's step rate is measured with that idle process
@@ -24,7 +33,7 @@ beside it and without, in alternating rounds.
 The targets (2 cores, nothing else running): ≥ 1.8× at 10⁵ and 10⁶ (paper and large), ≥ 1.6×
 topological and inertial spin, ≥ 1.5× at 10⁴. The machine's load is recorded with the figures.
 
-    python benchmarks/bench_threads.py [--rounds R] [--quick] [--out threads.json]
+    python benchmarks/bench_threads.py [--rounds R] [--quick] [--cases LIST] [--no-ceiling] [--out F]
 
 Writes benchmarks/results/threads.json, with the machine (CPU model, vector width) and the
 load (``--quick``: fewer rounds, nothing written).
@@ -32,6 +41,7 @@ load (``--quick``: fewer rounds, nothing written).
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import resource
 import statistics
@@ -141,6 +151,64 @@ def _idle_process(sleep: float):
     return proc, threads, cpu
 
 
+_WORKER = r"""
+import json, sys, time
+from delay_vicsek_ros import Simulation, make_params
+n, steps, seed = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
+base = dict(n_particles=n, boundary="periodic", init="uniform", density=4.0, speed=0.5,
+            noise=0.1, delay=5, seed=seed, steps=0, threads=1)
+sim = Simulation(make_params(base | json.loads(sys.argv[4])), **json.loads(sys.argv[5]))
+sim.advance(int(sys.argv[6]))
+print("ready", flush=True)
+for _ in sys.stdin:
+    t = time.perf_counter()
+    sim.advance(steps)
+    print(time.perf_counter() - t, flush=True)
+"""
+
+
+def ceiling(name, n, steps, extra, opts, rounds, warm) -> dict:
+    """t(N alone) / t(two flocks of N/2 at once), each a one-thread process: the speed-up of a
+    perfect split on this machine (see the module's docstring), in alternating rounds."""
+    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+
+    def spawn(size, seed):
+        p = subprocess.Popen([sys.executable, "-c", _WORKER, str(size), str(steps), str(seed),
+                              json.dumps(extra), json.dumps(opts), str(warm)],
+                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
+        if p.stdout.readline().strip() != "ready":
+            raise RuntimeError(f"ceiling worker for {name} N = {size} did not start")
+        return p
+
+    def release(procs) -> float:
+        t = time.perf_counter()
+        for p in procs:
+            p.stdin.write("\n")
+            p.stdin.flush()
+        for p in procs:
+            float(p.stdout.readline())
+        return time.perf_counter() - t
+
+    whole = [spawn(n, 1)]
+    halves = [spawn(n // 2, 2), spawn(n - n // 2, 3)]
+    alone, both = [], []
+    try:
+        for _ in range(rounds):
+            alone.append(release(whole))
+            both.append(release(halves))
+    finally:
+        for p in whole + halves:
+            p.stdin.close()
+            p.wait(timeout=60)
+    ratios = [a / b for a, b in zip(alone, both)]
+    out = {"ceiling_median_of_rounds": round(statistics.median(ratios), 3),
+           "ceiling_best_over_best": round(min(alone) / min(both), 3)}
+    print(f"{'':14s} ceiling (two N/2 flocks at once vs N alone, one thread each): "
+          f"{out['ceiling_median_of_rounds']:.2f}x median of rounds, "
+          f"{out['ceiling_best_over_best']:.2f}x best/best", flush=True)
+    return out
+
+
 def idle_effect(rounds: int) -> dict:
     """The idle process's CPU over a sleep, and a busy one-thread flock beside such a process
     (started anew for every round, waiting on its stdin) or alone, alternating."""
@@ -178,6 +246,8 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="4 rounds, nothing written")
     ap.add_argument("--out", default="threads.json")
     ap.add_argument("--cases", default="", help="comma-separated case names (default: all)")
+    ap.add_argument("--no-ceiling", action="store_true",
+                    help="skip the two half flocks in two processes (the machine's ceiling)")
     args = ap.parse_args()
     rounds = 4 if args.quick else args.rounds
     sys.path.insert(0, ROOT)
@@ -188,7 +258,12 @@ def main() -> int:
     for name, n, steps, extra, opts in CASES:
         if want and name not in want:
             continue
-        rows.append(measure(name, n, steps, extra, opts, rounds, warm=max(2, steps)))
+        row = measure(name, n, steps, extra, opts, rounds, warm=max(2, steps))
+        if not args.no_ceiling:
+            row |= ceiling(name, n, steps, extra, opts, rounds, warm=max(2, steps))
+            row["speedup_over_ceiling"] = round(row["speedup_median_of_rounds"]
+                                                / row["ceiling_median_of_rounds"], 3)
+        rows.append(row)
     idle = idle_effect(max(3, rounds // 2))
     doc = {"load_before": load_before, "load_after": load_average(),
            "date": time.strftime("%Y-%m-%d %H:%M"), "rounds": rounds,
