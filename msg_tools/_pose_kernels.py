@@ -50,3 +50,31 @@ def quaternions(head, z, w):
     """(z, w) of every heading of ``head`` (N, 2), each of squared norm in (0, inf)."""
     for i in range(head.shape[0]):
         z[i], w[i] = half_angle(head[i, 0], head[i, 1])
+
+
+@njit(cache=True, nogil=True)
+def heading_sums(poses):
+    """(first bad pose or -1, Σ cos θ, Σ sin θ) of the (N >= 1, 7) poses: each heading
+    (w² − z², 2wz) / (w² + z²) as :func:`msg_tools.cdr._heading_components` computes it, summed
+    in index order from the first term, as numpy's reduction of an (N, 2) array over its rows
+    does (so the sums are its bits); a pose whose squared norm w² + z² is not in (0, inf)
+    stops the sums."""
+    sx = 0.0
+    sy = 0.0
+    for i in range(poses.shape[0]):
+        z = poses[i, 5]
+        w = poses[i, 6]
+        ww = w * w
+        zz = z * z
+        norm = ww + zz
+        if not (norm > 0.0 and norm < math.inf):
+            return i, sx, sy
+        hx = (ww - zz) / norm
+        hy = (w * z) * 2.0 / norm
+        if i == 0:
+            sx = hx
+            sy = hy
+        else:
+            sx += hx
+            sy += hy
+    return -1, sx, sy

@@ -469,6 +469,12 @@ def _checked_poses(data: bytes | bytearray | memoryview) -> tuple[int, str, np.n
     return stamp_ns, frame_id, poses
 
 
+def _no_yaw(poses: np.ndarray, bad: int) -> MsgError:
+    z, w = poses[bad, 5], poses[bad, 6]
+    return MsgError(f"PoseArray: pose {bad} has orientation (z, w) = ({z}, {w}), whose squared "
+                    f"norm {w * w + z * z} is not in (0, inf), so no yaw")
+
+
 def _heading_components(poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(cos θ, sin θ) = (w² − z², 2wz) / (w² + z²) of checked poses; MsgError for z = w = 0."""
     z, w = poses[:, 5], poses[:, 6]
@@ -476,9 +482,7 @@ def _heading_components(poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     zz = z * z
     norm = ww + zz
     if poses.shape[0] and not (norm.min() > 0.0 and norm.max() < np.inf):
-        bad = int(np.flatnonzero(~((norm > 0.0) & (norm < np.inf)))[0])
-        raise MsgError(f"PoseArray: pose {bad} has orientation (z, w) = ({z[bad]}, {w[bad]}), "
-                       f"whose squared norm {norm[bad]} is not in (0, inf), so no yaw")
+        raise _no_yaw(poses, int(np.flatnonzero(~((norm > 0.0) & (norm < np.inf)))[0]))
     hx = ww - zz
     hx /= norm
     hy = w * z
@@ -517,10 +521,12 @@ def pose_array_mean_heading(data: bytes | bytearray | memoryview) -> tuple[int, 
     n = poses.shape[0]
     if n == 0:
         return stamp_ns, 0, np.full(2, np.nan)
-    hx, hy = _heading_components(poses)
     # numpy reduces an (n, 2) array over axis 0 row after row: a running sum, which is what
-    # cumsum computes (mean = that sum / n)
-    mean = np.array([np.cumsum(hx)[-1], np.cumsum(hy)[-1]])
+    # the compiled loop computes, term by term as _heading_components (mean = that sum / n)
+    bad, sx, sy = _kernels().heading_sums(poses)
+    if bad >= 0:
+        raise _no_yaw(poses, bad)
+    mean = np.array([sx, sy])
     mean /= n
     return stamp_ns, n, mean
 

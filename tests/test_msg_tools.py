@@ -485,6 +485,17 @@ def test_pose_array_layout_is_what_the_encoder_writes(n, frame_id):
     assert mt.pose_array_layout(2**32 - 1, frame_id).size > 2**35   # nothing allocated
 
 
+def test_pose_array_mean_heading_of_one_pose_is_its_decoded_heading_bit_for_bit():
+    """Single-pose frames expose each term's rounding (in a long sum a last-bit difference of
+    a term is mostly absorbed): the compiled loop computes every heading as the decoder does."""
+    rng = np.random.default_rng(21)
+    for theta, scale in zip(rng.uniform(-np.pi, np.pi, 3000), rng.uniform(0.5, 2.0, 3000)):
+        heads = np.array([[np.cos(theta), np.sin(theta)]]) * scale
+        data = mt.encode_pose_array(np.zeros((1, 2)), heads, 1, "map")
+        assert (mt.pose_array_mean_heading(data)[2].tobytes()
+                == mt.decode_pose_array(data).headings[0].tobytes())
+
+
 @pytest.mark.parametrize("n", [1, 3, 1000, 40001])
 def test_pose_array_mean_heading_is_the_decoded_mean_bit_for_bit(n):
     """The analyzer's path (mean heading straight from the bytes) equals decoding the frame and
@@ -507,9 +518,13 @@ def test_pose_array_mean_heading_is_the_decoded_mean_bit_for_bit(n):
         with pytest.raises(MsgError, match=f"pose {n - 1} has a non-finite value") as got:
             mt.pose_array_mean_heading(bytes(bad))
         assert str(got.value) == str(want.value)
-    zero = bytearray(data)
-    zero[poses_at + 40:poses_at + 56] = bytes(16)            # pose 0: z = w = 0
-    with pytest.raises(MsgError, match="pose 0 has orientation"):
-        mt.pose_array_mean_heading(bytes(zero))
+    for k in {0, n - 1}:                                    # pose k: z = w = 0
+        zero = bytearray(data)
+        zero[poses_at + 56 * k + 40:poses_at + 56 * k + 56] = bytes(16)
+        with pytest.raises(MsgError) as want:
+            mt.decode_pose_array(bytes(zero))
+        with pytest.raises(MsgError, match=f"pose {k} has orientation") as got:
+            mt.pose_array_mean_heading(bytes(zero))
+        assert str(got.value) == str(want.value)
     with pytest.raises(MsgError, match="truncated"):
         mt.pose_array_mean_heading(data[:-8])
