@@ -33,7 +33,8 @@ beside it and without, in alternating rounds.
 The targets (2 cores, nothing else running): ≥ 1.8× at 10⁵ and 10⁶ (paper and large), ≥ 1.6×
 topological and inertial spin, ≥ 1.5× at 10⁴. The machine's load is recorded with the figures.
 
-    python benchmarks/bench_threads.py [--rounds R] [--quick] [--cases LIST] [--no-ceiling] [--out F]
+    python benchmarks/bench_threads.py [--rounds R] [--quick] [--cases LIST] [--no-ceiling]
+                                       [--out F]
 
 Writes benchmarks/results/threads.json, with the machine (CPU model, vector width) and the
 load (``--quick``: fewer rounds, nothing written).

@@ -1,7 +1,7 @@
 """numpy <-> ROS 2 message conversion for the delay Vicsek project: CDR codecs and MCAP bags.
 
-ROS-free: the codecs are numpy/struct (the PoseArray encoder's loop over the poses is
-compiled with numba, :mod:`msg_tools._pose_kernels`), the bags use the ``mcap`` library. Message classes
+ROS-free: the codecs are numpy/struct (the PoseArray's loops over its poses are compiled with
+numba, :mod:`msg_tools._pose_kernels`), the bags use the ``mcap`` library. Message classes
 (rclpy, geometry_msgs, ...) appear only in the tests, as the byte-level oracle.
 
 - :mod:`msg_tools.cdr`: encode/decode PoseArray (flock poses) and the small standard messages,

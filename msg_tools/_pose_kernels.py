@@ -1,10 +1,11 @@
-"""The compiled loop of :func:`msg_tools.cdr.encode_pose_array`: each particle's Pose
-(x, y, 0, 0, 0, z, w) written into the message's own buffer in one pass.
+"""The compiled loops of the PoseArray codec (:mod:`msg_tools.cdr`): the encoder's poses
+(x, y, 0, 0, 0, z, w) written into the message's buffer in one pass, the quaternions alone, and
+the sum of the decoded headings (the analyzer's mean heading).
 
 (z, w) = (sin(θ/2), cos(θ/2)) by the half-angle identity of :func:`msg_tools.cdr.yaw_quaternion`,
 with its operations in its order: +, −, ×, ÷, sqrt and sign copies, each rounded exactly (numba
-contracts nothing into a fused multiply-add without fastmath), so the bytes are those of the
-numpy form on every machine (``tests/test_msg_tools.py`` compares them).
+contracts nothing into a fused multiply-add without fastmath), so the bytes are the formula's in
+plain floating point on every machine (``tests/test_msg_tools.py`` compares them).
 """
 from __future__ import annotations
 

@@ -82,8 +82,8 @@ class AnalyzerNode(FlockNode):
             raise interface.NodeError(
                 f"parameter 'relaxation_measure' = {self.relaxation_measure!r} "
                 "must be one of 'plateau', 'recovery'")
-        self.ack_every = param(self, "ack_every", interface.ACK_EVERY, "send a flow-control ack every so many frames",
-                               low=1, high=100000)
+        self.ack_every = param(self, "ack_every", interface.ACK_EVERY,
+                               "send a flow-control ack every so many frames", low=1, high=100000)
         self.queue_depth = param(self, "queue_depth", interface.FRAME_DEPTH, "KEEP_LAST depth of the "
                                  "flock/poses subscription (>= the simulator's max_in_flight)",
                                  low=1, high=100000)

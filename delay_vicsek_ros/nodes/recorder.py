@@ -139,8 +139,8 @@ class RecorderNode(FlockNode):
         self.flush_period = param(self, "flush_period", 1.0, "also end a chunk every so many "
                                   "seconds (steady clock; crash safety); 0 = by size only",
                                   low=0.0, high=1e6)
-        self.ack_every = param(self, "ack_every", interface.ACK_EVERY, "flow-control ack every so many frames",
-                               low=1, high=100000)
+        self.ack_every = param(self, "ack_every", interface.ACK_EVERY,
+                               "flow-control ack every so many frames", low=1, high=100000)
         self.queue_depth = param(self, "queue_depth", interface.FRAME_DEPTH, "KEEP_LAST depth of the "
                                  "flock/poses and clock subscriptions", low=1, high=100000)
         self.topics = split_names(topics)

@@ -105,8 +105,9 @@ class SimulatorNode(FlockNode):
         consumers = [c if c.startswith("/") else f"{ns}/{c}" for c in consumers]
         self.min_subscribers = param(self, "min_subscribers", 0, "do not start before /flock/poses "
                                      "has at least this many matched subscriptions", low=0, high=1000)
-        max_in_flight = param(self, "max_in_flight", interface.MAX_IN_FLIGHT, "frames a consumer may be behind its "
-                              "last ack before publishing pauses", low=1, high=100000)
+        max_in_flight = param(self, "max_in_flight", interface.MAX_IN_FLIGHT, "frames a consumer "
+                              "may be behind its last ack before publishing pauses", low=1,
+                              high=100000)
         ack_timeout = param(self, "ack_timeout", 10.0, "seconds without an ack from a lagging "
                             "consumer before it is dropped from flow control (status "
                             "'consumer_lost')", low=0.1, high=1e6)
