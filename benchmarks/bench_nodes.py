@@ -214,7 +214,8 @@ def run_case(n: int, frames: int, window: int, ack_every: int, domain: int,
         if rc != 0:
             raise RuntimeError(f"simulator exited with {rc}; see {case}/simulator.log")
         for name in ("analyzer", "probe", "recorder"):
-            procs[name].send_signal(signal.SIGINT)
+            if not _exited(procs[name]):     # (send_signal reaps an exited process: no rusage)
+                procs[name].send_signal(signal.SIGINT)
             _, cpu[name] = _wait(procs[name], 60)
     finally:
         for p in procs.values():
