@@ -362,7 +362,8 @@ def team_sums_plain(y0, side, nx, ny, ws, tw, m):
 def _sums_window(dpos, dhead, y0, side, nx, ny, periodic, box, ws, perm, span, tw, m):
     """Phase 4, window mode: the pair sums of member m's columns through its own window of
     three column buffers (rows 3 m span … of ``ws.rows``, sums at rows m span … of
-    ``ws.row_sums``), straight to ``ws.sums`` (:func:`.neighbours.metric_window._window_w`'s loop)."""
+    ``ws.row_sums``), straight to ``ws.sums``
+    (:func:`.neighbours.metric_window._window_w`'s loop)."""
     g = ROW_SPLIT
     nyr = ny * g
     ey = nyr + 2 * g

@@ -84,8 +84,9 @@ class AnalyzerNode(FlockNode):
                 "must be one of 'plateau', 'recovery'")
         self.ack_every = param(self, "ack_every", interface.ACK_EVERY,
                                "send a flow-control ack every so many frames", low=1, high=100000)
-        self.queue_depth = param(self, "queue_depth", interface.FRAME_DEPTH, "KEEP_LAST depth of the "
-                                 "flock/poses subscription (>= the simulator's max_in_flight)",
+        self.queue_depth = param(self, "queue_depth", interface.FRAME_DEPTH, "KEEP_LAST depth "
+                                 "of the flock/poses subscription (>= the simulator's "
+                                 "max_in_flight)",
                                  low=1, high=100000)
         self.wait_for_subscribers = param(
             self, "wait_for_subscribers", 0, "say hello to the simulator (flow control) only "

@@ -62,8 +62,8 @@ class LeaderControllerNode(FlockNode):
         self.lead_steps = param(self, "lead_steps", 50, "live commands take effect this many steps "
                                 "after the latest /clock step (margin for the trip to the "
                                 "simulator: 0.1 s at 500 frames/s)", low=0, high=10**9)
-        live = param(self, "live_leaders", "", "comma-separated particle indices driven by the live "
-                     "topics; empty: the scenario's leaders (particle 0 if it has none)")
+        live = param(self, "live_leaders", "", "comma-separated particle indices driven by the "
+                     "live topics; empty: the scenario's leaders (particle 0 if it has none)")
         self.script_enabled = param(self, "script", True, "publish the scenario's leader commands "
                                     "at start")
         self.cmd_vel_timeout = param(self, "cmd_vel_timeout", 0.5, "seconds (steady clock) without "

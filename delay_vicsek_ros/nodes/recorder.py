@@ -129,7 +129,8 @@ class RecorderNode(FlockNode):
         self.chunk_size = param(self, "chunk_size", 1 << 20, "bytes of messages per MCAP chunk",
                                 low=1, high=1 << 40)
         self.compression = param(self, "compression", "lz4", "MCAP chunk compression: 'lz4' "
-                                 "(0.63 of the size for ~0.07 ms of CPU per N = 1000 frame), 'zstd' "
+                                 "(0.63 of the size for ~0.07 ms of CPU per N = 1000 frame), "
+                                 "'zstd' "
                                  "(0.55, ~0.35 ms) or 'none' (rosbag2's default); all read by "
                                  "rosbags, mcap and msg_tools")
         if self.compression not in COMPRESSION:
@@ -141,8 +142,9 @@ class RecorderNode(FlockNode):
                                   low=0.0, high=1e6)
         self.ack_every = param(self, "ack_every", interface.ACK_EVERY,
                                "flow-control ack every so many frames", low=1, high=100000)
-        self.queue_depth = param(self, "queue_depth", interface.FRAME_DEPTH, "KEEP_LAST depth of the "
-                                 "flock/poses and clock subscriptions", low=1, high=100000)
+        self.queue_depth = param(self, "queue_depth", interface.FRAME_DEPTH, "KEEP_LAST depth "
+                                 "of the flock/poses and clock subscriptions", low=1,
+                                 high=100000)
         self.topics = split_names(topics)
         if not self.topics:
             raise interface.NodeError("parameter 'topics' is empty: name at least one topic")

@@ -103,8 +103,9 @@ class SimulatorNode(FlockNode):
             "(flow control); empty: none"))
         ns = self.get_namespace().rstrip("/")
         consumers = [c if c.startswith("/") else f"{ns}/{c}" for c in consumers]
-        self.min_subscribers = param(self, "min_subscribers", 0, "do not start before /flock/poses "
-                                     "has at least this many matched subscriptions", low=0, high=1000)
+        self.min_subscribers = param(self, "min_subscribers", 0, "do not start before "
+                                     "/flock/poses has at least this many matched subscriptions",
+                                     low=0, high=1000)
         max_in_flight = param(self, "max_in_flight", interface.MAX_IN_FLIGHT, "frames a consumer "
                               "may be behind its last ack before publishing pauses", low=1,
                               high=100000)
@@ -115,17 +116,20 @@ class SimulatorNode(FlockNode):
                                  "/flock/poses and /clock", low=1, high=100000)
         self.wait_for_script = param(self, "wait_for_script", False, "do not start before a "
                                      "'script' message has arrived on flock/script (from the "
-                                     "leader_controller), so scripted commands at step 0 are on time")
-        self.schedule_scenario = param(self, "schedule_scenario", False, "schedule the scenario's own "
-                                       "leader commands (leader_rule, turn_angle, leader_start) "
-                                       "without a leader_controller; do not combine with a scripted "
-                                       "leader_controller (the command would be applied twice)")
-        self.exit_on_finish = param(self, "exit_on_finish", False, "after the last step, wait until "
-                                    "every consumer acknowledged every frame (and, if it follows "
-                                    "flock/provenance, names this run in its ack), then exit "
-                                    "(status 0)")
+                                     "leader_controller), so scripted commands at step 0 are "
+                                     "on time")
+        self.schedule_scenario = param(self, "schedule_scenario", False, "schedule the "
+                                       "scenario's own leader commands (leader_rule, turn_angle, "
+                                       "leader_start) without a leader_controller; do not combine "
+                                       "with a scripted leader_controller (the command would be "
+                                       "applied twice)")
+        self.exit_on_finish = param(self, "exit_on_finish", False, "after the last step, wait "
+                                    "until every consumer acknowledged every frame (and, if it "
+                                    "follows flock/provenance, names this run in its ack), then "
+                                    "exit (status 0)")
         self.progress_period = param(self, "progress_period", 0.0, "log a progress line every so "
-                                     "many wall seconds while running; 0 = never", low=0.0, high=1e6)
+                                     "many wall seconds while running; 0 = never", low=0.0,
+                                     high=1e6)
         if max_in_flight > self.queue_depth:
             raise interface.NodeError(
                 f"parameter 'max_in_flight' = {max_in_flight} exceeds queue_depth = "
