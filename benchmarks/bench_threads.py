@@ -72,11 +72,15 @@ CASES = [
 ]
 
 
+#: the parameters every case shares (with n_particles, seed, threads and the case's own)
+BASE = dict(boundary="periodic", init="uniform", density=4.0, speed=0.5, noise=0.1, delay=5,
+            steps=0)
+
+
 def _sim(n, threads, extra, opts):
     from delay_vicsek_ros import Simulation, make_params
-    base = dict(n_particles=n, boundary="periodic", init="uniform", density=4.0, speed=0.5,
-                noise=0.1, delay=5, seed=1, steps=0, threads=threads)
-    return Simulation(make_params(base | extra), **opts)
+    return Simulation(make_params(BASE | dict(n_particles=n, seed=1, threads=threads) | extra),
+                      **opts)
 
 
 def _state_bytes(sim) -> bytes:
@@ -155,11 +159,9 @@ def _idle_process(sleep: float):
 _WORKER = r"""
 import json, sys, time
 from delay_vicsek_ros import Simulation, make_params
-n, steps, seed = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
-base = dict(n_particles=n, boundary="periodic", init="uniform", density=4.0, speed=0.5,
-            noise=0.1, delay=5, seed=seed, steps=0, threads=1)
-sim = Simulation(make_params(base | json.loads(sys.argv[4])), **json.loads(sys.argv[5]))
-sim.advance(int(sys.argv[6]))
+steps = int(sys.argv[2])
+sim = Simulation(make_params(json.loads(sys.argv[1])), **json.loads(sys.argv[3]))
+sim.advance(int(sys.argv[4]))
 print("ready", flush=True)
 for _ in sys.stdin:
     t = time.perf_counter()
@@ -174,8 +176,9 @@ def ceiling(name, n, steps, extra, opts, rounds, warm) -> dict:
     env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
 
     def spawn(size, seed):
-        p = subprocess.Popen([sys.executable, "-c", _WORKER, str(size), str(steps), str(seed),
-                              json.dumps(extra), json.dumps(opts), str(warm)],
+        params = BASE | dict(n_particles=size, seed=seed, threads=1) | extra
+        p = subprocess.Popen([sys.executable, "-c", _WORKER, json.dumps(params), str(steps),
+                              json.dumps(opts), str(warm)],
                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
         if p.stdout.readline().strip() != "ready":
             raise RuntimeError(f"ceiling worker for {name} N = {size} did not start")
