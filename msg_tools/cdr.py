@@ -354,7 +354,8 @@ def yaw_quaternion(headings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     and sign copies are used, which IEEE 754 rounds exactly, so the bits are the same on every
     machine and in pure Python (numpy's SIMD arctan2/sin/cos differ from libm in the last bit
     for some inputs); they agree with sin/cos(atan2(hy, hx)/2) to a few ulp. θ = ±π
-    (hy = ±0, hx < 0) gives w = 0, z = ±1 exactly.
+    (hy = ±0, hx < 0) gives w = 0, z = ±1 exactly. MsgError for a heading whose squared norm
+    is not in (0, inf).
     """
     head = _float_array(headings, "headings")
     if head.ndim != 2 or head.shape[1] != 2:
